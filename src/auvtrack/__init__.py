@@ -1,0 +1,4 @@
+"""auvtrack: discrete-time AUV trajectory tracking (online quintic planning, computed torque, GESO)."""
+
+__version__ = "0.1.0"
+
