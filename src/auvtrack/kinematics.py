@@ -1,0 +1,170 @@
+"""Kinematics of the vehicle: the Euler-angle transformation J(eta), paper eq. (1)-(7).
+
+Fossen's notation: eta = (x, y, z, phi, theta, psi) in the NED earth frame,
+nu = (u, v, w, p, q, r) in the body frame (x forward, y starboard, z down),
+Euler angles in the zyx convention.  J(eta) = blockdiag(R(Theta), T(Theta)) maps
+body velocities to earth-frame rates, eta_dot = J(eta) nu (eq. (1), written out
+for v = w = 0 in eq. (2)-(7)).
+
+The compiled kernels (``*_into``) write into caller-owned arrays and never raise;
+the public functions check the pitch singularity and raise
+:class:`~auvtrack.errors.SingularityError` instead of dividing by zero.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .errors import SingularityError
+
+__all__ = [
+    "PITCH_COS_MIN",
+    "rotation_matrix",
+    "J",
+    "J_inv",
+    "check_pitch",
+    "J_times_into",
+    "J_inv_times_into",
+]
+
+#: |cos(theta)| below this is treated as the pitch singularity (|theta| = 90 deg).
+PITCH_COS_MIN = 1e-6
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fill_J(eta, out, inverse):
+    cphi, sphi = math.cos(eta[3]), math.sin(eta[3])
+    cth, sth = math.cos(eta[4]), math.sin(eta[4])
+    cpsi, spsi = math.cos(eta[5]), math.sin(eta[5])
+    out[:, :] = 0.0
+    # R(Theta), Fossen (2011) eq. (2.18): body -> NED rotation, zyx convention.
+    R00 = cpsi * cth
+    R01 = -spsi * cphi + cpsi * sth * sphi
+    R02 = spsi * sphi + cpsi * cphi * sth
+    R10 = spsi * cth
+    R11 = cpsi * cphi + sphi * sth * spsi
+    R12 = -cpsi * sphi + sth * spsi * cphi
+    R20 = -sth
+    R21 = cth * sphi
+    R22 = cth * cphi
+    if not inverse:
+        out[0, 0], out[0, 1], out[0, 2] = R00, R01, R02
+        out[1, 0], out[1, 1], out[1, 2] = R10, R11, R12
+        out[2, 0], out[2, 1], out[2, 2] = R20, R21, R22
+        # T(Theta), Fossen (2011) eq. (2.28): body rates -> Euler-angle rates.
+        out[3, 3], out[3, 4], out[3, 5] = 1.0, sphi * sth / cth, cphi * sth / cth
+        out[4, 4], out[4, 5] = cphi, -sphi
+        out[5, 4], out[5, 5] = sphi / cth, cphi / cth
+    else:
+        # R^T and the closed-form inverse of T(Theta), Fossen (2011) eq. (2.30).
+        out[0, 0], out[0, 1], out[0, 2] = R00, R10, R20
+        out[1, 0], out[1, 1], out[1, 2] = R01, R11, R21
+        out[2, 0], out[2, 1], out[2, 2] = R02, R12, R22
+        out[3, 3], out[3, 5] = 1.0, -sth
+        out[4, 4], out[4, 5] = cphi, cth * sphi
+        out[5, 4], out[5, 5] = -sphi, cth * cphi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def J_times_into(eta, v, out):
+    """out = J(eta) v without forming J (eq. (1); eq. (2)-(7) for v = w = 0)."""
+    cphi, sphi = math.cos(eta[3]), math.sin(eta[3])
+    cth, sth = math.cos(eta[4]), math.sin(eta[4])
+    cpsi, spsi = math.cos(eta[5]), math.sin(eta[5])
+    u, vv, w, p, q, r = v[0], v[1], v[2], v[3], v[4], v[5]
+    out[0] = cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * vv + (spsi * sphi + cpsi * cphi * sth) * w
+    out[1] = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * vv + (-cpsi * sphi + sth * spsi * cphi) * w
+    out[2] = -sth * u + cth * sphi * vv + cth * cphi * w
+    tth = sth / cth
+    out[3] = p + (q * sphi + r * cphi) * tth
+    out[4] = q * cphi - r * sphi
+    out[5] = (q * sphi + r * cphi) / cth
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def J_inv_times_into(eta, v, out):
+    """out = J(eta)^-1 v in closed form (R^T and the inverse of T(Theta))."""
+    cphi, sphi = math.cos(eta[3]), math.sin(eta[3])
+    cth, sth = math.cos(eta[4]), math.sin(eta[4])
+    cpsi, spsi = math.cos(eta[5]), math.sin(eta[5])
+    a, b, c = v[0], v[1], v[2]
+    out[0] = cpsi * cth * a + spsi * cth * b - sth * c
+    out[1] = (-spsi * cphi + cpsi * sth * sphi) * a + (cpsi * cphi + sphi * sth * spsi) * b + cth * sphi * c
+    out[2] = (spsi * sphi + cpsi * cphi * sth) * a + (-cpsi * sphi + sth * spsi * cphi) * b + cth * cphi * c
+    dphi, dth, dpsi = v[3], v[4], v[5]
+    out[3] = dphi - sth * dpsi
+    out[4] = cphi * dth + cth * sphi * dpsi
+    out[5] = -sphi * dth + cth * cphi * dpsi
+
+
+def _as_eta(eta) -> np.ndarray:
+    arr = np.asarray(eta, dtype=float)
+    if arr.shape != (6,):
+        raise ValueError(f"eta must have shape (6,) = (x, y, z, phi, theta, psi), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"eta must be finite, got {arr.tolist()}")
+    return arr
+
+
+def check_pitch(theta: float) -> None:
+    """Raise :class:`SingularityError` where J(eta) is singular (|theta| = 90 deg).
+
+    Parameters
+    ----------
+    theta : float
+        Pitch angle [rad].
+    """
+    if abs(math.cos(theta)) < PITCH_COS_MIN:
+        raise SingularityError(
+            f"pitch theta = {theta:.9g} rad ({math.degrees(theta):.6g} deg) is at the Euler-angle "
+            f"singularity |theta| = 90 deg where J(eta) has no inverse; allowed: |cos(theta)| >= {PITCH_COS_MIN:g}"
+        )
+
+
+def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Body-to-NED rotation R(Theta), zyx Euler angles [rad] (Fossen 2011, eq. (2.18))."""
+    out = np.empty((6, 6))
+    _fill_J(np.array([0.0, 0.0, 0.0, phi, theta, psi]), out, True)
+    return out[:3, :3].T.copy()
+
+
+def J(eta) -> np.ndarray:
+    """J(eta) = blockdiag(R(Theta), T(Theta)), paper eq. (1) (eq. (2)-(7) for v = w = 0).
+
+    Parameters
+    ----------
+    eta : array_like, shape (6,)
+        Position [m] and Euler angles [rad] in the NED frame.
+
+    Returns
+    -------
+    ndarray, shape (6, 6)
+
+    Raises
+    ------
+    SingularityError
+        If |theta| = 90 deg, where T(Theta) contains 1/cos(theta).
+    """
+    arr = _as_eta(eta)
+    check_pitch(arr[4])
+    out = np.empty((6, 6))
+    _fill_J(arr, out, False)
+    return out
+
+
+def J_inv(eta) -> np.ndarray:
+    """Closed-form inverse of J(eta): blockdiag(R^T, T^-1) (Fossen 2011, eq. (2.30)).
+
+    Raises
+    ------
+    SingularityError
+        If |theta| = 90 deg: there J(eta) is singular and has no inverse.
+    """
+    arr = _as_eta(eta)
+    check_pitch(arr[4])
+    out = np.empty((6, 6))
+    _fill_J(arr, out, True)
+    return out
