@@ -28,6 +28,7 @@ __all__ = [
     "check_pitch",
     "J_times_into",
     "J_inv_times_into",
+    "wrap_angle",
 ]
 
 #: |cos(theta)| below this is treated as the pitch singularity (|theta| = 90 deg).
@@ -98,6 +99,15 @@ def J_inv_times_into(eta, v, out):
     out[3] = dphi - sth * dpsi
     out[4] = cphi * dth + cth * sphi * dpsi
     out[5] = -sphi * dth + cth * cphi * dpsi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def wrap_angle(a):
+    """Wrap an angle [rad] to (-pi, pi]."""
+    w = (a + math.pi) % (2.0 * math.pi) - math.pi
+    if w <= -math.pi:
+        w += 2.0 * math.pi
+    return w
 
 
 def _as_eta(eta) -> np.ndarray:
