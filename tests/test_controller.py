@@ -1,0 +1,86 @@
+"""Computed torque (eq. (30)), PD law (31) and gains (35)-(36)."""
+
+import numpy as np
+import pytest
+from conftest import smooth_reference
+
+from auvtrack.computed_torque import deadbeat_gains, error_polynomial, pd_gains
+from auvtrack.disturbances import Sinusoid
+from auvtrack.errors import ControllerDesignError
+from auvtrack.simulation import simulate
+
+
+def test_paper_gains():
+    K_P, K_D = pd_gains(0.95, 0.1)  # section VI: K_D = 1, K_P = 0.25
+    np.testing.assert_allclose(K_D, 1.0, rtol=1e-12)
+    np.testing.assert_allclose(K_P, 0.25, rtol=1e-12)
+
+
+def test_deadbeat_gains():
+    K_P, K_D = deadbeat_gains(0.1)
+    np.testing.assert_allclose(K_D, 20.0)
+    np.testing.assert_allclose(K_P, 100.0)
+
+
+@pytest.mark.parametrize("pair", [(0.9, 0.8), (0.5 + 0.3j, 0.5 - 0.3j), (-0.2, 0.7), (0.0, 0.0)])
+def test_gains_place_the_roots_of_polynomial_34(pair):
+    T = 0.05
+    K_P, K_D = pd_gains(pair, T)
+    roots = np.roots(error_polynomial(K_P[0], K_D[0], T))
+    np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex(np.array(pair, dtype=complex)), atol=1e-9)
+
+
+def test_per_dof_eigenvalues():
+    pairs = [0.9, (0.8, 0.7), 0.5, 0.95, (0.3 + 0.1j, 0.3 - 0.1j), 0.0]
+    K_P, K_D = pd_gains(pairs, 0.1)
+    assert K_D[0] == pytest.approx(2.0) and K_D[5] == pytest.approx(20.0)
+    assert K_P[1] == pytest.approx(0.2 * 0.3 / 0.01)
+
+
+@pytest.mark.parametrize("bad, message", [
+    (1.0, "on or outside the unit circle"),
+    (-1.2, "on or outside the unit circle"),
+    ((0.5 + 0.2j, 0.5 + 0.2j), "complex-conjugate"),
+    ((0.5, 0.6, 0.7), "expected one value, one pair or 6"),
+    (float("nan"), "finite"),
+])
+def test_bad_eigenvalues_refused(bad, message):
+    with pytest.raises(ControllerDesignError, match=message):
+        pd_gains(bad, 0.1)
+
+
+@pytest.mark.parametrize("pair", [(0.95, 0.95), (0.9, 0.7), (0.6 + 0.3j, 0.6 - 0.3j)])
+def test_closed_loop_error_follows_eq_32(pair, paper_auv):
+    # On the paper's own plant the compensated loop is exactly eq. (29): the measured error
+    # obeys the recursion (32) and decays at the chosen eigenvalues.
+    ref = smooth_reference()
+    eta0 = ref.eta[0] + np.array([0.5, -0.3, 0.2, 0.05, -0.04, 0.1])
+    res = simulate(ref, paper_auv, pd_eigenvalues=pair, eta0=eta0, tail=0.0)
+    assert not res.diverged
+    e = res.error
+    T, K_P, K_D = res.T, res.K_P, res.K_D
+    residual = e[2:] + (T * K_D - 2) * e[1:-1] + (1 + T**2 * K_P - T * K_D) * e[:-2]
+    assert np.abs(residual).max() < 1e-9
+    assert np.abs(e[:2]).max() > 0.01  # the start error is real
+    # decay: the error after n steps is bounded by the slowest eigenvalue's rate
+    rho = max(abs(complex(x)) for x in pair)
+    n = 150
+    assert np.abs(e[n]).max() <= 3 * n * rho ** (n - 1) * np.abs(e[:2]).max()
+
+
+def test_nominal_tracking_is_exact_on_the_discrete_plant(paper_auv, remus):
+    ref = smooth_reference()
+    for vehicle in (paper_auv, remus):
+        res = simulate(ref, vehicle)
+        # the reference starts at rest, so what remains is the first step's error and round-off
+        assert np.abs(res.error).max() < 1e-4
+
+
+def test_measurable_disturbance_eq_37_restores_nominal_error(paper_auv):
+    ref = smooth_reference()
+    d = Sinusoid([10, 5, -5, 1, 2, 10], frequency=0.02)
+    nominal = simulate(ref, paper_auv)
+    perturbed = simulate(ref, paper_auv, disturbance=d)
+    compensated = simulate(ref, paper_auv, disturbance=d, disturbance_feedforward=True)
+    assert np.abs(perturbed.error).max() > 0.01
+    np.testing.assert_allclose(compensated.error, nominal.error, atol=1e-9)
