@@ -18,8 +18,9 @@ __all__ = ["main", "build_parser"]
 
 #: command modules, in the order ``--help`` lists them
 COMMAND_MODULES = [
-    "auvtrack.vehicle_cli",
+    "auvtrack.paper",
     "auvtrack.planning.cli_path",
+    "auvtrack.vehicle_cli",
 ]
 
 
@@ -41,11 +42,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if not getattr(args, "run", None):
+    if not getattr(args, "func", None):
         parser.print_help()
         return 0
     try:
-        return int(args.run(args) or 0)
+        return int(args.func(args) or 0)
     except AuvtrackError as exc:
         print(f"auvtrack {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -13,7 +13,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser("vehicle", help="show a vehicle's M, D, g parameters and their sources",
                        description="Load a shipped vehicle (paper-auv, remus100) or a TOML vehicle file and print its model.")
     p.add_argument("vehicle", help="shipped vehicle name or path to a .toml vehicle file")
-    p.set_defaults(run=run)
+    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

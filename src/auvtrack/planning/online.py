@@ -1,0 +1,409 @@
+"""Online path planner with a sliding window of four way-points (paper §III-B, Fig. 2).
+
+Way-points arrive one at a time.  Each new way-point commits the first
+polynomial of the current window and solves one new window (eq. (21)) over
+the last four way-points, starting from the velocity and acceleration that
+the committed polynomial has at its end.  The last window, which ends at
+rest at the last known way-point, contributes all its polynomials to the
+provisional path.  Every step costs the same, whatever the mission length.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_right
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from auvtrack.errors import PlanningError
+from auvtrack.planning.path import N_COEFFS, QuinticPath, power_basis_row
+from auvtrack.planning.window import MAX_WINDOW_POINTS, solve_window_unchecked
+
+__all__ = ["OnlinePlanner", "plan_path", "MIN_REPLAN_SEGMENT"]
+
+MIN_REPLAN_SEGMENT = 0.05
+"""Shortest first segment (in Θ) that a late-way-point replan may create."""
+
+_INITIAL_CAPACITY = 64
+
+
+class OnlinePlanner:
+    """Sliding-window quintic path planner, paper §III-B and Fig. 2.
+
+    Parameters
+    ----------
+    start_velocity : array_like, shape (3,)
+        p'(0), the velocity with respect to Θ at the first way-point
+        [m per unit Θ].  Zero (the default) starts the mission at rest.
+    start_acceleration : array_like, shape (3,)
+        p''(0) [m per unit Θ²].
+
+    Raises
+    ------
+    PlanningError
+        If a start value has the wrong shape or is not finite (the message
+        names the field).
+
+    Notes
+    -----
+    Way-point k sits at Θ = k.  With n known way-points:
+
+    * n <= 4: one window (2 to 4 nodes) over all of them, from the start
+      state, ending at rest at the last way-point;
+    * n > 4: segments 0 … n−5 are committed, segment j being the first
+      polynomial of window j (way-points j … j+3), whose velocity and
+      acceleration at way-point j+1 are the start state of window j+1; the
+      last window (way-points n−4 … n−1) contributes all three polynomials.
+
+    The path is C² everywhere (C⁴ inside a window) and ends with
+    p' = p'' = 0.  Adding a way-point is O(1): one 18 × 18 solve with cached
+    LU factors; committed coefficients live in a preallocated array that
+    doubles when full.  :meth:`add_waypoints` runs exactly the steps of
+    repeated :meth:`add_waypoint`, so both give the same path bit for bit.
+
+    **Late way-points** (``theta_now``, the Θ the vehicle's reference has
+    reached when the way-point arrives).  Adding a way-point changes the
+    provisional path for Θ >= :attr:`provisional_from`: the start of the
+    window's second segment if the window has four nodes (its first segment
+    is committed unchanged), else the start of the window (a window of fewer
+    than four nodes is re-solved as a whole).  If ``theta_now`` is None or
+    ``theta_now <= provisional_from`` the step is the normal one.  Otherwise
+    the planner replans from the reference:
+
+    1. Let b be the end of the provisional segment that contains
+       ``theta_now``.  The replanning point is Θ_r = ``theta_now``, except
+       when b − ``theta_now`` < ``MIN_REPLAN_SEGMENT`` (0.05): then Θ_r = b.
+       This avoids a tiny first segment, whose huge derivatives would show
+       up in the reference; the path up to b is kept unchanged, so the
+       reference is unaffected.
+    2. The provisional path on [Θ_start of window, Θ_r] is committed as it is;
+       the segment containing Θ_r is split there (its left piece keeps its
+       polynomial and gets a break at Θ_r).
+    3. A new window starts at Θ_r with p, p', p'' of the provisional path
+       there (from the left at a break) and runs through the known way-points
+       with Θ > Θ_r, the new one included (at most three), keeping Θ = k at
+       way-point k.  Its first segment has length ⌈Θ_r⌉ − Θ_r (>= 0.05) or 1.
+
+    So p, p' and p'' are continuous at Θ_r and the reference cannot jump.
+    The following way-points continue from this window by the normal rule.
+
+    Examples
+    --------
+    >>> planner = OnlinePlanner()
+    >>> planner.add_waypoints([(0, 0, 20), (40, 60, 20), (80, 80, 20), (120, 60, 20)])
+    >>> path = planner.path()
+    >>> path.n_segments, path.evaluate(1.0).tolist()
+    (3, [40.0, 60.0, 20.0])
+    """
+
+    def __init__(
+        self,
+        start_velocity: ArrayLike = (0.0, 0.0, 0.0),
+        start_acceleration: ArrayLike = (0.0, 0.0, 0.0),
+    ) -> None:
+        self._start_velocity = _checked_vector(start_velocity, "start_velocity")
+        self._start_acceleration = _checked_vector(start_acceleration, "start_acceleration")
+        # All way-points, way-point k at Θ = k.
+        self._points = np.empty((_INITIAL_CAPACITY, 3))
+        self._n = 0
+        # Committed segments: breaks[0..n_seg], coeffs[0..n_seg-1].
+        self._seg_breaks = np.empty(_INITIAL_CAPACITY + 1)
+        self._seg_breaks[0] = 0.0
+        self._seg_coeffs = np.empty((_INITIAL_CAPACITY, N_COEFFS, 3))
+        self._n_seg = 0
+        # The current (last) window: node Θs, node positions, start state, solution.
+        self._win_theta: list[float] = []
+        self._win_points = np.empty((MAX_WINDOW_POINTS, 3))
+        self._win_v0 = self._start_velocity.copy()
+        self._win_a0 = self._start_acceleration.copy()
+        self._win_coeffs: NDArray[np.float64] | None = None
+
+    # -- public API --------------------------------------------------------------------------
+
+    @property
+    def n_waypoints(self) -> int:
+        """Number of way-points added so far."""
+        return self._n
+
+    @property
+    def waypoints(self) -> NDArray[np.float64]:
+        """Copy of the way-points added so far [m], shape (n, 3)."""
+        return self._points[: self._n].copy()
+
+    @property
+    def start_velocity(self) -> NDArray[np.float64]:
+        """p'(0) [m per unit Θ] (copy)."""
+        return self._start_velocity.copy()
+
+    @property
+    def start_acceleration(self) -> NDArray[np.float64]:
+        """p''(0) [m per unit Θ²] (copy)."""
+        return self._start_acceleration.copy()
+
+    @property
+    def theta_end(self) -> float:
+        """Θ of the last way-point (end of the provisional path); 0 if none."""
+        return float(max(self._n - 1, 0))
+
+    @property
+    def provisional_from(self) -> float:
+        """Θ from which the next way-point changes the provisional path.
+
+        The path on [0, provisional_from] is final unless a late way-point
+        (``theta_now`` beyond this value) triggers a replan.
+        """
+        if len(self._win_theta) == MAX_WINDOW_POINTS:
+            return self._win_theta[1]
+        return self._win_theta[0] if self._win_theta else 0.0
+
+    def add_waypoint(self, point: ArrayLike, theta_now: float | None = None) -> None:
+        """Add one way-point and update the path (O(1) work).
+
+        Parameters
+        ----------
+        point : array_like, shape (3,)
+            Way-point (x, y, z) [m], NED.  It gets Θ = :attr:`n_waypoints`.
+        theta_now : float, optional
+            Path variable the vehicle's reference has reached, within
+            [0, :attr:`theta_end`]; see the class Notes for the replan.
+
+        Raises
+        ------
+        PlanningError
+            If the point has the wrong shape, is not finite or equals the
+            previous way-point, or ``theta_now`` is out of range.  The
+            planner is unchanged then.
+        """
+        p = _checked_point(point, self._n, self._last_point())
+        t_now = None if theta_now is None else self._checked_theta_now(theta_now)
+        self._add(p, t_now)
+
+    def add_waypoints(self, points: ArrayLike) -> None:
+        """Add several way-points, one after the other, in order.
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 3)
+            Way-points [m].
+
+        Raises
+        ------
+        PlanningError
+            As :meth:`add_waypoint`, naming the index of the first bad
+            way-point; all points are checked before any is added.
+        """
+        block = _checked_block(points, self._n, self._last_point())
+        for p in block:
+            self._add(p, None)
+
+    def path(self) -> QuinticPath:
+        """The provisional path through all known way-points, ending at rest.
+
+        Returns
+        -------
+        QuinticPath
+            Committed segments followed by the segments of the last window.
+
+        Raises
+        ------
+        PlanningError
+            If fewer than two way-points are known.
+        """
+        if self._n < 2:
+            raise PlanningError(f"a path needs at least 2 way-points, {self._n} known")
+        assert self._win_coeffs is not None
+        n = self._n_seg
+        breaks = np.concatenate([self._seg_breaks[: n + 1], self._win_theta[1:]])
+        coeffs = np.concatenate([self._seg_coeffs[:n], self._win_coeffs])
+        return QuinticPath(breaks, coeffs, self._points[: self._n])
+
+    # -- algorithm ---------------------------------------------------------------------------
+
+    def _add(self, point: NDArray[np.float64], theta_now: float | None) -> None:
+        """One planner step for a validated way-point (the single code path)."""
+        k = self._n
+        self._store_point(point)
+        if k == 0:
+            self._win_theta = [0.0]
+            self._win_points[0] = point
+            return
+        if theta_now is not None and theta_now > self.provisional_from:
+            self._commit_until(self._replan_theta(theta_now))
+        elif len(self._win_theta) == MAX_WINDOW_POINTS:
+            self._commit_until(self._win_theta[1])
+        self._win_points[len(self._win_theta)] = point
+        self._win_theta.append(float(k))
+        theta = self._win_theta
+        lengths = tuple(theta[i + 1] - theta[i] for i in range(len(theta) - 1))
+        self._win_coeffs = solve_window_unchecked(
+            self._win_points[: len(theta)], self._win_v0, self._win_a0, lengths
+        )
+
+    def _replan_theta(self, theta_now: float) -> float:
+        """Replanning point Θ_r for a late way-point (class Notes, step 1)."""
+        theta = self._win_theta
+        s = min(bisect_right(theta, theta_now) - 1, len(theta) - 2)
+        b = theta[s + 1]
+        return b if b - theta_now < MIN_REPLAN_SEGMENT else theta_now
+
+    def _commit_until(self, theta_r: float) -> None:
+        """Commit the window's path on [window start, Θ_r]; Θ_r starts the new window.
+
+        Θ_r > window start.  If Θ_r is a node, the segments before it are
+        committed whole; else the segment containing Θ_r is split there.  The
+        new window keeps the nodes after Θ_r and starts with p, p', p'' of
+        the committed path at Θ_r.
+        """
+        theta = self._win_theta
+        coeffs = self._win_coeffs
+        assert coeffs is not None
+        n_nodes = len(theta)
+        q = bisect_right(theta, theta_r) - 1  # theta[q] <= theta_r, q >= 0
+        for i in range(q):
+            self._push_segment(coeffs[i], theta[i + 1])
+        if theta[q] == theta_r:  # a node (q >= 1): state from the left segment's end
+            state = _state_rows(theta[q] - theta[q - 1]) @ coeffs[q - 1]
+            kept = self._win_points[q:n_nodes].copy()
+            self._win_points[: n_nodes - q] = kept
+            self._win_theta = theta[q:]
+        else:  # split segment q at theta_r
+            self._push_segment(coeffs[q], theta_r)
+            state = _state_rows(theta_r - theta[q]) @ coeffs[q]
+            kept = self._win_points[q + 1 : n_nodes].copy()
+            self._win_points[0] = state[0]
+            self._win_points[1 : 1 + kept.shape[0]] = kept
+            self._win_theta = [theta_r] + theta[q + 1 :]
+        self._win_v0 = state[1]
+        self._win_a0 = state[2]
+
+    # -- storage -----------------------------------------------------------------------------
+
+    def _store_point(self, point: NDArray[np.float64]) -> None:
+        if self._n == self._points.shape[0]:
+            self._points = _doubled(self._points, self._n)
+        self._points[self._n] = point
+        self._n += 1
+
+    def _push_segment(self, coeffs: NDArray[np.float64], end: float) -> None:
+        n = self._n_seg
+        if n == self._seg_coeffs.shape[0]:
+            self._seg_coeffs = _doubled(self._seg_coeffs, n)
+            self._seg_breaks = _doubled(self._seg_breaks, n + 1)
+        self._seg_coeffs[n] = coeffs
+        self._seg_breaks[n + 1] = end
+        self._n_seg = n + 1
+
+    def _last_point(self) -> NDArray[np.float64] | None:
+        return self._points[self._n - 1] if self._n else None
+
+    def _checked_theta_now(self, theta_now: object) -> float:
+        try:
+            t = float(theta_now)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            raise PlanningError(f"theta_now must be a number, got {theta_now!r}") from None
+        if not 0.0 <= t <= self.theta_end:  # False for NaN
+            raise PlanningError(f"theta_now must lie in [0, {self.theta_end!r}] (the current path), got {theta_now!r}")
+        return t
+
+
+def plan_path(
+    waypoints: ArrayLike,
+    start_velocity: ArrayLike = (0.0, 0.0, 0.0),
+    start_acceleration: ArrayLike = (0.0, 0.0, 0.0),
+) -> QuinticPath:
+    """Path through all way-points of a mission known in advance.
+
+    The same path as adding the way-points one by one to an
+    :class:`OnlinePlanner` (it does exactly that).
+
+    Parameters
+    ----------
+    waypoints : array_like, shape (n, 3)
+        Way-points [m], n >= 2, no two consecutive ones equal.
+    start_velocity, start_acceleration : array_like, shape (3,)
+        p'(0) and p''(0) with respect to Θ.
+
+    Returns
+    -------
+    QuinticPath
+
+    Raises
+    ------
+    PlanningError
+        On invalid way-points or start values.
+    """
+    planner = OnlinePlanner(start_velocity, start_acceleration)
+    planner.add_waypoints(waypoints)
+    return planner.path()
+
+
+@lru_cache(maxsize=256)
+def _state_rows(sigma: float) -> NDArray[np.float64]:
+    """Rows giving p, p', p'' of a segment at local variable σ, shape (3, 6)."""
+    rows = np.stack([power_basis_row(sigma, d) for d in (0, 1, 2)])
+    rows.setflags(write=False)
+    return rows
+
+
+def _doubled(arr: NDArray[np.float64], used: int) -> NDArray[np.float64]:
+    new = np.empty((2 * arr.shape[0],) + arr.shape[1:])
+    new[:used] = arr[:used]
+    return new
+
+
+def _checked_vector(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    try:
+        v = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise PlanningError(f"{name} must be 3 numbers, got {value!r}") from None
+    if v.shape != (3,):
+        raise PlanningError(f"{name} must have shape (3,), got shape {v.shape}: {value!r}")
+    if not np.all(np.isfinite(v)):
+        raise PlanningError(f"{name} must be finite, got {v.tolist()!r}")
+    return v
+
+
+def _checked_point(point: ArrayLike, index: int, previous: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """Validate way-point ``index``, shape (3,) (the fast path of add_waypoint)."""
+    try:
+        arr = np.array(point, dtype=float)
+    except (TypeError, ValueError):
+        raise PlanningError(f"way-point {index}: not numeric: {point!r}") from None
+    if arr.shape != (3,):
+        raise PlanningError(f"way-point {index}: expected shape (3,), got {arr.shape}")
+    values = arr.tolist()
+    if not all(map(math.isfinite, values)):
+        raise _not_finite(index, values)
+    if previous is not None and previous.tolist() == values:
+        raise _zero_leg(index, values)
+    return arr
+
+
+def _checked_block(points: ArrayLike, first_index: int, previous: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """Validate way-points ``first_index``, ``first_index + 1``, … given as an (n, 3) array."""
+    try:
+        arr = np.array(points, dtype=float)
+    except (TypeError, ValueError):
+        raise PlanningError(f"way-points {first_index}...: not numeric: {points!r}") from None
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise PlanningError(f"way-points {first_index}...: expected shape (n, 3), got {arr.shape}")
+    finite = np.isfinite(arr).all(axis=1)
+    if not finite.all():
+        i = int(np.argmin(finite))
+        raise _not_finite(first_index + i, arr[i].tolist())
+    chain = arr if previous is None else np.vstack([previous, arr])
+    same = (chain[1:] == chain[:-1]).all(axis=1)
+    if same.any():
+        i = int(np.argmax(same)) + (1 if previous is None else 0)
+        raise _zero_leg(first_index + i, arr[i].tolist())
+    return arr
+
+
+def _not_finite(index: int, values: list[float]) -> PlanningError:
+    return PlanningError(f"way-point {index} must be finite, got {values!r}")
+
+
+def _zero_leg(index: int, values: list[float]) -> PlanningError:
+    return PlanningError(f"way-point {index} equals the previous way-point (zero-length leg): {values!r}")
