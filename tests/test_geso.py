@@ -54,7 +54,7 @@ def test_repeated_eigenvalues_characteristic_polynomial(order, T):
 @pytest.mark.parametrize("bad, message", [
     (1.0, "on or outside the unit circle"),
     ([0.5j, 0.5j, 0.1, 0.1, 0.1, 0.1], "conjugate pairs"),
-    ([0.1, 0.2], "expected 1 or m \\+ 2 = 6 values"),
+    ([0.1, 0.2], "expected 1 or 6 values"),
 ])
 def test_bad_observer_eigenvalues(bad, message):
     with pytest.raises(ObserverDesignError, match=message):

@@ -49,44 +49,69 @@ __all__ = [
 ]
 
 ROW_VARIANTS = ("integrator", "paper")
+MODELS = ("position", "velocity")
 
 
-def extended_matrices(order: int, T: float, last_row: str = "integrator", scaled: bool = True):
-    """One channel of the extended model (40): (A_e, B_gamma, C_e).
+def extended_matrices(order: int, T: float, last_row: str = "integrator", scaled: bool = True,
+                      model: str = "position"):
+    """One channel of an extended model: (A_e, B_gamma, C_e).
 
     Parameters
     ----------
     order : int
-        GESO order m >= 1 (states: eta(k), eta(k+1), q1..qm).
+        GESO order m >= 1.
     T : float
         Sampling time [s].
     last_row : {"integrator", "paper"}
-        Last block row of A_e: I (integrator chain) or 0 (as printed).
+        Last block row of A_e: I (integrator chain) or 0 (as printed in eq. (40)).
     scaled : bool
         Return the matrices in the scaled coordinates z = S xi (see module notes).
+    model : {"position", "velocity"}
+        ``"position"``: the paper's eq. (40), states (eta(k), eta(k+1), q1..qm),
+        measured eta.  ``"velocity"``: the sampling-consistent model on the
+        measured earth-frame velocity v = J(eta) nu, states (v(k), q1..qm) with
+        v(k+1) = v(k) + T (gamma(k) + q1(k)), exact under zero-order hold (an
+        integrator has no sampling zero); see :mod:`auvtrack.sampled`.
 
     Returns
     -------
-    A : ndarray (m+2, m+2), B : ndarray (m+2,), C : ndarray (m+2,)
+    A : ndarray (n, n), B : ndarray (n,), C : ndarray (n,)
+        n = m + 2 (position) or m + 1 (velocity).
     """
-    n = order + 2
+    if model not in MODELS:
+        raise ObserverDesignError(f"observer model {model!r}; allowed: {list(MODELS)}")
+    head = 2 if model == "position" else 1
+    n = order + head
     A = np.zeros((n, n))
-    A[0, 1] = 1.0
-    A[1, 0], A[1, 1], A[1, 2] = -1.0, 2.0, (1.0 if scaled else T**2)
-    for j in range(2, n - 1):
-        A[j, j] = 1.0
-        A[j, j + 1] = 1.0 if scaled else T
-    A[n - 1, n - 1] = 1.0 if last_row == "integrator" else 0.0
     B = np.zeros(n)
-    B[1] = T**2
+    S = scaling(order, T, model)
+    if model == "position":
+        A[0, 1] = 1.0
+        A[1, 0], A[1, 1], A[1, 2] = -1.0, 2.0, T**2      # eta(k+2) = 2 eta(k+1) - eta(k) + T^2 (gamma + q1)
+        B[1] = T**2
+    else:
+        A[0, 0], A[0, 1] = 1.0, T                        # v(k+1) = v(k) + T (gamma + q1)
+        B[0] = T
+    for j in range(head, n - 1):
+        A[j, j] = 1.0
+        A[j, j + 1] = T                                  # q_i(k+1) = q_i(k) + T q_(i+1)(k)
+    A[n - 1, n - 1] = 1.0 if last_row == "integrator" else 0.0
     C = np.zeros(n)
     C[0] = 1.0
+    if scaled:
+        A = (S[:, None] * A) / S[None, :]
+        B = S * B
     return A, B, C
 
 
-def scaling(order: int, T: float) -> np.ndarray:
-    """Diagonal of S: z = S xi = (x1, x2, T^2 q1, T^3 q2, ..., T^(m+1) q_m)."""
-    return np.concatenate([[1.0, 1.0], T ** np.arange(2, order + 2, dtype=float)])
+def scaling(order: int, T: float, model: str = "position") -> np.ndarray:
+    """Diagonal of S, z = S xi: position (1, 1, T^2, ..., T^(m+1)); velocity (1, T, ..., T^m).
+
+    In these coordinates A_e has integer entries, independent of T.
+    """
+    if model == "position":
+        return np.concatenate([[1.0, 1.0], T ** np.arange(2, order + 2, dtype=float)])
+    return T ** np.arange(0, order + 1, dtype=float)
 
 
 def ackermann(A: np.ndarray, C: np.ndarray, eigenvalues) -> np.ndarray:
@@ -137,6 +162,7 @@ class GESODesign:
     order: int
     T: float
     last_row: str
+    model: str
     eigenvalues: np.ndarray
     A_s: np.ndarray
     B_s: np.ndarray
@@ -146,8 +172,18 @@ class GESODesign:
 
     @property
     def A_e(self) -> np.ndarray:
-        """A_e of eq. (40) in the paper's coordinates, one channel."""
-        return extended_matrices(self.order, self.T, self.last_row, scaled=False)[0]
+        """A_e in the unscaled coordinates (eq. (40) for the position model), one channel."""
+        return extended_matrices(self.order, self.T, self.last_row, scaled=False, model=self.model)[0]
+
+    @property
+    def q_index(self) -> int:
+        """Row of the scaled state that holds q1."""
+        return 2 if self.model == "position" else 1
+
+    @property
+    def q_scale(self) -> float:
+        """q1_hat = z[q_index] / q_scale."""
+        return self.T**2 if self.model == "position" else self.T
 
 
 def _check_eigenvalues(eigenvalues, n: int) -> np.ndarray:
@@ -158,7 +194,7 @@ def _check_eigenvalues(eigenvalues, n: int) -> np.ndarray:
     if eig.size == 1:
         eig = np.full(n, eig[0])
     if eig.ndim != 1 or eig.size != n:
-        raise ObserverDesignError(f"observer eigenvalues: expected 1 or m + 2 = {n} values, got {eig.size}")
+        raise ObserverDesignError(f"observer eigenvalues: expected 1 or {n} values (the observer's states), got {eig.size}")
     if not np.all(np.isfinite(eig)):
         raise ObserverDesignError(f"observer eigenvalues {eig.tolist()} must be finite")
     bad = eig[np.abs(eig) >= 1.0]
@@ -171,7 +207,8 @@ def _check_eigenvalues(eigenvalues, n: int) -> np.ndarray:
     return eig
 
 
-def design_geso(order: int, eigenvalues, T: float, last_row: str = "integrator") -> GESODesign:
+def design_geso(order: int, eigenvalues, T: float, last_row: str = "integrator",
+                model: str = "position") -> GESODesign:
     """Place the GESO of eq. (41) for one channel.
 
     Parameters
@@ -186,6 +223,9 @@ def design_geso(order: int, eigenvalues, T: float, last_row: str = "integrator")
         Sampling time [s].
     last_row : {"integrator", "paper"}
         See the module notes.
+    model : {"position", "velocity"}
+        The paper's extended model (40) on eta, or the sampling-consistent one on
+        the measured velocity (see :func:`extended_matrices`).
 
     Raises
     ------
@@ -200,17 +240,19 @@ def design_geso(order: int, eigenvalues, T: float, last_row: str = "integrator")
         raise ObserverDesignError(f"last_row = {last_row!r}; allowed: {list(ROW_VARIANTS)}")
     if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 0):
         raise ObserverDesignError(f"sampling time T = {T!r}; allowed: a finite number > 0")
-    n = int(order) + 2
+    if model not in MODELS:
+        raise ObserverDesignError(f"observer model {model!r}; allowed: {list(MODELS)}")
+    n = int(order) + (2 if model == "position" else 1)
     eig = _check_eigenvalues(eigenvalues, n)
-    A_s, B_s, C = extended_matrices(int(order), float(T), last_row, scaled=True)
+    A_s, B_s, C = extended_matrices(int(order), float(T), last_row, scaled=True, model=model)
     L_s = ackermann(A_s, C, eig)
     placed = np.real(np.poly(A_s - np.outer(L_s, C)))
     wanted = np.real(np.poly(eig))
     if not np.allclose(placed, wanted, rtol=1e-8, atol=1e-9 * np.abs(wanted).max()):
         raise ObserverDesignError(
             f"placement failed: characteristic polynomial {placed.tolist()} differs from the requested {wanted.tolist()}")
-    L = L_s / scaling(int(order), float(T))
-    return GESODesign(int(order), float(T), last_row, eig, A_s, B_s, L_s, L, placed)
+    L = L_s / scaling(int(order), float(T), model)
+    return GESODesign(int(order), float(T), last_row, model, eig, A_s, B_s, L_s, L, placed)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -224,16 +266,17 @@ def clutch(t, q, eps):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def observer_update_into(A_s, B_s, L_s, z, y, gamma, znew):
+def observer_update_into(A_s, B_s, L_s, z, y, gamma, znew, wrap):
     """One step of the observer (41) in scaled coordinates, all six channels.
 
-    z(k+1) = A_s z(k) + B_s gamma(k) + L_s (y(k) - z_0(k)); z has shape (m+2, 6),
-    row 0 the estimate of eta(k), row 2 that of T^2 q1.  Angle innovations are wrapped.
+    z(k+1) = A_s z(k) + B_s gamma(k) + L_s (y(k) - z_0(k)); z has shape (n, 6),
+    row 0 the estimate of the measured quantity.  With ``wrap`` (the measured
+    quantity is eta) the angle innovations are wrapped to (-pi, pi].
     """
     n = z.shape[0]
     for c in range(6):
         innov = y[c] - z[0, c]
-        if c >= 3:
+        if wrap and c >= 3:
             innov = wrap_angle(innov)
         for i in range(n):
             s = B_s[i] * gamma[c] + L_s[i] * innov

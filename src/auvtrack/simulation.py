@@ -43,6 +43,7 @@ from .errors import ConfigurationError
 from .geso import GESODesign, clutch, design_geso, observer_update_into
 from .kinematics import J_inv_times_into, J_times_into
 from .plants import PLANT_KINDS, WORK_ROWS, plant_step_into
+from .sampled import LAWS, refine_torque_into, sampled_gains, sampled_law_into
 from .vehicle import VehicleParameters
 
 __all__ = [
@@ -70,15 +71,17 @@ STATUS_TEXT = {
 
 
 @njit(cache=True, error_model="numpy")
-def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, dist,
-                       K_P, K_D, observer_on, A_s, B_s, L_s, clutch_q, clutch_eps,
+def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, eta_d_dot, dist,
+                       law, pred_iters, pred_substeps, K_P, K_D, observer_on, A_s, B_s, L_s, q_index, q_scale, clutch_q, clutch_eps,
                        feedforward_d, noise_eta, noise_nu, tau_max, current_ned,
                        eta0, nu0, eta_out, nu_out, tau_out, dhat_out):
     """Run the closed loop for N = len(dist) steps; return (steps done, status code).
 
     model_c is the controller's model, model_p the plant's (equal unless a study
-    perturbs them).  eta_d has N + 2 rows (the controller needs eta_d(k+2)).
-    Outputs: eta_out, nu_out (N + 1, 6), tau_out, dhat_out (N, 6).
+    perturbs them).  eta_d and eta_d_dot have N + 2 rows (the controller needs
+    eta_d(k+2)).  ``law`` 0 is the paper's PD law (31) with the GESO on eta (40);
+    1 the sampling-consistent law of :mod:`auvtrack.sampled` with the GESO on the
+    measured velocity.  Outputs: eta_out, nu_out (N + 1, 6), tau_out, dhat_out (N, 6).
     """
     N = dist.shape[0]
     n_obs = A_s.shape[0]
@@ -86,6 +89,7 @@ def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, dist,
     nu = nu0.copy()
     eta_m = np.empty(6)
     nu_m = np.empty(6)
+    v_m = np.empty(6)
     eta1 = np.empty(6)
     gamma = np.empty(6)
     gamma_a = np.empty(6)
@@ -99,18 +103,23 @@ def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, dist,
     vec2 = np.empty(6)
     ct_work = np.empty((2, 6))
     p_work = np.empty((WORK_ROWS, 6))
+    pred_work = np.empty((WORK_ROWS + 5, 6))
     z = np.zeros((n_obs, 6))
     z_new = np.empty((n_obs, 6))
     M_c = model_c.M
-    T2 = T * T
     eta_out[0, :] = eta
     nu_out[0, :] = nu
     # observer starts from the first measurement: x1 = eta(0), x2 = eta(1) predicted, q = 0
     if observer_on:
-        predict_eta_into(T, eta0 + noise_eta[0], nu0 + noise_nu[0], eta1)
-        for c in range(6):
-            z[0, c] = eta0[c] + noise_eta[0, c]
-            z[1, c] = eta1[c]
+        if law == 0:
+            predict_eta_into(T, eta0 + noise_eta[0], nu0 + noise_nu[0], eta1)
+            for c in range(6):
+                z[0, c] = eta0[c] + noise_eta[0, c]
+                z[1, c] = eta1[c]
+        else:
+            J_times_into(eta0 + noise_eta[0], nu0 + noise_nu[0], vec)
+            for c in range(6):
+                z[0, c] = vec[c]
     status = 0
     k = 0
     while k < N:
@@ -119,11 +128,15 @@ def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, dist,
             eta_m[i] = eta[i] + noise_eta[k, i]
             nu_m[i] = nu[i] + noise_nu[k, i]
         predict_eta_into(T, eta_m, nu_m, eta1)                                  # eq. (26)
-        pd_law_into(T, K_P, K_D, eta_m, eta1, eta_d[k], eta_d[k + 1], eta_d[k + 2], gamma)  # eq. (31)
+        if law == 0:
+            pd_law_into(T, K_P, K_D, eta_m, eta1, eta_d[k], eta_d[k + 1], eta_d[k + 2], gamma)  # eq. (31)
+        else:
+            J_times_into(eta_m, nu_m, v_m)
+            sampled_law_into(T, K_P, K_D, eta_m, v_m, eta_d[k], eta_d_dot[k], eta_d_dot[k + 1], gamma)
         if observer_on:
             s = clutch(t, clutch_q, clutch_eps)
             for i in range(6):
-                vec[i] = z[2, i] / T2                                            # q1_hat
+                vec[i] = z[q_index, i] / q_scale                                # q1_hat
                 gamma[i] -= s * vec[i]                                           # eq. (39)
             J_inv_times_into(eta1, vec, vec2)
             for i in range(6):
@@ -146,6 +159,8 @@ def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, dist,
             for i in range(6):
                 dhat_out[k, i] = 0.0
         computed_torque_into(model_c, T, eta_m, nu_m, eta1, gamma, zero6, tau, ct_work)  # eq. (30)
+        if pred_iters > 0:
+            refine_torque_into(model_c, T, pred_substeps, pred_iters, eta_m, nu_m, gamma, tau, pred_work)
         saturated = False
         for i in range(6):
             if tau[i] > tau_max[i]:
@@ -160,7 +175,10 @@ def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, dist,
             else:
                 for i in range(6):
                     gamma_a[i] = gamma[i]
-            observer_update_into(A_s, B_s, L_s, z, eta_m, gamma_a, z_new)       # eq. (41)
+            if law == 0:
+                observer_update_into(A_s, B_s, L_s, z, eta_m, gamma_a, z_new, True)   # eq. (41)
+            else:
+                observer_update_into(A_s, B_s, L_s, z, v_m, gamma_a, z_new, False)
         for i in range(6):
             tau_out[k, i] = tau[i]
             tau_d[i] = tau[i] + dist[k, i]
@@ -224,12 +242,12 @@ class ObserverSettings:
     clutch_q: float = 10.0
     clutch_eps: float = 6.0
 
-    def design(self, T: float) -> GESODesign:
+    def design(self, T: float, model: str = "position") -> GESODesign:
         if not (math.isfinite(self.clutch_q) and self.clutch_q > 0):
             raise ConfigurationError(f"clutch_q = {self.clutch_q!r}; allowed: a finite number > 0")
         if not (math.isfinite(self.clutch_eps) and self.clutch_eps >= 0):
             raise ConfigurationError(f"clutch_eps = {self.clutch_eps!r} s; allowed: a finite number >= 0")
-        return design_geso(self.order, self.eigenvalues, T, self.last_row)
+        return design_geso(self.order, self.eigenvalues, T, self.last_row, model)
 
 
 @dataclass
@@ -300,6 +318,7 @@ def _dof_limits(values, name) -> np.ndarray:
 
 
 def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", substeps: int = 10,
+             law: str = "paper", prediction_iterations: int | None = None, prediction_substeps: int = 4,
              pd_eigenvalues=0.95, observer: ObserverSettings | None = None,
              disturbance: Disturbance | None = None, disturbance_feedforward: bool = False,
              controller_vehicle: VehicleParameters | None = None, tail: float = 30.0,
@@ -318,6 +337,17 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         The paper's discrete model (26)-(27), or eq. (1) with RK4 under ZOH.
     substeps : int
         RK4 sub-steps per sampling interval.
+    law : {"paper", "sampled"}
+        ``"paper"``: PD law (31) and the GESO on eta, eq. (40)-(41), as printed.
+        ``"sampled"``: the sampling-consistent variant of :mod:`auvtrack.sampled`
+        (PD on the ZOH double integrator, GESO on the measured velocity).
+    prediction_iterations : int, optional
+        With the sampled law: refine tau so that the controller's model, integrated
+        over one interval by RK4 (``prediction_substeps`` sub-steps), reaches the
+        commanded velocity (see :func:`auvtrack.sampled.refine_torque_into`).
+        Default: 3 for the sampled law, 0 for the paper's.
+    prediction_substeps : int
+        RK4 sub-steps of that prediction.
     pd_eigenvalues
         Error-dynamics eigenvalues, see :func:`~auvtrack.computed_torque.pd_gains`.
     observer : ObserverSettings or None
@@ -352,9 +382,18 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         raise ConfigurationError(f"tail = {tail!r} s; allowed: a finite number >= 0")
     if observer is not None and disturbance_feedforward:
         raise ConfigurationError("disturbance_feedforward (eq. (37)) and an observer exclude each other; choose one")
+    if law not in LAWS:
+        raise ConfigurationError(f"law {law!r} is unknown; allowed: {sorted(LAWS)}")
     T = float(reference.T)
-    K_P, K_D = pd_gains(pd_eigenvalues, T)
-    design = observer.design(T) if observer is not None else None
+    K_P, K_D = pd_gains(pd_eigenvalues, T) if law == "paper" else sampled_gains(pd_eigenvalues, T)
+    model_name = "position" if law == "paper" else "velocity"
+    if prediction_iterations is None:
+        prediction_iterations = 0 if law == "paper" else 3
+    for name, value, low in (("prediction_iterations", prediction_iterations, 0),
+                             ("prediction_substeps", prediction_substeps, 1)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            raise ConfigurationError(f"{name} = {value!r}; allowed: an integer >= {low}")
+    design = observer.design(T, model_name) if observer is not None else None
 
     n_tail = int(round(tail / T))
     ref_eta = np.vstack([reference.eta, np.repeat(reference.eta[-1:], n_tail + 2, axis=0)])
@@ -383,8 +422,10 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     model_c = model_arrays(controller_vehicle) if controller_vehicle is not None else model_p
     if design is not None:
         A_s, B_s, L_s, q, eps = design.A_s, design.B_s, design.L_s, observer.clutch_q, observer.clutch_eps
+        q_index, q_scale = design.q_index, design.q_scale
     else:
         A_s, B_s, L_s, q, eps = np.zeros((3, 3)), np.zeros(3), np.zeros(3), 1.0, 0.0
+        q_index, q_scale = 0, 1.0
 
     eta_out = np.full((N + 1, 6), np.nan)
     nu_out = np.full((N + 1, 6), np.nan)
@@ -392,8 +433,10 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     dhat_out = np.full((N, 6), np.nan)
     start = time.perf_counter()
     steps, status = closed_loop_kernel(
-        model_c, model_p, PLANT_KINDS[plant], T, int(substeps), ref_eta, d, K_P, K_D,
-        design is not None, A_s, B_s, L_s, float(q), float(eps), bool(disturbance_feedforward),
+        model_c, model_p, PLANT_KINDS[plant], T, int(substeps), ref_eta, ref_dot, d, LAWS[law],
+        int(prediction_iterations), int(prediction_substeps), K_P, K_D,
+        design is not None, A_s, B_s, L_s, int(q_index), float(q_scale), float(q), float(eps),
+        bool(disturbance_feedforward),
         noise_eta, noise_nu, tau_lim, current, eta_init, nu_init, eta_out, nu_out, tau_out, dhat_out)
     wall = time.perf_counter() - start
     diverged = status != 0
@@ -409,7 +452,8 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         t=t[s], eta=eta_out[s], nu=nu_out[s], eta_d=ref_eta[s], eta_d_dot=ref_dot[s], eta_d_ddot=ref_ddot[s],
         tau=tau_out[:steps], d=d[:steps], d_hat=dhat_out[:steps], T=T, plant=plant, K_P=K_P, K_D=K_D,
         observer=design, steps=int(steps), diverged=diverged, message=message, wall_seconds=wall,
-        settings={"substeps": int(substeps), "pd_eigenvalues": repr(pd_eigenvalues),
+        settings={"law": law, "prediction_iterations": int(prediction_iterations),
+                  "prediction_substeps": int(prediction_substeps), "substeps": int(substeps), "pd_eigenvalues": repr(pd_eigenvalues),
                   "observer": repr(observer), "disturbance": repr(disturbance),
                   "disturbance_feedforward": bool(disturbance_feedforward), "tail_s": tail},
     )

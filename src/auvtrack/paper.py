@@ -1,0 +1,188 @@
+"""The paper's simulation study, section VI: ``auvtrack paper``.
+
+Table I way-points and speeds, T = 0.1 s, PD eigenvalues 0.95 (K_D = 1, K_P = 0.25),
+w_max = 0.4 m/s: the vertical leg (way-points 1 -> 2) then the 3D path through
+way-points 2-11.  GESO of order m = 4 with real eigenvalues |lambda| < 0.1, clutch
+q = 10, eps = 6 s.  Disturbance d1 = 10 sin(2 pi 0.01 t) N and d6 = 10 sin(2 pi 0.01 t) N m
+from t = 300 s.  Three runs: nominal (no disturbance, no observer), perturbed with PD
+only, perturbed with the GESO.  The mission runs until the vehicle has come to rest at
+the last way-point (the reference's end plus a settling tail).
+
+Outputs in DIR: fig03_path.png ... fig14_control_input_geso.png, metrics.json, report.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .computed_torque import pd_gains
+from .disturbances import paper_disturbance
+from .io import write_json, write_text
+from .simulation import ObserverSettings, SimulationResult, simulate
+from .vehicle import load_vehicle
+
+__all__ = ["PAPER", "PaperSettings", "run_study", "study_metrics", "add_parser", "run"]
+
+#: The paper's own figures, for the report.
+PAPER = {"psi_f_rad": 0.9409, "vertical_duration_s": 93.75, "K_P": 0.25, "K_D": 1.0}
+
+FIGURES = {
+    "fig03_path.png": "Fig. 3: way-points and path in 3D (NED, z down)",
+    "fig04_position.png": "Fig. 4: position, nominal case",
+    "fig05_orientation.png": "Fig. 5: orientation, nominal case",
+    "fig06_translational_velocity.png": "Fig. 6: translational velocities, nominal case",
+    "fig07_angular_velocity.png": "Fig. 7: angular velocities, nominal case",
+    "fig08_control_input.png": "Fig. 8: control input τ, nominal case (PD without observer)",
+    "fig09_position_disturbed.png": "Fig. 9: position under disturbance",
+    "fig10_orientation_disturbed.png": "Fig. 10: orientation under disturbance",
+    "fig11_translational_velocity_disturbed.png": "Fig. 11: translational velocities under disturbance",
+    "fig12_angular_velocity_disturbed.png": "Fig. 12: angular velocities under disturbance",
+    "fig13_control_input_pd.png": "Fig. 13: control input τ, perturbed case (PD without observer)",
+    "fig14_control_input_geso.png": "Fig. 14: control input τ, perturbed case (PD with GESO)",
+}
+
+
+@dataclass(frozen=True)
+class PaperSettings:
+    """The settings of section VI (defaults) and the knobs a study may turn."""
+
+    T: float = 0.1
+    pd_eigenvalues: float = 0.95
+    w_max: float = 0.4
+    vehicle: str = "paper-auv"
+    plant: str = "euler"
+    substeps: int = 10
+    observer: ObserverSettings = ObserverSettings()
+    tail: float = 30.0
+
+
+def run_study(settings: PaperSettings = PaperSettings()):
+    """Build the Table I reference and run the three cases; returns (reference, runs)."""
+    from .planning.reference import paper_reference
+
+    reference = paper_reference(T=settings.T, w_max=settings.w_max)
+    vehicle = load_vehicle(settings.vehicle)
+    common = dict(plant=settings.plant, substeps=settings.substeps, pd_eigenvalues=settings.pd_eigenvalues,
+                  tail=settings.tail)
+    runs = {
+        "nominal": simulate(reference, vehicle, **common),
+        "perturbed_pd": simulate(reference, vehicle, disturbance=paper_disturbance(), **common),
+        "perturbed_geso": simulate(reference, vehicle, disturbance=paper_disturbance(),
+                                   observer=settings.observer, **common),
+    }
+    return reference, runs
+
+
+def study_metrics(reference, runs: dict[str, SimulationResult], settings: PaperSettings) -> dict:
+    """metrics.json of the study."""
+    K_P, K_D = pd_gains(settings.pd_eigenvalues, settings.T)
+    return {
+        "psi_f_rad": float(reference.psi_f),
+        "vertical_duration_s": float(reference.vertical_duration),
+        "K_P": float(K_P[0]),
+        "K_D": float(K_D[0]),
+        "plant": settings.plant,
+        "runs": {name: res.metrics() for name, res in runs.items()},
+    }
+
+
+def write_figures(out: Path, reference, runs: dict[str, SimulationResult]) -> list[Path]:
+    from . import figures as F
+
+    nominal, pd, geso = runs["nominal"], runs["perturbed_pd"], runs["perturbed_geso"]
+    disturbed = [("PD only", pd), ("PD + GESO", geso)]
+    names = list(FIGURES)
+    made = [F.save(F.plot_path(nominal, reference.waypoints, FIGURES[names[0]]), out / names[0])]
+    quantities = ["position", "orientation", "translational_velocity", "angular_velocity"]
+    for i, q in enumerate(quantities):
+        made.append(F.save(F.plot_quantity(q, [("vehicle", nominal)], FIGURES[names[1 + i]]), out / names[1 + i]))
+        made.append(F.save(F.plot_quantity(q, disturbed, FIGURES[names[6 + i]]), out / names[6 + i]))
+    made.append(F.save(F.plot_control_input(nominal, FIGURES[names[5]]), out / names[5]))
+    made.append(F.save(F.plot_control_input(pd, FIGURES[names[10]]), out / names[10]))
+    made.append(F.save(F.plot_control_input(geso, FIGURES[names[11]]), out / names[11]))
+    return made
+
+
+def report_markdown(metrics: dict, runs: dict[str, SimulationResult], figures: bool) -> str:
+    r = metrics["runs"]
+    lines = [
+        "# auvtrack: the paper's simulation study (section VI)",
+        "",
+        f"Plant: `{metrics['plant']}`. Vehicle: paper-auv (hydrodynamics built from its geometry; see the vehicle file).",
+        "",
+        "## The paper's numbers beside ours",
+        "",
+        "| quantity | paper | auvtrack |",
+        "|---|---|---|",
+        f"| ψ_f [rad] | {PAPER['psi_f_rad']} | {metrics['psi_f_rad']:.4f} |",
+        f"| t_f of the vertical maneuver [s] | {PAPER['vertical_duration_s']} | {metrics['vertical_duration_s']:.2f} |",
+        f"| K_P [1/s²] | {PAPER['K_P']} | {metrics['K_P']:.4g} |",
+        f"| K_D [1/s] | {PAPER['K_D']} | {metrics['K_D']:.4g} |",
+        "",
+        "## The three runs",
+        "",
+        "| run | max position error [m] | RMS position error [m] | max roll / pitch / yaw error [rad] | max abs τ (X Y Z [N], K M N [N m]) | steps | simulated [s] | diverged |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, m in r.items():
+        ori = " / ".join(f"{x:.3g}" for x in m["max_orientation_error_rad"])
+        tau = " ".join(f"{x:.3g}" for x in m["max_abs_tau"])
+        lines.append(f"| {name} | {m['max_position_error_m']:.3g} | {m['rms_position_error_m']:.3g} | {ori} | {tau} | "
+                     f"{m['steps']} | {m['simulation_seconds']:.1f} | {m['diverged']} |")
+    pd, geso = r["perturbed_pd"], r["perturbed_geso"]
+    if not geso["diverged"] and geso["max_position_error_m"] > 0:
+        lines += ["", f"Under the disturbance the GESO cuts the maximum position error by a factor of "
+                  f"{pd['max_position_error_m'] / geso['max_position_error_m']:.3g} and the maximum yaw error by "
+                  f"{pd['max_orientation_error_rad'][2] / max(geso['max_orientation_error_rad'][2], 1e-300):.3g}."]
+    for name, res in runs.items():
+        if res.diverged:
+            lines += ["", f"**{name}**: {res.message}"]
+    if figures:
+        lines += ["", "## Figures", ""]
+        for fname, caption in FIGURES.items():
+            lines += [f"### {caption}", "", f"![{caption}]({fname})", ""]
+    return "\n".join(lines) + "\n"
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("paper", help="reproduce the paper's simulation study (Table I, Fig. 3-14)",
+                       description="Run the paper's study: nominal, perturbed with PD, perturbed with GESO; "
+                                   "write figures, metrics.json and report.md to DIR.")
+    p.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder (default: results/paper)")
+    p.add_argument("--plant", choices=["euler", "rk4"], default="euler",
+                   help="euler: the paper's discrete model (26)-(27); rk4: the continuous model under ZOH")
+    p.add_argument("--substeps", type=int, default=10, help="RK4 sub-steps per sampling interval (default 10)")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .errors import ConfigurationError
+
+    if args.substeps < 1:
+        raise ConfigurationError(f"--substeps {args.substeps}; allowed: an integer >= 1")
+    settings = PaperSettings(plant=args.plant, substeps=args.substeps)
+    start = time.perf_counter()
+    reference, runs = run_study(settings)
+    metrics = study_metrics(reference, runs, settings)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    if not args.no_figures:
+        write_figures(out, reference, runs)
+    write_json(out / "metrics.json", metrics)
+    write_text(out / "report.md", report_markdown(metrics, runs, not args.no_figures))
+    elapsed = time.perf_counter() - start
+    print(f"paper study, plant {settings.plant}: ψ_f = {metrics['psi_f_rad']:.4f} rad, "
+          f"t_f = {metrics['vertical_duration_s']:.2f} s, K_P = {metrics['K_P']:.3g}, K_D = {metrics['K_D']:.3g}")
+    print(f"{'run':<16}{'max pos err [m]':>16}{'rms pos err [m]':>16}{'max yaw err [rad]':>19}{'steps':>8}  status")
+    for name, res in runs.items():
+        m = metrics["runs"][name]
+        print(f"{name:<16}{m['max_position_error_m']:>16.3g}{m['rms_position_error_m']:>16.3g}"
+              f"{m['max_orientation_error_rad'][2]:>19.3g}{m['steps']:>8}  {res.message}")
+    print(f"wrote {out}/metrics.json, report.md{'' if args.no_figures else f' and {len(FIGURES)} figures'} in {elapsed:.1f} s")
+    return 0 if not any(r.diverged for r in runs.values()) else 1
