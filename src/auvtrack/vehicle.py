@@ -144,6 +144,7 @@ def rigid_body_mass_matrix(mass: float, r_g, inertia_cg) -> np.ndarray:
         I_g = np.diag(I_g)
     S = skew(r_g)
     I_o = I_g - mass * S @ S  # parallel-axis theorem, Fossen (2011) eq. (3.37)
+    I_o = 0.5 * (I_o + I_o.T)  # exactly symmetric, whatever the rounding of S @ S
     M = np.zeros((6, 6))
     M[:3, :3] = mass * np.eye(3)
     M[:3, 3:] = -mass * S
