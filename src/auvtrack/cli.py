@@ -20,6 +20,7 @@ __all__ = ["main", "build_parser"]
 COMMAND_MODULES = [
     "auvtrack.paper",
     "auvtrack.planning.cli_path",
+    "auvtrack.stability",
     "auvtrack.vehicle_cli",
 ]
 
