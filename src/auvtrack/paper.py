@@ -14,6 +14,7 @@ Outputs in DIR: fig03_path.png ... fig14_control_input_geso.png, metrics.json, r
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -78,12 +79,23 @@ def run_study(settings: PaperSettings = PaperSettings()):
     return reference, runs
 
 
+def start_heading_and_vertical_duration(reference) -> tuple[float, float]:
+    """psi_f (limit heading of the 3D path at way-point 2, section VI) and t_f of the vertical leg."""
+    from .planning import TABLE_I, plan_path
+
+    direction = plan_path(TABLE_I[1:, :3]).tangent_direction(0.0)
+    kinds = list(reference.leg_kinds)
+    i = kinds.index("vertical")
+    return math.atan2(direction[1], direction[0]), float(reference.leg_times[i + 1] - reference.leg_times[i])
+
+
 def study_metrics(reference, runs: dict[str, SimulationResult], settings: PaperSettings) -> dict:
     """metrics.json of the study."""
     K_P, K_D = pd_gains(settings.pd_eigenvalues, settings.T)
+    psi_f, t_f = start_heading_and_vertical_duration(reference)
     return {
-        "psi_f_rad": float(reference.psi_f),
-        "vertical_duration_s": float(reference.vertical_duration),
+        "psi_f_rad": psi_f,
+        "vertical_duration_s": t_f,
         "K_P": float(K_P[0]),
         "K_D": float(K_D[0]),
         "plant": settings.plant,
