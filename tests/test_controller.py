@@ -65,7 +65,7 @@ def test_closed_loop_error_follows_eq_32(pair, paper_auv):
     # decay: the error after n steps is bounded by the slowest eigenvalue's rate
     rho = max(abs(complex(x)) for x in pair)
     n = 150
-    assert np.abs(e[n]).max() <= 3 * n * rho ** (n - 1) * np.abs(e[:2]).max()
+    assert np.abs(e[n]).max() <= 3 * n * rho ** (n - 1) * np.abs(e[:2]).max() + 1e-12  # + round-off floor
 
 
 def test_nominal_tracking_is_exact_on_the_discrete_plant(paper_auv, remus):

@@ -5,7 +5,7 @@ import pytest
 from conftest import smooth_reference
 
 from auvtrack.disturbances import paper_disturbance
-from auvtrack.stability import ChannelPlant, channel_plants, closed_loop_matrix, spectral_radius
+from auvtrack.stability import channel_plants, closed_loop_matrix, spectral_radius
 from auvtrack.simulation import ObserverSettings, simulate
 
 T = 0.1

@@ -127,12 +127,14 @@ def pd_law_into(T, K_P, K_D, eta, eta1, eta_d0, eta_d1, eta_d2, out):
     gamma_bar(k) = (eta_d(k+2) - 2 eta_d(k+1) + eta_d(k)) / T^2 - K_P (eta(k) - eta_d(k))
                    - K_D / T (eta(k+1) - eta(k) - eta_d(k+1) + eta_d(k))
     """
+    inv_T = 1.0 / T
+    inv_T2 = inv_T * inv_T
     for i in range(6):
         e = eta[i] - eta_d0[i]
         if i >= 3:
             e = wrap_angle(e)
         de = (eta1[i] - eta[i]) - (eta_d1[i] - eta_d0[i])
-        out[i] = (eta_d2[i] - 2.0 * eta_d1[i] + eta_d0[i]) / (T * T) - K_P[i] * e - K_D[i] / T * de
+        out[i] = (eta_d2[i] - 2.0 * eta_d1[i] + eta_d0[i]) * inv_T2 - K_P[i] * e - K_D[i] * inv_T * de
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -147,16 +149,19 @@ def computed_torque_into(model, T, eta, nu, eta1, gamma, nu_c, tau_out, work):
     """
     a = work[0]
     b = work[1]
-    J_times_into(eta, nu, a)
+    inv_T = 1.0 / T
     for i in range(6):
-        a[i] = gamma[i] + a[i] / T
+        # J(eta(k)) nu(k) / T = (eta(k+1) - eta(k)) / T^2 by eq. (26): no second evaluation of J
+        a[i] = gamma[i] + (eta1[i] - eta[i]) * inv_T * inv_T
     J_inv_times_into(eta1, a, b)
+    for j in range(6):
+        b[j] -= nu[j] * inv_T
     forces_into(model, eta, nu, nu_c, tau_out)
     M = model.M
     for i in range(6):
         s = 0.0
         for j in range(6):
-            s += M[i, j] * (b[j] - nu[j] / T)
+            s += M[i, j] * b[j]
         tau_out[i] += s
 
 

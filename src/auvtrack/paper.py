@@ -19,7 +19,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
 from .computed_torque import pd_gains
 from .disturbances import paper_disturbance

@@ -30,20 +30,29 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .computed_torque import (
-    applied_gamma_into,
-    computed_torque_into,
-    pd_gains,
-    pd_law_into,
-    predict_eta_into,
+from .computed_torque import applied_gamma_into, computed_torque_into, pd_law_into, predict_eta_into
+from .controller import (
+    P_CLUTCH_EPS,
+    P_CLUTCH_Q,
+    P_FEEDFORWARD,
+    P_LAW,
+    P_OBSERVER,
+    P_PRED_ITERS,
+    P_PRED_SUB,
+    P_Q_INDEX,
+    P_Q_SCALE,
+    P_T,
+    ObserverSettings,
+    build_controller,
 )
 from .disturbances import Disturbance, sample
 from .dynamics import model_arrays
 from .errors import ConfigurationError
-from .geso import GESODesign, clutch, design_geso, observer_update_into
+from .geso import GESODesign
+from .geso import clutch, observer_update_into
 from .kinematics import J_inv_times_into, J_times_into
 from .plants import PLANT_KINDS, WORK_ROWS, plant_step_into
-from .sampled import LAWS, refine_torque_into, sampled_gains, sampled_law_into
+from .sampled import refine_torque_into, sampled_law_into
 from .vehicle import VehicleParameters
 
 __all__ = [
@@ -70,20 +79,50 @@ STATUS_TEXT = {
 }
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def state_status(eta, nu):
+    """0 if the state is sound, else the code of :data:`STATUS_TEXT`."""
+    for i in range(6):
+        if not (math.isfinite(eta[i]) and math.isfinite(nu[i])):
+            return 1
+    for i in range(3):
+        if abs(eta[i]) > POSITION_LIMIT:
+            return 2
+    for i in range(6):
+        if abs(nu[i]) > VELOCITY_LIMIT:
+            return 2
+    if abs(math.cos(eta[4])) < PITCH_COS_LIMIT:
+        return 3
+    return 0
+
+
 @njit(cache=True, error_model="numpy")
-def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, eta_d_dot, dist,
-                       law, pred_iters, pred_substeps, K_P, K_D, observer_on, A_s, B_s, L_s, q_index, q_scale, clutch_q, clutch_eps,
-                       feedforward_d, noise_eta, noise_nu, tau_max, current_ned,
-                       eta0, nu0, eta_out, nu_out, tau_out, dhat_out):
+def closed_loop_kernel(params, K_P, K_D, A_s, B_s, L_s, tau_max, model_c, model_p, plant_kind, substeps,
+                       eta_d, eta_d_dot, dist, noise_eta, noise_nu, current_ned, eta0, nu0, z, start_observer, t0,
+                       eta_out, nu_out, tau_out, dhat_out):
     """Run the closed loop for N = len(dist) steps; return (steps done, status code).
 
-    model_c is the controller's model, model_p the plant's (equal unless a study
-    perturbs them).  eta_d and eta_d_dot have N + 2 rows (the controller needs
-    eta_d(k+2)).  ``law`` 0 is the paper's PD law (31) with the GESO on eta (40);
-    1 the sampling-consistent law of :mod:`auvtrack.sampled` with the GESO on the
-    measured velocity.  Outputs: eta_out, nu_out (N + 1, 6), tau_out, dhat_out (N, 6).
+    The controller is given by the arrays of a :class:`~auvtrack.controller.ControllerArrays`
+    (``params`` and the gain arrays), model_c is the controller's model, model_p the
+    plant's (equal unless a study perturbs them).  eta_d and eta_d_dot have N + 2
+    rows (the controller needs eta_d(k+2)).  ``z`` is the observer state, started
+    from the first measurement if ``start_observer``; ``t0`` the time since the
+    observer started (for the clutch).  ``plant_kind`` -1 runs the controller
+    only: one control step on the measurement (eta0, nu0), the real-time step of
+    :mod:`auvtrack.realtime`.  Outputs: eta_out, nu_out (N + 1, 6), tau_out, dhat_out (N, 6).
+
+    This loop is the one place where the steps of section IV-V are put together.
     """
     N = dist.shape[0]
+    T = params[P_T]
+    law = int(params[P_LAW])
+    pred_iters = int(params[P_PRED_ITERS])
+    pred_substeps = int(params[P_PRED_SUB])
+    observer_on = params[P_OBSERVER] != 0.0
+    q_index = int(params[P_Q_INDEX])
+    q_scale = params[P_Q_SCALE]
+    clutch_q, clutch_eps = params[P_CLUTCH_Q], params[P_CLUTCH_EPS]
+    feedforward_d = params[P_FEEDFORWARD] != 0.0
     n_obs = A_s.shape[0]
     eta = eta0.copy()
     nu = nu0.copy()
@@ -104,13 +143,14 @@ def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, eta_d_d
     ct_work = np.empty((2, 6))
     p_work = np.empty((WORK_ROWS, 6))
     pred_work = np.empty((WORK_ROWS + 5, 6))
-    z = np.zeros((n_obs, 6))
     z_new = np.empty((n_obs, 6))
     M_c = model_c.M
     eta_out[0, :] = eta
     nu_out[0, :] = nu
-    # observer starts from the first measurement: x1 = eta(0), x2 = eta(1) predicted, q = 0
-    if observer_on:
+    # observer starts from the first measurement: x1 = eta(0), x2 = eta(1) predicted (position
+    # model) or v(0) = J(eta) nu (velocity model); q = 0
+    if observer_on and start_observer:
+        z[:, :] = 0.0
         if law == 0:
             predict_eta_into(T, eta0 + noise_eta[0], nu0 + noise_nu[0], eta1)
             for c in range(6):
@@ -123,7 +163,7 @@ def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, eta_d_d
     status = 0
     k = 0
     while k < N:
-        t = k * T
+        t = t0 + k * T
         for i in range(6):
             eta_m[i] = eta[i] + noise_eta[k, i]
             nu_m[i] = nu[i] + noise_nu[k, i]
@@ -182,6 +222,9 @@ def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, eta_d_d
         for i in range(6):
             tau_out[k, i] = tau[i]
             tau_d[i] = tau[i] + dist[k, i]
+        if plant_kind < 0:
+            k += 1
+            break
         # ocean current: NED velocity -> body frame, nu_c = J^-1 (v_c, 0)
         if current_ned[k, 0] != 0.0 or current_ned[k, 1] != 0.0 or current_ned[k, 2] != 0.0:
             for i in range(3):
@@ -195,21 +238,7 @@ def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, eta_d_d
                 nu_c[i] = 0.0
         plant_step_into(plant_kind, model_p, T, substeps, eta, nu, tau_d, nu_c, eta_next, nu_next, p_work)
         k += 1
-        ok = True
-        for i in range(6):
-            if not (math.isfinite(eta_next[i]) and math.isfinite(nu_next[i])):
-                ok = False
-        if not ok:
-            status = 1
-        elif (abs(eta_next[0]) > POSITION_LIMIT or abs(eta_next[1]) > POSITION_LIMIT
-              or abs(eta_next[2]) > POSITION_LIMIT):
-            status = 2
-        else:
-            for i in range(6):
-                if abs(nu_next[i]) > VELOCITY_LIMIT:
-                    status = 2
-            if status == 0 and abs(math.cos(eta_next[4])) < PITCH_COS_LIMIT:
-                status = 3
+        status = state_status(eta_next, nu_next)
         for i in range(6):
             eta_out[k, i] = eta_next[i]
             nu_out[k, i] = nu_next[i]
@@ -218,36 +247,6 @@ def closed_loop_kernel(model_c, model_p, plant_kind, T, substeps, eta_d, eta_d_d
         if status != 0:
             break
     return k, status
-
-
-@dataclass(frozen=True)
-class ObserverSettings:
-    """The GESO of section V.
-
-    Parameters
-    ----------
-    order : int
-        m >= 1 (the paper: 4).
-    eigenvalues : float or sequence
-        Eigenvalues of A_e - L C_e, one value or m + 2 (the paper: real, |lambda| < 0.1).
-    last_row : {"integrator", "paper"}
-        Last block row of A_e (see :mod:`auvtrack.geso`).
-    clutch_q, clutch_eps : float
-        The clutch s(t) = sin^q(pi t / 2 eps) against peaking (the paper: 10, 6 s).
-    """
-
-    order: int = 4
-    eigenvalues: object = (0.04, 0.05, 0.06, 0.07, 0.08, 0.09)
-    last_row: str = "integrator"
-    clutch_q: float = 10.0
-    clutch_eps: float = 6.0
-
-    def design(self, T: float, model: str = "position") -> GESODesign:
-        if not (math.isfinite(self.clutch_q) and self.clutch_q > 0):
-            raise ConfigurationError(f"clutch_q = {self.clutch_q!r}; allowed: a finite number > 0")
-        if not (math.isfinite(self.clutch_eps) and self.clutch_eps >= 0):
-            raise ConfigurationError(f"clutch_eps = {self.clutch_eps!r} s; allowed: a finite number >= 0")
-        return design_geso(self.order, self.eigenvalues, T, self.last_row, model)
 
 
 @dataclass
@@ -308,15 +307,6 @@ class SimulationResult:
         }
 
 
-def _dof_limits(values, name) -> np.ndarray:
-    if values is None:
-        return np.full(6, np.inf)
-    arr = np.broadcast_to(np.asarray(values, dtype=float), (6,)).copy()
-    if np.any(~(arr > 0)) or np.any(np.isnan(arr)):
-        raise ConfigurationError(f"{name} = {np.asarray(values).tolist()}; allowed: numbers > 0 (inf for no limit)")
-    return arr
-
-
 def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", substeps: int = 10,
              law: str = "paper", prediction_iterations: int | None = None, prediction_substeps: int = 4,
              pd_eigenvalues=0.95, observer: ObserverSettings | None = None,
@@ -337,31 +327,14 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         The paper's discrete model (26)-(27), or eq. (1) with RK4 under ZOH.
     substeps : int
         RK4 sub-steps per sampling interval.
-    law : {"paper", "sampled"}
-        ``"paper"``: PD law (31) and the GESO on eta, eq. (40)-(41), as printed.
-        ``"sampled"``: the sampling-consistent variant of :mod:`auvtrack.sampled`
-        (PD on the ZOH double integrator, GESO on the measured velocity).
-    prediction_iterations : int, optional
-        With the sampled law: refine tau so that the controller's model, integrated
-        over one interval by RK4 (``prediction_substeps`` sub-steps), reaches the
-        commanded velocity (see :func:`auvtrack.sampled.refine_torque_into`).
-        Default: 3 for the sampled law, 0 for the paper's.
-    prediction_substeps : int
-        RK4 sub-steps of that prediction.
-    pd_eigenvalues
-        Error-dynamics eigenvalues, see :func:`~auvtrack.computed_torque.pd_gains`.
-    observer : ObserverSettings or None
-        The GESO; None for PD alone.
+    law, prediction_iterations, prediction_substeps, pd_eigenvalues, observer, disturbance_feedforward, tau_max
+        Controller settings, see :func:`~auvtrack.controller.build_controller`.
     disturbance : Disturbance or None
-        Input disturbance d(t) in the body frame [N, N m].
-    disturbance_feedforward : bool
-        Treat d as measurable and compensate it by eq. (37) (no observer).
+        Input disturbance d(t) in the body frame [N, N m], held over each interval.
     controller_vehicle : VehicleParameters or None
         The model the controller believes in (default: the plant's).
     tail : float
         Time [s] simulated after the reference ends, holding its final rest state.
-    tau_max : float or sequence of 6, optional
-        Actuator limits |tau_i| <= tau_max_i [N, N m].
     noise_eta, noise_nu : ndarray (N, 6), optional
         Measurement noise added to eta and nu at each step.
     current_ned : ndarray (N, 3), optional
@@ -380,20 +353,11 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         raise ConfigurationError(f"substeps = {substeps!r}; allowed: an integer >= 1")
     if not (math.isfinite(tail) and tail >= 0):
         raise ConfigurationError(f"tail = {tail!r} s; allowed: a finite number >= 0")
-    if observer is not None and disturbance_feedforward:
-        raise ConfigurationError("disturbance_feedforward (eq. (37)) and an observer exclude each other; choose one")
-    if law not in LAWS:
-        raise ConfigurationError(f"law {law!r} is unknown; allowed: {sorted(LAWS)}")
     T = float(reference.T)
-    K_P, K_D = pd_gains(pd_eigenvalues, T) if law == "paper" else sampled_gains(pd_eigenvalues, T)
-    model_name = "position" if law == "paper" else "velocity"
-    if prediction_iterations is None:
-        prediction_iterations = 0 if law == "paper" else 3
-    for name, value, low in (("prediction_iterations", prediction_iterations, 0),
-                             ("prediction_substeps", prediction_substeps, 1)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            raise ConfigurationError(f"{name} = {value!r}; allowed: an integer >= {low}")
-    design = observer.design(T, model_name) if observer is not None else None
+    ctrl, design = build_controller(T, law=law, pd_eigenvalues=pd_eigenvalues, observer=observer,
+                                    disturbance_feedforward=disturbance_feedforward, tau_max=tau_max,
+                                    prediction_iterations=prediction_iterations,
+                                    prediction_substeps=prediction_substeps)
 
     n_tail = int(round(tail / T))
     ref_eta = np.vstack([reference.eta, np.repeat(reference.eta[-1:], n_tail + 2, axis=0)])
@@ -414,46 +378,41 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
 
     noise_eta, noise_nu = grid(noise_eta, "noise_eta", 6), grid(noise_nu, "noise_nu", 6)
     current = grid(current_ned, "current_ned", 3)
-    tau_lim = _dof_limits(tau_max, "tau_max")
     eta_init = ref_eta[0].copy() if eta0 is None else np.asarray(eta0, dtype=float)
     nu_init = np.zeros(6) if nu0 is None else np.asarray(nu0, dtype=float)
+    for name, arr in (("eta0", eta_init), ("nu0", nu_init)):
+        if arr.shape != (6,) or not np.all(np.isfinite(arr)):
+            raise ConfigurationError(f"{name} must be 6 finite numbers, got {arr.tolist()}")
 
     model_p = model_arrays(vehicle)
     model_c = model_arrays(controller_vehicle) if controller_vehicle is not None else model_p
-    if design is not None:
-        A_s, B_s, L_s, q, eps = design.A_s, design.B_s, design.L_s, observer.clutch_q, observer.clutch_eps
-        q_index, q_scale = design.q_index, design.q_scale
-    else:
-        A_s, B_s, L_s, q, eps = np.zeros((3, 3)), np.zeros(3), np.zeros(3), 1.0, 0.0
-        q_index, q_scale = 0, 1.0
-
     eta_out = np.full((N + 1, 6), np.nan)
     nu_out = np.full((N + 1, 6), np.nan)
     tau_out = np.full((N, 6), np.nan)
     dhat_out = np.full((N, 6), np.nan)
     start = time.perf_counter()
-    steps, status = closed_loop_kernel(
-        model_c, model_p, PLANT_KINDS[plant], T, int(substeps), ref_eta, ref_dot, d, LAWS[law],
-        int(prediction_iterations), int(prediction_substeps), K_P, K_D,
-        design is not None, A_s, B_s, L_s, int(q_index), float(q_scale), float(q), float(eps),
-        bool(disturbance_feedforward),
-        noise_eta, noise_nu, tau_lim, current, eta_init, nu_init, eta_out, nu_out, tau_out, dhat_out)
+    steps, status = closed_loop_kernel(*ctrl, model_c, model_p, PLANT_KINDS[plant], int(substeps), ref_eta, ref_dot,
+                                       d, noise_eta, noise_nu, current, eta_init, nu_init,
+                                       np.zeros((ctrl.A_s.shape[0], 6)), True, 0.0, eta_out, nu_out, tau_out, dhat_out)
     wall = time.perf_counter() - start
     diverged = status != 0
     if diverged:
-        e = eta_out[steps]
-        v = nu_out[steps]
-        message = (f"diverged at t = {t[steps]:.3f} s (step {steps}): {STATUS_TEXT[status]}; "
-                   f"eta = {np.array2string(e, precision=4)}, nu = {np.array2string(v, precision=4)}")
+        # the last sound state, one step before the loop stopped
+        e, v = eta_out[steps - 1], nu_out[steps - 1]
+        message = (f"diverged at t = {t[steps]:.3f} s (step {steps}): {STATUS_TEXT[status]}; last sound state at "
+                   f"t = {t[steps - 1]:.3f} s: eta = {np.array2string(e, precision=4)}, "
+                   f"nu = {np.array2string(v, precision=4)}")
     else:
         message = STATUS_TEXT[0]
     s = slice(0, steps + 1)
     return SimulationResult(
         t=t[s], eta=eta_out[s], nu=nu_out[s], eta_d=ref_eta[s], eta_d_dot=ref_dot[s], eta_d_ddot=ref_ddot[s],
-        tau=tau_out[:steps], d=d[:steps], d_hat=dhat_out[:steps], T=T, plant=plant, K_P=K_P, K_D=K_D,
+        tau=tau_out[:steps], d=d[:steps], d_hat=dhat_out[:steps], T=T, plant=plant, K_P=ctrl.K_P, K_D=ctrl.K_D,
         observer=design, steps=int(steps), diverged=diverged, message=message, wall_seconds=wall,
-        settings={"law": law, "prediction_iterations": int(prediction_iterations),
-                  "prediction_substeps": int(prediction_substeps), "substeps": int(substeps), "pd_eigenvalues": repr(pd_eigenvalues),
+        settings={"law": law, "prediction_iterations": int(ctrl.pred_iters),
+                  "prediction_substeps": int(prediction_substeps) if ctrl.pred_iters else 0,
+                  "substeps": int(substeps), "pd_eigenvalues": repr(pd_eigenvalues),
                   "observer": repr(observer), "disturbance": repr(disturbance),
-                  "disturbance_feedforward": bool(disturbance_feedforward), "tail_s": tail},
+                  "disturbance_feedforward": bool(disturbance_feedforward), "tail_s": tail,
+                  "tau_max": ctrl.tau_max.tolist()},
     )
