@@ -57,8 +57,16 @@ class PaperSettings:
     vehicle: str = "paper-auv"
     plant: str = "euler"
     substeps: int = 10
+    law: str | None = None
     observer: ObserverSettings = ObserverSettings()
     tail: float = 30.0
+
+    @property
+    def control_law(self) -> str:
+        """The law used: as given, else the paper's on its own plant and the sampling-consistent one on RK4."""
+        if self.law is not None:
+            return self.law
+        return "paper" if self.plant == "euler" else "sampled"
 
 
 def run_study(settings: PaperSettings = PaperSettings()):
@@ -68,7 +76,7 @@ def run_study(settings: PaperSettings = PaperSettings()):
     reference = paper_reference(T=settings.T, w_max=settings.w_max)
     vehicle = load_vehicle(settings.vehicle)
     common = dict(plant=settings.plant, substeps=settings.substeps, pd_eigenvalues=settings.pd_eigenvalues,
-                  tail=settings.tail)
+                  tail=settings.tail, law=settings.control_law)
     runs = {
         "nominal": simulate(reference, vehicle, **common),
         "perturbed_pd": simulate(reference, vehicle, disturbance=paper_disturbance(), **common),
@@ -124,7 +132,7 @@ def report_markdown(metrics: dict, runs: dict[str, SimulationResult], figures: b
     lines = [
         "# auvtrack: the paper's simulation study (section VI)",
         "",
-        f"Plant: `{metrics['plant']}`. Vehicle: paper-auv (hydrodynamics built from its geometry; see the vehicle file).",
+        f"Plant: `{metrics['plant']}`, control law `{next(iter(runs.values())).settings['law']}`. Vehicle: paper-auv (hydrodynamics built from its geometry; see the vehicle file).",
         "",
         "## The paper's numbers beside ours",
         "",
@@ -168,6 +176,9 @@ def add_parser(sub) -> None:
     p.add_argument("--plant", choices=["euler", "rk4"], default="euler",
                    help="euler: the paper's discrete model (26)-(27); rk4: the continuous model under ZOH")
     p.add_argument("--substeps", type=int, default=10, help="RK4 sub-steps per sampling interval (default 10)")
+    p.add_argument("--law", choices=["paper", "sampled"], default=None,
+                   help="control law: the paper's (eq. (31), GESO on eta) or the sampling-consistent one "
+                        "(default: paper on the euler plant, sampled on rk4)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=run)
 
@@ -177,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.substeps < 1:
         raise ConfigurationError(f"--substeps {args.substeps}; allowed: an integer >= 1")
-    settings = PaperSettings(plant=args.plant, substeps=args.substeps)
+    settings = PaperSettings(plant=args.plant, substeps=args.substeps, law=args.law)
     start = time.perf_counter()
     reference, runs = run_study(settings)
     metrics = study_metrics(reference, runs, settings)
@@ -188,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
     write_json(out / "metrics.json", metrics)
     write_text(out / "report.md", report_markdown(metrics, runs, not args.no_figures))
     elapsed = time.perf_counter() - start
-    print(f"paper study, plant {settings.plant}: ψ_f = {metrics['psi_f_rad']:.4f} rad, "
+    print(f"paper study, plant {settings.plant}, law {settings.control_law}: ψ_f = {metrics['psi_f_rad']:.4f} rad, "
           f"t_f = {metrics['vertical_duration_s']:.2f} s, K_P = {metrics['K_P']:.3g}, K_D = {metrics['K_D']:.3g}")
     print(f"{'run':<16}{'max pos err [m]':>16}{'rms pos err [m]':>16}{'max yaw err [rad]':>19}{'steps':>8}  status")
     for name, res in runs.items():

@@ -1,0 +1,92 @@
+"""The paper's study (section VI): `auvtrack paper` end to end and the three runs."""
+
+import json
+
+import numpy as np
+import pytest
+
+from auvtrack.cli import main
+from auvtrack.disturbances import paper_disturbance
+from auvtrack.paper import FIGURES, PaperSettings, run_study
+from auvtrack.planning import paper_reference
+from auvtrack.simulation import simulate
+from auvtrack.controller import ObserverSettings
+from auvtrack.vehicle import load_vehicle
+
+RUN_KEYS = {"max_position_error_m", "rms_position_error_m", "max_orientation_error_rad", "max_abs_tau",
+            "steps", "simulation_seconds", "diverged"}
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    assert main(["paper", "--out", str(out)]) == 0
+    return out, json.loads((out / "metrics.json").read_text())
+
+
+def test_metrics_file_has_exactly_the_documented_keys(study):
+    _, m = study
+    assert set(m) == {"psi_f_rad", "vertical_duration_s", "K_P", "K_D", "plant", "runs"}
+    assert set(m["runs"]) == {"nominal", "perturbed_pd", "perturbed_geso"}
+    for run in m["runs"].values():
+        assert set(run) == RUN_KEYS
+        assert len(run["max_orientation_error_rad"]) == 3 and len(run["max_abs_tau"]) == 6
+
+
+def test_paper_numbers(study):
+    _, m = study
+    assert m["psi_f_rad"] == pytest.approx(0.9409, abs=1e-3)
+    assert m["vertical_duration_s"] == pytest.approx(93.75, abs=1e-9)
+    assert m["K_P"] == pytest.approx(0.25, rel=1e-12)
+    assert m["K_D"] == pytest.approx(1.0, rel=1e-12)
+    assert m["plant"] == "euler"
+
+
+def test_three_runs_on_the_discrete_plant(study):
+    _, m = study
+    nominal, pd, geso = (m["runs"][k] for k in ("nominal", "perturbed_pd", "perturbed_geso"))
+    assert not any(r["diverged"] for r in (nominal, pd, geso))
+    assert nominal["max_position_error_m"] < 1e-4          # the model is exact
+    # PD alone: tenths of a metre and tenths of a radian in yaw (NOTES.md)
+    assert 0.1 < pd["max_position_error_m"] < 1.0
+    assert 0.1 < pd["max_orientation_error_rad"][2] < 1.5
+    assert pd["max_position_error_m"] >= 100 * geso["max_position_error_m"]
+    assert pd["max_orientation_error_rad"][2] >= 100 * geso["max_orientation_error_rad"][2]
+    # control effort of the same order: overall, and the GESO never needs much more in any DOF
+    tau_pd, tau_geso = np.array(pd["max_abs_tau"]), np.array(geso["max_abs_tau"])
+    assert 1 / 3 < tau_geso.max() / tau_pd.max() < 3
+    assert np.all(tau_geso <= 3 * tau_pd + 1e-9), (tau_geso, tau_pd)
+    # the mission runs until the vehicle is at rest at the last way-point (Table I: 11th)
+    assert nominal["simulation_seconds"] > 554.5
+
+
+def test_vehicle_ends_at_rest_at_last_waypoint():
+    reference, runs = run_study(PaperSettings())
+    res = runs["nominal"]
+    np.testing.assert_allclose(res.eta[-1, :3], [360.0, 80.0, 40.0], atol=1e-6)
+    assert np.abs(res.nu[-1]).max() < 1e-6
+
+
+def test_figures_and_report_are_written(study):
+    out, _ = study
+    for name in FIGURES:
+        data = (out / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, name
+    report = (out / "report.md").read_text()
+    assert "0.9409" in report and "perturbed_geso" in report
+    assert not list(out.glob(".*part*"))  # no temporary files left
+
+
+def test_divergence_is_reported_not_hidden(tmp_path, capsys):
+    # the paper's fast observer on the continuous plant: the loop blows up within seconds
+    res = simulate(paper_reference(), load_vehicle("paper-auv"), plant="rk4", law="paper",
+                   observer=ObserverSettings(eigenvalues=0.05), disturbance=paper_disturbance())
+    assert res.diverged
+    assert res.message.startswith("diverged at t = ")
+    assert res.t[-1] < 30.0
+    assert np.all(np.isfinite(res.eta[:-1]))  # recorded up to the last sound state, no NaN flood
+    assert res.metrics()["diverged"] is True
+    code = main(["paper", "--out", str(tmp_path), "--plant", "rk4", "--law", "paper", "--no-figures"])
+    assert code == 1
+    assert "diverged at t =" in (tmp_path / "report.md").read_text()
+    assert json.loads((tmp_path / "metrics.json").read_text())["runs"]["perturbed_geso"]["diverged"] is True
