@@ -21,6 +21,8 @@ COMMAND_MODULES = [
     "auvtrack.paper",
     "auvtrack.planning.cli_path",
     "auvtrack.stability",
+    "auvtrack.robustness",
+    "auvtrack.montecarlo",
     "auvtrack.vehicle_cli",
 ]
 

@@ -52,6 +52,7 @@ from .geso import GESODesign
 from .geso import clutch, observer_update_into
 from .kinematics import J_inv_times_into, J_times_into
 from .plants import PLANT_KINDS, WORK_ROWS, plant_step_into
+from .realism import realize
 from .sampled import refine_torque_into, sampled_law_into
 from .vehicle import VehicleParameters
 
@@ -313,7 +314,7 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
              disturbance: Disturbance | None = None, disturbance_feedforward: bool = False,
              controller_vehicle: VehicleParameters | None = None, tail: float = 30.0,
              tau_max=None, noise_eta: np.ndarray | None = None, noise_nu: np.ndarray | None = None,
-             current_ned: np.ndarray | None = None, eta0=None, nu0=None) -> SimulationResult:
+             current_ned: np.ndarray | None = None, eta0=None, nu0=None, realism=None) -> SimulationResult:
     """Simulate the closed loop along a reference trajectory.
 
     Parameters
@@ -341,6 +342,9 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         Ocean current velocity in NED [m/s] at each step.
     eta0, nu0 : array_like, optional
         Initial state (default: the reference's first sample, at rest).
+    realism : Realism, optional
+        Model uncertainty, noise, saturation and current drawn from its seed
+        (:mod:`auvtrack.realism`); explicit arguments above take precedence.
 
     Returns
     -------
@@ -354,17 +358,24 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     if not (math.isfinite(tail) and tail >= 0):
         raise ConfigurationError(f"tail = {tail!r} s; allowed: a finite number >= 0")
     T = float(reference.T)
+    n_tail = int(round(tail / T))
+    N = len(reference.eta) - 1 + n_tail            # control steps
+    if realism is not None:
+        drawn = realize(realism, vehicle, N, T)
+        controller_vehicle = controller_vehicle if controller_vehicle is not None else drawn.get("controller_vehicle")
+        noise_eta = noise_eta if noise_eta is not None else drawn.get("noise_eta")
+        noise_nu = noise_nu if noise_nu is not None else drawn.get("noise_nu")
+        current_ned = current_ned if current_ned is not None else drawn.get("current_ned")
+        tau_max = tau_max if tau_max is not None else drawn.get("tau_max")
     ctrl, design = build_controller(T, law=law, pd_eigenvalues=pd_eigenvalues, observer=observer,
                                     disturbance_feedforward=disturbance_feedforward, tau_max=tau_max,
                                     prediction_iterations=prediction_iterations,
                                     prediction_substeps=prediction_substeps)
 
-    n_tail = int(round(tail / T))
     ref_eta = np.vstack([reference.eta, np.repeat(reference.eta[-1:], n_tail + 2, axis=0)])
     zeros = np.zeros((n_tail + 2, 6))
     ref_dot = np.vstack([reference.eta_dot, zeros])
     ref_ddot = np.vstack([reference.eta_ddot, zeros])
-    N = len(reference.eta) - 1 + n_tail            # control steps
     t = np.arange(N + 1) * T + float(reference.t[0])
     d = sample(disturbance, t[:-1])
 
@@ -414,5 +425,5 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
                   "substeps": int(substeps), "pd_eigenvalues": repr(pd_eigenvalues),
                   "observer": repr(observer), "disturbance": repr(disturbance),
                   "disturbance_feedforward": bool(disturbance_feedforward), "tail_s": tail,
-                  "tau_max": ctrl.tau_max.tolist()},
+                  "tau_max": ctrl.tau_max.tolist(), "realism": repr(realism)},
     )

@@ -93,7 +93,7 @@ def plant_matrices(plant: str, channel: ChannelPlant, T: float, prediction: bool
 
 def closed_loop_matrix(T: float, pd_eigenvalues, order: int | None, observer_eigenvalues, *,
                        plant: str = "euler", law: str = "paper", channel: ChannelPlant = ChannelPlant("double integrator"),
-                       prediction: bool = False, last_row: str = "integrator") -> np.ndarray:
+                       prediction: bool = False, last_row: str = "integrator", mass_factor: float = 1.0) -> np.ndarray:
     """The linear closed loop of one channel: state (x, v, observer states).
 
     Parameters
@@ -112,12 +112,16 @@ def closed_loop_matrix(T: float, pd_eigenvalues, order: int | None, observer_eig
         Damping and stiffness of the channel (used by the ZOH plant).
     prediction : bool
         The one-interval prediction of the sampled law (ZOH plant only).
+    mass_factor : float
+        The controller's inertia over the plant's (model uncertainty): the realised
+        acceleration is mass_factor * gamma, a gain error the observer must absorb.
     """
     if plant not in ("euler", "zoh"):
         raise ConfigurationError(f"plant {plant!r}; allowed: 'euler', 'zoh'")
     if law not in ("paper", "sampled"):
         raise ConfigurationError(f"law {law!r}; allowed: 'paper', 'sampled'")
     P, G = plant_matrices(plant, channel, T, prediction)
+    G = mass_factor * G
     if law == "paper":
         K_P, K_D = pd_gains(pd_eigenvalues, T)
         # gamma_bar = -K_P x - K_D / T (eta(k+1)_predicted - eta) = -K_P x - K_D v
@@ -179,6 +183,8 @@ def add_parser(sub) -> None:
     p.add_argument("--plant", choices=["euler", "zoh"], default="zoh", help="euler: eq. (26)-(27); zoh: continuous channel under ZOH")
     p.add_argument("--law", choices=["paper", "sampled"], default="paper", help="the paper's design or the sampling-consistent one")
     p.add_argument("--prediction", action="store_true", help="one-interval prediction of the torque (sampled law)")
+    p.add_argument("--mass-factor", type=float, default=1.0,
+                   help="controller inertia / plant inertia (model uncertainty), default 1")
     p.add_argument("--vehicle", default="paper-auv", help="vehicle whose damping and restoring set the channels (default paper-auv)")
     p.add_argument("--plot", type=Path, default=None, help="write the plot here (PNG)")
     p.set_defaults(func=run)
@@ -192,11 +198,13 @@ def run(args: argparse.Namespace) -> int:
     if args.order < 1:
         raise ConfigurationError(f"--order {args.order}; allowed: an integer >= 1")
     channels = channel_plants(load_vehicle(args.vehicle)) if args.plant == "zoh" else [ChannelPlant("double integrator")]
-    kw = dict(plant=args.plant, law=args.law, prediction=args.prediction)
+    if not (np.isfinite(args.mass_factor) and args.mass_factor > 0):
+        raise ConfigurationError(f"--mass-factor {args.mass_factor}; allowed: a number > 0")
+    kw = dict(plant=args.plant, law=args.law, prediction=args.prediction, mass_factor=args.mass_factor)
     rho = sweep(args.T, args.pd, args.order, args.observer, channels, **kw)
     pd_only = [spectral_radius(closed_loop_matrix(args.T, args.pd, None, None, channel=c, **kw)) for c in channels]
     print(f"closed-loop spectral radius: plant {args.plant}, law {args.law}, T = {args.T} s, PD eigenvalue {args.pd}, "
-          f"GESO m = {args.order}{', prediction' if args.prediction else ''}")
+          f"GESO m = {args.order}{', prediction' if args.prediction else ''}, mass factor {args.mass_factor:g}")
     head = "observer λ " + "".join(f"{c.name:>14}" for c in channels) + "   stable"
     print(head)
     print("PD only    " + "".join(f"{r:>14.4f}" for r in pd_only) + f"   {'yes' if max(pd_only) < 1 else 'NO'}")
