@@ -90,3 +90,14 @@ def test_divergence_is_reported_not_hidden(tmp_path, capsys):
     assert code == 1
     assert "diverged at t =" in (tmp_path / "report.md").read_text()
     assert json.loads((tmp_path / "metrics.json").read_text())["runs"]["perturbed_geso"]["diverged"] is True
+
+
+def test_continuous_plant_uses_safe_defaults(tmp_path):
+    # issue: on RK4 no divergence, GESO max position error >= 10x and yaw error >= 100x smaller than PD
+    assert main(["paper", "--out", str(tmp_path), "--plant", "rk4", "--no-figures"]) == 0
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["plant"] == "rk4"
+    pd, geso = m["runs"]["perturbed_pd"], m["runs"]["perturbed_geso"]
+    assert not any(r["diverged"] for r in m["runs"].values())
+    assert pd["max_position_error_m"] >= 10 * geso["max_position_error_m"]
+    assert pd["max_orientation_error_rad"][2] >= 100 * geso["max_orientation_error_rad"][2]

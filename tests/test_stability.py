@@ -72,3 +72,15 @@ def test_nonlinear_runs_confirm_the_linear_analysis(paper_auv, law, eig, predict
                    prediction_iterations=prediction, observer=ObserverSettings(eigenvalues=eig),
                    disturbance=paper_disturbance(), tail=0.0)
     assert res.diverged == unstable, res.message
+
+
+@pytest.mark.parametrize("eig, unstable", [(0.3, True), (0.6, False)])
+def test_mass_mismatch_analysis_confirmed_by_nonlinear_runs(paper_auv, eig, unstable):
+    # the controller believes the vehicle 10 % heavier: the paper's observer needs slow eigenvalues
+    from auvtrack.realism import ModelUncertainty, Realism
+
+    rho = spectral_radius(closed_loop_matrix(T, 0.95, 4, eig, plant="euler", mass_factor=1.1))
+    assert (rho > 1.0) == unstable
+    res = simulate(smooth_reference(duration=300.0), paper_auv, observer=ObserverSettings(eigenvalues=eig),
+                   disturbance=paper_disturbance(), realism=Realism(uncertainty=ModelUncertainty(1.1)), tail=0.0)
+    assert res.diverged == unstable, res.message

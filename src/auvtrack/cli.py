@@ -23,6 +23,7 @@ COMMAND_MODULES = [
     "auvtrack.stability",
     "auvtrack.robustness",
     "auvtrack.montecarlo",
+    "auvtrack.results_cli",
     "auvtrack.vehicle_cli",
 ]
 

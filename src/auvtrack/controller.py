@@ -22,6 +22,7 @@ Per step k:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -69,7 +70,14 @@ class ObserverSettings:
         eig = self.eigenvalues
         if eig is None:
             eig = np.linspace(0.04, 0.09, self.order + (2 if model == "position" else 1))
-        return design_geso(self.order, eig, T, self.last_row, model)
+        key = tuple(np.atleast_1d(np.asarray(eig, dtype=complex)).tolist())
+        return _cached_design(self.order, key, float(T), self.last_row, model)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_design(order, eigenvalues: tuple, T: float, last_row: str, model: str) -> GESODesign:
+    """Observer designs are pure functions of their settings: place each once per process."""
+    return design_geso(order, list(eigenvalues), T, last_row, model)
 
 
 class ControllerArrays(NamedTuple):

@@ -245,13 +245,17 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: st
                 import multiprocessing
 
                 engine = f"local processes x{n_workers}"
-                with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("fork")) as pool, \
-                        _progress(n_runs, progress) as bar:
-                    futures = [pool.submit(run_chunk, spec, seed, c) for c in _chunks(n_runs, n_workers)]
-                    for fut in as_completed(futures):
-                        part = fut.result()
-                        results.extend(part)
-                        bar.update(len(part))
+                with _progress(n_runs, progress) as bar:
+                    # run 0 here first: it loads the compiled kernels, which the forked workers then share
+                    results.append(run_one(spec, seed, 0))
+                    bar.update(1)
+                    with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("fork")) as pool:
+                        chunks = [[i + 1 for i in c] for c in _chunks(n_runs - 1, n_workers)]
+                        futures = [pool.submit(run_chunk, spec, seed, c) for c in chunks]
+                        for fut in as_completed(futures):
+                            part = fut.result()
+                            results.extend(part)
+                            bar.update(len(part))
     except BaseException:
         if out is not None and results:
             write_json(out, aggregate(spec, seed, n_runs, results, time.perf_counter() - start, engine, False))

@@ -64,7 +64,7 @@ from __future__ import annotations
 
 import json
 import math
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -281,7 +281,7 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None):
     title = f"auvtrack closed-loop run: plant {plant}, T = {float(result.T):g} s"
     if scenario is not None and isinstance(scenario.get("name", None), str):
         title += f", scenario {scenario['name']}"
-    now = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    now = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     attrs = {
         "Conventions": "CF-1.10",
         "title": title,
@@ -402,6 +402,12 @@ def from_dataset(ds, source: str = "dataset") -> SimulationResult:
     if int(fmt) > FORMAT_VERSION:
         raise ResultsFileError(f"{source}: results format {int(fmt)} is newer than this auvtrack "
                                f"({__version__}) reads (format <= {FORMAT_VERSION})")
+    labels = [str(x) for x in np.asarray(ds["dof"].values).tolist()]
+    if labels != list(DOF):
+        raise ResultsFileError(f"{source}: coordinate 'dof' is {labels}, expected {list(DOF)}")
+    if ds["time"].dims != ("time",) or ds["time"].size < 1:
+        raise ResultsFileError(f"{source}: variable 'time' has dimensions {ds['time'].dims} and size "
+                               f"{ds['time'].size}, expected ('time',) with at least one sample")
     t = np.asarray(ds["time"].values, dtype=float)
     n = t.size - 1
     expected = {"time": (n + 1, 6), "step": (n, 6)}

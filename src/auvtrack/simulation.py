@@ -425,5 +425,5 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
                   "substeps": int(substeps), "pd_eigenvalues": repr(pd_eigenvalues),
                   "observer": repr(observer), "disturbance": repr(disturbance),
                   "disturbance_feedforward": bool(disturbance_feedforward), "tail_s": tail,
-                  "tau_max": ctrl.tau_max.tolist(), "realism": repr(realism)},
+                  "tau_max": ctrl.tau_max.tolist(), "realism": str(realism) if realism is not None else "none"},
     )
