@@ -15,12 +15,12 @@ peak heave speed w_max therefore fixes the duration T = 15|h|/(8 w_max)
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from auvtrack.errors import PlanningError
+from auvtrack.planning._checks import finite_array as _finite_array, finite_float as _finite_float
 
 __all__ = ["RestToRestQuintic", "vertical_duration"]
 
@@ -179,21 +179,3 @@ class RestToRestQuintic:
         return out
 
 
-def _finite_float(value: object, name: str) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise PlanningError(f"{name} must be a finite number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise PlanningError(f"{name} must be a finite number, got {value!r}")
-    return x
-
-
-def _finite_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise PlanningError(f"{name} must be numeric, got {value!r}") from None
-    if not np.all(np.isfinite(arr)):
-        raise PlanningError(f"{name} must be finite, got {value!r}")
-    return arr

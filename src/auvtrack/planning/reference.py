@@ -44,6 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from auvtrack.errors import PlanningError
+from auvtrack.planning._checks import finite_float as _finite, positive_float as _positive
 from auvtrack.planning.online import plan_path
 from auvtrack.planning.path import QuinticPath
 from auvtrack.planning.quintic import RestToRestQuintic, vertical_duration
@@ -811,23 +812,6 @@ def paper_reference(T: float = 0.1, **kwargs) -> Reference:
 # ---------------------------------------------------------------------------------------------
 # validation
 # ---------------------------------------------------------------------------------------------
-
-
-def _finite(value: object, name: str) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise PlanningError(f"{name} must be a finite number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise PlanningError(f"{name} must be a finite number, got {value!r}")
-    return x
-
-
-def _positive(value: object, name: str) -> float:
-    x = _finite(value, name)
-    if x <= 0.0:
-        raise PlanningError(f"{name} must be > 0, got {value!r}")
-    return x
 
 
 def _checked_mission(waypoints: ArrayLike, speeds: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -73,6 +73,7 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from auvtrack.errors import PlanningError
+from auvtrack.planning._checks import finite_float as _finite, positive_float as _positive
 from auvtrack.planning.path import QuinticPath
 
 __all__ = [
@@ -1306,23 +1307,6 @@ def time_path(
 # ---------------------------------------------------------------------------------------------
 # validation helpers
 # ---------------------------------------------------------------------------------------------
-
-
-def _finite(value: object, name: str) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise PlanningError(f"{name} must be a finite number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise PlanningError(f"{name} must be a finite number, got {value!r}")
-    return x
-
-
-def _positive(value: object, name: str) -> float:
-    x = _finite(value, name)
-    if x <= 0.0:
-        raise PlanningError(f"{name} must be > 0, got {value!r}")
-    return x
 
 
 def _checked_order(order: object) -> int:
