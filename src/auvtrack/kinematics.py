@@ -104,6 +104,8 @@ def J_inv_times_into(eta, v, out):
 @njit(cache=True, error_model="numpy", inline="always")
 def wrap_angle(a):
     """Wrap an angle [rad] to (-pi, pi]."""
+    if -math.pi < a <= math.pi:
+        return a  # the common case, without a division
     w = (a + math.pi) % (2.0 * math.pi) - math.pi
     if w <= -math.pi:
         w += 2.0 * math.pi

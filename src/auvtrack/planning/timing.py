@@ -288,6 +288,7 @@ class ArcLength:
         self.s_table = np.concatenate([[0.0], np.cumsum(pieces)])
         self._r_table = np.concatenate([np.cumsum(pieces[::-1])[::-1], [0.0]])
         self.length = float(self.s_table[-1])
+        self._scalar_buf = np.zeros(3)
         for arr in (self.theta_table, self.s_table, self._r_table):
             arr.setflags(write=False)
 
@@ -341,6 +342,15 @@ class ArcLength:
         """
         s_arr = self._checked_s(s, "s")
         return self.theta_from_ends(s_arr, self.length - s_arr)
+
+    def theta_scalar(self, s: float) -> float:
+        """Θ(s) for one arc length [m], clipped to [0, length]: the unchecked fast path of :meth:`theta`."""
+        s = min(max(float(s), 0.0), self.length)
+        buf = self._scalar_buf
+        buf[0], buf[1] = s, self.length - s
+        _theta_of_s(buf[:1], buf[1:2], self._coeffs, self._breaks, self.theta_table, self._seg, self._sl, self._sr,
+                    self.s_table, self._r_table, _GL_X, _GL_W, buf[2:3])
+        return min(max(float(buf[2]), self.path.theta_start), self.path.theta_end)
 
     def theta_from_ends(self, s: ArrayLike, remaining: ArrayLike) -> NDArray[np.float64]:
         """Θ at the point with arc length ``s`` from the start and ``remaining`` to the end.

@@ -1,0 +1,104 @@
+"""The embeddable controller: online reference, way-points during the mission, same step as the simulator."""
+
+import numpy as np
+import pytest
+from conftest import ArrayReference
+
+from auvtrack.errors import ConfigurationError, PlanningError
+from auvtrack.planning import plan_path
+from auvtrack.plants import EulerPlant
+from auvtrack.realtime import RealtimeController
+from auvtrack.simulation import simulate
+
+WAYPOINTS = [(40.0, 60.0, 20.0), (80.0, 80.0, 20.0), (120.0, 60.0, 20.0), (160.0, 80.0, 25.0)]
+START = (0.0, 0.0, 20.0)
+
+
+def fly(vehicle, arrivals, steps, **kw):
+    """Closed loop with the Euler plant; arrivals: list of (time, way-point)."""
+    ctl = RealtimeController(vehicle, start=START, T=0.1, **kw)
+    plant = EulerPlant(vehicle, 0.1)
+    eta, nu = np.array([*START, 0, 0, 0.0]), np.zeros(6)
+    pending = list(arrivals)
+    log = {"eta": [], "ref": [], "ref_rows": [], "rate_rows": [], "tau": []}
+    for k in range(steps):
+        t = k * 0.1
+        while pending and t >= pending[0][0] - 1e-9:
+            ctl.add_waypoint(pending.pop(0)[1])
+        etas, rates = ctl.reference.window()
+        log["ref_rows"].append(etas[0])
+        log["rate_rows"].append(rates[0])
+        tau = ctl.step(t, eta, nu)
+        log["eta"].append(eta)
+        log["ref"].append(ctl.last_reference[0])
+        log["tau"].append(tau)
+        eta, nu = plant.step(eta, nu, tau)
+    return ctl, {k: np.array(v) for k, v in log.items()}, eta, nu
+
+
+def test_all_waypoints_known_at_start_follow_the_batch_path(paper_auv):
+    ctl, log, eta, nu = fly(paper_auv, [(0.0, w) for w in WAYPOINTS], 3000)
+    path = plan_path(np.array([START, *WAYPOINTS]))
+    # the reference lies on the planner's path: compare with a dense sampling of it
+    dense = path.evaluate(np.linspace(0, path.theta_end, 200_001))
+    dist = np.array([np.min(np.linalg.norm(dense - p, axis=1)) for p in log["ref"][::50, :3]])
+    assert dist.max() < 5e-3
+    # it passes every way-point and stops at the last one, at rest
+    for w in WAYPOINTS:
+        assert np.min(np.linalg.norm(log["ref"][:, :3] - w, axis=1)) < 0.06
+    np.testing.assert_allclose(eta[:3], WAYPOINTS[-1], atol=1e-6)
+    assert np.abs(nu).max() < 1e-6 and ctl.reference.at_rest
+    # exact model: the tracking error is round-off
+    assert np.abs(log["eta"][:, :3] - log["ref"][:, :3]).max() < 1e-5
+    # it starts at the vehicle's heading and turns on the spot, at most at the turn rate (0.1 rad/s)
+    assert log["ref"][0, 5] == 0.0
+    assert np.abs(np.diff(log["ref"][:, 5])).max() <= 0.1 * 0.1 * 1.01
+    assert np.abs(log["eta"][:, 5] - log["ref"][:, 5]).max() < 1e-4
+
+
+def test_waypoints_arriving_while_moving_extend_the_path_without_a_jump(paper_auv):
+    arrivals = [(2.0, WAYPOINTS[0]), (30.0, WAYPOINTS[1]), (75.0, WAYPOINTS[2]), (140.0, WAYPOINTS[3])]
+    ctl, log, eta, _ = fly(paper_auv, arrivals, 3000)
+    ref = log["ref"][:, :3]
+    v = np.diff(ref, axis=0) / 0.1
+    a = np.diff(ref, 2, axis=0) / 0.01
+    assert np.linalg.norm(v, axis=1).max() < 1.01           # never faster than the way-point speed
+    assert np.linalg.norm(a, axis=1).max() < 0.3            # smooth: a 1 cm jump would read 1 m/s^2
+    np.testing.assert_allclose(eta[:3], WAYPOINTS[-1], atol=1e-6)
+    assert np.abs(log["eta"][:, :3] - ref).max() < 1e-5
+
+
+def test_stops_at_the_last_waypoint_then_resumes(paper_auv):
+    arrivals = [(0.0, WAYPOINTS[0]), (150.0, WAYPOINTS[1])]
+    ctl, log, eta, nu = fly(paper_auv, arrivals, 2500)
+    k_stop = 1400  # about 140 s: stopped at way-point 1, before way-point 2 arrives
+    np.testing.assert_allclose(log["ref"][k_stop, :3], WAYPOINTS[0], atol=1e-9)
+    np.testing.assert_allclose(log["ref"][k_stop - 10, :3], WAYPOINTS[0], atol=1e-9)
+    np.testing.assert_allclose(eta[:3], WAYPOINTS[1], atol=1e-6)
+
+
+def test_realtime_step_equals_the_simulator(paper_auv):
+    # the same compiled step: feeding the simulator the reference the online generator produced
+    # gives the same torques
+    ctl, log, _, _ = fly(paper_auv, [(0.0, w) for w in WAYPOINTS[:2]], 1200)
+    rows, rates = log["ref_rows"], log["rate_rows"]
+    ref = ArrayReference(0.1, np.arange(len(rows)) * 0.1, rows, rates, np.zeros_like(rates))
+    from auvtrack.controller import ObserverSettings
+
+    res = simulate(ref, paper_auv, observer=ObserverSettings(), tail=0.0)
+    np.testing.assert_allclose(res.tau[:-2], log["tau"][:len(res.tau) - 2], rtol=1e-9, atol=1e-9)
+
+
+def test_bad_input(paper_auv):
+    ctl = RealtimeController(paper_auv, start=START)
+    with pytest.raises(PlanningError, match="only in depth"):
+        ctl.add_waypoint((0.0, 0.0, 30.0))
+    with pytest.raises(PlanningError, match="speed of way-point 1"):
+        ctl.add_waypoint((10.0, 0.0, 20.0), speed=-1.0)
+    with pytest.raises(PlanningError, match="finite"):
+        ctl.add_waypoint((np.nan, 0.0, 20.0))
+    with pytest.raises(ConfigurationError, match="6 finite numbers"):
+        ctl.step(0.0, [0, 0, 0], np.zeros(6))
+    ctl.step(0.0, [*START, 0, 0, 0], np.zeros(6))
+    with pytest.raises(ConfigurationError, match="runs at T = 0.1 s"):
+        ctl.step(0.35, [*START, 0, 0, 0], np.zeros(6))
