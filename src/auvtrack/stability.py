@@ -222,7 +222,7 @@ def run(args: argparse.Namespace) -> int:
         for j, c in enumerate(channels):
             ax.semilogy(args.observer, rho[:, j], marker="o", ms=3, label=c.name)
         ax.axhline(1.0, color="black", ls="--", lw=1, label="stability limit ρ = 1")
-        ax.set_xlabel("observer eigenvalue λ (all m + 2 equal)")
+        ax.set_xlabel("observer eigenvalue λ (all observer eigenvalues equal)")
         ax.set_ylabel("spectral radius ρ of the closed loop")
         ax.set_title(f"{args.law} law on the {args.plant} plant, T = {args.T} s, PD λ = {args.pd}, m = {args.order}")
         ax.grid(alpha=0.3, which="both")
