@@ -121,7 +121,7 @@ def test_diverged_run_round_trips_with_flag_message_and_nan(tmp_path, diverged_r
     loaded = R.load_result(path)
     assert_same_result(diverged_run, loaded)
     assert loaded.diverged is True
-    assert loaded.message.startswith("diverged at t = 7.500 s")
+    assert loaded.message == diverged_run.message and loaded.message.startswith("diverged at t = ")
     assert np.array_equal(np.isnan(loaded.eta), np.isnan(diverged_run.eta))
     assert np.isnan(loaded.eta[-1]).all() and np.isfinite(loaded.eta[:-1]).all()
     assert loaded.steps == diverged_run.steps == len(loaded.tau)
@@ -437,7 +437,7 @@ def test_plot_command_through_own_parser_and_default_folder(tmp_path, capsys, di
     out = tmp_path / "div_figures"
     assert all(is_png(out / name) for name in results_cli.PLOT_FIGURES)
     text = capsys.readouterr().out
-    assert "diverged at t = 7.500 s" in text and "no scenario way-points" in text
+    assert diverged_run.message.split(" (step")[0] in text and "no scenario way-points" in text
     assert table_row(text, "diverged") == ["yes"]
 
 

@@ -24,11 +24,13 @@ COMMAND_MODULES = [
     "auvtrack.robustness",
     "auvtrack.montecarlo",
     "auvtrack.results_cli",
+    "auvtrack.scenario_cli",
     "auvtrack.vehicle_cli",
 ]
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser with every command of :data:`COMMAND_MODULES`."""
     parser = argparse.ArgumentParser(
         prog="auvtrack",
         description="Discrete-time AUV trajectory tracking: online quintic planning, computed torque, GESO.",
@@ -44,6 +46,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``auvtrack`` with ``argv`` (default: the process's arguments); returns the exit status.
+
+    0 on success, 1 when a study reports a diverged run, 2 for bad input (one line on stderr).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

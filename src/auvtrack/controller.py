@@ -63,6 +63,13 @@ class ObserverSettings:
     clutch_eps: float = 6.0
 
     def design(self, T: float, model: str = "position") -> GESODesign:
+        """Place this observer for sampling time T [s] on the ``"position"`` (eq. (40)) or ``"velocity"`` model.
+
+        Raises
+        ------
+        ConfigurationError, ObserverDesignError
+            For clutch settings or eigenvalues out of range.
+        """
         if not (math.isfinite(self.clutch_q) and self.clutch_q > 0):
             raise ConfigurationError(f"clutch_q = {self.clutch_q!r}; allowed: a finite number > 0")
         if not (math.isfinite(self.clutch_eps) and self.clutch_eps >= 0):
@@ -81,7 +88,9 @@ def _cached_design(order, eigenvalues: tuple, T: float, last_row: str, model: st
 
 
 class ControllerArrays(NamedTuple):
-    """Everything :func:`control_step_into` needs, validated and packed (arrays only: fastest in numba).
+    """Everything the compiled control step needs, validated and packed (arrays only: fastest in numba).
+
+    The step itself is assembled in :func:`auvtrack.simulation.closed_loop_kernel`.
 
     ``params`` holds the scalars, indexed by the ``P_*`` constants of this module.
     """
@@ -96,18 +105,22 @@ class ControllerArrays(NamedTuple):
 
     @property
     def T(self) -> float:
+        """Sampling time [s]."""
         return float(self.params[P_T])
 
     @property
     def law(self) -> int:
+        """Control law code: 0 the paper's, 1 the sampling-consistent one."""
         return int(self.params[P_LAW])
 
     @property
     def pred_iters(self) -> int:
+        """Iterations of the one-interval torque refinement (0: none)."""
         return int(self.params[P_PRED_ITERS])
 
     @property
     def observer_on(self) -> bool:
+        """Whether the GESO runs."""
         return bool(self.params[P_OBSERVER])
 
 

@@ -9,7 +9,7 @@ the maths.
 References
 ----------
 T. I. Fossen, *Handbook of Marine Craft Hydrodynamics and Motion Control*,
-Wiley, 2011: eq. (3.56)/(6.43) (C from M), (4.36) (g), (6.60) (D).
+Wiley, 2011: eq. (3.56)/(6.43) (C from M), (4.6) (g), (6.60) (D).
 """
 
 from __future__ import annotations
@@ -38,6 +38,8 @@ __all__ = [
 class ModelArrays(NamedTuple):
     """The numbers of paper eq. (1) in the form the compiled kernels take.
 
+    M_RB, M_A, M, M_inv are 6x6 [kg, kg m, kg m^2 and inverse]; d_linear [N s/m,
+    N m s/rad] and d_quadratic [N s^2/m^2, N m s^2/rad^2] the diagonals of D(nu);
     ``restoring`` is (W, B, x_g, y_g, z_g, x_b, y_b, z_b) in N and m.
     """
 
@@ -200,7 +202,7 @@ class VehicleModel:
     def coriolis(self, nu, nu_c=None) -> np.ndarray:
         """C(nu) = C_RB(nu) + C_A(nu_r) as a matrix (Fossen 2011, eq. (3.56)).
 
-        For nu_c = 0 it is skew-symmetric; C(nu) nu equals :func:`coriolis_times_into`.
+        For nu_c = 0 it is skew-symmetric; C(nu) nu equals :func:`coriolis_add_into`.
         """
         nu = self._vec(nu, "nu")
         nu_r = nu - (np.zeros(6) if nu_c is None else self._vec(nu_c, "nu_c"))

@@ -149,6 +149,8 @@ class GESODesign:
         Sampling time [s].
     last_row : str
         ``"integrator"`` or ``"paper"``.
+    model : str
+        ``"position"`` (eq. (40), measured eta) or ``"velocity"`` (measured v = J(eta) nu).
     eigenvalues : ndarray
         The m + 2 eigenvalues of A_e - L C_e.
     A_s, B_s, L_s : ndarray

@@ -9,12 +9,18 @@ terminal, and are aggregated into one JSON file (every run's metrics, the
 percentiles of each metric, the divergence counts) and a plot of their
 distributions.  If the study is interrupted or a worker fails, the runs already
 finished are written (``"complete": false``) before the error is raised.
+
+The scenario is the paper's perturbed mission, or any scenario file
+(``auvtrack montecarlo SCENARIO.toml``, :meth:`StudySpec.from_scenario`): then
+its mission, vehicle, plant, controller and disturbances are used, and its
+``[montecarlo]`` table gives the distributions, the number of runs and the seed.
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
+import json
 import math
 import os
 import sys
@@ -31,7 +37,8 @@ from .errors import ConfigurationError, SimulationError
 from .io import write_json
 from .realism import MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation
 
-__all__ = ["Distributions", "StudySpec", "run_one", "run_chunk", "run_montecarlo", "aggregate", "add_parser", "run"]
+__all__ = ["Distributions", "StudySpec", "run_one", "run_chunk", "run_montecarlo", "aggregate", "plot_distributions",
+           "add_parser", "run"]
 
 PERCENTILES = (5, 25, 50, 75, 95)
 METRICS = ("max_position_error_m", "rms_position_error_m", "max_yaw_error_rad", "max_abs_tau", "rms_tau")
@@ -91,7 +98,20 @@ class Distributions:
 
 @dataclass(frozen=True)
 class StudySpec:
-    """The scenario every run starts from: by default the paper's perturbed mission."""
+    """The scenario every run starts from: by default the paper's perturbed mission.
+
+    Parameters
+    ----------
+    plant, law, vehicle, observer_eigenvalues, disturbance
+        The paper's mission on this plant, with this law, vehicle, observer
+        eigenvalues (None: the paper's) and with or without the paper's disturbance.
+    distributions : Distributions
+        What varies from run to run.
+    scenario : dict or None
+        A validated scenario (:meth:`auvtrack.scenario.Scenario.to_dict`).  If given,
+        it defines the mission, vehicle, plant, controller and disturbances of every
+        run, and the fields above only describe it (:meth:`from_scenario` fills them).
+    """
 
     plant: str = "euler"
     law: str | None = None
@@ -99,6 +119,7 @@ class StudySpec:
     observer_eigenvalues: object = None
     disturbance: bool = True
     distributions: Distributions = field(default_factory=Distributions)
+    scenario: dict | None = None
 
     def __post_init__(self):
         if self.plant not in ("euler", "rk4"):
@@ -107,6 +128,18 @@ class StudySpec:
     @property
     def control_law(self) -> str:
         return self.law or ("paper" if self.plant == "euler" else "sampled")
+
+    @classmethod
+    def from_scenario(cls, scenario, distributions: Distributions | None = None) -> "StudySpec":
+        """The study of a :class:`~auvtrack.scenario.Scenario`, with its ``[montecarlo]``
+        distributions unless ``distributions`` is given."""
+        observer = scenario.observer_settings
+        return cls(plant=scenario.plant.kind, law=scenario.control_law,
+                   vehicle=scenario.vehicle.name or scenario.vehicle.file,
+                   observer_eigenvalues=observer.eigenvalues if observer is not None else None,
+                   disturbance=scenario.disturbance is not None,
+                   distributions=distributions if distributions is not None else scenario.distributions,
+                   scenario=scenario.to_dict())
 
 
 @functools.lru_cache(maxsize=4)
@@ -130,17 +163,50 @@ def _summary(res) -> dict:
     }
 
 
+@functools.lru_cache(maxsize=4)
+def _scenario_inputs(scenario_json: str):
+    """The simulation inputs and the observer of a scenario dict (validated and planned once per process)."""
+    from .scenario import Scenario
+
+    scenario = Scenario.from_dict(json.loads(scenario_json), source="the scenario of the Monte Carlo study")
+    return scenario.build(), scenario.observer_settings or ObserverSettings()
+
+
+def _merged(drawn: Realism, fixed: Realism | None) -> Realism:
+    """The drawn options, and the scenario's fixed ones where the distributions draw none."""
+    if fixed is None:
+        return drawn
+    parts = {name: getattr(drawn, name) if getattr(drawn, name) is not None else getattr(fixed, name)
+             for name in ("uncertainty", "noise", "saturation", "current")}
+    return Realism(seed=drawn.seed, **parts)
+
+
 def run_one(spec: StudySpec, seed: int, index: int) -> dict:
-    """Run i of the study: its drawn options and the metrics with PD alone and with PD + GESO."""
+    """Run i of the study: its drawn options and the metrics with PD alone and with PD + GESO.
+
+    With a scenario, PD alone is the scenario without its observer, PD + GESO the
+    scenario with its observer (the default GESO if it has none, and no
+    disturbance feed-forward); the drawn realism options replace the scenario's
+    ``[realism]`` options of the same kind, which stay where nothing is drawn.
+    """
     from .simulation import simulate
 
-    reference, vehicle = _mission(spec.vehicle)
     rng = np.random.default_rng([seed, index])
     realism = spec.distributions.draw(rng, seed=int(rng.integers(2**31)))
-    common = dict(plant=spec.plant, law=spec.control_law, realism=realism,
-                  disturbance=paper_disturbance() if spec.disturbance else None)
-    pd = simulate(reference, vehicle, **common)
-    geso = simulate(reference, vehicle, observer=ObserverSettings(eigenvalues=spec.observer_eigenvalues), **common)
+    if spec.scenario is not None:
+        inputs, observer = _scenario_inputs(json.dumps(spec.scenario, sort_keys=True))
+        reference, vehicle = inputs.reference, inputs.vehicle
+        realism = _merged(realism, inputs.kwargs["realism"])
+        common = {**inputs.kwargs, "realism": realism}
+        pd = simulate(reference, vehicle, **{**common, "observer": None})
+        geso = simulate(reference, vehicle, **{**common, "observer": observer, "disturbance_feedforward": False})
+    else:
+        reference, vehicle = _mission(spec.vehicle)
+        common = dict(plant=spec.plant, law=spec.control_law, realism=realism,
+                      disturbance=paper_disturbance() if spec.disturbance else None)
+        pd = simulate(reference, vehicle, **common)
+        geso = simulate(reference, vehicle, observer=ObserverSettings(eigenvalues=spec.observer_eigenvalues),
+                        **common)
     u = realism.uncertainty
     cur = realism.current
     return {
@@ -310,38 +376,80 @@ def plot_distributions(data: dict, target: Path) -> Path:
 
 def add_parser(sub) -> None:
     p = sub.add_parser("montecarlo", help="N seeded runs over distributions of the realism options",
-                       description="Monte Carlo around the paper's perturbed mission: model uncertainty, current, "
-                                   "noise drawn per run; PD alone and PD + GESO; local cores or a Dask cluster.")
-    p.add_argument("--runs", type=int, required=True, help="number of runs N >= 1")
-    p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+                       description="Monte Carlo around a scenario (default: the paper's perturbed mission): model "
+                                   "uncertainty, current, noise drawn per run; PD alone and PD + GESO; local cores "
+                                   "or a Dask cluster.  With SCENARIO.toml, its mission, vehicle, plant, controller "
+                                   "and [montecarlo] table are used; the options below replace the scenario's.")
+    p.add_argument("scenario", type=Path, nargs="?", default=None, metavar="SCENARIO.toml",
+                   help="a scenario file (default: the paper's perturbed mission)")
+    p.add_argument("--runs", type=int, default=None,
+                   help="number of runs N >= 1 (required unless the scenario's [montecarlo] gives runs)")
+    p.add_argument("--seed", type=int, default=None, help="base seed (default: the scenario's, else 0)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="Dask scheduler address")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--out", type=Path, default=Path("results/montecarlo"), help="output folder")
-    p.add_argument("--plant", choices=["euler", "rk4"], default="euler")
+    p.add_argument("--plant", choices=["euler", "rk4"], default=None, help="plant (default: euler, or the scenario's)")
     p.add_argument("--law", choices=["paper", "sampled"], default=None)
-    p.add_argument("--uncertainty", type=float, default=0.1, help="model factors in [1-u, 1+u] (default 0.1)")
-    p.add_argument("--current", type=float, default=0.1, help="max constant current speed [m/s] (default 0.1)")
-    p.add_argument("--current-std", type=float, default=0.0, help="Gauss-Markov current std [m/s]")
-    p.add_argument("--noise-eta", type=float, default=0.0, help="max position noise std [m] (angles a tenth)")
-    p.add_argument("--noise-nu", type=float, default=0.0, help="max velocity noise std [m/s] (rates a tenth)")
-    p.add_argument("--tau-max", type=float, default=math.inf, help="actuator limit on every DOF")
+    p.add_argument("--uncertainty", type=float, default=None,
+                   help=f"model factors in [1-u, 1+u] (default {Distributions.uncertainty:g})")
+    p.add_argument("--current", type=float, default=None,
+                   help=f"max constant current speed [m/s] (default {Distributions.current_speed:g})")
+    p.add_argument("--current-std", type=float, default=None, help="Gauss-Markov current std [m/s]")
+    p.add_argument("--noise-eta", type=float, default=None, help="max position noise std [m] (angles a tenth)")
+    p.add_argument("--noise-nu", type=float, default=None, help="max velocity noise std [m/s] (rates a tenth)")
+    p.add_argument("--tau-max", type=float, default=None, help="actuator limit on every DOF (default: none)")
     p.add_argument("--observer", type=float, default=None, help="observer eigenvalue (default: the paper's)")
     p.add_argument("--no-plot", action="store_true")
     p.set_defaults(func=run)
 
 
+def _study_from_args(args: argparse.Namespace) -> tuple[StudySpec, int | None, int]:
+    """(spec, runs, seed) of the command line: the paper's mission, or the scenario file with the flags applied."""
+    flags = {"uncertainty": args.uncertainty, "current_speed": args.current, "current_std": args.current_std,
+             "noise_eta": args.noise_eta, "noise_nu": args.noise_nu, "tau_max": args.tau_max}
+    flags = {k: v for k, v in flags.items() if v is not None}
+    if args.scenario is None:
+        spec = StudySpec(plant=args.plant or "euler", law=args.law, observer_eigenvalues=args.observer,
+                         distributions=Distributions(**flags))
+        return spec, args.runs, args.seed if args.seed is not None else 0
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    updates = {}
+    if args.plant is not None:
+        updates["plant.kind"] = args.plant
+    if args.law is not None:
+        updates["controller.law"] = args.law
+    if args.observer is not None:
+        if scenario.controller.observer is None:
+            updates["controller.observer"] = {"eigenvalues": args.observer}
+        else:
+            updates["controller.observer.eigenvalues"] = args.observer
+    if updates:
+        scenario = scenario.replace(updates)
+    distributions = Distributions(**{**asdict(scenario.distributions), **flags})
+    mc = scenario.montecarlo
+    runs = args.runs if args.runs is not None else (mc.runs if mc is not None else None)
+    seed = args.seed if args.seed is not None else (mc.seed if mc is not None else 0)
+    return StudySpec.from_scenario(scenario, distributions), runs, seed
+
+
 def run(args: argparse.Namespace) -> int:
-    dist = Distributions(args.uncertainty, args.current, args.current_std, args.noise_eta, args.noise_nu, args.tau_max)
-    spec = StudySpec(plant=args.plant, law=args.law, observer_eigenvalues=args.observer, distributions=dist)
+    spec, runs, seed = _study_from_args(args)
+    if runs is None:
+        where = f"{args.scenario} has no [montecarlo] runs" if args.scenario is not None else "no scenario file"
+        raise ConfigurationError(f"--runs is missing ({where}); allowed: --runs N with an integer N >= 1")
     out_dir: Path = args.out
     out_dir.mkdir(parents=True, exist_ok=True)
-    data = run_montecarlo(spec, args.runs, seed=args.seed, scheduler=args.scheduler, workers=args.workers,
+    data = run_montecarlo(spec, runs, seed=seed, scheduler=args.scheduler, workers=args.workers,
                           out=out_dir / "montecarlo.json")
     if not args.no_plot:
         plot_distributions(data, out_dir / "montecarlo.png")
     s = data["study"]
     rate = s["vehicle_steps"] / s["wall_seconds"]
-    print(f"{s['runs_done']} runs on {s['engine']} in {s['wall_seconds']:.2f} s ({rate:,.0f} vehicle-steps/s)")
+    origin = f"scenario {args.scenario}" if args.scenario is not None else "the paper's perturbed mission"
+    print(f"{s['runs_done']} runs of {origin} on {s['engine']} in {s['wall_seconds']:.2f} s "
+          f"({rate:,.0f} vehicle-steps/s)")
     print(f"{'':10}{'diverged':>9}" + "".join(f"{m + ' p50 / p95':>34}" for m in ("max_position_error_m", "max_yaw_error_rad")))
     for c, label in (("pd", "PD only"), ("geso", "PD + GESO")):
         e = data["summary"][c]

@@ -8,6 +8,11 @@ from t = 300 s.  Three runs: nominal (no disturbance, no observer), perturbed wi
 only, perturbed with the GESO.  The mission runs until the vehicle has come to rest at
 the last way-point (the reference's end plus a settling tail).
 
+The three runs are the scenario files shipped in ``auvtrack/data/scenarios``
+(``paper_nominal.toml``, ``paper_perturbed_pd.toml``, ``paper_perturbed_geso.toml``,
+the same files as ``examples/paper_*.toml``), run by :func:`auvtrack.scenario.run_scenario`:
+``auvtrack paper`` is the same thing as ``auvtrack run`` on each of them.
+
 Outputs in DIR: fig03_path.png ... fig14_control_input_geso.png, metrics.json, report.md.
 """
 
@@ -19,14 +24,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 
 from .computed_torque import pd_gains
-from .disturbances import paper_disturbance
+from .errors import ConfigurationError
 from .io import write_json, write_text
-from .simulation import ObserverSettings, SimulationResult, simulate
-from .vehicle import load_vehicle
+from .simulation import ObserverSettings, SimulationResult
 
-__all__ = ["PAPER", "PaperSettings", "run_study", "study_metrics", "add_parser", "run"]
+__all__ = ["PAPER", "FIGURES", "PaperSettings", "paper_scenarios", "run_study", "study_metrics", "write_figures",
+           "report_markdown", "add_parser", "run"]
 
 #: The paper's own figures, for the report.
 PAPER = {"psi_f_rad": 0.9409, "vertical_duration_s": 93.75, "K_P": 0.25, "K_D": 1.0}
@@ -49,7 +55,14 @@ FIGURES = {
 
 @dataclass(frozen=True)
 class PaperSettings:
-    """The settings of section VI (defaults) and the knobs a study may turn."""
+    """The settings of section VI (defaults, equal to the shipped scenario files) and the knobs a study may turn.
+
+    Each field replaces one entry of the three scenario files (:func:`paper_scenarios`):
+    T -> ``controller.T``, pd_eigenvalues -> ``controller.pd_eigenvalues``, w_max ->
+    ``mission.w_max``, vehicle -> ``vehicle.name`` (or ``vehicle.file`` for a path), plant ->
+    ``plant.kind``, substeps -> ``plant.substeps``, law -> ``controller.law`` (None: by plant),
+    observer -> ``controller.observer`` (the GESO run only), tail -> ``mission.tail``.
+    """
 
     T: float = 0.1
     pd_eigenvalues: float = 0.95
@@ -69,21 +82,50 @@ class PaperSettings:
         return "paper" if self.plant == "euler" else "sampled"
 
 
-def run_study(settings: PaperSettings = PaperSettings()):
-    """Build the Table I reference and run the three cases; returns (reference, runs)."""
-    from .planning.reference import paper_reference
+def _observer_table(observer: ObserverSettings) -> dict:
+    table = {"enabled": True, "order": observer.order, "last_row": observer.last_row,
+             "clutch_q": float(observer.clutch_q), "clutch_eps": float(observer.clutch_eps)}
+    if observer.eigenvalues is not None:
+        eig = np.asarray(observer.eigenvalues)
+        if np.iscomplexobj(eig):
+            raise ConfigurationError(f"observer eigenvalues {eig.tolist()}: a scenario takes real numbers only")
+        table["eigenvalues"] = eig.astype(float).tolist() if eig.ndim else float(eig)
+    return table
 
-    reference = paper_reference(T=settings.T, w_max=settings.w_max)
-    vehicle = load_vehicle(settings.vehicle)
-    common = dict(plant=settings.plant, substeps=settings.substeps, pd_eigenvalues=settings.pd_eigenvalues,
-                  tail=settings.tail, law=settings.control_law)
-    runs = {
-        "nominal": simulate(reference, vehicle, **common),
-        "perturbed_pd": simulate(reference, vehicle, disturbance=paper_disturbance(), **common),
-        "perturbed_geso": simulate(reference, vehicle, disturbance=paper_disturbance(),
-                                   observer=settings.observer, **common),
-    }
-    return reference, runs
+
+def paper_scenarios(settings: PaperSettings = PaperSettings()) -> dict:
+    """The three scenarios of the study: the shipped files with the entries of ``settings``.
+
+    With the default settings they are the files exactly.
+
+    Returns
+    -------
+    dict of str to Scenario
+        ``"nominal"``, ``"perturbed_pd"``, ``"perturbed_geso"``.
+    """
+    from .scenario import PAPER_SCENARIOS, paper_scenario
+    from .vehicle import shipped_vehicles
+
+    vehicle = ({"name": settings.vehicle} if settings.vehicle in shipped_vehicles()
+               else {"file": str(Path(settings.vehicle).resolve())})
+    updates = {"controller.T": settings.T, "controller.pd_eigenvalues": settings.pd_eigenvalues,
+               "mission.w_max": settings.w_max, "vehicle": vehicle, "plant.kind": settings.plant,
+               "plant.substeps": settings.substeps, "controller.law": settings.law, "mission.tail": settings.tail}
+    scenarios = {}
+    for name in PAPER_SCENARIOS:
+        scenario = paper_scenario(name)
+        extra = {"controller.observer": _observer_table(settings.observer)} if scenario.observer_settings else {}
+        scenarios[name] = scenario.replace({**updates, **extra})
+    return scenarios
+
+
+def run_study(settings: PaperSettings = PaperSettings()):
+    """Run the three scenarios of :func:`paper_scenarios`; returns (reference, runs)."""
+    from .scenario import run_scenario
+
+    scenarios = paper_scenarios(settings)
+    runs = {name: run_scenario(scenario) for name, scenario in scenarios.items()}
+    return scenarios["nominal"].reference(), runs
 
 
 def start_heading_and_vertical_duration(reference) -> tuple[float, float]:
@@ -184,8 +226,6 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .errors import ConfigurationError
-
     if args.substeps < 1:
         raise ConfigurationError(f"--substeps {args.substeps}; allowed: an integer >= 1")
     settings = PaperSettings(plant=args.plant, substeps=args.substeps, law=args.law)

@@ -139,6 +139,13 @@ class Plant:
         self._work = plant_work()
 
     def step(self, eta, nu, tau, d=None, nu_c=None) -> tuple[np.ndarray, np.ndarray]:
+        """(eta(k+1), nu(k+1)) from eta(k) [m, rad], nu(k) [m/s, rad/s], tau(k) and d(k) [N, N m].
+
+        Raises
+        ------
+        ValueError
+            For inputs that are not 6 finite numbers.
+        """
         eta = _as_eta(eta)
         nu = np.asarray(nu, dtype=float)
         tau_d = np.asarray(tau, dtype=float) + (0.0 if d is None else np.asarray(d, dtype=float))

@@ -33,13 +33,14 @@ __all__ = ["ModelUncertainty", "MeasurementNoise", "Saturation", "OceanCurrent",
            "gauss_markov", "perturbed_vehicle"]
 
 
-def _vector(values, n: int, name: str, *, low: float | None = None, strict: bool = False) -> np.ndarray:
+def _vector(values, n: int, name: str, *, low: float | None = None, strict: bool = False,
+            allow_inf: bool = False) -> np.ndarray:
     try:
         arr = np.broadcast_to(np.asarray(values, dtype=float), (n,)).copy()
     except (ValueError, TypeError):
         raise ConfigurationError(f"{name} = {values!r}; allowed: one number or {n} numbers") from None
-    if not np.all(np.isfinite(arr)):
-        raise ConfigurationError(f"{name} = {arr.tolist()}; allowed: finite numbers")
+    if (np.any(np.isnan(arr)) or not allow_inf) and not np.all(np.isfinite(arr)):
+        raise ConfigurationError(f"{name} = {arr.tolist()}; allowed: finite numbers" + (" or inf" if allow_inf else ""))
     if low is not None and (np.any(arr <= low) if strict else np.any(arr < low)):
         raise ConfigurationError(f"{name} = {arr.tolist()}; allowed: numbers {'>' if strict else '>='} {low:g}")
     return arr
@@ -115,6 +116,7 @@ class MeasurementNoise:
             raise ConfigurationError(f"noise bias_time_constant = {self.bias_time_constant!r} s; allowed: > 0")
 
     def sample(self, rng: np.random.Generator, n: int, T: float) -> tuple[np.ndarray, np.ndarray]:
+        """Noise on eta and nu for n steps of T [s]: two (n, 6) arrays."""
         eta = rng.standard_normal((n, 6)) * self.eta_std
         nu = rng.standard_normal((n, 6)) * self.nu_std
         eta += gauss_markov(rng, n, 6, self.eta_bias_std, self.bias_time_constant, T)
@@ -129,7 +131,8 @@ class Saturation:
     tau_max: object = math.inf
 
     def __post_init__(self):
-        object.__setattr__(self, "tau_max", _vector(self.tau_max, 6, "saturation tau_max", low=0.0, strict=True))
+        object.__setattr__(self, "tau_max", _vector(self.tau_max, 6, "saturation tau_max", low=0.0, strict=True,
+                                                      allow_inf=True))
 
 
 @dataclass(frozen=True)
@@ -157,6 +160,7 @@ class OceanCurrent:
             raise ConfigurationError(f"current time_constant = {self.time_constant!r} s; allowed: > 0")
 
     def sample(self, rng: np.random.Generator, n: int, T: float) -> np.ndarray:
+        """Current velocity in NED for n steps of T [s]: an (n, 3) array [m/s]."""
         return self.mean + gauss_markov(rng, n, 3, self.std, self.time_constant, T)
 
 

@@ -504,7 +504,8 @@ def load_metadata(path: str | Path) -> dict:
 def scenario_waypoints(scenario: dict | None, source: str = "scenario") -> np.ndarray:
     """The way-points (x, y, z) [m] of a scenario, shape (n, 3); (0, 3) if it has none.
 
-    Read from the key ``"waypoints"`` (or ``"way_points"``): a list of rows
+    Read from ``mission.waypoints`` (scenario files, :mod:`auvtrack.scenario`) or the
+    top-level key ``"waypoints"`` (or ``"way_points"``): a list of rows
     ``[x, y, z]`` or ``[x, y, z, u]`` (extra columns are ignored) or of objects
     with keys ``x``, ``y``, ``z``.
 
@@ -515,7 +516,10 @@ def scenario_waypoints(scenario: dict | None, source: str = "scenario") -> np.nd
     """
     if not scenario:
         return np.zeros((0, 3))
-    raw = scenario.get("waypoints", scenario.get("way_points"))
+    mission = scenario.get("mission")
+    raw = mission.get("waypoints") if isinstance(mission, dict) else None
+    if raw is None:
+        raw = scenario.get("waypoints", scenario.get("way_points"))
     if raw is None:
         return np.zeros((0, 3))
     try:

@@ -56,6 +56,7 @@ def compare_with_and_without_geso(reference, vehicle, *, realism: Realism | None
 
 
 def add_realism_arguments(p: argparse.ArgumentParser) -> None:
+    """The realism flags (uncertainty, noise, bias, tau limits, current, seed) on a parser."""
     g = p.add_argument_group("realism options (each seeded by --seed)")
     g.add_argument("--uncertainty", type=_floats, metavar="FM,FD,FG",
                    help="controller model factors on M, D, g (e.g. 1.3,0.7,1.3)")
@@ -72,6 +73,13 @@ def add_realism_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def realism_from_args(args) -> Realism:
+    """A :class:`~auvtrack.realism.Realism` from the flags of :func:`add_realism_arguments`.
+
+    Raises
+    ------
+    ConfigurationError
+        For a flag with the wrong number of values or a value out of range.
+    """
     def one_or(values, n, name):
         if values is None:
             return None

@@ -10,7 +10,8 @@ Per step k (paper sections IV-V):
 
 1. measurement eta(k), nu(k) (plus optional noise);
 2. eta(k+1) predicted from eq. (26);
-3. gamma_bar(k) from the PD law with feed-forward, eq. (31);
+3. gamma_bar(k) from the PD law with feed-forward, eq. (31) (law ``"paper"``), or the
+   sampling-consistent law of :mod:`auvtrack.sampled` (law ``"sampled"``);
 4. gamma(k) = gamma_bar(k) - s(t) q1_hat(k) with the GESO (eq. (39), NOTES.md scaling),
    or gamma_bar(k) - J(eta(k+1)) M^-1 d(k) for a measurable disturbance (eq. (37));
 5. tau(k) from the compensator, eq. (30), optionally saturated;
@@ -256,6 +257,8 @@ class SimulationResult:
 
     Arrays have one row per sample k = 0..steps (tau, d, d_hat: 0..steps-1).
     Angles in rad, positions in m, velocities in m/s and rad/s, forces in N and N m.
+    ``d_hat`` is the GESO's estimate of the input disturbance in the body frame,
+    M J^-1(eta(k+1)) q1_hat [N, N m] (zero without observer; d itself with eq. (37)).
     """
 
     t: np.ndarray

@@ -96,7 +96,8 @@ class VehicleParameters:
     M_RB, M_A : ndarray, shape (6, 6)
         Rigid-body and added mass matrices; M = M_RB + M_A.
     d_linear, d_quadratic : ndarray, shape (6,)
-        D(nu) = diag(d_linear + d_quadratic * |nu|).
+        D(nu) = diag(d_linear + d_quadratic * |nu|) [N s/m, N m s/rad] and
+        [N s^2/m^2, N m s^2/rad^2].
     inputs : dict
         The file's entries ``{name: {value, unit, source}}``.
     """

@@ -88,7 +88,7 @@ class QuinticPath:
         non-integer Θ.
     coeffs : array_like, shape (n_seg, 6, 3)
         Local power-basis coefficients: on segment i,
-        p(Θ) = Σ_j coeffs[i, j] σ^j with σ = Θ − breaks[i] [m].
+        p(Θ) = Σ_j coeffs[i, j] σ^j with σ = Θ − ``breaks[i]``; coeffs[i, j] in m.
     waypoints : array_like, shape (n, 3)
         The way-points [m] the path interpolates, way-point k at
         ``waypoint_theta[k]``.
