@@ -84,3 +84,18 @@ def test_measurable_disturbance_eq_37_restores_nominal_error(paper_auv):
     compensated = simulate(ref, paper_auv, disturbance=d, disturbance_feedforward=True)
     assert np.abs(perturbed.error).max() > 0.01
     np.testing.assert_allclose(compensated.error, nominal.error, atol=1e-9)
+
+
+def test_long_mission_in_chunks_equals_one_run(paper_auv, monkeypatch):
+    # the kernel continues from its state: running in chunks (for the progress bar) changes nothing
+    from auvtrack import simulation
+    from auvtrack.controller import ObserverSettings
+    from auvtrack.disturbances import paper_disturbance
+
+    ref = smooth_reference(duration=400.0)
+    whole = simulate(ref, paper_auv, observer=ObserverSettings(), disturbance=paper_disturbance())
+    monkeypatch.setattr(simulation, "PROGRESS_CHUNK", 997)
+    chunked = simulate(ref, paper_auv, observer=ObserverSettings(), disturbance=paper_disturbance(), progress=False)
+    assert chunked.steps == whole.steps
+    for name in ("eta", "nu", "tau", "d_hat"):
+        np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name))

@@ -70,6 +70,8 @@ __all__ = [
 #: |position| [m] and |nu| [m/s, rad/s] beyond which a run counts as diverged
 POSITION_LIMIT = 1.0e6
 VELOCITY_LIMIT = 1.0e3
+#: missions longer than this many steps run in chunks, with a progress bar on a terminal
+PROGRESS_CHUNK = 500_000
 #: |cos(theta)| below which the Euler angles are treated as singular
 PITCH_COS_LIMIT = 1.0e-3
 
@@ -79,6 +81,15 @@ STATUS_TEXT = {
     2: f"state absurd (|position| > {POSITION_LIMIT:g} m or |nu| > {VELOCITY_LIMIT:g})",
     3: "pitch reached the Euler-angle singularity |theta| = 90 deg",
 }
+
+
+def _progress_bar(total: int, enabled: bool | None):
+    import sys
+
+    from tqdm import tqdm
+
+    enabled = sys.stderr.isatty() if enabled is None else enabled
+    return tqdm(total=total, unit="step", unit_scale=True, disable=not enabled, desc="simulation")
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -317,7 +328,8 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
              disturbance: Disturbance | None = None, disturbance_feedforward: bool = False,
              controller_vehicle: VehicleParameters | None = None, tail: float = 30.0,
              tau_max=None, noise_eta: np.ndarray | None = None, noise_nu: np.ndarray | None = None,
-             current_ned: np.ndarray | None = None, eta0=None, nu0=None, realism=None) -> SimulationResult:
+             current_ned: np.ndarray | None = None, eta0=None, nu0=None, realism=None,
+             progress: bool | None = None) -> SimulationResult:
     """Simulate the closed loop along a reference trajectory.
 
     Parameters
@@ -348,6 +360,9 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     realism : Realism, optional
         Model uncertainty, noise, saturation and current drawn from its seed
         (:mod:`auvtrack.realism`); explicit arguments above take precedence.
+    progress : bool, optional
+        Progress bar for missions longer than :data:`PROGRESS_CHUNK` steps
+        (default: only when standard error is a terminal).
 
     Returns
     -------
@@ -405,9 +420,22 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     tau_out = np.full((N, 6), np.nan)
     dhat_out = np.full((N, 6), np.nan)
     start = time.perf_counter()
-    steps, status = closed_loop_kernel(*ctrl, model_c, model_p, PLANT_KINDS[plant], int(substeps), ref_eta, ref_dot,
-                                       d, noise_eta, noise_nu, current, eta_init, nu_init,
-                                       np.zeros((ctrl.A_s.shape[0], 6)), True, 0.0, eta_out, nu_out, tau_out, dhat_out)
+    # long missions run in chunks (the kernel continues from its state) so that a terminal shows progress
+    chunk = N if N <= PROGRESS_CHUNK else PROGRESS_CHUNK
+    z = np.zeros((ctrl.A_s.shape[0], 6))
+    steps, status = 0, 0
+    with _progress_bar(N, progress if N > PROGRESS_CHUNK else False) as bar:
+        for a in range(0, N, chunk):
+            b = min(a + chunk, N)
+            done, status = closed_loop_kernel(
+                *ctrl, model_c, model_p, PLANT_KINDS[plant], int(substeps), ref_eta[a:b + 2], ref_dot[a:b + 2],
+                d[a:b], noise_eta[a:b], noise_nu[a:b], current[a:b], eta_out[a].copy() if a else eta_init,
+                nu_out[a].copy() if a else nu_init, z, a == 0, a * T, eta_out[a:b + 1], nu_out[a:b + 1],
+                tau_out[a:b], dhat_out[a:b])
+            steps = a + done
+            bar.update(done)
+            if status != 0:
+                break
     wall = time.perf_counter() - start
     diverged = status != 0
     if diverged:
