@@ -375,6 +375,7 @@ def plot_distributions(data: dict, target: Path) -> Path:
 
 
 def add_parser(sub) -> None:
+    """Register ``auvtrack montecarlo [SCENARIO.toml] --runs N``."""
     p = sub.add_parser("montecarlo", help="N seeded runs over distributions of the realism options",
                        description="Monte Carlo around a scenario (default: the paper's perturbed mission): model "
                                    "uncertainty, current, noise drawn per run; PD alone and PD + GESO; local cores "
@@ -387,9 +388,11 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help="base seed (default: the scenario's, else 0)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="Dask scheduler address")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
-    p.add_argument("--out", type=Path, default=Path("results/montecarlo"), help="output folder")
+    p.add_argument("--out", type=Path, default=Path("results/montecarlo"),
+                   help="output folder (default results/montecarlo)")
     p.add_argument("--plant", choices=["euler", "rk4"], default=None, help="plant (default: euler, or the scenario's)")
-    p.add_argument("--law", choices=["paper", "sampled"], default=None)
+    p.add_argument("--law", choices=["paper", "sampled"], default=None,
+                   help="control law (default: paper on euler, sampled on rk4, or the scenario's)")
     p.add_argument("--uncertainty", type=float, default=None,
                    help=f"model factors in [1-u, 1+u] (default {Distributions.uncertainty:g})")
     p.add_argument("--current", type=float, default=None,
@@ -399,7 +402,7 @@ def add_parser(sub) -> None:
     p.add_argument("--noise-nu", type=float, default=None, help="max velocity noise std [m/s] (rates a tenth)")
     p.add_argument("--tau-max", type=float, default=None, help="actuator limit on every DOF (default: none)")
     p.add_argument("--observer", type=float, default=None, help="observer eigenvalue (default: the paper's)")
-    p.add_argument("--no-plot", action="store_true")
+    p.add_argument("--no-plot", action="store_true", help="skip the plot of the distributions")
     p.set_defaults(func=run)
 
 
@@ -435,6 +438,7 @@ def _study_from_args(args: argparse.Namespace) -> tuple[StudySpec, int | None, i
 
 
 def run(args: argparse.Namespace) -> int:
+    """``auvtrack montecarlo``: run the study, write montecarlo.json and the plot, print the summary."""
     spec, runs, seed = _study_from_args(args)
     if runs is None:
         where = f"{args.scenario} has no [montecarlo] runs" if args.scenario is not None else "no scenario file"

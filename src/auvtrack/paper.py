@@ -153,6 +153,7 @@ def study_metrics(reference, runs: dict[str, SimulationResult], settings: PaperS
 
 
 def write_figures(out: Path, reference, runs: dict[str, SimulationResult]) -> list[Path]:
+    """Fig. 3-14 of the paper as PNG files in ``out`` (names in :data:`FIGURES`), written atomically."""
     from . import figures as F
 
     nominal, pd, geso = runs["nominal"], runs["perturbed_pd"], runs["perturbed_geso"]
@@ -170,6 +171,7 @@ def write_figures(out: Path, reference, runs: dict[str, SimulationResult]) -> li
 
 
 def report_markdown(metrics: dict, runs: dict[str, SimulationResult], figures: bool) -> str:
+    """report.md: the paper's numbers beside ours, the table of the three runs, divergences and the figures."""
     r = metrics["runs"]
     lines = [
         "# auvtrack: the paper's simulation study (section VI)",
@@ -211,6 +213,7 @@ def report_markdown(metrics: dict, runs: dict[str, SimulationResult], figures: b
 
 
 def add_parser(sub) -> None:
+    """Register ``auvtrack paper --out DIR [--plant] [--law] [--substeps] [--no-figures]``."""
     p = sub.add_parser("paper", help="reproduce the paper's simulation study (Table I, Fig. 3-14)",
                        description="Run the paper's study: nominal, perturbed with PD, perturbed with GESO; "
                                    "write figures, metrics.json and report.md to DIR.")
@@ -226,6 +229,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``auvtrack paper``: the three runs, figures, metrics.json and report.md; exit 1 if a run diverged."""
     if args.substeps < 1:
         raise ConfigurationError(f"--substeps {args.substeps}; allowed: an integer >= 1")
     settings = PaperSettings(plant=args.plant, substeps=args.substeps, law=args.law)

@@ -108,6 +108,7 @@ def realism_from_args(args) -> Realism:
 
 
 def add_parser(sub) -> None:
+    """Register ``auvtrack robustness`` with the realism flags."""
     p = sub.add_parser("robustness", help="the paper's mission under realism options, with and without GESO",
                        description="Run the paper's perturbed mission with PD alone and with PD + GESO under model "
                                    "uncertainty, sensor noise, thrust limits and ocean current; print a table.")
@@ -123,6 +124,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``auvtrack robustness``: PD alone and PD + GESO under the options; exit 1 if a run diverged."""
     from .planning import paper_reference
     from .vehicle import load_vehicle
 

@@ -172,6 +172,7 @@ def _values(text: str) -> np.ndarray:
 
 
 def add_parser(sub) -> None:
+    """Register ``auvtrack stability``."""
     p = sub.add_parser("stability", help="spectral radius of the linearized closed loop per channel",
                        description="Linearized closed loop per channel (PD + GESO) for the paper's discrete model or "
                                    "the continuous channel under zero-order hold; a table and a plot over the observer eigenvalue.")
@@ -191,6 +192,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``auvtrack stability``: print the spectral-radius table (and write the plot with --plot)."""
     from .vehicle import load_vehicle
 
     if not (np.isfinite(args.T) and args.T > 0):

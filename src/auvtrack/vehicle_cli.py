@@ -10,6 +10,7 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
+    """Register ``auvtrack vehicle NAME|FILE``."""
     p = sub.add_parser("vehicle", help="show a vehicle's M, D, g parameters and their sources",
                        description="Load a shipped vehicle (paper-auv, remus100) or a TOML vehicle file and print its model.")
     p.add_argument("vehicle", help="shipped vehicle name or path to a .toml vehicle file")
@@ -17,6 +18,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``auvtrack vehicle``: print M, D, g and every input with its unit and source."""
     from .vehicle import load_vehicle
 
     v = load_vehicle(args.vehicle)
