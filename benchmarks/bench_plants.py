@@ -9,18 +9,17 @@ import numpy as np
 from numba import njit
 
 from auvtrack.dynamics import model_arrays
-from auvtrack.plants import PLANT_KINDS, plant_step_into
+from auvtrack.plants import PLANT_KINDS, plant_step_into, plant_work
 from auvtrack.vehicle import load_vehicle
 
 
 @njit
-def _run(kind, model, T, substeps, n):
+def _run(kind, model, T, substeps, n, work):
     eta = np.array([0.0, 0.0, 5.0, 0.05, 0.02, 0.3])
     nu = np.array([1.0, 0.05, 0.02, 0.01, 0.01, 0.02])
     eta2, nu2 = np.empty(6), np.empty(6)
     tau = np.array([10.0, 1.0, 1.0, 0.1, 0.5, 0.5])
     nu_c = np.zeros(6)
-    work = np.empty((13, 6))
     for _ in range(n):
         plant_step_into(kind, model, T, substeps, eta, nu, tau, nu_c, eta2, nu2, work)
         eta, eta2 = eta2, eta
@@ -32,14 +31,14 @@ def main():
     model = model_arrays(load_vehicle("paper-auv"))
     for name, substeps, n in (("euler", 1, 2_000_000), ("rk4", 10, 200_000)):
         kind = PLANT_KINDS[name]
-        _run(kind, model, 0.1, substeps, 10)
+        _run(kind, model, 0.1, substeps, 10, plant_work())
         best = min(_timed(kind, model, substeps, n) for _ in range(3))
         print(f"{name:5s} (substeps={substeps:2d}): {n / best:12,.0f} plant steps/s  ({best / n * 1e9:.0f} ns/step)")
 
 
 def _timed(kind, model, substeps, n):
     t0 = time.perf_counter()
-    _run(kind, model, 0.1, substeps, n)
+    _run(kind, model, 0.1, substeps, n, plant_work())
     return time.perf_counter() - t0
 
 

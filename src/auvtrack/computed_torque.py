@@ -15,15 +15,17 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from .dynamics import forces_into
+from .dynamics import forces_into, forces_trig_into
 from .errors import ControllerDesignError
-from .kinematics import J_inv_times_into, J_times_into, wrap_angle
+from .kinematics import J_inv_times_trig_into, J_times_into, J_times_trig_into, trig, wrap_angle
 
 __all__ = [
     "pd_gains",
     "deadbeat_gains",
     "error_polynomial",
     "predict_eta_into",
+    "predict_eta_trig_into",
+    "computed_torque_trig_into",
     "pd_law_into",
     "computed_torque_into",
     "applied_gamma_into",
@@ -115,7 +117,13 @@ def error_polynomial(K_P: float, K_D: float, T: float) -> np.ndarray:
 @njit(cache=True, error_model="numpy", inline="always")
 def predict_eta_into(T, eta, nu, out):
     """eta(k+1) = eta(k) + T J(eta(k)) nu(k), eq. (26), as the controller predicts it."""
-    J_times_into(eta, nu, out)
+    predict_eta_trig_into(T, trig(eta), eta, nu, out)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def predict_eta_trig_into(T, c, eta, nu, out):
+    """Eq. (26) with the trigonometric values c of eta given (:func:`~auvtrack.kinematics.trig`)."""
+    J_times_trig_into(c, nu, out)
     for i in range(6):
         out[i] = eta[i] + T * out[i]
 
@@ -139,13 +147,20 @@ def pd_law_into(T, K_P, K_D, eta, eta1, eta_d0, eta_d1, eta_d2, out):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def computed_torque_into(model, T, eta, nu, eta1, gamma, nu_c, tau_out, work):
+    """:func:`computed_torque_trig_into` with the trigonometric values of eta and eta(k+1) computed here."""
+    computed_torque_trig_into(model, T, trig(eta), trig(eta1), eta, nu, eta1, gamma, nu_c, tau_out, work)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def computed_torque_trig_into(model, T, c0, c1, eta, nu, eta1, gamma, nu_c, tau_out, work):
     """The compensator, eq. (30).
 
     tau(k) = g(eta(k)) + (C(nu(k)) + D(nu(k)) - M / T) nu(k)
              + M J^-1(eta(k+1)) (gamma(k) + J(eta(k)) nu(k) / T)
 
-    ``eta1`` is eta(k+1) from eq. (26); ``nu_c`` a current estimate in the body frame
-    (zero in the paper); ``work`` a (2, 6) scratch array.
+    ``eta1`` is eta(k+1) from eq. (26); c0, c1 the trigonometric values of eta and
+    eta1 (:func:`~auvtrack.kinematics.trig`); ``nu_c`` a current estimate in the body
+    frame (zero in the paper); ``work`` a (2, 6) scratch array.
     """
     a = work[0]
     b = work[1]
@@ -153,10 +168,10 @@ def computed_torque_into(model, T, eta, nu, eta1, gamma, nu_c, tau_out, work):
     for i in range(6):
         # J(eta(k)) nu(k) / T = (eta(k+1) - eta(k)) / T^2 by eq. (26): no second evaluation of J
         a[i] = gamma[i] + (eta1[i] - eta[i]) * inv_T * inv_T
-    J_inv_times_into(eta1, a, b)
+    J_inv_times_trig_into(c1, a, b)
     for j in range(6):
         b[j] -= nu[j] * inv_T
-    forces_into(model, eta, nu, nu_c, tau_out)
+    forces_trig_into(model, c0, nu, nu_c, tau_out)
     M = model.M
     for i in range(6):
         s = 0.0

@@ -14,13 +14,12 @@ Wiley, 2011: eq. (3.56)/(6.43) (C from M), (4.6) (g), (6.60) (D).
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from .kinematics import J_times_into, _as_eta, rotation_matrix
+from .kinematics import J_times_into, _as_eta, rotation_matrix, trig
 from .vehicle import VehicleParameters, skew
 
 __all__ = [
@@ -96,10 +95,15 @@ def coriolis_add_into(Mx, nu, nu_c, c_scale, out):
 @njit(cache=True, error_model="numpy", inline="always")
 def restoring_into(rest, eta, out):
     """out = g(eta), weight W at r_g and buoyancy B at r_b (Fossen 2011, eq. (4.6))."""
+    restoring_trig_into(rest, trig(eta), out)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def restoring_trig_into(rest, c, out):
+    """g(eta) from the trigonometric values c of eta (:func:`~auvtrack.kinematics.trig`)."""
     W, B = rest[0], rest[1]
     xg, yg, zg, xb, yb, zb = rest[2], rest[3], rest[4], rest[5], rest[6], rest[7]
-    cphi, sphi = math.cos(eta[3]), math.sin(eta[3])
-    cth, sth = math.cos(eta[4]), math.sin(eta[4])
+    cphi, sphi, cth, sth = c[0], c[1], c[2], c[3]
     WB = W - B
     out[0] = WB * sth
     out[1] = -WB * cth * sphi
@@ -111,13 +115,19 @@ def restoring_into(rest, eta, out):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def forces_into(model, eta, nu, nu_c, out):
+    """:func:`forces_trig_into` for eta itself (see there)."""
+    forces_trig_into(model, trig(eta), nu, nu_c, out)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def forces_trig_into(model, c, nu, nu_c, out):
     """out = C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta), nu_r = nu - nu_c.
 
     The terms of paper eq. (1) other than M nu_dot and tau.  nu_c is the ocean
     current in the body frame (zero in the paper); with nu_c = 0 this is
     (C(nu) + D(nu)) nu + g(eta) exactly.  D(nu) = diag(d_lin + d_quad |nu|).
     """
-    restoring_into(model.restoring, eta, out)
+    restoring_trig_into(model.restoring, c, out)
     coriolis_add_into(model.M_RB, nu, nu_c, 0.0, out)
     coriolis_add_into(model.M_A, nu, nu_c, 1.0, out)
     for i in range(6):
@@ -127,12 +137,18 @@ def forces_into(model, eta, nu, nu_c, out):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def acceleration_into(model, eta, nu, nu_c, tau, out, work):
+    """:func:`acceleration_trig_into` for eta itself (see there)."""
+    acceleration_trig_into(model, trig(eta), nu, nu_c, tau, out, work)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def acceleration_trig_into(model, c, nu, nu_c, tau, out, work):
     """out = nu_dot = M^-1 (tau - C nu - D nu - g), paper eq. (1) solved for nu_dot.
 
     tau includes any additive input disturbance d (body frame, N and N m);
     ``work`` is a scratch array of 6 numbers.
     """
-    forces_into(model, eta, nu, nu_c, work)
+    forces_trig_into(model, c, nu, nu_c, work)
     for i in range(6):
         work[i] = tau[i] - work[i]
     Mi = model.M_inv

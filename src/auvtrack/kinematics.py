@@ -28,6 +28,9 @@ __all__ = [
     "check_pitch",
     "J_times_into",
     "J_inv_times_into",
+    "trig",
+    "J_times_trig_into",
+    "J_inv_times_trig_into",
     "wrap_angle",
 ]
 
@@ -70,11 +73,16 @@ def _fill_J(eta, out, inverse):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def J_times_into(eta, v, out):
-    """out = J(eta) v without forming J (eq. (1); eq. (2)-(7) for v = w = 0)."""
-    cphi, sphi = math.cos(eta[3]), math.sin(eta[3])
-    cth, sth = math.cos(eta[4]), math.sin(eta[4])
-    cpsi, spsi = math.cos(eta[5]), math.sin(eta[5])
+def trig(eta):
+    """(cos phi, sin phi, cos theta, sin theta, cos psi, sin psi) of eta: computed once, shared."""
+    return (math.cos(eta[3]), math.sin(eta[3]), math.cos(eta[4]), math.sin(eta[4]),
+            math.cos(eta[5]), math.sin(eta[5]))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def J_times_trig_into(c, v, out):
+    """out = J(eta) v from the trigonometric values c of eta (:func:`trig`)."""
+    cphi, sphi, cth, sth, cpsi, spsi = c[0], c[1], c[2], c[3], c[4], c[5]
     u, vv, w, p, q, r = v[0], v[1], v[2], v[3], v[4], v[5]
     out[0] = cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * vv + (spsi * sphi + cpsi * cphi * sth) * w
     out[1] = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * vv + (-cpsi * sphi + sth * spsi * cphi) * w
@@ -86,19 +94,29 @@ def J_times_into(eta, v, out):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def J_inv_times_into(eta, v, out):
-    """out = J(eta)^-1 v in closed form (R^T and the inverse of T(Theta))."""
-    cphi, sphi = math.cos(eta[3]), math.sin(eta[3])
-    cth, sth = math.cos(eta[4]), math.sin(eta[4])
-    cpsi, spsi = math.cos(eta[5]), math.sin(eta[5])
-    a, b, c = v[0], v[1], v[2]
-    out[0] = cpsi * cth * a + spsi * cth * b - sth * c
-    out[1] = (-spsi * cphi + cpsi * sth * sphi) * a + (cpsi * cphi + sphi * sth * spsi) * b + cth * sphi * c
-    out[2] = (spsi * sphi + cpsi * cphi * sth) * a + (-cpsi * sphi + sth * spsi * cphi) * b + cth * cphi * c
+def J_inv_times_trig_into(c, v, out):
+    """out = J(eta)^-1 v in closed form (R^T and the inverse of T(Theta)) from the trigonometric values c."""
+    cphi, sphi, cth, sth, cpsi, spsi = c[0], c[1], c[2], c[3], c[4], c[5]
+    a, b, cc = v[0], v[1], v[2]
+    out[0] = cpsi * cth * a + spsi * cth * b - sth * cc
+    out[1] = (-spsi * cphi + cpsi * sth * sphi) * a + (cpsi * cphi + sphi * sth * spsi) * b + cth * sphi * cc
+    out[2] = (spsi * sphi + cpsi * cphi * sth) * a + (-cpsi * sphi + sth * spsi * cphi) * b + cth * cphi * cc
     dphi, dth, dpsi = v[3], v[4], v[5]
     out[3] = dphi - sth * dpsi
     out[4] = cphi * dth + cth * sphi * dpsi
     out[5] = -sphi * dth + cth * cphi * dpsi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def J_times_into(eta, v, out):
+    """out = J(eta) v without forming J (eq. (1); eq. (2)-(7) for v = w = 0)."""
+    J_times_trig_into(trig(eta), v, out)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def J_inv_times_into(eta, v, out):
+    """out = J(eta)^-1 v in closed form (R^T and the inverse of T(Theta))."""
+    J_inv_times_trig_into(trig(eta), v, out)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -20,9 +20,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .dynamics import ModelArrays, acceleration_into, model_arrays
+from .dynamics import ModelArrays, acceleration_trig_into, model_arrays
 from .errors import ConfigurationError
-from .kinematics import J_times_into, _as_eta
+from .kinematics import J_times_trig_into, _as_eta, trig
 from .vehicle import VehicleParameters
 
 __all__ = [
@@ -60,8 +60,9 @@ def euler_step_into(model, T, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     ``tau_d`` is tau(k) + d(k).  ``eta_out``/``nu_out`` may not alias the inputs.
     """
     acc = work[0]
-    acceleration_into(model, eta, nu, nu_c, tau_d, acc, work[1])
-    J_times_into(eta, nu, eta_out)
+    c = trig(eta)                          # sin/cos of the angles, once for J and g
+    acceleration_trig_into(model, c, nu, nu_c, tau_d, acc, work[1])
+    J_times_trig_into(c, nu, eta_out)
     for i in range(6):
         eta_out[i] = eta[i] + T * eta_out[i]
         nu_out[i] = nu[i] + T * acc[i]
@@ -80,15 +81,17 @@ def rk4_step_into(model, T, substeps, eta, nu, tau_d, nu_c, eta_out, nu_out, wor
     e[:] = eta
     v[:] = nu
     for _ in range(substeps):
-        J_times_into(e, v, ke[0])
-        acceleration_into(model, e, v, nu_c, tau_d, kv[0], f)
+        c = trig(e)
+        J_times_trig_into(c, v, ke[0])
+        acceleration_trig_into(model, c, v, nu_c, tau_d, kv[0], f)
         for stage in range(1, 4):
-            c = 0.5 * h if stage < 3 else h
+            w = 0.5 * h if stage < 3 else h
             for i in range(6):
-                et[i] = e[i] + c * ke[stage - 1, i]
-                vt[i] = v[i] + c * kv[stage - 1, i]
-            J_times_into(et, vt, ke[stage])
-            acceleration_into(model, et, vt, nu_c, tau_d, kv[stage], f)
+                et[i] = e[i] + w * ke[stage - 1, i]
+                vt[i] = v[i] + w * kv[stage - 1, i]
+            c = trig(et)
+            J_times_trig_into(c, vt, ke[stage])
+            acceleration_trig_into(model, c, vt, nu_c, tau_d, kv[stage], f)
         for i in range(6):
             e[i] += h / 6.0 * (ke[0, i] + 2.0 * ke[1, i] + 2.0 * ke[2, i] + ke[3, i])
             v[i] += h / 6.0 * (kv[0, i] + 2.0 * kv[1, i] + 2.0 * kv[2, i] + kv[3, i])

@@ -31,7 +31,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .computed_torque import applied_gamma_into, computed_torque_into, pd_law_into, predict_eta_into
+from .computed_torque import (
+    applied_gamma_into,
+    computed_torque_trig_into,
+    pd_law_into,
+    predict_eta_into,
+    predict_eta_trig_into,
+)
 from .controller import (
     P_CLUTCH_EPS,
     P_CLUTCH_Q,
@@ -51,7 +57,7 @@ from .dynamics import model_arrays
 from .errors import ConfigurationError
 from .geso import GESODesign
 from .geso import clutch, observer_update_into
-from .kinematics import J_inv_times_into, J_times_into
+from .kinematics import J_inv_times_into, J_inv_times_trig_into, J_times_into, J_times_trig_into, trig
 from .plants import PLANT_KINDS, WORK_ROWS, plant_step_into
 from .realism import realize
 from .sampled import refine_torque_into, sampled_law_into
@@ -180,18 +186,20 @@ def closed_loop_kernel(params, K_P, K_D, A_s, B_s, L_s, tau_max, model_c, model_
         for i in range(6):
             eta_m[i] = eta[i] + noise_eta[k, i]
             nu_m[i] = nu[i] + noise_nu[k, i]
-        predict_eta_into(T, eta_m, nu_m, eta1)                                  # eq. (26)
+        c_m = trig(eta_m)                      # sin/cos of the measured angles, computed once
+        predict_eta_trig_into(T, c_m, eta_m, nu_m, eta1)                        # eq. (26)
+        c_1 = trig(eta1)
         if law == 0:
             pd_law_into(T, K_P, K_D, eta_m, eta1, eta_d[k], eta_d[k + 1], eta_d[k + 2], gamma)  # eq. (31)
         else:
-            J_times_into(eta_m, nu_m, v_m)
+            J_times_trig_into(c_m, nu_m, v_m)
             sampled_law_into(T, K_P, K_D, eta_m, v_m, eta_d[k], eta_d_dot[k], eta_d_dot[k + 1], gamma)
         if observer_on:
             s = clutch(t, clutch_q, clutch_eps)
             for i in range(6):
                 vec[i] = z[q_index, i] / q_scale                                # q1_hat
                 gamma[i] -= s * vec[i]                                           # eq. (39)
-            J_inv_times_into(eta1, vec, vec2)
+            J_inv_times_trig_into(c_1, vec, vec2)
             for i in range(6):
                 acc = 0.0
                 for j in range(6):
@@ -204,14 +212,14 @@ def closed_loop_kernel(params, K_P, K_D, A_s, B_s, L_s, tau_max, model_c, model_
                 for j in range(6):
                     acc += Mi[i, j] * dist[k, j]
                 vec[i] = acc
-            J_times_into(eta1, vec, vec2)
+            J_times_trig_into(c_1, vec, vec2)
             for i in range(6):
                 gamma[i] -= vec2[i]                                              # eq. (37)
                 dhat_out[k, i] = dist[k, i]
         else:
             for i in range(6):
                 dhat_out[k, i] = 0.0
-        computed_torque_into(model_c, T, eta_m, nu_m, eta1, gamma, zero6, tau, ct_work)  # eq. (30)
+        computed_torque_trig_into(model_c, T, c_m, c_1, eta_m, nu_m, eta1, gamma, zero6, tau, ct_work)  # eq. (30)
         if pred_iters > 0:
             refine_torque_into(model_c, T, pred_substeps, pred_iters, eta_m, nu_m, gamma, tau, pred_work)
         saturated = False
