@@ -1,3 +1,8 @@
+import os
+
+# HDF5's file locks fail spuriously on some file systems; the tests write only their own temp files
+os.environ.setdefault("HDF5_USE_FILE_LOCKING", "FALSE")
+
 import numpy as np
 import pytest
 

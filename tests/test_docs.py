@@ -134,9 +134,11 @@ def test_every_command_has_a_section_in_cli_md():
 
 
 def test_api_pages_name_existing_modules():
-    for page in sorted((DOCS / "api").glob("*.md")):
-        for module in re.findall(r"^::: (\S+)", page.read_text(encoding="utf-8"), re.MULTILINE):
-            importlib.import_module(module)
+    modules = [module for page in sorted((DOCS / "api").glob("*.md"))
+               for module in re.findall(r"^::: (\S+)", page.read_text(encoding="utf-8"), re.MULTILINE)]
+    assert len(modules) >= 20, modules  # every area of the package has a page
+    for module in modules:
+        importlib.import_module(module)
 
 
 @pytest.mark.skipif(importlib.util.find_spec("griffe") is None, reason="griffe (from mkdocstrings[python]) is not installed")

@@ -98,3 +98,19 @@ def test_cli_writes_file_and_plot(tmp_path, capsys):
     assert (tmp_path / "montecarlo.png").read_bytes()[:4] == b"\x89PNG"
     assert "vehicle-steps/s" in capsys.readouterr().out
     assert main(["montecarlo", "--runs", "0", "--out", str(tmp_path)]) == 2
+
+
+def test_bad_scheduler_address_and_workers():
+    with pytest.raises(SimulationError, match="cannot reach the Dask scheduler at garbage"):
+        run_montecarlo(SPEC, 2, scheduler="garbage", connect_timeout=2.0, progress=False)
+    with pytest.raises(ConfigurationError, match="--workers 0"):
+        run_montecarlo(SPEC, 2, workers=0, progress=False)
+
+
+def test_scheduler_without_workers_fails_fast():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=0, host="127.0.0.1", processes=True, dashboard_address=None) as cluster:
+        start = time.perf_counter()
+        with pytest.raises(SimulationError, match="has no workers"):
+            run_montecarlo(SPEC, 2, scheduler=cluster.scheduler_address, connect_timeout=2.0, progress=False)
+        assert time.perf_counter() - start < 20.0

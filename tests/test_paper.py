@@ -74,7 +74,7 @@ def test_figures_and_report_are_written(study):
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, name
     report = (out / "report.md").read_text()
     assert "0.9409" in report and "perturbed_geso" in report
-    assert not list(out.glob(".*part*"))  # no temporary files left
+    assert not list(out.glob(".*"))  # no temporary files left
 
 
 def test_divergence_is_reported_not_hidden(tmp_path, capsys):
@@ -101,3 +101,19 @@ def test_continuous_plant_uses_safe_defaults(tmp_path):
     assert not any(r["diverged"] for r in m["runs"].values())
     assert pd["max_position_error_m"] >= 10 * geso["max_position_error_m"]
     assert pd["max_orientation_error_rad"][2] >= 100 * geso["max_orientation_error_rad"][2]
+
+
+def test_out_that_is_a_file_fails_before_any_work(tmp_path, capsys):
+    target = tmp_path / "afile"
+    target.write_text("keep me")
+    assert main(["paper", "--out", str(target), "--no-figures"]) == 2
+    assert "exists and is not a folder" in capsys.readouterr().err
+    assert target.read_text() == "keep me"
+
+
+def test_diverged_metrics_are_finite_or_null_in_strict_json(tmp_path):
+    main(["paper", "--out", str(tmp_path), "--plant", "rk4", "--law", "paper", "--no-figures"])
+    text = (tmp_path / "metrics.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    geso = json.loads(text)["runs"]["perturbed_geso"]
+    assert geso["diverged"] is True and geso["max_position_error_m"] > 0

@@ -150,3 +150,23 @@ def test_run_validates_namespace_built_by_hand(tmp_path, table_csv):
     args = argparse.Namespace(waypoints=table_csv, out=tmp_path / "o.csv", samples_per_segment=0, plot=None)
     with pytest.raises(ConfigurationError, match="--samples-per-segment"):
         cli_path.run(args)
+
+
+def test_row_longer_than_header_and_missing_plot_folder(tmp_path):
+    import argparse
+
+    from auvtrack.errors import ConfigurationError, PlanningError
+    from auvtrack.planning import cli_path
+
+    parser = argparse.ArgumentParser()
+    cli_path.add_parser(parser.add_subparsers())
+    bad = tmp_path / "wp.csv"
+    bad.write_text("x,y,z\n0,0,0\n1,0,0,5\n2,0,0\n")
+    with pytest.raises(PlanningError, match="line 3 .*4 fields"):
+        cli_path.run(parser.parse_args(["path", str(bad), "--out", str(tmp_path / "o.csv")]))
+    good = tmp_path / "good.csv"
+    good.write_text("x,y,z\n0,0,0\n10,0,0\n20,5,0\n")
+    out = tmp_path / "o.csv"
+    with pytest.raises(ConfigurationError, match="does not exist"):
+        cli_path.run(parser.parse_args(["path", str(good), "--out", str(out), "--plot", str(tmp_path / "no" / "p.png")]))
+    assert not out.exists()  # nothing half-done: the CSV is not written either

@@ -102,3 +102,11 @@ def test_bad_input(paper_auv):
     ctl.step(0.0, [*START, 0, 0, 0], np.zeros(6))
     with pytest.raises(ConfigurationError, match="runs at T = 0.1 s"):
         ctl.step(0.35, [*START, 0, 0, 0], np.zeros(6))
+
+
+def test_pitch_singularity_is_an_error(paper_auv):
+    from auvtrack.errors import SingularityError
+
+    ctl = RealtimeController(paper_auv, start=START)
+    with pytest.raises(SingularityError, match="theta"):
+        ctl.step(0.0, [0, 0, 20, 0, np.pi / 2, 0], np.zeros(6))

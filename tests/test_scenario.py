@@ -445,7 +445,10 @@ def test_montecarlo_command_with_a_scenario(main, tmp_path, capsys):
     data = json.loads((tmp_path / "montecarlo.json").read_text())
     s = data["study"]
     assert (s["runs_done"], s["seed"], s["complete"]) == (2, scenario.montecarlo.seed, True)
-    assert s["spec"]["scenario"] == scenario.to_dict() and s["spec"]["plant"] == "rk4"
+    # strict JSON: an infinite limit ("no limit") is stored as null
+    from auvtrack.io import _json_safe
+
+    assert s["spec"]["scenario"] == _json_safe(scenario.to_dict()) and s["spec"]["plant"] == "rk4"
     u = scenario.montecarlo.distributions.uncertainty
     for r in data["runs"]:
         assert all(1 - u <= f <= 1 + u for f in r["options"]["factors_M_D_g"])

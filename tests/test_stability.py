@@ -4,7 +4,10 @@ import numpy as np
 import pytest
 from conftest import smooth_reference
 
-from auvtrack.disturbances import paper_disturbance
+from auvtrack.disturbances import Sinusoid
+
+# the paper's disturbance, acting from t = 20 s so that the short runs below feel it
+EARLY_DISTURBANCE = Sinusoid([10.0, 0, 0, 0, 0, 10.0], frequency=0.01, start=20.0)
 from auvtrack.stability import channel_plants, closed_loop_matrix, spectral_radius
 from auvtrack.simulation import ObserverSettings, simulate
 
@@ -70,8 +73,10 @@ def test_nonlinear_runs_confirm_the_linear_analysis(paper_auv, law, eig, predict
         assert rho < 0.99  # stable with margin
     res = simulate(smooth_reference(duration=200.0), paper_auv, plant="rk4", law=law,
                    prediction_iterations=prediction, observer=ObserverSettings(eigenvalues=eig),
-                   disturbance=paper_disturbance(), tail=0.0)
+                   disturbance=EARLY_DISTURBANCE, tail=0.0)
     assert res.diverged == unstable, res.message
+    if not unstable:
+        assert np.abs(res.d).max() > 5.0  # stable under the disturbance, not only without it
 
 
 @pytest.mark.parametrize("eig, unstable", [(0.3, True), (0.6, False)])
@@ -82,5 +87,7 @@ def test_mass_mismatch_analysis_confirmed_by_nonlinear_runs(paper_auv, eig, unst
     rho = spectral_radius(closed_loop_matrix(T, 0.95, 4, eig, plant="euler", mass_factor=1.1))
     assert (rho > 1.0) == unstable
     res = simulate(smooth_reference(duration=300.0), paper_auv, observer=ObserverSettings(eigenvalues=eig),
-                   disturbance=paper_disturbance(), realism=Realism(uncertainty=ModelUncertainty(1.1)), tail=0.0)
+                   disturbance=EARLY_DISTURBANCE, realism=Realism(uncertainty=ModelUncertainty(1.1)), tail=0.0)
     assert res.diverged == unstable, res.message
+    if not unstable:
+        assert np.abs(res.d).max() > 5.0

@@ -85,3 +85,13 @@ def test_shipped_files_give_every_number_a_unit_and_source():
         for field, entry in params.items():
             assert set(entry) == {"value", "unit", "source"}, field
             assert entry["source"].strip(), field
+
+
+def test_overflowing_parameters_name_the_problem(tmp_path):
+    huge_cg = REMUS_TEXT.replace('r_g = { value = [0.0, 0.0, 0.02]', 'r_g = { value = [0.0, 0.0, 1e308]')
+    with pytest.raises(VehicleFileError, match="not finite"):
+        load_vehicle(_write(tmp_path, huge_cg))
+    huge = REMUS_TEXT.replace("length = { value = 1.6,", "length = { value = 1e200,").replace(
+        "diameter = { value = 0.19,", "diameter = { value = 1e199,")
+    with pytest.raises(VehicleFileError, match="overflows|not finite"):
+        load_vehicle(_write(tmp_path, huge))

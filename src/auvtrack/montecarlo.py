@@ -34,7 +34,7 @@ import numpy as np
 from .controller import ObserverSettings
 from .disturbances import paper_disturbance
 from .errors import ConfigurationError, SimulationError
-from .io import write_json
+from .io import output_folder, write_json
 from .realism import MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation
 
 __all__ = ["Distributions", "StudySpec", "run_one", "run_chunk", "run_montecarlo", "aggregate", "plot_distributions",
@@ -301,6 +301,8 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: st
                     results.extend(part)
                     bar.update(len(part))
         else:
+            if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+                raise ConfigurationError(f"--workers {workers!r}; allowed: an integer >= 1")
             n_workers = workers or os.cpu_count() or 1
             if n_workers <= 1 or n_runs == 1:
                 with _progress(n_runs, progress) as bar:
@@ -339,11 +341,18 @@ def _connect(address: str, timeout: float):
     from dask.distributed import Client
 
     try:
-        return Client(address, timeout=f"{timeout}s")
-    except (OSError, TimeoutError) as exc:
+        client = Client(address, timeout=f"{timeout}s")
+    except (OSError, TimeoutError, ValueError) as exc:
         raise SimulationError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({exc}); "
                               "start one with `dask scheduler` and workers with `dask worker ADDRESS`, "
                               "or leave out --scheduler to use the local cores") from None
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+    except (TimeoutError, OSError):
+        client.close()
+        raise SimulationError(f"the Dask scheduler at {address} has no workers after {timeout:g} s; "
+                              "start some with `dask worker ADDRESS`") from None
+    return client
 
 
 def plot_distributions(data: dict, target: Path) -> Path:
@@ -444,7 +453,7 @@ def run(args: argparse.Namespace) -> int:
         where = f"{args.scenario} has no [montecarlo] runs" if args.scenario is not None else "no scenario file"
         raise ConfigurationError(f"--runs is missing ({where}); allowed: --runs N with an integer N >= 1")
     out_dir: Path = args.out
-    out_dir.mkdir(parents=True, exist_ok=True)
+    output_folder(out_dir)
     data = run_montecarlo(spec, runs, seed=seed, scheduler=args.scheduler, workers=args.workers,
                           out=out_dir / "montecarlo.json")
     if not args.no_plot:

@@ -28,7 +28,7 @@ import numpy as np
 
 from .computed_torque import pd_gains
 from .errors import ConfigurationError
-from .io import write_json, write_text
+from .io import output_folder, write_json, write_text
 from .simulation import ObserverSettings, SimulationResult
 
 __all__ = ["PAPER", "FIGURES", "PaperSettings", "paper_scenarios", "run_study", "study_metrics", "write_figures",
@@ -233,11 +233,10 @@ def run(args: argparse.Namespace) -> int:
     if args.substeps < 1:
         raise ConfigurationError(f"--substeps {args.substeps}; allowed: an integer >= 1")
     settings = PaperSettings(plant=args.plant, substeps=args.substeps, law=args.law)
+    out: Path = output_folder(args.out)
     start = time.perf_counter()
     reference, runs = run_study(settings)
     metrics = study_metrics(reference, runs, settings)
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
     if not args.no_figures:
         write_figures(out, reference, runs)
     write_json(out / "metrics.json", metrics)

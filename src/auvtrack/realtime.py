@@ -41,6 +41,7 @@ from scipy.linalg import expm
 from .controller import ObserverSettings, build_controller
 from .dynamics import model_arrays
 from .errors import ConfigurationError, PlanningError
+from .kinematics import check_pitch
 from .planning.online import OnlinePlanner
 from .planning.timing import _GL_W, _GL_X, ArcLength, _theta_of_s
 from .plants import PLANT_KINDS
@@ -399,6 +400,7 @@ class RealtimeController:
         nu = np.asarray(nu, dtype=float)
         if eta.shape != (6,) or nu.shape != (6,) or not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
             raise ConfigurationError(f"step(t, eta, nu): eta and nu must be 6 finite numbers each, got {eta!r}, {nu!r}")
+        check_pitch(eta[4])  # J(eta) has no inverse at |theta| = 90 deg: no meaningful tau there
         if self._t_last is not None and not math.isclose(t - self._t_last, self.T, rel_tol=0.05, abs_tol=1e-9):
             raise ConfigurationError(f"step at t = {t!r} s: {t - self._t_last:.6g} s after the last one; "
                                      f"the controller runs at T = {self.T} s")

@@ -86,7 +86,7 @@ def run_run(args: argparse.Namespace) -> int:
     """``auvtrack run``: simulate the scenario, write results, metrics and figures, print the metrics."""
     import numpy as np
 
-    from .io import write_json
+    from .io import output_folder, write_json
     from .results import compare_metrics, save_csv, save_result
     from .scenario import load_scenario, run_scenario
 
@@ -94,11 +94,11 @@ def run_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(path)
     out: Path = args.out if args.out is not None else Path("results") / path.stem
     label = scenario.name or path.stem
+    output_folder(out)
     print(f"{path}: {label}")
     print(f"  {scenario.summary()}")
     start = time.perf_counter()
     result = run_scenario(scenario)
-    out.mkdir(parents=True, exist_ok=True)
     save_result(result, out / "result.nc", scenario=scenario.to_dict())
     save_csv(result, out / "result.csv")
     write_json(out / "metrics.json", result.metrics())

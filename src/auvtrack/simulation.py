@@ -57,7 +57,7 @@ from .dynamics import model_arrays
 from .errors import ConfigurationError
 from .geso import GESODesign
 from .geso import clutch, observer_update_into
-from .kinematics import J_inv_times_into, J_inv_times_trig_into, J_times_into, J_times_trig_into, trig
+from .kinematics import J_inv_times_into, J_inv_times_trig_into, J_times_into, J_times_trig_into, check_pitch, trig
 from .plants import PLANT_KINDS, WORK_ROWS, plant_step_into
 from .realism import realize
 from .sampled import refine_torque_into, sampled_law_into
@@ -316,8 +316,13 @@ class SimulationResult:
         return out
 
     def metrics(self) -> dict:
-        """Error and effort figures over the whole run (errors are |eta - eta_d|)."""
+        """Error and effort figures over the whole run (errors are |eta - eta_d|).
+
+        For a diverged run, over the samples up to the last sound state.
+        """
         e = self.error
+        sound = np.all(np.isfinite(e), axis=1)
+        e = e[sound] if sound.any() else e[:1]
         pos = np.linalg.norm(e[:, :3], axis=1)
         return {
             "max_position_error_m": float(pos.max()),
@@ -420,6 +425,7 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     for name, arr in (("eta0", eta_init), ("nu0", nu_init)):
         if arr.shape != (6,) or not np.all(np.isfinite(arr)):
             raise ConfigurationError(f"{name} must be 6 finite numbers, got {arr.tolist()}")
+    check_pitch(eta_init[4])
 
     model_p = model_arrays(vehicle)
     model_c = model_arrays(controller_vehicle) if controller_vehicle is not None else model_p

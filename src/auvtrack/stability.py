@@ -163,12 +163,12 @@ def _values(text: str) -> np.ndarray:
     try:
         if ":" in text:
             start, stop, step = (float(x) for x in text.split(":"))
-            if not step > 0:
+            if not (step > 0 and stop >= start):
                 raise ValueError
             return np.round(np.arange(start, stop + step / 2, step), 12)
         return np.array([float(x) for x in text.split(",")])
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a list 0.05,0.5,0.8 or a range START:STOP:STEP with STEP > 0") from None
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a list 0.05,0.5,0.8 or a range START:STOP:STEP with STOP >= START and STEP > 0") from None
 
 
 def add_parser(sub) -> None:

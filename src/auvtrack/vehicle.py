@@ -202,7 +202,7 @@ def _validate_entry(origin: str, name: str, entry) -> np.ndarray | float:
     return float(value) if shape is None else np.array(items, dtype=float)
 
 
-def vehicle_from_dict(data: dict, origin: str = "<vehicle>") -> VehicleParameters:
+def _vehicle_from_dict(data: dict, origin: str) -> VehicleParameters:
     """Validate a parsed vehicle file and build its model matrices.
 
     Parameters
@@ -297,12 +297,47 @@ def vehicle_from_dict(data: dict, origin: str = "<vehicle>") -> VehicleParameter
         rot = 0.5 * rho * cc * 8.0 / 15.0 * b * a**4          # strip integral of 2 b(x) |x|^3
         d_quad = np.array([surge, cross, cross, 0.0, rot, rot])
 
+    built = {"M": M, "linear damping": np.asarray(d_lin, dtype=float), "quadratic damping": np.asarray(d_quad, dtype=float),
+             "weight W": np.array([W]), "buoyancy B": np.array([B])}
+    for what, arr in built.items():
+        if not np.all(np.isfinite(arr)):
+            raise VehicleFileError(f"{origin}: the {what} built from the parameters is not finite; "
+                                   "check the magnitudes of length, diameter, mass, r_g and r_b")
+    if np.linalg.eigvalsh(0.5 * (M + M.T)).min() <= 0:
+        raise VehicleFileError(f"{origin}: the mass matrix M built from these parameters is not positive definite; "
+                               "check mass, inertia, r_g and added_mass")
     return VehicleParameters(
         name=name, description=str(data.get("description", "")), mass=float(m), gravity=g,
         weight=W, buoyancy=B, r_g=r_g, r_b=r_b, M_RB=M_RB, M_A=M_A,
         d_linear=np.asarray(d_lin, dtype=float), d_quadratic=np.asarray(d_quad, dtype=float),
         inputs={k: dict(params[k]) for k in params},
     )
+
+
+def vehicle_from_dict(data: dict, origin: str = "<vehicle>") -> VehicleParameters:
+    """Validate a parsed vehicle file and build its model matrices.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML document (keys ``schema``, ``name``, ``description``,
+        ``parameters``).
+    origin : str
+        Where the data came from, used in error messages.
+
+    Raises
+    ------
+    VehicleFileError
+        For a missing, unknown, non-numeric, negative or non-finite field, or
+        parameters whose model overflows or is not positive definite; the message
+        names the file and the field.
+    """
+    try:
+        with np.errstate(all="ignore"):  # overflow is reported below, as an error naming the fields
+            return _vehicle_from_dict(data, origin)
+    except (OverflowError, ZeroDivisionError) as exc:
+        raise VehicleFileError(f"{origin}: the model built from these parameters overflows ({exc}); "
+                               "check the magnitudes of length, diameter and mass") from None
 
 
 def shipped_vehicles() -> list[str]:

@@ -20,8 +20,6 @@ import argparse
 import csv
 import io
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvtrack.errors import ConfigurationError, PlanningError
+from auvtrack.io import atomic_write
 from auvtrack.planning.online import plan_path
 from auvtrack.planning.path import PathSamples, QuinticPath
 
@@ -112,8 +111,14 @@ def run(args: argparse.Namespace) -> int:
     ]
     if args.plot is not None:
         outputs.append((Path(args.plot), render_path_plot(path, samples, Path(args.plot)), "--plot"))
+    for target, _, flag in outputs:  # every folder checked before anything is written
+        if not target.parent.is_dir():
+            raise ConfigurationError(f"{flag} {str(target)!r}: the folder {str(target.parent)!r} does not exist")
     for target, data, flag in outputs:
-        _write_atomically(target, data, flag)
+        try:
+            atomic_write(target, lambda tmp, data=data: tmp.write_bytes(data))
+        except OSError as exc:
+            raise ConfigurationError(f"{flag} {str(target)!r}: cannot write: {exc.strerror}") from None
     print(
         f"wrote {samples.theta.size} samples of a {path.n_segments}-segment path through "
         f"{points.shape[0]} way-points to {args.out}"
@@ -165,6 +170,9 @@ def read_waypoints_csv(path: Path | str) -> tuple[NDArray[np.float64], NDArray[n
     index = {col: columns.index(col) for col in wanted}
     data = np.empty((len(numbered) - 1, len(wanted)))
     for k, (line, row) in enumerate(numbered[1:]):
+        if len(row) > len(header):
+            raise PlanningError(f"{name}: line {line} (way-point {k}): {len(row)} fields, but the header has "
+                                f"{len(header)} columns {header!r}")
         for c, col in enumerate(wanted):
             j = index[col]
             if j >= len(row):
@@ -239,35 +247,6 @@ def render_path_plot(path: QuinticPath, samples: PathSamples, target: Path) -> b
     buffer = io.BytesIO()
     fig.savefig(buffer, format=fmt, dpi=120)
     return buffer.getvalue()
-
-
-def _write_atomically(target: Path, data: bytes, flag: str) -> None:
-    """Write ``data`` to a temporary file next to ``target``, then rename it over ``target``."""
-    directory = target.parent
-    tmp_name: str | None = None
-    try:
-        fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f".{target.name}.", suffix=".tmp")
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp_name, 0o666 & ~_umask())
-        os.replace(tmp_name, target)
-        tmp_name = None
-    except OSError as exc:
-        raise ConfigurationError(f"{flag} {str(target)!r}: cannot write: {exc}") from None
-    finally:
-        if tmp_name is not None:
-            try:
-                os.unlink(tmp_name)
-            except OSError:
-                pass
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def _positive_int(text: str) -> int:
