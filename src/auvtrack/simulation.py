@@ -24,6 +24,7 @@ and the result says when, why and in which state.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -87,6 +88,35 @@ STATUS_TEXT = {
     2: f"state absurd (|position| > {POSITION_LIMIT:g} m or |nu| > {VELOCITY_LIMIT:g})",
     3: "pitch reached the Euler-angle singularity |theta| = 90 deg",
 }
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+
+_PADDED: dict = {}
+
+
+def _padded_reference(reference, n_tail: int):
+    """eta_d, its rates and accelerations extended by n_tail + 2 rest samples (cached per reference).
+
+    Studies run the same reference many times (Monte Carlo); the padded copies are
+    made once.  The cache holds the reference itself, so its id cannot be reused.
+    """
+    key = (id(reference), n_tail)
+    hit = _PADDED.get(key)
+    if hit is not None and hit[0] is reference:
+        return hit[1]
+    zeros = np.zeros((n_tail + 2, 6))
+    arrays = (np.vstack([reference.eta, np.repeat(reference.eta[-1:], n_tail + 2, axis=0)]),
+              np.vstack([reference.eta_dot, zeros]), np.vstack([reference.eta_ddot, zeros]))
+    for a in arrays:
+        a.setflags(write=False)
+    if len(_PADDED) >= 8:
+        _PADDED.pop(next(iter(_PADDED)))
+    _PADDED[key] = (reference, arrays)
+    return arrays
 
 
 def _progress_bar(total: int, enabled: bool | None):
@@ -403,10 +433,7 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
                                     prediction_iterations=prediction_iterations,
                                     prediction_substeps=prediction_substeps)
 
-    ref_eta = np.vstack([reference.eta, np.repeat(reference.eta[-1:], n_tail + 2, axis=0)])
-    zeros = np.zeros((n_tail + 2, 6))
-    ref_dot = np.vstack([reference.eta_dot, zeros])
-    ref_ddot = np.vstack([reference.eta_ddot, zeros])
+    ref_eta, ref_dot, ref_ddot = _padded_reference(reference, n_tail)
     t = np.arange(N + 1) * T + float(reference.t[0])
     d = sample(disturbance, t[:-1])
 
@@ -429,16 +456,16 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
 
     model_p = model_arrays(vehicle)
     model_c = model_arrays(controller_vehicle) if controller_vehicle is not None else model_p
-    eta_out = np.full((N + 1, 6), np.nan)
-    nu_out = np.full((N + 1, 6), np.nan)
-    tau_out = np.full((N, 6), np.nan)
-    dhat_out = np.full((N, 6), np.nan)
+    eta_out = np.empty((N + 1, 6))   # the loop fills rows 0..steps; only those are returned
+    nu_out = np.empty((N + 1, 6))
+    tau_out = np.empty((N, 6))
+    dhat_out = np.empty((N, 6))
     start = time.perf_counter()
     # long missions run in chunks (the kernel continues from its state) so that a terminal shows progress
     chunk = N if N <= PROGRESS_CHUNK else PROGRESS_CHUNK
     z = np.zeros((ctrl.A_s.shape[0], 6))
     steps, status = 0, 0
-    with _progress_bar(N, progress if N > PROGRESS_CHUNK else False) as bar:
+    with (_progress_bar(N, progress) if N > PROGRESS_CHUNK else contextlib.nullcontext(_NoBar())) as bar:
         for a in range(0, N, chunk):
             b = min(a + chunk, N)
             done, status = closed_loop_kernel(
