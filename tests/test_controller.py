@@ -99,3 +99,20 @@ def test_long_mission_in_chunks_equals_one_run(paper_auv, monkeypatch):
     assert chunked.steps == whole.steps
     for name in ("eta", "nu", "tau", "d_hat"):
         np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name))
+
+
+def test_metrics_agree_with_numpy(paper_auv):
+    from auvtrack.disturbances import paper_disturbance
+
+    for res in (simulate(smooth_reference(), paper_auv, disturbance=Sinusoid([10, 0, 0, 0, 0, 10], 0.02)),
+                simulate(smooth_reference(), paper_auv, plant="rk4", observer=__import__(
+                    "auvtrack.controller", fromlist=["ObserverSettings"]).ObserverSettings(eigenvalues=0.05),
+                    disturbance=paper_disturbance())):
+        m = res.metrics()
+        e = res.error
+        e = e[np.all(np.isfinite(e), axis=1)]
+        pos = np.linalg.norm(e[:, :3], axis=1)
+        assert m["max_position_error_m"] == pytest.approx(pos.max(), rel=1e-12)
+        assert m["rms_position_error_m"] == pytest.approx(np.sqrt(np.mean(pos**2)), rel=1e-12)
+        np.testing.assert_allclose(m["max_orientation_error_rad"], np.abs(e[:, 3:]).max(axis=0), rtol=1e-12)
+        assert m["diverged"] == res.diverged

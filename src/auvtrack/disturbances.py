@@ -22,6 +22,13 @@ class Disturbance:
     def __call__(self, t: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
 
+    def cache_key(self):
+        """A hashable description of this disturbance if it is a pure function of its parameters, else None.
+
+        Studies that run the same disturbance many times sample it once (:func:`sample`).
+        """
+        return None
+
     def __add__(self, other: "Disturbance") -> "Disturbance":
         return FromFunction(lambda t: self(t) + other(t), description=f"{self} + {other}")
 
@@ -64,6 +71,9 @@ class Sinusoid(Disturbance):
     def __repr__(self):
         return f"Sinusoid(amplitude={self.amplitude.tolist()}, frequency={self.frequency}, start={self.start})"
 
+    def cache_key(self):
+        return ("sinusoid", tuple(self.amplitude.tolist()), self.frequency, self.start, self.phase)
+
 
 class Step(Disturbance):
     """d(t) = value for t >= start, else 0 (a constant for start = -inf)."""
@@ -78,6 +88,9 @@ class Step(Disturbance):
 
     def __repr__(self):
         return f"Step(value={self.value.tolist()}, start={self.start})"
+
+    def cache_key(self):
+        return ("step", tuple(self.value.tolist()), self.start)
 
 
 class FromFunction(Disturbance):
@@ -108,10 +121,33 @@ def paper_disturbance() -> Sinusoid:
     return Sinusoid([10.0, 0, 0, 0, 0, 10.0], frequency=0.01, start=300.0)
 
 
+_SAMPLED: dict = {}
+
+
 def sample(disturbance: Disturbance | None, t: np.ndarray) -> np.ndarray:
-    """Sample a disturbance on the time grid, checking shape and finiteness."""
+    """Sample a disturbance on the time grid, checking shape and finiteness.
+
+    Disturbances with a :meth:`Disturbance.cache_key` are sampled once per time grid
+    (a read-only array shared by the runs of a study).
+    """
     if disturbance is None:
         return np.zeros((len(t), 6))
+    key = disturbance.cache_key()
+    if key is not None and len(t):
+        key = (key, float(t[0]), float(t[-1]), len(t))
+        hit = _SAMPLED.get(key)
+        if hit is not None:
+            return hit
+    d = _sample(disturbance, t)
+    if key is not None and len(t):
+        d.setflags(write=False)
+        if len(_SAMPLED) >= 8:
+            _SAMPLED.pop(next(iter(_SAMPLED)))
+        _SAMPLED[key] = d
+    return d
+
+
+def _sample(disturbance: Disturbance, t: np.ndarray) -> np.ndarray:
     d = disturbance(t)
     if d.shape != (len(t), 6):
         raise ConfigurationError(f"disturbance {disturbance!r} returned shape {d.shape}; expected ({len(t)}, 6)")

@@ -58,7 +58,15 @@ from .dynamics import model_arrays
 from .errors import ConfigurationError
 from .geso import GESODesign
 from .geso import clutch, observer_update_into
-from .kinematics import J_inv_times_into, J_inv_times_trig_into, J_times_into, J_times_trig_into, check_pitch, trig
+from .kinematics import (
+    J_inv_times_into,
+    J_inv_times_trig_into,
+    J_times_into,
+    J_times_trig_into,
+    check_pitch,
+    trig,
+    wrap_angle,
+)
 from .plants import PLANT_KINDS, WORK_ROWS, plant_step_into
 from .realism import realize
 from .sampled import refine_torque_into, sampled_law_into
@@ -88,6 +96,29 @@ STATUS_TEXT = {
     2: f"state absurd (|position| > {POSITION_LIMIT:g} m or |nu| > {VELOCITY_LIMIT:g})",
     3: "pitch reached the Euler-angle singularity |theta| = 90 deg",
 }
+
+
+@njit(cache=True, error_model="numpy")
+def _error_statistics(eta, eta_d, out):
+    """out = (max |p - p_d|, RMS |p - p_d|, max |angle errors| (3), sound samples) over the finite rows."""
+    n = 0
+    sq = 0.0
+    for k in range(eta.shape[0]):
+        finite = True
+        for i in range(6):
+            if not (math.isfinite(eta[k, i]) and math.isfinite(eta_d[k, i])):
+                finite = False
+        if not finite:
+            continue
+        n += 1
+        d0, d1, d2 = eta[k, 0] - eta_d[k, 0], eta[k, 1] - eta_d[k, 1], eta[k, 2] - eta_d[k, 2]
+        p2 = d0 * d0 + d1 * d1 + d2 * d2
+        sq += p2
+        out[0] = max(out[0], math.sqrt(p2))
+        for i in range(3):
+            out[2 + i] = max(out[2 + i], abs(wrap_angle(eta[k, 3 + i] - eta_d[k, 3 + i])))
+    out[1] = math.sqrt(sq / n) if n else 0.0
+    out[5] = n
 
 
 class _NoBar:
@@ -350,14 +381,12 @@ class SimulationResult:
 
         For a diverged run, over the samples up to the last sound state.
         """
-        e = self.error
-        sound = np.all(np.isfinite(e), axis=1)
-        e = e[sound] if sound.any() else e[:1]
-        pos = np.linalg.norm(e[:, :3], axis=1)
+        stats = np.zeros(6)
+        _error_statistics(self.eta, self.eta_d, stats)
         return {
-            "max_position_error_m": float(pos.max()),
-            "rms_position_error_m": float(np.sqrt(np.mean(pos**2))),
-            "max_orientation_error_rad": np.abs(e[:, 3:]).max(axis=0).tolist(),
+            "max_position_error_m": float(stats[0]),
+            "rms_position_error_m": float(stats[1]),
+            "max_orientation_error_rad": stats[2:5].tolist(),
             "max_abs_tau": np.abs(self.tau).max(axis=0).tolist() if len(self.tau) else [0.0] * 6,
             "steps": int(self.steps),
             "simulation_seconds": float(self.steps * self.T),
