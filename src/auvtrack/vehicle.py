@@ -203,22 +203,7 @@ def _validate_entry(origin: str, name: str, entry) -> np.ndarray | float:
 
 
 def _vehicle_from_dict(data: dict, origin: str) -> VehicleParameters:
-    """Validate a parsed vehicle file and build its model matrices.
-
-    Parameters
-    ----------
-    data : dict
-        The parsed TOML document (keys ``schema``, ``name``, ``description``,
-        ``parameters``).
-    origin : str
-        Where the data came from, used in error messages.
-
-    Raises
-    ------
-    VehicleFileError
-        For a missing, unknown, non-numeric, negative or non-finite field; the
-        message names the file and the field.
-    """
+    """The body of :func:`vehicle_from_dict` (which adds the overflow guard)."""
     if not isinstance(data, dict):
         raise VehicleFileError(f"{origin}: expected a TOML table at the top level")
     unknown = set(data) - {"schema", "name", "description", "parameters"}
