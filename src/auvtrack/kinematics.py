@@ -39,40 +39,6 @@ PITCH_COS_MIN = 1e-6
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _fill_J(eta, out, inverse):
-    cphi, sphi = math.cos(eta[3]), math.sin(eta[3])
-    cth, sth = math.cos(eta[4]), math.sin(eta[4])
-    cpsi, spsi = math.cos(eta[5]), math.sin(eta[5])
-    out[:, :] = 0.0
-    # R(Theta), Fossen (2011) eq. (2.18): body -> NED rotation, zyx convention.
-    R00 = cpsi * cth
-    R01 = -spsi * cphi + cpsi * sth * sphi
-    R02 = spsi * sphi + cpsi * cphi * sth
-    R10 = spsi * cth
-    R11 = cpsi * cphi + sphi * sth * spsi
-    R12 = -cpsi * sphi + sth * spsi * cphi
-    R20 = -sth
-    R21 = cth * sphi
-    R22 = cth * cphi
-    if not inverse:
-        out[0, 0], out[0, 1], out[0, 2] = R00, R01, R02
-        out[1, 0], out[1, 1], out[1, 2] = R10, R11, R12
-        out[2, 0], out[2, 1], out[2, 2] = R20, R21, R22
-        # T(Theta), Fossen (2011) eq. (2.28): body rates -> Euler-angle rates.
-        out[3, 3], out[3, 4], out[3, 5] = 1.0, sphi * sth / cth, cphi * sth / cth
-        out[4, 4], out[4, 5] = cphi, -sphi
-        out[5, 4], out[5, 5] = sphi / cth, cphi / cth
-    else:
-        # R^T and the closed-form inverse of T(Theta), Fossen (2011) eq. (2.30).
-        out[0, 0], out[0, 1], out[0, 2] = R00, R10, R20
-        out[1, 0], out[1, 1], out[1, 2] = R01, R11, R21
-        out[2, 0], out[2, 1], out[2, 2] = R02, R12, R22
-        out[3, 3], out[3, 5] = 1.0, -sth
-        out[4, 4], out[4, 5] = cphi, cth * sphi
-        out[5, 4], out[5, 5] = -sphi, cth * cphi
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def trig(eta):
     """(cos phi, sin phi, cos theta, sin theta, cos psi, sin psi) of eta: computed once, shared."""
     return (math.cos(eta[3]), math.sin(eta[3]), math.cos(eta[4]), math.sin(eta[4]),
@@ -139,6 +105,18 @@ def _as_eta(eta) -> np.ndarray:
     return arr
 
 
+def _columns(kernel, eta: np.ndarray) -> np.ndarray:
+    """The 6x6 matrix of a kernel ``kernel(eta, v, out)`` that applies it to v: one column per unit vector.
+
+    The matrices J and J^-1 are thus built from the same compiled formulas the hot path uses.
+    """
+    out = np.empty((6, 6))
+    unit = np.eye(6)
+    for i in range(6):
+        kernel(eta, unit[i], out[:, i])
+    return out
+
+
 def check_pitch(theta: float) -> None:
     """Raise :class:`SingularityError` where J(eta) is singular (|theta| = 90 deg).
 
@@ -156,9 +134,7 @@ def check_pitch(theta: float) -> None:
 
 def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     """Body-to-NED rotation R(Theta), zyx Euler angles [rad] (Fossen 2011, eq. (2.18))."""
-    out = np.empty((6, 6))
-    _fill_J(np.array([0.0, 0.0, 0.0, phi, theta, psi]), out, True)
-    return out[:3, :3].T.copy()
+    return _columns(J_inv_times_into, np.array([0.0, 0.0, 0.0, phi, theta, psi]))[:3, :3].T.copy()
 
 
 def J(eta) -> np.ndarray:
@@ -180,9 +156,7 @@ def J(eta) -> np.ndarray:
     """
     arr = _as_eta(eta)
     check_pitch(arr[4])
-    out = np.empty((6, 6))
-    _fill_J(arr, out, False)
-    return out
+    return _columns(J_times_into, arr)
 
 
 def J_inv(eta) -> np.ndarray:
@@ -195,6 +169,4 @@ def J_inv(eta) -> np.ndarray:
     """
     arr = _as_eta(eta)
     check_pitch(arr[4])
-    out = np.empty((6, 6))
-    _fill_J(arr, out, True)
-    return out
+    return _columns(J_inv_times_into, arr)

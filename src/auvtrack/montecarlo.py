@@ -23,7 +23,6 @@ import functools
 import json
 import math
 import os
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
@@ -249,10 +248,9 @@ def _chunks(n_runs: int, n_workers: int) -> list[list[int]]:
 
 
 def _progress(total: int, enabled: bool | None):
-    from tqdm import tqdm
+    from .simulation import progress_bar
 
-    enabled = sys.stderr.isatty() if enabled is None else enabled
-    return tqdm(total=total, unit="run", disable=not enabled, desc="monte carlo")
+    return progress_bar(total, enabled, unit="run", desc="monte carlo")
 
 
 def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: str | None = None,

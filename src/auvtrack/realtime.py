@@ -43,8 +43,7 @@ from .dynamics import model_arrays
 from .errors import ConfigurationError, PlanningError
 from .kinematics import check_pitch
 from .planning.online import OnlinePlanner
-from .planning.timing import _GL_W, _GL_X, ArcLength, _theta_of_s
-from .plants import PLANT_KINDS
+from .planning.timing import ArcLength, _theta_of_s
 from .simulation import closed_loop_kernel
 from .vehicle import VehicleParameters
 
@@ -286,8 +285,7 @@ class OnlineReference:
             rate[:] = 0.0
             return psi_prev, 0.0
         a = self._arc
-        return _pose_kernel(x[0], x[1], psi_prev, a._coeffs, a._breaks, a.theta_table, a._seg, a._sl, a._sr,
-                            a.s_table, a._r_table, _GL_X, _GL_W, a.length, self._buf, eta, rate)
+        return _pose_kernel(x[0], x[1], psi_prev, *a.tables, a.length, self._buf, eta, rate)
 
     def _turn(self, turn, t: float, eta: np.ndarray, rate: np.ndarray) -> None:
         """Overwrite psi_d and its rate with the rest-to-rest turn (eq. (10)-(11)) at time t."""
@@ -421,5 +419,3 @@ class RealtimeController:
         """The GESO's estimate of the input disturbance at the last step [N, N m]."""
         return self._dhat[0].copy()
 
-
-assert PLANT_KINDS  # plants are chosen by the simulator; the real-time loop runs the controller alone

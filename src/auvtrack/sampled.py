@@ -34,9 +34,11 @@ exact under zero-order hold:
   chain of eq. (40): from gamma to v the model is an integrator, exact under
   ZOH and without a sampling zero, so fast observer eigenvalues are safe.
 
-On the paper's own discrete plant the variant is as exact as the original (the
-Euler model's velocity increment is exactly T gamma too), apart from the
-T^2/2 term, which it also predicts there because (26) moves eta by T v(k).
+The variant is made for continuous plants.  On the paper's own discrete plant
+(26)-(27) it is not exact: that plant moves eta by T v(k), without the T^2/2
+term the ZOH model predicts, and the one-interval prediction integrates a
+continuous model the Euler plant does not follow (in roll this can diverge).
+Use the paper's law there, which is the default for the Euler plant.
 """
 
 from __future__ import annotations

@@ -150,13 +150,14 @@ def _padded_reference(reference, n_tail: int):
     return arrays
 
 
-def _progress_bar(total: int, enabled: bool | None):
+def progress_bar(total: int, enabled: bool | None, unit: str = "step", desc: str = "simulation"):
+    """A tqdm progress bar, shown only on a terminal unless ``enabled`` says otherwise."""
     import sys
 
     from tqdm import tqdm
 
     enabled = sys.stderr.isatty() if enabled is None else enabled
-    return tqdm(total=total, unit="step", unit_scale=True, disable=not enabled, desc="simulation")
+    return tqdm(total=total, unit=unit, unit_scale=unit == "step", disable=not enabled, desc=desc)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -494,7 +495,7 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     chunk = N if N <= PROGRESS_CHUNK else PROGRESS_CHUNK
     z = np.zeros((ctrl.A_s.shape[0], 6))
     steps, status = 0, 0
-    with (_progress_bar(N, progress) if N > PROGRESS_CHUNK else contextlib.nullcontext(_NoBar())) as bar:
+    with (progress_bar(N, progress) if N > PROGRESS_CHUNK else contextlib.nullcontext(_NoBar())) as bar:
         for a in range(0, N, chunk):
             b = min(a + chunk, N)
             done, status = closed_loop_kernel(

@@ -289,6 +289,9 @@ class ArcLength:
         self._r_table = np.concatenate([np.cumsum(pieces[::-1])[::-1], [0.0]])
         self.length = float(self.s_table[-1])
         self._scalar_buf = np.zeros(3)
+        #: the arrays the compiled kernels ``_s_of_theta`` / ``_theta_of_s`` take, in their order
+        self.tables = (self._coeffs, self._breaks, self.theta_table, self._seg, self._sl, self._sr,
+                       self.s_table, self._r_table, _GL_X, _GL_W)
         for arr in (self.theta_table, self.s_table, self._r_table):
             arr.setflags(write=False)
 
@@ -348,8 +351,7 @@ class ArcLength:
         s = min(max(float(s), 0.0), self.length)
         buf = self._scalar_buf
         buf[0], buf[1] = s, self.length - s
-        _theta_of_s(buf[:1], buf[1:2], self._coeffs, self._breaks, self.theta_table, self._seg, self._sl, self._sr,
-                    self.s_table, self._r_table, _GL_X, _GL_W, buf[2:3])
+        _theta_of_s(buf[:1], buf[1:2], *self.tables, buf[2:3])
         return min(max(float(buf[2]), self.path.theta_start), self.path.theta_end)
 
     def theta_from_ends(self, s: ArrayLike, remaining: ArrayLike) -> NDArray[np.float64]:
@@ -372,21 +374,7 @@ class ArcLength:
         if s_arr.shape != r_arr.shape:
             raise PlanningError(f"s and remaining must have the same shape, got {s_arr.shape} and {r_arr.shape}")
         out = np.empty(s_arr.size)
-        _theta_of_s(
-            np.ascontiguousarray(s_arr.ravel()),
-            np.ascontiguousarray(r_arr.ravel()),
-            self._coeffs,
-            self._breaks,
-            self.theta_table,
-            self._seg,
-            self._sl,
-            self._sr,
-            self.s_table,
-            self._r_table,
-            _GL_X,
-            _GL_W,
-            out,
-        )
+        _theta_of_s(np.ascontiguousarray(s_arr.ravel()), np.ascontiguousarray(r_arr.ravel()), *self.tables, out)
         np.clip(out, self.path.theta_start, self.path.theta_end, out=out)
         return out.reshape(s_arr.shape)
 
@@ -403,21 +391,7 @@ class ArcLength:
         flat = np.ascontiguousarray(t.ravel())
         out_s = np.empty(flat.size)
         out_r = np.empty(flat.size)
-        _s_of_theta(
-            flat,
-            self._coeffs,
-            self._breaks,
-            self.theta_table,
-            self._seg,
-            self._sl,
-            self._sr,
-            self.s_table,
-            self._r_table,
-            _GL_X,
-            _GL_W,
-            out_s,
-            out_r,
-        )
+        _s_of_theta(flat, *self.tables, out_s, out_r)
         return out_s.reshape(t.shape), out_r.reshape(t.shape)
 
     def _checked_s(self, s: ArrayLike, name: str) -> NDArray[np.float64]:
