@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvtrack.disturbances import paper_disturbance
-from auvtrack.simulation import ObserverSettings, simulate
-from auvtrack.vehicle import load_vehicle
+from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.sim.engine import ObserverSettings, simulate
+from auvtrack.model.vehicle import load_vehicle
 
 
 @dataclass
@@ -57,7 +57,7 @@ def main():
         best = min(run().wall_seconds for _ in range(5))
         print(f"{plant:5s} {label:30s} {first.steps / best:12,.0f} closed-loop steps/s  ({best / first.steps * 1e9:6.0f} ns/step)")
 
-    from auvtrack.paper import PaperSettings, run_study
+    from auvtrack.studies.paper import PaperSettings, run_study
 
     run_study(PaperSettings())
     t0 = time.perf_counter()

@@ -12,7 +12,7 @@ Run: python benchmarks/bench_montecarlo.py
 import multiprocessing
 import time
 
-from auvtrack.montecarlo import Distributions, StudySpec, run_montecarlo
+from auvtrack.studies.montecarlo import Distributions, StudySpec, run_montecarlo
 
 
 def _spin(n):

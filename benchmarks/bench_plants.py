@@ -8,9 +8,9 @@ import time
 import numpy as np
 from numba import njit
 
-from auvtrack.dynamics import model_arrays
-from auvtrack.plants import PLANT_KINDS, plant_step_into, plant_work
-from auvtrack.vehicle import load_vehicle
+from auvtrack.model.dynamics import model_arrays
+from auvtrack.plants.base import PLANT_KINDS, plant_step_into, plant_work
+from auvtrack.model.vehicle import load_vehicle
 
 
 @njit

@@ -10,9 +10,9 @@ import time
 
 import numpy as np
 
-from auvtrack.plants import make_plant
-from auvtrack.realtime import RealtimeController
-from auvtrack.vehicle import load_vehicle
+from auvtrack.plants.base import make_plant
+from auvtrack.control.realtime import RealtimeController
+from auvtrack.model.vehicle import load_vehicle
 
 
 def main():

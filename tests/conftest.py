@@ -6,7 +6,7 @@ os.environ.setdefault("HDF5_USE_FILE_LOCKING", "FALSE")
 import numpy as np
 import pytest
 
-from auvtrack.vehicle import load_vehicle
+from auvtrack.model.vehicle import load_vehicle
 
 
 @pytest.fixture(scope="session")

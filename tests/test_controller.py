@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from conftest import smooth_reference
 
-from auvtrack.computed_torque import deadbeat_gains, error_polynomial, pd_gains
-from auvtrack.disturbances import Sinusoid
+from auvtrack.control.computed_torque import deadbeat_gains, error_polynomial, pd_gains
+from auvtrack.sim.disturbances import Sinusoid
 from auvtrack.errors import ControllerDesignError
-from auvtrack.simulation import simulate
+from auvtrack.sim.engine import simulate
 
 
 def test_paper_gains():
@@ -88,9 +88,9 @@ def test_measurable_disturbance_eq_37_restores_nominal_error(paper_auv):
 
 def test_long_mission_in_chunks_equals_one_run(paper_auv, monkeypatch):
     # the kernel continues from its state: running in chunks (for the progress bar) changes nothing
-    from auvtrack import simulation
-    from auvtrack.controller import ObserverSettings
-    from auvtrack.disturbances import paper_disturbance
+    from auvtrack.sim import engine as simulation
+    from auvtrack.control.settings import ObserverSettings
+    from auvtrack.sim.disturbances import paper_disturbance
 
     ref = smooth_reference(duration=400.0)
     whole = simulate(ref, paper_auv, observer=ObserverSettings(), disturbance=paper_disturbance())
@@ -102,11 +102,11 @@ def test_long_mission_in_chunks_equals_one_run(paper_auv, monkeypatch):
 
 
 def test_metrics_agree_with_numpy(paper_auv):
-    from auvtrack.disturbances import paper_disturbance
+    from auvtrack.sim.disturbances import paper_disturbance
 
     for res in (simulate(smooth_reference(), paper_auv, disturbance=Sinusoid([10, 0, 0, 0, 0, 10], 0.02)),
                 simulate(smooth_reference(), paper_auv, plant="rk4", observer=__import__(
-                    "auvtrack.controller", fromlist=["ObserverSettings"]).ObserverSettings(eigenvalues=0.05),
+                    "auvtrack.control.settings", fromlist=["ObserverSettings"]).ObserverSettings(eigenvalues=0.05),
                     disturbance=paper_disturbance())):
         m = res.metrics()
         e = res.error

@@ -121,7 +121,7 @@ def test_unnumbered_equations_are_mapped():
 
 
 def test_every_command_has_a_section_in_cli_md():
-    from auvtrack.cli import build_parser
+    from auvtrack.cli.main import build_parser
 
     text = (DOCS / "cli.md").read_text(encoding="utf-8")
     documented = set(re.findall(r"^<!-- auvtrack-help: ([A-Za-z0-9_-]+) -->", text, re.MULTILINE))
@@ -150,7 +150,7 @@ def test_docstring_rewrites_of_the_api_pages():
         sys.path.remove(str(DOCS / "hooks"))
     assert plain_text("sigma = Theta - breaks[i] [m].") == "sigma = Theta - breaks[i] \\[m]."
     assert plain_text("see :class:`~auvtrack.errors.SingularityError`") == "see `SingularityError`"
-    assert plain_text(":func:`auvtrack.simulation.simulate`") == "`auvtrack.simulation.simulate`"
+    assert plain_text(":func:`auvtrack.sim.engine.simulate`") == "`auvtrack.sim.engine.simulate`"
     assert plain_text(":attr:`QuinticPath.coeffs <auvtrack.planning.path.QuinticPath.coeffs>`") == "`QuinticPath.coeffs`"
     assert plain_text(":mod:`.timing`, x = [[1, 2],\n [3, 4]]") == "`timing`, x = [[1, 2],\n [3, 4]]"
 

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from conftest import hold_reference
 
-from auvtrack.disturbances import FromFunction, Step
+from auvtrack.sim.disturbances import FromFunction, Step
 from auvtrack.errors import ObserverDesignError
-from auvtrack.geso import clutch, design_geso, extended_matrices
-from auvtrack.simulation import ObserverSettings, simulate
+from auvtrack.control.observers.geso import clutch, design_geso, extended_matrices
+from auvtrack.sim.engine import ObserverSettings, simulate
 
 
 def test_extended_matrices_are_eq_40():

@@ -8,10 +8,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from auvtrack.dynamics import VehicleModel, potential_energy
+from auvtrack.model.dynamics import VehicleModel, potential_energy
 from auvtrack.errors import SingularityError
-from auvtrack.kinematics import J, J_inv
-from auvtrack.vehicle import load_vehicle, rigid_body_mass_matrix
+from auvtrack.model.kinematics import J, J_inv
+from auvtrack.model.vehicle import load_vehicle, rigid_body_mass_matrix
 
 VEHICLES = {name: VehicleModel(load_vehicle(name)) for name in ("paper-auv", "remus100")}
 finite = st.floats(-5.0, 5.0, allow_nan=False)

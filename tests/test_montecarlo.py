@@ -5,10 +5,10 @@ import time
 
 import pytest
 
-from auvtrack import montecarlo
-from auvtrack.cli import main
+from auvtrack.studies import montecarlo
+from auvtrack.cli.main import main
 from auvtrack.errors import ConfigurationError, SimulationError
-from auvtrack.montecarlo import Distributions, StudySpec, run_montecarlo
+from auvtrack.studies.montecarlo import Distributions, StudySpec, run_montecarlo
 
 SPEC = StudySpec(distributions=Distributions(uncertainty=0.01, current_speed=0.1))
 

@@ -5,13 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from auvtrack.cli import main
-from auvtrack.disturbances import paper_disturbance
-from auvtrack.paper import FIGURES, PaperSettings, run_study
+from auvtrack.cli.main import main
+from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.studies.paper import FIGURES, PaperSettings, run_study
 from auvtrack.planning import paper_reference
-from auvtrack.simulation import simulate
-from auvtrack.controller import ObserverSettings
-from auvtrack.vehicle import load_vehicle
+from auvtrack.sim.engine import simulate
+from auvtrack.control.settings import ObserverSettings
+from auvtrack.model.vehicle import load_vehicle
 
 RUN_KEYS = {"max_position_error_m", "rms_position_error_m", "max_orientation_error_rad", "max_abs_tau",
             "steps", "simulation_seconds", "diverged"}

@@ -11,7 +11,7 @@ import pytest
 from scipy.interpolate import make_interp_spline
 
 from auvtrack.errors import ConfigurationError, PlanningError
-from auvtrack.planning import cli_path
+from auvtrack.cli import path as cli_path
 
 # Table I, way-points 2..11, with the surge speeds u of the table [m/s].
 TABLE_I_CSV = """x,y,z,u
@@ -156,7 +156,7 @@ def test_row_longer_than_header_and_missing_plot_folder(tmp_path):
     import argparse
 
     from auvtrack.errors import ConfigurationError, PlanningError
-    from auvtrack.planning import cli_path
+    from auvtrack.cli import path as cli_path
 
     parser = argparse.ArgumentParser()
     cli_path.add_parser(parser.add_subparsers())

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from auvtrack.dynamics import VehicleModel, potential_energy
+from auvtrack.model.dynamics import VehicleModel, potential_energy
 from auvtrack.errors import ConfigurationError
-from auvtrack.kinematics import J
-from auvtrack.plants import EulerPlant, RK4Plant, make_plant
+from auvtrack.model.kinematics import J
+from auvtrack.plants.base import EulerPlant, RK4Plant, make_plant
 
 ETA0 = np.array([1.0, -2.0, 10.0, 0.2, -0.3, 0.7])
 NU0 = np.array([1.2, 0.3, -0.2, 0.4, 0.2, -0.3])

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from conftest import hold_reference
 
-from auvtrack.controller import ObserverSettings
-from auvtrack.disturbances import Step
+from auvtrack.control.settings import ObserverSettings
+from auvtrack.sim.disturbances import Step
 from auvtrack.errors import ConfigurationError
-from auvtrack.realism import (MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation, gauss_markov,
+from auvtrack.sim.realism import (MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation, gauss_markov,
                               perturbed_vehicle, realize)
-from auvtrack.simulation import simulate
+from auvtrack.sim.engine import simulate
 
 
 def test_same_seed_same_draws(paper_auv):

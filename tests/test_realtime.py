@@ -6,9 +6,9 @@ from conftest import ArrayReference
 
 from auvtrack.errors import ConfigurationError, PlanningError
 from auvtrack.planning import plan_path
-from auvtrack.plants import EulerPlant
-from auvtrack.realtime import RealtimeController
-from auvtrack.simulation import simulate
+from auvtrack.plants.base import EulerPlant
+from auvtrack.control.realtime import RealtimeController
+from auvtrack.sim.engine import simulate
 
 WAYPOINTS = [(40.0, 60.0, 20.0), (80.0, 80.0, 20.0), (120.0, 60.0, 20.0), (160.0, 80.0, 25.0)]
 START = (0.0, 0.0, 20.0)
@@ -83,7 +83,7 @@ def test_realtime_step_equals_the_simulator(paper_auv):
     ctl, log, _, _ = fly(paper_auv, [(0.0, w) for w in WAYPOINTS[:2]], 1200)
     rows, rates = log["ref_rows"], log["rate_rows"]
     ref = ArrayReference(0.1, np.arange(len(rows)) * 0.1, rows, rates, np.zeros_like(rates))
-    from auvtrack.controller import ObserverSettings
+    from auvtrack.control.settings import ObserverSettings
 
     res = simulate(ref, paper_auv, observer=ObserverSettings(), tail=0.0)
     np.testing.assert_allclose(res.tau[:-2], log["tau"][:len(res.tau) - 2], rtol=1e-9, atol=1e-9)

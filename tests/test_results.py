@@ -13,12 +13,13 @@ import pytest
 import xarray as xr
 
 import auvtrack
-from auvtrack import cli, results_cli
-from auvtrack import results as R
-from auvtrack.disturbances import paper_disturbance
+from auvtrack.cli.main import main as cli_main
+from auvtrack.cli import results as results_cli
+from auvtrack.io import results as R
+from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.errors import AuvtrackError, ConfigurationError
 from auvtrack.planning import paper_reference
-from auvtrack.simulation import ObserverSettings, simulate
+from auvtrack.sim.engine import ObserverSettings, simulate
 
 ARRAYS = ("t", "eta", "nu", "eta_d", "eta_d_dot", "eta_d_ddot", "tau", "d", "d_hat", "K_P", "K_D")
 SCENARIO = {
@@ -90,7 +91,7 @@ def test_netcdf_round_trip_is_bit_for_bit(tmp_path, geso_run):
 
 
 def test_reloaded_run_plots_the_geso_estimate(tmp_path, geso_run):
-    from auvtrack import figures as F
+    from auvtrack.plots import figures as F
 
     loaded = R.load_result(R.save_result(geso_run, tmp_path / "run.nc"))
     fig = F.plot_control_input(loaded, "reloaded")
@@ -408,11 +409,9 @@ def own_parser():
 
 
 @pytest.fixture
-def main(monkeypatch):
-    """auvtrack.cli.main with this module registered (whether or not cli.py lists it yet)."""
-    if "auvtrack.results_cli" not in cli.COMMAND_MODULES:
-        monkeypatch.setattr(cli, "COMMAND_MODULES", [*cli.COMMAND_MODULES, "auvtrack.results_cli"])
-    return cli.main
+def main():
+    """The ``auvtrack`` command line."""
+    return cli_main
 
 
 def is_png(path):

@@ -12,14 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auvtrack import cli
-from auvtrack import results as R
-from auvtrack.disturbances import paper_disturbance
-from auvtrack.montecarlo import Distributions, StudySpec, run_montecarlo
-from auvtrack.paper import PaperSettings, paper_scenarios, run_study
+from auvtrack.cli.main import main as cli_main
+from auvtrack.io import results as R
+from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.studies.montecarlo import Distributions, StudySpec, run_montecarlo
+from auvtrack.studies.paper import PaperSettings, paper_scenarios, run_study
 from auvtrack.planning import TABLE_I, paper_reference
-from auvtrack.realism import MeasurementNoise, OceanCurrent, Realism
-from auvtrack.scenario import (
+from auvtrack.sim.realism import MeasurementNoise, OceanCurrent, Realism
+from auvtrack.io.scenario import (
     PAPER_SCENARIOS,
     Scenario,
     ScenarioError,
@@ -27,7 +27,7 @@ from auvtrack.scenario import (
     paper_scenario,
     run_scenario,
 )
-from auvtrack.simulation import ObserverSettings, simulate
+from auvtrack.sim.engine import ObserverSettings, simulate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 EXAMPLE_FILES = ("paper_nominal.toml", "paper_perturbed_pd.toml", "paper_perturbed_geso.toml",
@@ -59,11 +59,9 @@ kind = "euler"
 
 
 @pytest.fixture
-def main(monkeypatch):
-    """auvtrack.cli.main with the scenario commands registered (whether or not cli.py lists them yet)."""
-    if "auvtrack.scenario_cli" not in cli.COMMAND_MODULES:
-        monkeypatch.setattr(cli, "COMMAND_MODULES", [*cli.COMMAND_MODULES, "auvtrack.scenario_cli"])
-    return cli.main
+def main():
+    """The ``auvtrack`` command line."""
+    return cli_main
 
 
 def write(tmp_path, text, name="s.toml"):
@@ -446,7 +444,7 @@ def test_montecarlo_command_with_a_scenario(main, tmp_path, capsys):
     s = data["study"]
     assert (s["runs_done"], s["seed"], s["complete"]) == (2, scenario.montecarlo.seed, True)
     # strict JSON: an infinite limit ("no limit") is stored as null
-    from auvtrack.io import _json_safe
+    from auvtrack.io.files import _json_safe
 
     assert s["spec"]["scenario"] == _json_safe(scenario.to_dict()) and s["spec"]["plant"] == "rk4"
     u = scenario.montecarlo.distributions.uncertainty

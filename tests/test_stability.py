@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from conftest import smooth_reference
 
-from auvtrack.disturbances import Sinusoid
+from auvtrack.sim.disturbances import Sinusoid
 
 # the paper's disturbance, acting from t = 20 s so that the short runs below feel it
 EARLY_DISTURBANCE = Sinusoid([10.0, 0, 0, 0, 0, 10.0], frequency=0.01, start=20.0)
-from auvtrack.stability import channel_plants, closed_loop_matrix, spectral_radius
-from auvtrack.simulation import ObserverSettings, simulate
+from auvtrack.studies.stability import channel_plants, closed_loop_matrix, spectral_radius
+from auvtrack.sim.engine import ObserverSettings, simulate
 
 T = 0.1
 OBS = [0.04, 0.05, 0.06, 0.07, 0.08, 0.09]
@@ -82,7 +82,7 @@ def test_nonlinear_runs_confirm_the_linear_analysis(paper_auv, law, eig, predict
 @pytest.mark.parametrize("eig, unstable", [(0.3, True), (0.6, False)])
 def test_mass_mismatch_analysis_confirmed_by_nonlinear_runs(paper_auv, eig, unstable):
     # the controller believes the vehicle 10 % heavier: the paper's observer needs slow eigenvalues
-    from auvtrack.realism import ModelUncertainty, Realism
+    from auvtrack.sim.realism import ModelUncertainty, Realism
 
     rho = spectral_radius(closed_loop_matrix(T, 0.95, 4, eig, plant="euler", mass_factor=1.1))
     assert (rho > 1.0) == unstable

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from auvtrack.errors import VehicleFileError
-from auvtrack.vehicle import lamb_k_factors, load_vehicle, shipped_vehicles
+from auvtrack.model.vehicle import lamb_k_factors, load_vehicle, shipped_vehicles
 
 REMUS_TEXT = (resources.files("auvtrack") / "data" / "vehicles" / "remus100.toml").read_text()
 

@@ -5,7 +5,7 @@ docs/cli.md holds one marker line per command::
     <!-- auvtrack-help: paper -->
 
 At build time the marker is replaced by the output of ``auvtrack paper --help``, taken
-from :func:`auvtrack.cli.build_parser` in this process (so the page always matches the
+from :func:`auvtrack.cli.main.build_parser` in this process (so the page always matches the
 installed code), in a fenced text block.  ``auvtrack`` alone gives the top-level help.
 A marker for a command the installed auvtrack does not have yet becomes a note saying
 so.  A registered command without a marker is logged as a warning, which fails
@@ -29,7 +29,7 @@ WIDTH = 100
 
 def parser_and_commands() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     """The top-level parser and its sub-parsers by command name, in ``--help`` order."""
-    from auvtrack.cli import build_parser
+    from auvtrack.cli.main import build_parser
 
     parser = build_parser()
     commands: dict[str, argparse.ArgumentParser] = {}

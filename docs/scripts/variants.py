@@ -4,12 +4,12 @@ paper's perturbed mission (Table I, d1 = d6 = 10 sin(2 pi 0.01 t) from 300 s).
 Run: python docs/scripts/variants.py
 """
 
-from auvtrack.controller import ObserverSettings
-from auvtrack.disturbances import paper_disturbance
+from auvtrack.control.settings import ObserverSettings
+from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.planning import paper_reference
-from auvtrack.simulation import simulate
-from auvtrack.stability import channel_plants, closed_loop_matrix, spectral_radius
-from auvtrack.vehicle import load_vehicle
+from auvtrack.sim.engine import simulate
+from auvtrack.studies.stability import channel_plants, closed_loop_matrix, spectral_radius
+from auvtrack.model.vehicle import load_vehicle
 
 VARIANTS = [
     # label, plant, law, prediction iterations, observer eigenvalues (None: PD only; "paper": 0.04-0.09)

@@ -1,0 +1,72 @@
+"""The ``auvtrack`` command line.
+
+Each command lives in the module of its concept and registers itself here with
+``add_parser(subparsers)`` and ``run(args) -> int``.  Errors of auvtrack
+(:class:`~auvtrack.errors.AuvtrackError`) are reported as one line on stderr
+with exit status 2, never as a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from auvtrack.errors import AuvtrackError
+
+__all__ = ["main", "build_parser"]
+
+#: command modules, in the order ``--help`` lists them
+COMMAND_MODULES = [
+    "auvtrack.studies.paper",
+    "auvtrack.cli.path",
+    "auvtrack.studies.stability",
+    "auvtrack.studies.robustness",
+    "auvtrack.studies.montecarlo",
+    "auvtrack.cli.results",
+    "auvtrack.cli.run",
+    "auvtrack.cli.vehicle",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser with every command of :data:`COMMAND_MODULES`."""
+    parser = argparse.ArgumentParser(
+        prog="auvtrack",
+        description="Discrete-time AUV trajectory tracking: online quintic planning, computed torque, GESO.",
+    )
+    from auvtrack import __version__
+
+    parser.add_argument("--version", action="version", version=f"auvtrack {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        module = importlib.import_module(name)
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``auvtrack`` with ``argv`` (default: the process's arguments); returns the exit status.
+
+    0 on success, 1 when a study reports a diverged run, 2 for bad input (one line on stderr).
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except AuvtrackError as exc:
+        print(f"auvtrack {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"auvtrack {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # output piped into a program that stopped reading (e.g. head)
+        sys.stderr.close()
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,146 @@
+"""``auvtrack plot`` and ``auvtrack compare``: figures and metrics from saved runs.
+
+``auvtrack plot RESULTS.nc --out DIR``
+    Draws position, orientation, translational and angular velocity (reference
+    vs actual, with the tracking error), the control input and the 3D path
+    (with the scenario's way-points, if the file has a scenario with
+    ``"waypoints"``) as PNGs in DIR, and prints what it wrote and the run's metrics.
+``auvtrack compare A.nc B.nc [--labels A B] [--out DIR]``
+    Prints the metrics of the runs side by side; with ``--out``, also writes
+    the four quantity figures with all runs overlaid.
+
+Both read the files with :func:`auvtrack.io.results.load_result`; a missing or
+malformed file is reported as one line naming it (exit status 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["add_parser", "run", "run_plot", "run_compare", "PLOT_FIGURES", "QUANTITY_TITLES"]
+
+#: quantity of :data:`auvtrack.plots.figures.QUANTITIES` -> title of its figure
+QUANTITY_TITLES = {
+    "position": "position",
+    "orientation": "orientation (Euler angles)",
+    "translational_velocity": "translational velocities",
+    "angular_velocity": "angular velocities",
+}
+#: file names that ``auvtrack plot`` writes, in order
+PLOT_FIGURES = (
+    "position.png",
+    "orientation.png",
+    "translational_velocity.png",
+    "angular_velocity.png",
+    "control_input.png",
+    "path.png",
+)
+
+
+def add_parser(sub) -> None:
+    """Register the commands ``plot`` and ``compare`` on the sub-parsers ``sub``."""
+    p = sub.add_parser("plot", help="draw the figures of a saved run (RESULTS.nc)",
+                       description="Draw position, orientation, velocities, control input and the 3D path of a run "
+                                   "saved by auvtrack.io.results.save_result, as PNGs in DIR; print the run's metrics.")
+    p.add_argument("results", type=Path, metavar="RESULTS.nc", help="a results file written by save_result")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: RESULTS_figures beside the results file)")
+    p.set_defaults(func=run_plot, results_command="plot")
+
+    c = sub.add_parser("compare", help="print the metrics of saved runs side by side; overlay figures with --out",
+                       description="Compare runs saved by auvtrack.io.results.save_result: a table of the error and "
+                                   "effort metrics, and with --out the position, orientation and velocity figures "
+                                   "with all runs overlaid.")
+    c.add_argument("results", type=Path, nargs="+", metavar="RESULTS.nc", help="two or more results files")
+    c.add_argument("--labels", nargs="+", default=None, metavar="LABEL",
+                   help="one label per file (default: the file names without .nc)")
+    c.add_argument("--out", type=Path, default=None, help="also write overlay figures to this folder")
+    c.set_defaults(func=run_compare, results_command="compare")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``plot`` or ``compare``, whichever parsed ``args`` (see :func:`add_parser`)."""
+    command = getattr(args, "results_command", None)
+    if command == "plot":
+        return run_plot(args)
+    if command == "compare":
+        return run_compare(args)
+    from auvtrack.errors import ConfigurationError
+
+    raise ConfigurationError(f"results command {command!r} is unknown; allowed: 'plot', 'compare'")
+
+
+def _labels(paths: list[Path], labels: list[str] | None) -> list[str]:
+    from auvtrack.errors import ConfigurationError
+
+    if labels is not None:
+        if len(labels) != len(paths):
+            raise ConfigurationError(f"--labels: got {len(labels)} label(s) {labels} for {len(paths)} results "
+                                     f"file(s); allowed: exactly one label per file")
+        if len(set(labels)) != len(labels):
+            raise ConfigurationError(f"--labels {labels}: labels must differ from each other")
+        return list(labels)
+    stems = [p.stem for p in paths]
+    return stems if len(set(stems)) == len(stems) else [str(p) for p in paths]
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    """``auvtrack plot``: the six figures of one saved run; prints the files and the metrics."""
+    from auvtrack.plots import figures as F
+    from auvtrack.io.results import compare_metrics, load_metadata, load_result, scenario_waypoints
+
+    path: Path = args.results
+    result = load_result(path)
+    meta = load_metadata(path)
+    waypoints = scenario_waypoints(meta.get("scenario"), source=f"scenario of {str(path)!r}")
+    out: Path = args.out if args.out is not None else path.parent / f"{path.stem}_figures"
+    out.mkdir(parents=True, exist_ok=True)
+    name = path.stem
+    written = []
+    for quantity, title in QUANTITY_TITLES.items():
+        fig = F.plot_quantity(quantity, [("vehicle", result)], f"{name}: {title}")
+        written.append(F.save(fig, out / f"{quantity}.png"))
+    written.append(F.save(F.plot_control_input(result, f"{name}: control input τ"), out / "control_input.png"))
+    written.append(F.save(F.plot_path(result, waypoints, f"{name}: path in 3D (NED, z down)"), out / "path.png"))
+
+    print(f"{path}: plant {result.plant}, T = {result.T:g} s, {result.steps} steps, {result.message}")
+    print(f"wrote {len(written)} figures to {out}:")
+    for f in written:
+        print(f"  {f.name}")
+    if waypoints.shape[0] == 0:
+        print("  (path.png: the file has no scenario way-points; reference and vehicle only)")
+    print(compare_metrics({name: result}))
+    return 0
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    """``auvtrack compare``: the metrics table of several runs; overlay figures with ``--out``."""
+    from auvtrack.errors import ConfigurationError
+    from auvtrack.io.results import compare_metrics, load_result
+
+    paths: list[Path] = list(args.results)
+    if len(paths) < 2:
+        raise ConfigurationError(f"compare needs two or more results files, got {len(paths)}: "
+                                 f"{[str(p) for p in paths]}")
+    labels = _labels(paths, args.labels)
+    runs = {label: load_result(p) for label, p in zip(labels, paths)}
+    for label, p in zip(labels, paths):
+        res = runs[label]
+        print(f"{label}: {p} (plant {res.plant}, T = {res.T:g} s, {res.message})")
+    print(compare_metrics(runs))
+    if args.out is not None:
+        from auvtrack.plots import figures as F
+
+        if len(runs) > len(F.COLORS):
+            raise ConfigurationError(f"--out: overlay figures take at most {len(F.COLORS)} runs, got {len(runs)}; "
+                                     "compare fewer files or leave out --out")
+        out: Path = args.out
+        out.mkdir(parents=True, exist_ok=True)
+        pairs = list(runs.items())
+        written = []
+        for quantity, title in QUANTITY_TITLES.items():
+            fig = F.plot_quantity(quantity, pairs, f"{' vs '.join(labels)}: {title}")
+            written.append(F.save(fig, out / f"compare_{quantity}.png"))
+        print(f"wrote {len(written)} figures to {out}: {', '.join(f.name for f in written)}")
+    return 0

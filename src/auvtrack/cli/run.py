@@ -1,0 +1,114 @@
+"""``auvtrack run`` and ``auvtrack check``: scenario files from the command line.
+
+``auvtrack run SCENARIO.toml --out DIR [--no-figures]``
+    Validates and runs the scenario (:func:`auvtrack.io.scenario.run_scenario`) and writes
+    ``DIR/result.nc`` (the run and the validated scenario,
+    :func:`auvtrack.io.results.save_result`), ``DIR/result.csv``, ``DIR/metrics.json``
+    (the run's metrics, the layout of one run of ``auvtrack paper``'s metrics.json)
+    and the figures position, orientation, translational and angular velocity,
+    control input and 3D path as PNGs; prints the metrics table at the end.  Exit
+    status 0, or 1 if the run diverged.
+``auvtrack check SCENARIO.toml``
+    Validates the scenario without running it: prints ``SCENARIO.toml: ok`` and a
+    one-line summary (exit status 0).
+
+An invalid scenario is reported as one line naming the file, the key path, the
+value and what is allowed (exit status 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+__all__ = ["add_parser", "run", "run_run", "run_check", "write_run_figures", "RUN_FILES"]
+
+#: the files ``auvtrack run`` writes besides the figures
+RUN_FILES = ("result.nc", "result.csv", "metrics.json")
+
+
+def add_parser(sub) -> None:
+    """Register the commands ``run`` and ``check`` on the sub-parsers ``sub``."""
+    r = sub.add_parser("run", help="run a scenario file (SCENARIO.toml): results, metrics and figures",
+                       description="Validate and run a scenario file; write result.nc, result.csv, metrics.json "
+                                   "and the figures to DIR, and print the run's metrics.")
+    r.add_argument("scenario", type=Path, metavar="SCENARIO.toml", help="a scenario file (see examples/)")
+    r.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: results/SCENARIO, after the file's name)")
+    r.add_argument("--no-figures", action="store_true", help="skip the figures")
+    r.set_defaults(func=run_run, scenario_command="run")
+
+    c = sub.add_parser("check", help="validate a scenario file without running it",
+                       description="Validate a scenario file: print 'SCENARIO.toml: ok' and a summary, or the "
+                                   "one problem found (exit status 2).")
+    c.add_argument("scenario", type=Path, metavar="SCENARIO.toml", help="a scenario file")
+    c.set_defaults(func=run_check, scenario_command="check")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``run`` or ``check``, whichever parsed ``args`` (see :func:`add_parser`)."""
+    command = getattr(args, "scenario_command", None)
+    if command == "run":
+        return run_run(args)
+    if command == "check":
+        return run_check(args)
+    from auvtrack.errors import ConfigurationError
+
+    raise ConfigurationError(f"scenario command {command!r} is unknown; allowed: 'run', 'check'")
+
+
+def run_check(args: argparse.Namespace) -> int:
+    """``auvtrack check``: validate, print ``FILE: ok`` and the summary line."""
+    from auvtrack.io.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    print(f"{args.scenario}: ok")
+    print(f"  {scenario.summary()}")
+    return 0
+
+
+def write_run_figures(out: Path, result, waypoints, name: str) -> list[Path]:
+    """The six figures of one run (the files of :data:`auvtrack.cli.results.PLOT_FIGURES`)."""
+    from auvtrack.plots import figures as F
+    from auvtrack.cli.results import QUANTITY_TITLES
+
+    written = []
+    for quantity, title in QUANTITY_TITLES.items():
+        fig = F.plot_quantity(quantity, [("vehicle", result)], f"{name}: {title}")
+        written.append(F.save(fig, out / f"{quantity}.png"))
+    written.append(F.save(F.plot_control_input(result, f"{name}: control input τ"), out / "control_input.png"))
+    written.append(F.save(F.plot_path(result, waypoints, f"{name}: path in 3D (NED, z down)"), out / "path.png"))
+    return written
+
+
+def run_run(args: argparse.Namespace) -> int:
+    """``auvtrack run``: simulate the scenario, write results, metrics and figures, print the metrics."""
+    import numpy as np
+
+    from auvtrack.io.files import output_folder, write_json
+    from auvtrack.io.results import compare_metrics, save_csv, save_result
+    from auvtrack.io.scenario import load_scenario, run_scenario
+
+    path: Path = args.scenario
+    scenario = load_scenario(path)
+    out: Path = args.out if args.out is not None else Path("results") / path.stem
+    label = scenario.name or path.stem
+    output_folder(out)
+    print(f"{path}: {label}")
+    print(f"  {scenario.summary()}")
+    start = time.perf_counter()
+    result = run_scenario(scenario)
+    save_result(result, out / "result.nc", scenario=scenario.to_dict())
+    save_csv(result, out / "result.csv")
+    write_json(out / "metrics.json", result.metrics())
+    written = list(RUN_FILES)
+    if not args.no_figures:
+        waypoints = np.array(scenario.mission.waypoints)[:, :3]
+        written += [p.name for p in write_run_figures(out, result, waypoints, label)]
+    elapsed = time.perf_counter() - start
+    print(f"{result.message}; {result.steps} steps of T = {result.T:g} s, plant {result.plant}, "
+          f"law {result.settings['law']}")
+    print(compare_metrics({label: result}))
+    print(f"wrote {', '.join(written)} to {out} in {elapsed:.1f} s")
+    return 1 if result.diverged else 0

@@ -1,0 +1,1 @@
+"""auvtrack.control.laws."""

@@ -1,0 +1,637 @@
+"""Saved simulation results: NetCDF (CF-style) and CSV files of a :class:`SimulationResult`.
+
+A run is written once and read back bit for bit, so that figures and reports
+can be made later, or elsewhere, from the file alone.  This is the "results"
+stage of the data flow (plant -> results -> plots and reports): it reads
+nothing upstream except the result it is given.
+
+File layout (NetCDF-4 through ``h5netcdf``)
+-------------------------------------------
+Dimensions
+
+``time`` (steps + 1)
+    The sampling instants t_k = t_0 + k T [s] of the states eta, nu and of the
+    reference eta_d and its derivatives.
+``step`` (steps)
+    The sampling intervals [t_k, t_k+1).  tau(k), d(k) and d_hat(k) are held
+    over interval k (zero-order hold), so they have one value less than the
+    states; they are stored on their own axis, not padded, so that nothing is
+    invented and the round trip is exact.  The coordinate ``step`` holds t_k [s],
+    ``step_bounds`` (step, nv = 2) holds [t_k, t_k+1] (CF cell bounds).
+``dof`` (6)
+    The degree of freedom, labelled x, y, z, phi, theta, psi (the components of
+    eta).  The same index is u, v, w, p, q, r for nu and X, Y, Z, K, M, N for
+    tau, d, d_hat (each such variable says so in its ``components`` attribute).
+
+Units
+    CF gives a variable one ``units`` attribute, but the 6-vectors of the paper
+    mix metres and radians (and N and N m).  Rather than split every vector into
+    a translational and a rotational half, the 6-vectors keep the paper's shape
+    and carry ``units_per_dof`` (e.g. ``"m, m, m, rad, rad, rad"``, UDUNITS
+    strings) and no ``units``; variables with a single unit (``time``, ``step``,
+    ``K_P`` [s-2], ``K_D`` [s-1]) carry ``units``.  Only ``time`` has a CF
+    ``standard_name`` ("time"): CF has no standard name for these mixed
+    vectors.  A run has no calendar date, so time is in plain seconds, without
+    a reference epoch.
+
+Values are written without ``_FillValue`` and read without masking or
+decoding, so NaN and inf of a diverged run come back where they were.
+
+Global attributes: ``Conventions`` (CF-1.10), ``title``, ``history``,
+``source``, ``references``, ``auvtrack_version``, ``auvtrack_results_format``,
+``T`` [s], ``plant``, ``steps``, ``diverged`` (0/1), ``message``,
+``wall_seconds``, ``settings`` (JSON), ``observer`` (JSON, or ``"none"``) and,
+if given, ``scenario`` (JSON).  JSON is written as Python's :mod:`json` writes
+it: non-finite numbers (tau_max = inf) appear as ``Infinity``/``NaN``.
+The observer JSON holds order, last_row, model, T, the eigenvalues (real and
+imaginary parts) and the placed matrices, so :func:`load_result` rebuilds the
+:class:`~auvtrack.control.observers.geso.GESODesign` exactly and plots show the GESO estimate.
+
+CSV layout
+----------
+One header row; each column name carries its unit in brackets (``t [s]``,
+``x [m]``, ``u [m/s]``, ``tau_K [N m]``, ...).  One row per sample t_k;
+columns t, eta (x ... psi), nu (u ... r), eta_d (x_d ... psi_d), eta_d_dot
+(x_d_dot ...), eta_d_ddot (x_d_ddot ...), tau (tau_X ... tau_N), d (d_X ...)
+and d_hat (d_hat_X ...).  The held quantities have no value at the last sample
+(no interval starts there): those fields are empty.  Numbers are written with
+the shortest repr that reads back to the same float (``nan``, ``inf`` for
+non-finite values), so ``numpy.genfromtxt(path, delimiter=",", skip_header=1)``
+gives the arrays back exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from auvtrack import __version__
+from auvtrack.errors import AuvtrackError, ConfigurationError
+from auvtrack.control.observers.geso import GESODesign
+from auvtrack.io.files import atomic_write
+from auvtrack.sim.engine import SimulationResult
+
+__all__ = [
+    "ResultsFileError",
+    "FORMAT_VERSION",
+    "DOF",
+    "CSV_COLUMNS",
+    "to_dataset",
+    "from_dataset",
+    "save_result",
+    "load_result",
+    "load_metadata",
+    "save_csv",
+    "compare_metrics",
+    "scenario_waypoints",
+]
+
+#: version of the file layout described in the module notes (``auvtrack_results_format``)
+FORMAT_VERSION = 1
+#: labels of the ``dof`` dimension (the components of eta)
+DOF = ("x", "y", "z", "phi", "theta", "psi")
+NU_LABELS = ("u", "v", "w", "p", "q", "r")
+FORCE_LABELS = ("X", "Y", "Z", "K", "M", "N")
+
+_PAPER_TITLE = ("Discrete-Time AUV Tracking Controller Design Based on Disturbance Rejection "
+                "and Dynamic Trajectory Planning")
+
+# UDUNITS strings per dof, per kind of quantity
+_U_POS = "m, m, m, rad, rad, rad"
+_U_VEL = "m s-1, m s-1, m s-1, rad s-1, rad s-1, rad s-1"
+_U_ACC = "m s-2, m s-2, m s-2, rad s-2, rad s-2, rad s-2"
+_U_FORCE = "N, N, N, N m, N m, N m"
+
+#: variable -> (dimension of the rows, units per dof, components, long name)
+_SERIES = {
+    "eta": ("time", _U_POS, DOF, "position (NED) and Euler angles eta = (x, y, z, phi, theta, psi) of the vehicle"),
+    "nu": ("time", _U_VEL, NU_LABELS, "body-frame velocities nu = (u, v, w, p, q, r) of the vehicle"),
+    "eta_d": ("time", _U_POS, DOF, "reference position and Euler angles eta_d"),
+    "eta_d_dot": ("time", _U_VEL, DOF, "time derivative of the reference, d(eta_d)/dt (earth frame)"),
+    "eta_d_ddot": ("time", _U_ACC, DOF, "second time derivative of the reference, d2(eta_d)/dt2 (earth frame)"),
+    "tau": ("step", _U_FORCE, FORCE_LABELS,
+            "control forces and moments tau(k), body frame, held over [t_k, t_k+1) (eq. (30))"),
+    "d": ("step", _U_FORCE, FORCE_LABELS, "input disturbance d(k), body frame, held over [t_k, t_k+1)"),
+    "d_hat": ("step", _U_FORCE, FORCE_LABELS,
+              "disturbance estimate M J^-1 q1_hat (GESO), or d itself with feed-forward, or 0, body frame"),
+}
+_GAINS = {
+    "K_P": ("s-2", "proportional gain K_P of the discrete PD law, eq. (31)"),
+    "K_D": ("s-1", "derivative gain K_D of the discrete PD law, eq. (31)"),
+}
+_REQUIRED_VARIABLES = ("time", "step", "dof", *_SERIES, *_GAINS)
+_REQUIRED_ATTRS = ("T", "plant", "steps", "diverged", "message", "settings")
+
+#: CSV column names, in order (49 columns)
+CSV_COLUMNS = (
+    ("t [s]",)
+    + tuple(f"{c} [{u}]" for c, u in zip(DOF, ("m",) * 3 + ("rad",) * 3))
+    + tuple(f"{c} [{u}]" for c, u in zip(NU_LABELS, ("m/s",) * 3 + ("rad/s",) * 3))
+    + tuple(f"{c}_d [{u}]" for c, u in zip(DOF, ("m",) * 3 + ("rad",) * 3))
+    + tuple(f"{c}_d_dot [{u}]" for c, u in zip(DOF, ("m/s",) * 3 + ("rad/s",) * 3))
+    + tuple(f"{c}_d_ddot [{u}]" for c, u in zip(DOF, ("m/s^2",) * 3 + ("rad/s^2",) * 3))
+    + tuple(f"{p}_{c} [{u}]" for p in ("tau", "d", "d_hat")
+            for c, u in zip(FORCE_LABELS, ("N",) * 3 + ("N m",) * 3))
+)
+
+
+class ResultsFileError(AuvtrackError, ValueError):
+    """A results file is missing, is not an auvtrack NetCDF file, or lacks a required entry."""
+
+
+# ---------------------------------------------------------------------------------------------
+# JSON helpers
+# ---------------------------------------------------------------------------------------------
+
+
+def _json_default(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, (set, frozenset)):
+        return sorted(value)
+    raise TypeError(f"a value of type {type(value).__name__} ({value!r})")
+
+
+def _to_json(data, what: str) -> str:
+    try:
+        return json.dumps(data, default=_json_default, sort_keys=False)
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(
+            f"{what} cannot be stored as JSON: {exc}; allowed: dicts, lists, str, numbers, bool, None, "
+            "numpy arrays and scalars, paths") from None
+
+
+def _observer_json(design: GESODesign | None) -> str:
+    if design is None:
+        return "none"
+    eig = np.asarray(design.eigenvalues, dtype=complex)
+    return _to_json({
+        "order": int(design.order),
+        "T": float(design.T),
+        "last_row": design.last_row,
+        "model": design.model,
+        "eigenvalues_real": eig.real.tolist(),
+        "eigenvalues_imag": eig.imag.tolist(),
+        "A_s": np.asarray(design.A_s, dtype=float).tolist(),
+        "B_s": np.asarray(design.B_s, dtype=float).tolist(),
+        "L_s": np.asarray(design.L_s, dtype=float).tolist(),
+        "L": np.asarray(design.L, dtype=float).tolist(),
+        "placed_polynomial": np.asarray(design.placed_polynomial, dtype=float).tolist(),
+    }, "the observer design")
+
+
+def _observer_from_json(text: str, source: str) -> GESODesign | None:
+    if text == "none":
+        return None
+    try:
+        o = json.loads(text)
+        eig = np.empty(len(o["eigenvalues_real"]), dtype=complex)
+        eig.real = np.asarray(o["eigenvalues_real"], dtype=float)
+        eig.imag = np.asarray(o["eigenvalues_imag"], dtype=float)
+        return GESODesign(
+            order=int(o["order"]), T=float(o["T"]), last_row=str(o["last_row"]), model=str(o["model"]),
+            eigenvalues=eig, A_s=np.asarray(o["A_s"], dtype=float), B_s=np.asarray(o["B_s"], dtype=float),
+            L_s=np.asarray(o["L_s"], dtype=float), L=np.asarray(o["L"], dtype=float),
+            placed_polynomial=np.asarray(o["placed_polynomial"], dtype=float))
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ResultsFileError(
+            f"{source}: global attribute 'observer' is neither 'none' nor a valid observer description "
+            f"(order, T, last_row, model, eigenvalues_real/imag, A_s, B_s, L_s, L, placed_polynomial): "
+            f"{type(exc).__name__}: {exc}") from None
+
+
+# ---------------------------------------------------------------------------------------------
+# NetCDF
+# ---------------------------------------------------------------------------------------------
+
+
+def to_dataset(result: SimulationResult, scenario: dict | None = None):
+    """The result as an :class:`xarray.Dataset` in the layout of the module notes.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run of :func:`~auvtrack.sim.engine.simulate` (or one read back).
+    scenario : dict or None
+        The scenario the run came from, stored as the JSON attribute
+        ``scenario`` (way-points under the key ``"waypoints"`` are drawn by
+        ``auvtrack plot``).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dimensions ``time`` (steps + 1), ``step`` (steps), ``dof`` (6), ``nv`` (2).
+        The arrays are the result's own values (no copy is guaranteed).
+
+    Raises
+    ------
+    ConfigurationError
+        If the arrays do not have the shapes of a :class:`SimulationResult`
+        (time (n + 1,), states (n + 1, 6), held inputs (n, 6), gains (6,)),
+        or the scenario holds a value that JSON cannot store.
+    """
+    import xarray as xr
+
+    t = np.asarray(result.t, dtype=float)
+    if t.ndim != 1 or t.size < 1:
+        raise ConfigurationError(f"result.t must have shape (n + 1,) with n + 1 >= 1, got {t.shape}")
+    n = t.size - 1
+    arrays = {}
+    for name, (dim, _, _, _) in _SERIES.items():
+        arr = np.asarray(getattr(result, name), dtype=float)
+        rows = n + 1 if dim == "time" else n
+        if arr.shape != (rows, 6):
+            raise ConfigurationError(f"result.{name} must have shape ({rows}, 6) for {n + 1} samples, got {arr.shape}")
+        arrays[name] = arr
+    for name in _GAINS:
+        arr = np.asarray(getattr(result, name), dtype=float)
+        if arr.shape != (6,):
+            raise ConfigurationError(f"result.{name} must have shape (6,), got {arr.shape}")
+        arrays[name] = arr
+    if int(result.steps) != n:
+        raise ConfigurationError(f"result.steps = {result.steps} but result.t has {n + 1} samples (steps + 1 expected)")
+
+    data_vars = {}
+    for name, (dim, units, components, long_name) in _SERIES.items():
+        data_vars[name] = ((dim, "dof"), arrays[name],
+                           {"long_name": long_name, "units_per_dof": units, "components": ", ".join(components)})
+    for name, (units, long_name) in _GAINS.items():
+        data_vars[name] = (("dof",), arrays[name], {"long_name": long_name, "units": units})
+    data_vars["step_bounds"] = (("step", "nv"), np.column_stack([t[:-1], t[1:]]),
+                                {"long_name": "sampling interval [t_k, t_k+1] of each step", "units": "s"})
+    coords = {
+        "time": ("time", t, {"standard_name": "time", "long_name": "time since the start of the run", "units": "s",
+                             "axis": "T", "comment": "a simulation has no calendar date: no reference epoch"}),
+        "step": ("step", t[:-1].copy(), {"long_name": "start t_k of the sampling interval [t_k, t_k+1) over which "
+                                                      "tau, d and d_hat are held", "units": "s",
+                                         "bounds": "step_bounds"}),
+        "dof": ("dof", np.array(DOF, dtype=object),
+                {"long_name": "degree of freedom: x, y, z, phi, theta, psi for eta; u, v, w, p, q, r for nu; "
+                              "X, Y, Z, K, M, N for tau, d, d_hat (see each variable's components)"}),
+    }
+    plant = str(result.plant)
+    title = f"auvtrack closed-loop run: plant {plant}, T = {float(result.T):g} s"
+    if scenario is not None and isinstance(scenario.get("name", None), str):
+        title += f", scenario {scenario['name']}"
+    now = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    attrs = {
+        "Conventions": "CF-1.10",
+        "title": title,
+        "history": f"{now}: written by auvtrack {__version__} (auvtrack.io.results.to_dataset)",
+        "source": f"auvtrack {__version__} closed-loop simulation",
+        "references": _PAPER_TITLE,
+        "comment": ("6-vectors on dof mix units: see units_per_dof; tau, d, d_hat are held over the intervals "
+                    "of the step axis (one fewer than the samples of time)"),
+        "auvtrack_version": __version__,
+        "auvtrack_results_format": np.int32(FORMAT_VERSION),
+        "T": float(result.T),
+        "plant": plant,
+        "steps": np.int64(n),
+        "diverged": np.int8(1 if result.diverged else 0),
+        "message": str(result.message),
+        "wall_seconds": float(result.wall_seconds),
+        "settings": _to_json(dict(result.settings), "result.settings"),
+        "observer": _observer_json(result.observer),
+    }
+    if scenario is not None:
+        if not isinstance(scenario, dict):
+            raise ConfigurationError(f"scenario must be a dict or None, got {type(scenario).__name__}")
+        attrs["scenario"] = _to_json(scenario, "the scenario")
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def _encoding(ds) -> dict:
+    enc = {}
+    for name, var in ds.variables.items():
+        if var.dtype.kind == "f":
+            e = {"_FillValue": None}
+            if var.size >= 64:
+                e.update(zlib=True, complevel=4, shuffle=True)
+            enc[name] = e
+    return enc
+
+
+def save_result(result: SimulationResult, path: str | Path, scenario: dict | None = None) -> Path:
+    """Write a run as a NetCDF-4 file, atomically.
+
+    The file is written to a temporary file in the target's folder and renamed
+    into place (:func:`auvtrack.io.files.atomic_write`): a failed write leaves no
+    file behind and an existing file as it was.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    path : str or Path
+        Target file (conventionally ``.nc``); parent folders are created.
+    scenario : dict or None
+        Stored as the ``scenario`` attribute, see :func:`to_dataset`.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    ds = to_dataset(result, scenario)
+    encoding = _encoding(ds)
+    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding))
+
+
+def _open(path: Path):
+    import xarray as xr
+
+    if not path.exists():
+        raise ResultsFileError(f"results file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise ResultsFileError(f"results file {str(path)!r} is not a file")
+    try:
+        with xr.open_dataset(path, engine="h5netcdf", decode_times=False, decode_timedelta=False,
+                             mask_and_scale=False, decode_coords=False, cache=False) as ds:
+            return ds.load()
+    except (OSError, ValueError, TypeError, KeyError) as exc:
+        raise ResultsFileError(
+            f"results file {str(path)!r} is not a readable NetCDF-4 file ({type(exc).__name__}: {exc}); "
+            "expected a file written by auvtrack.io.results.save_result") from None
+
+
+def _attr_json(ds, name: str, source: str):
+    text = ds.attrs[name]
+    try:
+        return json.loads(text)
+    except (TypeError, ValueError) as exc:
+        raise ResultsFileError(f"{source}: global attribute {name!r} is not valid JSON: {exc}") from None
+
+
+def from_dataset(ds, source: str = "dataset") -> SimulationResult:
+    """Rebuild a :class:`SimulationResult` from a dataset in the layout of :func:`to_dataset`.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+    source : str
+        How to name the dataset in error messages (the file name).
+
+    Returns
+    -------
+    SimulationResult
+        Arrays equal bit for bit to the stored ones; ``observer`` rebuilt from
+        the ``observer`` attribute (None for ``"none"``).
+
+    Raises
+    ------
+    ResultsFileError
+        Naming what is missing or inconsistent.
+    """
+    missing = [v for v in _REQUIRED_VARIABLES if v not in ds.variables]
+    missing_attrs = [a for a in _REQUIRED_ATTRS if a not in ds.attrs]
+    if missing or missing_attrs:
+        parts = []
+        if missing:
+            parts.append(f"variables {missing}")
+        if missing_attrs:
+            parts.append(f"global attributes {missing_attrs}")
+        raise ResultsFileError(f"{source} is not an auvtrack results file: missing {' and '.join(parts)}")
+    fmt = ds.attrs.get("auvtrack_results_format", FORMAT_VERSION)
+    if int(fmt) > FORMAT_VERSION:
+        raise ResultsFileError(f"{source}: results format {int(fmt)} is newer than this auvtrack "
+                               f"({__version__}) reads (format <= {FORMAT_VERSION})")
+    labels = [str(x) for x in np.asarray(ds["dof"].values).tolist()]
+    if labels != list(DOF):
+        raise ResultsFileError(f"{source}: coordinate 'dof' is {labels}, expected {list(DOF)}")
+    if ds["time"].dims != ("time",) or ds["time"].size < 1:
+        raise ResultsFileError(f"{source}: variable 'time' has dimensions {ds['time'].dims} and size "
+                               f"{ds['time'].size}, expected ('time',) with at least one sample")
+    t = np.asarray(ds["time"].values, dtype=float)
+    n = t.size - 1
+    expected = {"time": (n + 1, 6), "step": (n, 6)}
+    arrays = {}
+    for name, (dim, _, _, _) in _SERIES.items():
+        var = ds[name]
+        if var.dims != (dim, "dof"):
+            raise ResultsFileError(f"{source}: variable {name!r} has dimensions {var.dims}, expected {(dim, 'dof')}")
+        arr = np.asarray(var.values, dtype=float)
+        if arr.shape != expected[dim]:
+            raise ResultsFileError(f"{source}: variable {name!r} has shape {arr.shape}, expected {expected[dim]} "
+                                   f"for {n + 1} time samples")
+        arrays[name] = arr
+    for name in _GAINS:
+        arr = np.asarray(ds[name].values, dtype=float)
+        if arr.shape != (6,):
+            raise ResultsFileError(f"{source}: variable {name!r} has shape {arr.shape}, expected (6,)")
+        arrays[name] = arr
+    steps = int(ds.attrs["steps"])
+    if steps != n:
+        raise ResultsFileError(f"{source}: attribute steps = {steps} but time has {n + 1} samples (steps + 1 expected)")
+    settings = _attr_json(ds, "settings", source)
+    if not isinstance(settings, dict):
+        raise ResultsFileError(f"{source}: global attribute 'settings' must be a JSON object, got {type(settings).__name__}")
+    observer = _observer_from_json(str(ds.attrs.get("observer", "none")), source)
+    T = float(ds.attrs["T"])
+    if not (math.isfinite(T) and T > 0):
+        raise ResultsFileError(f"{source}: attribute T = {T!r} s; expected a finite number > 0")
+    return SimulationResult(
+        t=t, eta=arrays["eta"], nu=arrays["nu"], eta_d=arrays["eta_d"], eta_d_dot=arrays["eta_d_dot"],
+        eta_d_ddot=arrays["eta_d_ddot"], tau=arrays["tau"], d=arrays["d"], d_hat=arrays["d_hat"], T=T,
+        plant=str(ds.attrs["plant"]), K_P=arrays["K_P"], K_D=arrays["K_D"], observer=observer, steps=steps,
+        diverged=bool(int(ds.attrs["diverged"])), message=str(ds.attrs["message"]),
+        wall_seconds=float(ds.attrs.get("wall_seconds", math.nan)), settings=settings)
+
+
+def load_result(path: str | Path) -> SimulationResult:
+    """Read a run written by :func:`save_result`.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    SimulationResult
+        The same arrays bit for bit (NaN and inf where they were), the same
+        scalars and settings, and the observer design rebuilt exactly (so
+        :mod:`auvtrack.plots.figures` draws the GESO estimate).  The scenario and the
+        file's other attributes: :func:`load_metadata`.
+
+    Raises
+    ------
+    ResultsFileError
+        If the file does not exist, is not NetCDF-4, or lacks a variable or
+        attribute of the layout (the message names the file and what is missing).
+    """
+    path = Path(path)
+    return from_dataset(_open(path), source=f"results file {str(path)!r}")
+
+
+def load_metadata(path: str | Path) -> dict:
+    """The global attributes of a results file, with the JSON ones decoded.
+
+    Returns
+    -------
+    dict
+        Every global attribute; ``settings``, ``scenario`` and ``observer``
+        decoded from JSON (``scenario`` None if the file has none, ``observer``
+        None for ``"none"``), ``diverged`` as bool.
+
+    Raises
+    ------
+    ResultsFileError
+        As :func:`load_result`, or if a JSON attribute does not parse.
+    """
+    path = Path(path)
+    source = f"results file {str(path)!r}"
+    ds = _open(path)
+    meta = {}
+    for key, value in ds.attrs.items():
+        meta[key] = value.item() if isinstance(value, np.generic) else value
+    for key in ("settings", "scenario"):
+        if key in meta:
+            meta[key] = _attr_json(ds, key, source)
+    meta.setdefault("scenario", None)
+    obs = meta.get("observer", "none")
+    meta["observer"] = None if obs == "none" else _attr_json(ds, "observer", source)
+    if "diverged" in meta:
+        meta["diverged"] = bool(int(meta["diverged"]))
+    return meta
+
+
+def scenario_waypoints(scenario: dict | None, source: str = "scenario") -> np.ndarray:
+    """The way-points (x, y, z) [m] of a scenario, shape (n, 3); (0, 3) if it has none.
+
+    Read from ``mission.waypoints`` (scenario files, :mod:`auvtrack.io.scenario`) or the
+    top-level key ``"waypoints"`` (or ``"way_points"``): a list of rows
+    ``[x, y, z]`` or ``[x, y, z, u]`` (extra columns are ignored) or of objects
+    with keys ``x``, ``y``, ``z``.
+
+    Raises
+    ------
+    ConfigurationError
+        If the way-points are not numbers of that shape.
+    """
+    if not scenario:
+        return np.zeros((0, 3))
+    mission = scenario.get("mission")
+    raw = mission.get("waypoints") if isinstance(mission, dict) else None
+    if raw is None:
+        raw = scenario.get("waypoints", scenario.get("way_points"))
+    if raw is None:
+        return np.zeros((0, 3))
+    try:
+        rows = [[r["x"], r["y"], r["z"]] if isinstance(r, dict) else list(r)[:3] for r in raw]
+        w = np.array(rows, dtype=float).reshape(-1, 3) if rows else np.zeros((0, 3))
+    except (TypeError, ValueError, KeyError) as exc:
+        raise ConfigurationError(f"{source}: way-points {raw!r} are not rows of numbers x, y, z [m] ({exc})") from None
+    if w.ndim != 2 or w.shape[1] != 3 or not np.all(np.isfinite(w)):
+        raise ConfigurationError(f"{source}: way-points must be finite rows x, y, z [m], got shape {w.shape}")
+    return w
+
+
+# ---------------------------------------------------------------------------------------------
+# CSV
+# ---------------------------------------------------------------------------------------------
+
+
+def save_csv(result: SimulationResult, path: str | Path) -> Path:
+    """Write a run as one CSV table, atomically (layout in the module notes).
+
+    Parameters
+    ----------
+    result : SimulationResult
+    path : str or Path
+        Target file; parent folders are created.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ConfigurationError
+        If the arrays do not have the shapes of a :class:`SimulationResult`.
+    """
+    t = np.asarray(result.t, dtype=float)
+    n = t.size - 1
+    blocks = [t[:, None]]
+    for name in ("eta", "nu", "eta_d", "eta_d_dot", "eta_d_ddot"):
+        arr = np.asarray(getattr(result, name), dtype=float)
+        if arr.shape != (n + 1, 6):
+            raise ConfigurationError(f"result.{name} must have shape ({n + 1}, 6), got {arr.shape}")
+        blocks.append(arr)
+    held = []
+    for name in ("tau", "d", "d_hat"):
+        arr = np.asarray(getattr(result, name), dtype=float)
+        if arr.shape != (n, 6):
+            raise ConfigurationError(f"result.{name} must have shape ({n}, 6), got {arr.shape}")
+        held.append(arr)
+    states = np.hstack(blocks).tolist()
+    inputs = np.hstack(held).tolist() if n > 0 else []
+    empty = "," * 17                      # 18 empty fields of tau, d, d_hat at the last sample
+
+    def writer(tmp: Path) -> None:
+        with open(tmp, "w", encoding="utf-8", newline="") as f:
+            f.write(",".join(CSV_COLUMNS) + "\n")
+            for k, row in enumerate(states):
+                f.write(",".join(map(repr, row)))
+                f.write("," + (",".join(map(repr, inputs[k])) if k < n else empty) + "\n")
+
+    return atomic_write(path, writer)
+
+
+# ---------------------------------------------------------------------------------------------
+# Comparison
+# ---------------------------------------------------------------------------------------------
+
+
+def compare_metrics(results: dict[str, SimulationResult]) -> str:
+    """A text table of the error and effort figures of several runs, one column per run.
+
+    Rows: max and RMS position error [m], max roll, pitch and yaw error [rad],
+    max |tau| per DOF [N, N m], steps, simulated time [s], diverged.
+
+    Parameters
+    ----------
+    results : dict of str to SimulationResult
+        Run label -> run, in the order of the columns.
+
+    Returns
+    -------
+    str
+        The table, lines joined with newlines (no final newline).
+
+    Raises
+    ------
+    ConfigurationError
+        If ``results`` is empty.
+    """
+    if not results:
+        raise ConfigurationError("compare_metrics needs at least one run, got none")
+    metrics = {name: res.metrics() for name, res in results.items()}
+    rows: list[tuple[str, list[str]]] = []
+
+    def num(x: float) -> str:
+        return f"{x:.4g}"
+
+    rows.append(("max position error [m]", [num(m["max_position_error_m"]) for m in metrics.values()]))
+    rows.append(("RMS position error [m]", [num(m["rms_position_error_m"]) for m in metrics.values()]))
+    for i, angle in enumerate(("roll", "pitch", "yaw")):
+        rows.append((f"max {angle} error [rad]", [num(m["max_orientation_error_rad"][i]) for m in metrics.values()]))
+    for i, (c, u) in enumerate(zip(FORCE_LABELS, ("N",) * 3 + ("N m",) * 3)):
+        rows.append((f"max |tau_{c}| [{u}]", [num(m["max_abs_tau"][i]) for m in metrics.values()]))
+    rows.append(("steps", [str(m["steps"]) for m in metrics.values()]))
+    rows.append(("simulated [s]", [f"{m['simulation_seconds']:.1f}" for m in metrics.values()]))
+    rows.append(("diverged", ["yes" if m["diverged"] else "no" for m in metrics.values()]))
+    names = list(metrics)
+    w0 = max(len("metric"), *(len(r[0]) for r in rows))
+    widths = [max(len(name), *(len(r[1][j]) for r in rows)) for j, name in enumerate(names)]
+    lines = ["  ".join([f"{'metric':<{w0}}"] + [f"{name:>{w}}" for name, w in zip(names, widths)])]
+    lines.append("  ".join(["-" * w0] + ["-" * w for w in widths]))
+    for label, cells in rows:
+        lines.append("  ".join([f"{label:<{w0}}"] + [f"{c:>{w}}" for c, w in zip(cells, widths)]))
+    return "\n".join(lines)

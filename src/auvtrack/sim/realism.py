@@ -1,0 +1,212 @@
+"""Realism options for any scenario: model uncertainty, sensor noise, thrust limits, ocean current.
+
+Each option is a small validated dataclass; :func:`realize` draws its random
+parts from a seeded :class:`numpy.random.Generator`, so that the same seed gives
+the same run, bit for bit, on any machine and in any process.
+
+* :class:`ModelUncertainty`: the controller's M, D, g are the plant's times
+  factors (its model is never exact).
+* :class:`MeasurementNoise`: white noise on the measured eta and nu with given
+  standard deviations, optionally plus a first-order Gauss-Markov bias
+  b(k+1) = exp(-T / tau_b) b(k) + w(k) with stationary standard deviation sigma_b.
+* :class:`Saturation`: |tau_i| <= tau_max_i.  The observer is fed with the gamma
+  that the applied, saturated tau realises (eq. (30) inverted), so its states do
+  not wind up (see :mod:`auvtrack.control.settings`).
+* :class:`OceanCurrent`: a current constant in NED plus a first-order Gauss-Markov
+  part; it enters the plant through the relative velocity nu_r = nu - nu_c in the
+  damping and the added-mass Coriolis terms (Fossen 2011, section 10.3).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.signal import lfilter
+
+from auvtrack.errors import ConfigurationError
+from auvtrack.model.vehicle import VehicleParameters
+
+__all__ = ["ModelUncertainty", "MeasurementNoise", "Saturation", "OceanCurrent", "Realism", "realize",
+           "gauss_markov", "perturbed_vehicle"]
+
+
+def _vector(values, n: int, name: str, *, low: float | None = None, strict: bool = False,
+            allow_inf: bool = False) -> np.ndarray:
+    try:
+        arr = np.broadcast_to(np.asarray(values, dtype=float), (n,)).copy()
+    except (ValueError, TypeError):
+        raise ConfigurationError(f"{name} = {values!r}; allowed: one number or {n} numbers") from None
+    if (np.any(np.isnan(arr)) or not allow_inf) and not np.all(np.isfinite(arr)):
+        raise ConfigurationError(f"{name} = {arr.tolist()}; allowed: finite numbers" + (" or inf" if allow_inf else ""))
+    if low is not None and (np.any(arr <= low) if strict else np.any(arr < low)):
+        raise ConfigurationError(f"{name} = {arr.tolist()}; allowed: numbers {'>' if strict else '>='} {low:g}")
+    return arr
+
+
+@dataclass(frozen=True)
+class ModelUncertainty:
+    """Factors on the controller's model: M (mass and inertia, added mass), D (damping), g (W and B).
+
+    A factor of 1.3 means the controller believes the quantity is 30 % larger than
+    the plant's.  All factors > 0.
+    """
+
+    mass: float = 1.0
+    damping: float = 1.0
+    restoring: float = 1.0
+
+    def __post_init__(self):
+        for name in ("mass", "damping", "restoring"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigurationError(f"model uncertainty factor {name} = {value!r}; allowed: a finite number > 0")
+
+
+def perturbed_vehicle(vehicle: VehicleParameters, u: ModelUncertainty) -> VehicleParameters:
+    """The controller's belief about ``vehicle``: M, D, g scaled by the factors of ``u``."""
+    return dataclasses.replace(
+        vehicle, M_RB=vehicle.M_RB * u.mass, M_A=vehicle.M_A * u.mass,
+        d_linear=vehicle.d_linear * u.damping, d_quadratic=vehicle.d_quadratic * u.damping,
+        weight=vehicle.weight * u.restoring, buoyancy=vehicle.buoyancy * u.restoring,
+        name=f"{vehicle.name} (controller model x{u.mass:g} M, x{u.damping:g} D, x{u.restoring:g} g)")
+
+
+def gauss_markov(rng: np.random.Generator, n: int, dim: int, std, tau: float, T: float) -> np.ndarray:
+    """First-order Gauss-Markov process, started in its stationary distribution.
+
+    b(k+1) = a b(k) + sqrt(1 - a^2) std w(k), a = exp(-T / tau), w ~ N(0, 1):
+    stationary standard deviation ``std`` and correlation time ``tau`` [s].
+    """
+    std = np.asarray(std, dtype=float)
+    if n == 0 or not np.any(std > 0):
+        return np.zeros((n, dim))
+    a = math.exp(-T / tau)
+    w = rng.standard_normal((n, dim)) * std * math.sqrt(1.0 - a * a)
+    w[0] = rng.standard_normal(dim) * std
+    return lfilter([1.0], [1.0, -a], w, axis=0)
+
+
+@dataclass(frozen=True)
+class MeasurementNoise:
+    """White noise (and an optional Gauss-Markov bias) on the measured eta and nu.
+
+    Parameters
+    ----------
+    eta_std, nu_std : float or 6 floats
+        Standard deviations of the white noise [m, rad] and [m/s, rad/s], >= 0.
+    eta_bias_std, nu_bias_std : float or 6 floats
+        Stationary standard deviations of the Gauss-Markov bias, >= 0.
+    bias_time_constant : float
+        Its correlation time [s], > 0.
+    """
+
+    eta_std: object = 0.0
+    nu_std: object = 0.0
+    eta_bias_std: object = 0.0
+    nu_bias_std: object = 0.0
+    bias_time_constant: float = 100.0
+
+    def __post_init__(self):
+        for name in ("eta_std", "nu_std", "eta_bias_std", "nu_bias_std"):
+            object.__setattr__(self, name, _vector(getattr(self, name), 6, f"noise {name}", low=0.0))
+        if not (math.isfinite(self.bias_time_constant) and self.bias_time_constant > 0):
+            raise ConfigurationError(f"noise bias_time_constant = {self.bias_time_constant!r} s; allowed: > 0")
+
+    def sample(self, rng: np.random.Generator, n: int, T: float) -> tuple[np.ndarray, np.ndarray]:
+        """Noise on eta and nu for n steps of T [s]: two (n, 6) arrays."""
+        eta = rng.standard_normal((n, 6)) * self.eta_std
+        nu = rng.standard_normal((n, 6)) * self.nu_std
+        eta += gauss_markov(rng, n, 6, self.eta_bias_std, self.bias_time_constant, T)
+        nu += gauss_markov(rng, n, 6, self.nu_bias_std, self.bias_time_constant, T)
+        return eta, nu
+
+
+@dataclass(frozen=True)
+class Saturation:
+    """Actuator limits |tau_i| <= tau_max_i [N, N m], each > 0 (inf for none)."""
+
+    tau_max: object = math.inf
+
+    def __post_init__(self):
+        object.__setattr__(self, "tau_max", _vector(self.tau_max, 6, "saturation tau_max", low=0.0, strict=True,
+                                                      allow_inf=True))
+
+
+@dataclass(frozen=True)
+class OceanCurrent:
+    """Current velocity in NED [m/s]: constant ``mean`` plus a Gauss-Markov part.
+
+    Parameters
+    ----------
+    mean : 3 floats
+        Constant current (north, east, down) [m/s].
+    std : float or 3 floats
+        Stationary standard deviation of the Gauss-Markov part [m/s], >= 0.
+    time_constant : float
+        Its correlation time [s], > 0.
+    """
+
+    mean: object = (0.0, 0.0, 0.0)
+    std: object = 0.0
+    time_constant: float = 300.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "mean", _vector(self.mean, 3, "current mean"))
+        object.__setattr__(self, "std", _vector(self.std, 3, "current std", low=0.0))
+        if not (math.isfinite(self.time_constant) and self.time_constant > 0):
+            raise ConfigurationError(f"current time_constant = {self.time_constant!r} s; allowed: > 0")
+
+    def sample(self, rng: np.random.Generator, n: int, T: float) -> np.ndarray:
+        """Current velocity in NED for n steps of T [s]: an (n, 3) array [m/s]."""
+        return self.mean + gauss_markov(rng, n, 3, self.std, self.time_constant, T)
+
+
+@dataclass(frozen=True)
+class Realism:
+    """All realism options of one scenario (each None: off)."""
+
+    uncertainty: ModelUncertainty | None = None
+    noise: MeasurementNoise | None = None
+    saturation: Saturation | None = None
+    current: OceanCurrent | None = None
+    seed: int = 0
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ConfigurationError(f"seed = {self.seed!r}; allowed: an integer >= 0")
+
+    def __str__(self) -> str:
+        parts = []
+        if self.uncertainty is not None:
+            u = self.uncertainty
+            parts.append(f"model x{u.mass:g} M, x{u.damping:g} D, x{u.restoring:g} g")
+        if self.noise is not None:
+            n = self.noise
+            parts.append(f"noise std eta {n.eta_std.max():g}, nu {n.nu_std.max():g}, bias {max(n.eta_bias_std.max(), n.nu_bias_std.max()):g}")
+        if self.saturation is not None:
+            parts.append(f"|tau| <= {self.saturation.tau_max.tolist()}")
+        if self.current is not None:
+            parts.append(f"current {self.current.mean.tolist()} m/s + GM std {self.current.std.max():g}")
+        return ("realism: " + "; ".join(parts) + f" (seed {self.seed})") if parts else "no realism options"
+
+
+def realize(realism: Realism | None, vehicle: VehicleParameters, n_steps: int, T: float) -> dict:
+    """Draw the random parts of ``realism`` for a run of n_steps: keyword arguments for
+    :func:`auvtrack.sim.engine.simulate` (controller_vehicle, noise_eta, noise_nu, current_ned, tau_max)."""
+    if realism is None:
+        return {}
+    rng = np.random.default_rng(realism.seed)
+    kw: dict = {}
+    if realism.uncertainty is not None:
+        kw["controller_vehicle"] = perturbed_vehicle(vehicle, realism.uncertainty)
+    if realism.noise is not None:
+        kw["noise_eta"], kw["noise_nu"] = realism.noise.sample(rng, n_steps, T)
+    if realism.current is not None:
+        kw["current_ned"] = realism.current.sample(rng, n_steps, T)
+    if realism.saturation is not None:
+        kw["tau_max"] = realism.saturation.tau_max
+    return kw

@@ -1,0 +1,470 @@
+"""Monte Carlo studies: N seeded runs over distributions of the realism options.
+
+Each run i draws its options from ``numpy.random.default_rng([seed, i])`` and
+simulates the scenario twice, with PD alone and with PD + GESO, so a run is
+reproducible on its own, in any process, on any worker.  Runs go in chunks to
+the local cores (a process pool) or to a Dask distributed cluster given its
+scheduler address; results stream back as they finish, with a progress bar on a
+terminal, and are aggregated into one JSON file (every run's metrics, the
+percentiles of each metric, the divergence counts) and a plot of their
+distributions.  If the study is interrupted or a worker fails, the runs already
+finished are written (``"complete": false``) before the error is raised.
+
+The scenario is the paper's perturbed mission, or any scenario file
+(``auvtrack montecarlo SCENARIO.toml``, :meth:`StudySpec.from_scenario`): then
+its mission, vehicle, plant, controller and disturbances are used, and its
+``[montecarlo]`` table gives the distributions, the number of runs and the seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from auvtrack.control.settings import ObserverSettings
+from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.errors import ConfigurationError, SimulationError
+from auvtrack.io.files import output_folder, write_json
+from auvtrack.sim.realism import MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation
+
+__all__ = ["Distributions", "StudySpec", "run_one", "run_chunk", "run_montecarlo", "aggregate", "plot_distributions",
+           "add_parser", "run"]
+
+PERCENTILES = (5, 25, 50, 75, 95)
+METRICS = ("max_position_error_m", "rms_position_error_m", "max_yaw_error_rad", "max_abs_tau", "rms_tau")
+
+
+@dataclass(frozen=True)
+class Distributions:
+    """What varies from run to run (uniform distributions; 0 switches an option off).
+
+    Parameters
+    ----------
+    uncertainty : float
+        Controller model factors on M, D, g drawn independently from U(1 - u, 1 + u), 0 <= u < 1.
+    current_speed : float
+        Constant current speed drawn from U(0, current_speed) [m/s], horizontal, random heading.
+    current_std : float
+        Standard deviation of the Gauss-Markov current part [m/s].
+    noise_eta, noise_nu : float
+        Position [m] / linear velocity [m/s] white-noise std drawn from U(0, value); angles
+        and angular rates get a tenth of it [rad, rad/s].
+    tau_max : float
+        Actuator limit on every DOF [N, N m] (inf: none), fixed.
+    """
+
+    uncertainty: float = 0.1
+    current_speed: float = 0.1
+    current_std: float = 0.0
+    noise_eta: float = 0.0
+    noise_nu: float = 0.0
+    tau_max: float = math.inf
+
+    def __post_init__(self):
+        if not (0 <= self.uncertainty < 1):
+            raise ConfigurationError(f"uncertainty = {self.uncertainty!r}; allowed: 0 <= u < 1 (factors in [1-u, 1+u])")
+        for name in ("current_speed", "current_std", "noise_eta", "noise_nu"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigurationError(f"{name} = {value!r}; allowed: a finite number >= 0")
+        if not (self.tau_max > 0):
+            raise ConfigurationError(f"tau_max = {self.tau_max!r}; allowed: a number > 0 (inf for none)")
+
+    def draw(self, rng: np.random.Generator, seed: int) -> Realism:
+        """The realism options of one run."""
+        u = self.uncertainty
+        unc = ModelUncertainty(*rng.uniform(1 - u, 1 + u, 3)) if u > 0 else None
+        speed, heading = rng.uniform(0, self.current_speed), rng.uniform(-math.pi, math.pi)
+        cur = None
+        if self.current_speed > 0 or self.current_std > 0:
+            cur = OceanCurrent([speed * math.cos(heading), speed * math.sin(heading), 0.0], self.current_std)
+        noise = None
+        if self.noise_eta > 0 or self.noise_nu > 0:
+            se, sn = rng.uniform(0, self.noise_eta), rng.uniform(0, self.noise_nu)
+            noise = MeasurementNoise([se] * 3 + [se / 10] * 3, [sn] * 3 + [sn / 10] * 3)
+        sat = Saturation(self.tau_max) if math.isfinite(self.tau_max) else None
+        return Realism(unc, noise, sat, cur, seed=seed)
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """The scenario every run starts from: by default the paper's perturbed mission.
+
+    Parameters
+    ----------
+    plant, law, vehicle, observer_eigenvalues, disturbance
+        The paper's mission on this plant, with this law, vehicle, observer
+        eigenvalues (None: the paper's) and with or without the paper's disturbance.
+    distributions : Distributions
+        What varies from run to run.
+    scenario : dict or None
+        A validated scenario (:meth:`auvtrack.io.scenario.Scenario.to_dict`).  If given,
+        it defines the mission, vehicle, plant, controller and disturbances of every
+        run, and the fields above only describe it (:meth:`from_scenario` fills them).
+    """
+
+    plant: str = "euler"
+    law: str | None = None
+    vehicle: str = "paper-auv"
+    observer_eigenvalues: object = None
+    disturbance: bool = True
+    distributions: Distributions = field(default_factory=Distributions)
+    scenario: dict | None = None
+
+    def __post_init__(self):
+        if self.plant not in ("euler", "rk4"):
+            raise ConfigurationError(f"plant {self.plant!r}; allowed: 'euler', 'rk4'")
+
+    @property
+    def control_law(self) -> str:
+        return self.law or ("paper" if self.plant == "euler" else "sampled")
+
+    @classmethod
+    def from_scenario(cls, scenario, distributions: Distributions | None = None) -> "StudySpec":
+        """The study of a :class:`~auvtrack.io.scenario.Scenario`, with its ``[montecarlo]``
+        distributions unless ``distributions`` is given."""
+        observer = scenario.observer_settings
+        return cls(plant=scenario.plant.kind, law=scenario.control_law,
+                   vehicle=scenario.vehicle.name or scenario.vehicle.file,
+                   observer_eigenvalues=observer.eigenvalues if observer is not None else None,
+                   disturbance=scenario.disturbance is not None,
+                   distributions=distributions if distributions is not None else scenario.distributions,
+                   scenario=scenario.to_dict())
+
+
+@functools.lru_cache(maxsize=4)
+def _mission(vehicle: str):
+    from auvtrack.planning import paper_reference
+    from auvtrack.model.vehicle import load_vehicle
+
+    return paper_reference(), load_vehicle(vehicle)
+
+
+def _summary(res) -> dict:
+    m = res.metrics()
+    return {
+        "max_position_error_m": m["max_position_error_m"],
+        "rms_position_error_m": m["rms_position_error_m"],
+        "max_yaw_error_rad": m["max_orientation_error_rad"][2],
+        "max_abs_tau": float(max(m["max_abs_tau"])),
+        "rms_tau": float(np.sqrt(np.mean(np.sum(res.tau**2, axis=1)))) if len(res.tau) else 0.0,
+        "diverged": m["diverged"],
+        "steps": m["steps"],
+    }
+
+
+@functools.lru_cache(maxsize=4)
+def _scenario_inputs(scenario_json: str):
+    """The simulation inputs and the observer of a scenario dict (validated and planned once per process)."""
+    from auvtrack.io.scenario import Scenario
+
+    scenario = Scenario.from_dict(json.loads(scenario_json), source="the scenario of the Monte Carlo study")
+    return scenario.build(), scenario.observer_settings or ObserverSettings()
+
+
+def _merged(drawn: Realism, fixed: Realism | None) -> Realism:
+    """The drawn options, and the scenario's fixed ones where the distributions draw none."""
+    if fixed is None:
+        return drawn
+    parts = {name: getattr(drawn, name) if getattr(drawn, name) is not None else getattr(fixed, name)
+             for name in ("uncertainty", "noise", "saturation", "current")}
+    return Realism(seed=drawn.seed, **parts)
+
+
+def run_one(spec: StudySpec, seed: int, index: int) -> dict:
+    """Run i of the study: its drawn options and the metrics with PD alone and with PD + GESO.
+
+    With a scenario, PD alone is the scenario without its observer, PD + GESO the
+    scenario with its observer (the default GESO if it has none, and no
+    disturbance feed-forward); the drawn realism options replace the scenario's
+    ``[realism]`` options of the same kind, which stay where nothing is drawn.
+    """
+    from auvtrack.sim.engine import simulate
+
+    rng = np.random.default_rng([seed, index])
+    realism = spec.distributions.draw(rng, seed=int(rng.integers(2**31)))
+    if spec.scenario is not None:
+        inputs, observer = _scenario_inputs(json.dumps(spec.scenario, sort_keys=True))
+        reference, vehicle = inputs.reference, inputs.vehicle
+        realism = _merged(realism, inputs.kwargs["realism"])
+        common = {**inputs.kwargs, "realism": realism}
+        pd = simulate(reference, vehicle, **{**common, "observer": None})
+        geso = simulate(reference, vehicle, **{**common, "observer": observer, "disturbance_feedforward": False})
+    else:
+        reference, vehicle = _mission(spec.vehicle)
+        common = dict(plant=spec.plant, law=spec.control_law, realism=realism,
+                      disturbance=paper_disturbance() if spec.disturbance else None)
+        pd = simulate(reference, vehicle, **common)
+        geso = simulate(reference, vehicle, observer=ObserverSettings(eigenvalues=spec.observer_eigenvalues),
+                        **common)
+    u = realism.uncertainty
+    cur = realism.current
+    return {
+        "run": index,
+        "options": {"factors_M_D_g": [u.mass, u.damping, u.restoring] if u else [1.0, 1.0, 1.0],
+                    "current_ned": cur.mean.tolist() if cur else [0.0, 0.0, 0.0],
+                    "noise_seed": realism.seed},
+        "pd": _summary(pd),
+        "geso": _summary(geso),
+    }
+
+
+def run_chunk(spec: StudySpec, seed: int, indices: list[int]) -> list[dict]:
+    """Several runs in one task (the reference is built once per process)."""
+    return [run_one(spec, seed, i) for i in indices]
+
+
+def aggregate(spec: StudySpec, seed: int, n_runs: int, runs: list[dict], wall: float, engine: str,
+              complete: bool) -> dict:
+    """The study file: settings, every run, percentiles and divergence counts."""
+    runs = sorted(runs, key=lambda r: r["run"])
+    out = {"study": {"spec": {**asdict(spec), "control_law": spec.control_law}, "seed": seed, "runs_requested": n_runs,
+                     "runs_done": len(runs), "complete": complete, "engine": engine, "wall_seconds": wall,
+                     "vehicle_steps": int(sum(r[c]["steps"] for r in runs for c in ("pd", "geso"))),
+                     "percentiles": list(PERCENTILES)},
+           "summary": {}, "runs": runs}
+    for c in ("pd", "geso"):
+        ok = [r[c] for r in runs if not r[c]["diverged"]]
+        entry = {"diverged": sum(r[c]["diverged"] for r in runs)}
+        for metric in METRICS:
+            values = np.array([r[metric] for r in ok]) if ok else np.array([np.nan])
+            entry[metric] = dict(zip((f"p{p}" for p in PERCENTILES), np.percentile(values, PERCENTILES).tolist()))
+        out["summary"][c] = entry
+    return out
+
+
+def _chunks(n_runs: int, n_workers: int) -> list[list[int]]:
+    size = max(1, min(50, math.ceil(n_runs / (4 * max(1, n_workers)))))
+    return [list(range(i, min(i + size, n_runs))) for i in range(0, n_runs, size)]
+
+
+def _progress(total: int, enabled: bool | None):
+    from auvtrack.sim.engine import progress_bar
+
+    return progress_bar(total, enabled, unit="run", desc="monte carlo")
+
+
+def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: str | None = None,
+                   workers: int | None = None, out: Path | None = None, progress: bool | None = None,
+                   connect_timeout: float = 10.0) -> dict:
+    """Run the study; returns the aggregated results (and writes them to ``out`` if given).
+
+    Parameters
+    ----------
+    spec : StudySpec
+    n_runs : int
+        N >= 1.
+    seed : int
+        Base seed >= 0; run i uses default_rng([seed, i]).
+    scheduler : str, optional
+        Dask scheduler address (``tcp://HOST:PORT``); default: the local cores.
+    workers : int, optional
+        Local processes (default: the number of cores; 1 runs in this process).
+    out : Path, optional
+        Where to write the JSON results (atomically, also after a failure).
+    progress : bool, optional
+        Progress bar (default: only on a terminal).
+    connect_timeout : float
+        Seconds to wait for the scheduler before failing.
+    """
+    if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
+        raise ConfigurationError(f"--runs {n_runs!r}; allowed: an integer >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ConfigurationError(f"seed = {seed!r}; allowed: an integer >= 0")
+    results: list[dict] = []
+    start = time.perf_counter()
+    engine = "serial"
+    client = None
+    try:
+        if scheduler is not None:
+            client = _connect(scheduler, connect_timeout)
+            engine = f"dask {scheduler}"
+            n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+            from dask.distributed import as_completed as dask_completed
+
+            chunks = _chunks(n_runs, n_workers)
+            futures = client.map(run_chunk, [spec] * len(chunks), [seed] * len(chunks), chunks, pure=False)
+            with _progress(n_runs, progress) as bar:
+                for fut in dask_completed(futures):
+                    part = fut.result()
+                    results.extend(part)
+                    bar.update(len(part))
+        else:
+            if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+                raise ConfigurationError(f"--workers {workers!r}; allowed: an integer >= 1")
+            n_workers = workers or os.cpu_count() or 1
+            if n_workers <= 1 or n_runs == 1:
+                with _progress(n_runs, progress) as bar:
+                    for i in range(n_runs):
+                        results.append(run_one(spec, seed, i))
+                        bar.update(1)
+            else:
+                import multiprocessing
+
+                engine = f"local processes x{n_workers}"
+                with _progress(n_runs, progress) as bar:
+                    # run 0 here first: it loads the compiled kernels, which the forked workers then share
+                    results.append(run_one(spec, seed, 0))
+                    bar.update(1)
+                    with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("fork")) as pool:
+                        chunks = [[i + 1 for i in c] for c in _chunks(n_runs - 1, n_workers)]
+                        futures = [pool.submit(run_chunk, spec, seed, c) for c in chunks]
+                        for fut in as_completed(futures):
+                            part = fut.result()
+                            results.extend(part)
+                            bar.update(len(part))
+    except BaseException:
+        if out is not None and results:
+            write_json(out, aggregate(spec, seed, n_runs, results, time.perf_counter() - start, engine, False))
+        raise
+    finally:
+        if client is not None:
+            client.close()
+    data = aggregate(spec, seed, n_runs, results, time.perf_counter() - start, engine, True)
+    if out is not None:
+        write_json(out, data)
+    return data
+
+
+def _connect(address: str, timeout: float):
+    from dask.distributed import Client
+
+    try:
+        client = Client(address, timeout=f"{timeout}s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SimulationError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({exc}); "
+                              "start one with `dask scheduler` and workers with `dask worker ADDRESS`, "
+                              "or leave out --scheduler to use the local cores") from None
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+    except (TimeoutError, OSError):
+        client.close()
+        raise SimulationError(f"the Dask scheduler at {address} has no workers after {timeout:g} s; "
+                              "start some with `dask worker ADDRESS`") from None
+    return client
+
+
+def plot_distributions(data: dict, target: Path) -> Path:
+    """Box plots of the per-run metrics, PD alone vs PD + GESO (log scale)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from auvtrack.plots.figures import save
+
+    panels = [("max_position_error_m", "max position error [m]"), ("max_yaw_error_rad", "max yaw error [rad]"),
+              ("rms_position_error_m", "RMS position error [m]"), ("max_abs_tau", "max |τ| [N, N m]")]
+    fig, axes = plt.subplots(1, 4, figsize=(14, 4.5), constrained_layout=True)
+    for ax, (metric, label) in zip(axes, panels):
+        series = []
+        for c in ("pd", "geso"):
+            vals = [r[c][metric] for r in data["runs"] if not r[c]["diverged"]]
+            series.append(vals if vals else [np.nan])
+        ax.boxplot(series, tick_labels=["PD only", "PD + GESO"], showfliers=True)
+        ax.set_yscale("log")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3, which="both")
+    s = data["study"]
+    div = {c: data["summary"][c]["diverged"] for c in ("pd", "geso")}
+    fig.suptitle(f"Monte Carlo: {s['runs_done']} runs, plant {s['spec']['plant']}, "
+                 f"diverged: PD {div['pd']}, GESO {div['geso']}")
+    return save(fig, target)
+
+
+def add_parser(sub) -> None:
+    """Register ``auvtrack montecarlo [SCENARIO.toml] --runs N``."""
+    p = sub.add_parser("montecarlo", help="N seeded runs over distributions of the realism options",
+                       description="Monte Carlo around a scenario (default: the paper's perturbed mission): model "
+                                   "uncertainty, current, noise drawn per run; PD alone and PD + GESO; local cores "
+                                   "or a Dask cluster.  With SCENARIO.toml, its mission, vehicle, plant, controller "
+                                   "and [montecarlo] table are used; the options below replace the scenario's.")
+    p.add_argument("scenario", type=Path, nargs="?", default=None, metavar="SCENARIO.toml",
+                   help="a scenario file (default: the paper's perturbed mission)")
+    p.add_argument("--runs", type=int, default=None,
+                   help="number of runs N >= 1 (required unless the scenario's [montecarlo] gives runs)")
+    p.add_argument("--seed", type=int, default=None, help="base seed (default: the scenario's, else 0)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="Dask scheduler address")
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--out", type=Path, default=Path("results/montecarlo"),
+                   help="output folder (default results/montecarlo)")
+    p.add_argument("--plant", choices=["euler", "rk4"], default=None, help="plant (default: euler, or the scenario's)")
+    p.add_argument("--law", choices=["paper", "sampled"], default=None,
+                   help="control law (default: paper on euler, sampled on rk4, or the scenario's)")
+    p.add_argument("--uncertainty", type=float, default=None,
+                   help=f"model factors in [1-u, 1+u] (default {Distributions.uncertainty:g})")
+    p.add_argument("--current", type=float, default=None,
+                   help=f"max constant current speed [m/s] (default {Distributions.current_speed:g})")
+    p.add_argument("--current-std", type=float, default=None, help="Gauss-Markov current std [m/s]")
+    p.add_argument("--noise-eta", type=float, default=None, help="max position noise std [m] (angles a tenth)")
+    p.add_argument("--noise-nu", type=float, default=None, help="max velocity noise std [m/s] (rates a tenth)")
+    p.add_argument("--tau-max", type=float, default=None, help="actuator limit on every DOF (default: none)")
+    p.add_argument("--observer", type=float, default=None, help="observer eigenvalue (default: the paper's)")
+    p.add_argument("--no-plot", action="store_true", help="skip the plot of the distributions")
+    p.set_defaults(func=run)
+
+
+def _study_from_args(args: argparse.Namespace) -> tuple[StudySpec, int | None, int]:
+    """(spec, runs, seed) of the command line: the paper's mission, or the scenario file with the flags applied."""
+    flags = {"uncertainty": args.uncertainty, "current_speed": args.current, "current_std": args.current_std,
+             "noise_eta": args.noise_eta, "noise_nu": args.noise_nu, "tau_max": args.tau_max}
+    flags = {k: v for k, v in flags.items() if v is not None}
+    if args.scenario is None:
+        spec = StudySpec(plant=args.plant or "euler", law=args.law, observer_eigenvalues=args.observer,
+                         distributions=Distributions(**flags))
+        return spec, args.runs, args.seed if args.seed is not None else 0
+    from auvtrack.io.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    updates = {}
+    if args.plant is not None:
+        updates["plant.kind"] = args.plant
+    if args.law is not None:
+        updates["controller.law"] = args.law
+    if args.observer is not None:
+        if scenario.controller.observer is None:
+            updates["controller.observer"] = {"eigenvalues": args.observer}
+        else:
+            updates["controller.observer.eigenvalues"] = args.observer
+    if updates:
+        scenario = scenario.replace(updates)
+    distributions = Distributions(**{**asdict(scenario.distributions), **flags})
+    mc = scenario.montecarlo
+    runs = args.runs if args.runs is not None else (mc.runs if mc is not None else None)
+    seed = args.seed if args.seed is not None else (mc.seed if mc is not None else 0)
+    return StudySpec.from_scenario(scenario, distributions), runs, seed
+
+
+def run(args: argparse.Namespace) -> int:
+    """``auvtrack montecarlo``: run the study, write montecarlo.json and the plot, print the summary."""
+    spec, runs, seed = _study_from_args(args)
+    if runs is None:
+        where = f"{args.scenario} has no [montecarlo] runs" if args.scenario is not None else "no scenario file"
+        raise ConfigurationError(f"--runs is missing ({where}); allowed: --runs N with an integer N >= 1")
+    out_dir: Path = args.out
+    output_folder(out_dir)
+    data = run_montecarlo(spec, runs, seed=seed, scheduler=args.scheduler, workers=args.workers,
+                          out=out_dir / "montecarlo.json")
+    if not args.no_plot:
+        plot_distributions(data, out_dir / "montecarlo.png")
+    s = data["study"]
+    rate = s["vehicle_steps"] / s["wall_seconds"]
+    origin = f"scenario {args.scenario}" if args.scenario is not None else "the paper's perturbed mission"
+    print(f"{s['runs_done']} runs of {origin} on {s['engine']} in {s['wall_seconds']:.2f} s "
+          f"({rate:,.0f} vehicle-steps/s)")
+    print(f"{'':10}{'diverged':>9}" + "".join(f"{m + ' p50 / p95':>34}" for m in ("max_position_error_m", "max_yaw_error_rad")))
+    for c, label in (("pd", "PD only"), ("geso", "PD + GESO")):
+        e = data["summary"][c]
+        cells = "".join(f"{e[m]['p50']:>16.3g} / {e[m]['p95']:<15.3g}" for m in ("max_position_error_m", "max_yaw_error_rad"))
+        print(f"{label:10}{e['diverged']:>9}{cells}")
+    print(f"wrote {out_dir / 'montecarlo.json'}" + ("" if args.no_plot else f" and {out_dir / 'montecarlo.png'}"))
+    return 0

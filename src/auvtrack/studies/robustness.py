@@ -1,0 +1,141 @@
+"""``auvtrack robustness``: the paper's mission under realism options, with and without the GESO.
+
+Prints one table of maximum and RMS errors and control effort for PD alone and
+PD + GESO under the same disturbance, model uncertainty, sensor noise, thrust
+limits and current (:mod:`auvtrack.sim.realism`), each drawn from one seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from auvtrack.control.settings import ObserverSettings
+from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.errors import ConfigurationError
+from auvtrack.io.files import write_json
+from auvtrack.sim.realism import MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation
+from auvtrack.sim.engine import SimulationResult, simulate
+
+__all__ = ["effort_table", "compare_with_and_without_geso", "add_parser", "run", "realism_from_args"]
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected numbers separated by commas") from None
+
+
+def effort_table(runs: dict[str, SimulationResult]) -> str:
+    """Text table: max/RMS position error, max roll/pitch/yaw error, max and RMS |tau|."""
+    head = (f"{'run':<14}{'max pos [m]':>12}{'rms pos [m]':>12}{'max roll':>10}{'max pitch':>10}{'max yaw':>10}"
+            f"{'max|tau| [N, N m]':>44}{'rms tau':>9}  status")
+    lines = [head, "-" * len(head)]
+    for name, r in runs.items():
+        m = r.metrics()
+        rms_tau = float(np.sqrt(np.mean(np.sum(r.tau**2, axis=1)))) if len(r.tau) else 0.0
+        o = m["max_orientation_error_rad"]
+        tau = " ".join(f"{x:6.3g}" for x in m["max_abs_tau"])
+        lines.append(f"{name:<14}{m['max_position_error_m']:>12.3g}{m['rms_position_error_m']:>12.3g}"
+                     f"{o[0]:>10.3g}{o[1]:>10.3g}{o[2]:>10.3g}{tau:>44}{rms_tau:>9.3g}  "
+                     f"{'DIVERGED ' + r.message[9:60] if r.diverged else 'ok'}")
+    return "\n".join(lines)
+
+
+def compare_with_and_without_geso(reference, vehicle, *, realism: Realism | None, plant="euler", law=None,
+                                  observer: ObserverSettings = ObserverSettings(), disturbance=None,
+                                  substeps=10) -> dict[str, SimulationResult]:
+    """The same scenario with PD alone and with PD + GESO."""
+    law = law or ("paper" if plant == "euler" else "sampled")
+    common = dict(plant=plant, law=law, disturbance=disturbance, realism=realism, substeps=substeps)
+    return {"PD only": simulate(reference, vehicle, **common),
+            "PD + GESO": simulate(reference, vehicle, observer=observer, **common)}
+
+
+def add_realism_arguments(p: argparse.ArgumentParser) -> None:
+    """The realism flags (uncertainty, noise, bias, tau limits, current, seed) on a parser."""
+    g = p.add_argument_group("realism options (each seeded by --seed)")
+    g.add_argument("--uncertainty", type=_floats, metavar="FM,FD,FG",
+                   help="controller model factors on M, D, g (e.g. 1.3,0.7,1.3)")
+    g.add_argument("--noise-eta", type=_floats, metavar="STD", help="white noise on eta: 1 or 6 std [m, rad]")
+    g.add_argument("--noise-nu", type=_floats, metavar="STD", help="white noise on nu: 1 or 6 std [m/s, rad/s]")
+    g.add_argument("--bias-eta", type=_floats, metavar="STD", help="Gauss-Markov bias on eta: 1 or 6 std")
+    g.add_argument("--bias-nu", type=_floats, metavar="STD", help="Gauss-Markov bias on nu: 1 or 6 std")
+    g.add_argument("--bias-time", type=float, default=100.0, metavar="S", help="bias correlation time [s] (100)")
+    g.add_argument("--tau-max", type=_floats, metavar="LIM", help="actuator limits: 1 or 6 values [N, N m]")
+    g.add_argument("--current", type=_floats, metavar="N,E,D", help="constant current in NED [m/s]")
+    g.add_argument("--current-std", type=_floats, metavar="STD", help="Gauss-Markov current: 1 or 3 std [m/s]")
+    g.add_argument("--current-time", type=float, default=300.0, metavar="S", help="current correlation time [s] (300)")
+    g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+
+
+def realism_from_args(args) -> Realism:
+    """A :class:`~auvtrack.sim.realism.Realism` from the flags of :func:`add_realism_arguments`.
+
+    Raises
+    ------
+    ConfigurationError
+        For a flag with the wrong number of values or a value out of range.
+    """
+    def one_or(values, n, name):
+        if values is None:
+            return None
+        if len(values) not in (1, n):
+            raise ConfigurationError(f"--{name} takes 1 or {n} values, got {len(values)}")
+        return values if len(values) == n else values[0]
+
+    unc = None
+    if args.uncertainty is not None:
+        if len(args.uncertainty) != 3:
+            raise ConfigurationError(f"--uncertainty takes 3 factors FM,FD,FG, got {len(args.uncertainty)}")
+        unc = ModelUncertainty(*args.uncertainty)
+    noise = None
+    if any(x is not None for x in (args.noise_eta, args.noise_nu, args.bias_eta, args.bias_nu)):
+        noise = MeasurementNoise(one_or(args.noise_eta, 6, "noise-eta") or 0.0, one_or(args.noise_nu, 6, "noise-nu") or 0.0,
+                                 one_or(args.bias_eta, 6, "bias-eta") or 0.0, one_or(args.bias_nu, 6, "bias-nu") or 0.0,
+                                 args.bias_time)
+    sat = Saturation(one_or(args.tau_max, 6, "tau-max")) if args.tau_max is not None else None
+    cur = None
+    if args.current is not None or args.current_std is not None:
+        mean = args.current if args.current is not None else [0.0, 0.0, 0.0]
+        if len(mean) != 3:
+            raise ConfigurationError(f"--current takes 3 values N,E,D, got {len(mean)}")
+        cur = OceanCurrent(mean, one_or(args.current_std, 3, "current-std") or 0.0, args.current_time)
+    return Realism(unc, noise, sat, cur, seed=args.seed)
+
+
+def add_parser(sub) -> None:
+    """Register ``auvtrack robustness`` with the realism flags."""
+    p = sub.add_parser("robustness", help="the paper's mission under realism options, with and without GESO",
+                       description="Run the paper's perturbed mission with PD alone and with PD + GESO under model "
+                                   "uncertainty, sensor noise, thrust limits and ocean current; print a table.")
+    p.add_argument("--plant", choices=["euler", "rk4"], default="rk4", help="plant (default rk4: the continuous one)")
+    p.add_argument("--law", choices=["paper", "sampled"], default=None, help="control law (default: by plant)")
+    p.add_argument("--observer", type=_floats, default=None, metavar="LAMBDA",
+                   help="observer eigenvalue(s) (default: the paper's, 0.04-0.09)")
+    p.add_argument("--no-disturbance", action="store_true", help="leave out the paper's sinusoidal disturbance")
+    p.add_argument("--vehicle", default="paper-auv", help="vehicle name or file (default paper-auv)")
+    p.add_argument("--json", type=Path, default=None, help="also write the metrics as JSON")
+    add_realism_arguments(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``auvtrack robustness``: PD alone and PD + GESO under the options; exit 1 if a run diverged."""
+    from auvtrack.planning import paper_reference
+    from auvtrack.model.vehicle import load_vehicle
+
+    realism = realism_from_args(args)
+    observer = ObserverSettings() if args.observer is None else ObserverSettings(
+        eigenvalues=args.observer if len(args.observer) > 1 else args.observer[0])
+    runs = compare_with_and_without_geso(paper_reference(), load_vehicle(args.vehicle), realism=realism,
+                                         plant=args.plant, law=args.law, observer=observer,
+                                         disturbance=None if args.no_disturbance else paper_disturbance())
+    print(f"paper mission, plant {args.plant}, {realism}")
+    print(effort_table(runs))
+    if args.json is not None:
+        write_json(args.json, {name: r.metrics() for name, r in runs.items()})
+    return 0 if not any(r.diverged for r in runs.values()) else 1
