@@ -13,6 +13,7 @@ extra_css:
 
 nav:
   - Home: index.md
+  - Architecture: architecture.md
   - Paper equations → code: equations.md
   - The design on a continuous plant: continuous-plant.md
   - Command line: cli.md

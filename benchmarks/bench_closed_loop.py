@@ -1,22 +1,30 @@
 """Closed-loop control steps per second (one core): controller + GESO + plant.
 
-Targets: >= 1,000,000 steps/s with the Euler plant and the GESO running,
->= 150,000 steps/s with RK4 and 10 sub-steps.  The first run compiles (numba
-caches the machine code); the figures are the best of several later runs of a
-long station-and-manoeuvre mission, timing only the compiled loop, and the
-paper's Table I mission end to end (reference + three runs) for scale.
+Targets: the engine (Euler plant, PD + GESO m = 4) at >= 0.9x a minimal,
+allocation-free, single-function loop of the same equations
+(benchmarks/minimal_loop.py), timed in the same process; RK4 with 10 sub-steps
+no slower than before.  The first run compiles (numba caches the machine code);
+the figures are the best of several later runs of a long station-and-manoeuvre
+mission, timing only the compiled loop, and the paper's Table I mission end to
+end (reference + three runs) for scale.
 
 Run: python benchmarks/bench_closed_loop.py
 """
 
+import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.sim.disturbances import paper_disturbance, sample
 from auvtrack.sim.engine import ObserverSettings, simulate
+from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.vehicle import load_vehicle
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from minimal_loop import minimal_loop  # noqa: E402
 
 
 @dataclass
@@ -39,23 +47,59 @@ def _long_reference(T=0.1, duration=20_000.0):
     return _Reference(T, t, eta, zeros, zeros)
 
 
+def _minimal(vehicle, ref, obs: ObserverSettings):
+    """Seconds of the minimal loop over the same mission (best of 5), and its final state."""
+    from auvtrack.control.computed_torque import pd_gains
+
+    T = ref.T
+    m = model_arrays(vehicle)
+    K_P, K_D = pd_gains(0.95, T)
+    design = obs.design(T, "position")
+    eta_d = np.vstack([ref.eta, ref.eta[-1:], ref.eta[-1:]])
+    N = len(ref.t) - 1
+    dist = sample(paper_disturbance(), np.arange(N) * T)
+    eta_out, tau_out = np.empty((N + 1, 6)), np.empty((N, 6))
+    args = (m, T, K_P, K_D, design.A_s, design.B_s,
+            design.L_s, float(obs.clutch_q), float(obs.clutch_eps), eta_d, dist, ref.eta[0].copy(), eta_out, tau_out)
+    minimal_loop(*args)
+    best = float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        minimal_loop(*args)
+        best = min(best, time.perf_counter() - t0)
+    return best, N, eta_out
+
+
 def main():
     vehicle = load_vehicle("paper-auv")
     ref = _long_reference()
+    geso = ObserverSettings(eigenvalues=0.7)
     cases = [
-        ("euler", "PD only", None, 1),
-        ("euler", "PD + GESO m=4", ObserverSettings(eigenvalues=0.7), 1),
-        ("rk4", "PD only, 10 sub-steps", None, 10),
-        ("rk4", "PD + GESO m=4, 10 sub-steps", ObserverSettings(eigenvalues=0.7), 10),
+        ("euler", "paper", "PD only", None, 1),
+        ("euler", "paper", "PD + GESO m=4", geso, 1),
+        ("rk4", "paper", "PD only, 10 sub-steps", None, 10),
+        ("rk4", "paper", "PD + GESO m=4, 10 sub-steps", geso, 10),
+        ("rk4", "sampled", "PD + GESO m=4, 10 sub-steps", geso, 10),
     ]
     print(f"mission: {len(ref.t) - 1:,} control steps per run, T = {ref.T} s")
-    for plant, label, obs, substeps in cases:
-        run = lambda: simulate(ref, vehicle, plant=plant, substeps=substeps, observer=obs,  # noqa: E731
+    engine = {}
+    for plant, law, label, obs, substeps in cases:
+        run = lambda: simulate(ref, vehicle, plant=plant, law=law, substeps=substeps, observer=obs,  # noqa: E731
                                disturbance=paper_disturbance(), tail=0.0)
         first = run()
-        assert not first.diverged, first.message
+        if first.diverged:
+            print(f"{plant:5s} {law:7s} {label:30s} diverged: {first.message}")
+            continue
         best = min(run().wall_seconds for _ in range(5))
-        print(f"{plant:5s} {label:30s} {first.steps / best:12,.0f} closed-loop steps/s  ({best / first.steps * 1e9:6.0f} ns/step)")
+        engine[(plant, law, label)] = (best, first)
+        print(f"{plant:5s} {law:7s} {label:30s} {first.steps / best:12,.0f} closed-loop steps/s  "
+              f"({best / first.steps * 1e9:6.0f} ns/step)")
+    best_min, n_min, eta_min = _minimal(vehicle, ref, geso)
+    e_best, e_run = engine[("euler", "paper", "PD + GESO m=4")]
+    same = float(np.max(np.abs(eta_min - e_run.eta)))
+    print(f"minimal single-function loop, Euler + PD + GESO m=4: {n_min / best_min:12,.0f} steps/s; "
+          f"engine / minimal speed ratio = {best_min / e_best:.2f} (target >= 0.9); "
+          f"max |eta_engine - eta_minimal| = {same:.1e} m")
 
     from auvtrack.studies.paper import PaperSettings, run_study
 

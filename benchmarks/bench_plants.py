@@ -9,19 +9,19 @@ import numpy as np
 from numba import njit
 
 from auvtrack.model.dynamics import model_arrays
-from auvtrack.plants.base import PLANT_KINDS, plant_step_into, plant_work
+from auvtrack.plants import PLANTS, plant_step, plant_work
 from auvtrack.model.vehicle import load_vehicle
 
 
 @njit
-def _run(kind, model, T, substeps, n, work):
+def _run(plant, model, n, work):
     eta = np.array([0.0, 0.0, 5.0, 0.05, 0.02, 0.3])
     nu = np.array([1.0, 0.05, 0.02, 0.01, 0.01, 0.02])
     eta2, nu2 = np.empty(6), np.empty(6)
     tau = np.array([10.0, 1.0, 1.0, 0.1, 0.5, 0.5])
     nu_c = np.zeros(6)
     for _ in range(n):
-        plant_step_into(kind, model, T, substeps, eta, nu, tau, nu_c, eta2, nu2, work)
+        plant_step(plant, model, eta, nu, tau, nu_c, eta2, nu2, work)
         eta, eta2 = eta2, eta
         nu, nu2 = nu2, nu
     return eta[0]
@@ -30,15 +30,15 @@ def _run(kind, model, T, substeps, n, work):
 def main():
     model = model_arrays(load_vehicle("paper-auv"))
     for name, substeps, n in (("euler", 1, 2_000_000), ("rk4", 10, 200_000)):
-        kind = PLANT_KINDS[name]
-        _run(kind, model, 0.1, substeps, 10, plant_work())
-        best = min(_timed(kind, model, substeps, n) for _ in range(3))
+        plant = PLANTS.get(name).build(0.1, substeps)
+        _run(plant, model, 10, plant_work())
+        best = min(_timed(plant, model, n) for _ in range(3))
         print(f"{name:5s} (substeps={substeps:2d}): {n / best:12,.0f} plant steps/s  ({best / n * 1e9:.0f} ns/step)")
 
 
-def _timed(kind, model, substeps, n):
+def _timed(plant, model, n):
     t0 = time.perf_counter()
-    _run(kind, model, 0.1, substeps, n, plant_work())
+    _run(plant, model, n, plant_work())
     return time.perf_counter() - t0
 
 

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from auvtrack.plants.base import make_plant
+from auvtrack.plants import make_plant
 from auvtrack.control.realtime import RealtimeController
 from auvtrack.model.vehicle import load_vehicle
 

@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-from auvtrack.plants.base import make_plant
+from auvtrack.plants import make_plant
 from auvtrack.control.realtime import RealtimeController
 from auvtrack.model.vehicle import load_vehicle
 

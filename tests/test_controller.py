@@ -105,7 +105,7 @@ def test_metrics_agree_with_numpy(paper_auv):
     from auvtrack.sim.disturbances import paper_disturbance
 
     for res in (simulate(smooth_reference(), paper_auv, disturbance=Sinusoid([10, 0, 0, 0, 0, 10], 0.02)),
-                simulate(smooth_reference(), paper_auv, plant="rk4", observer=__import__(
+                simulate(smooth_reference(), paper_auv, plant="rk4", law="paper", observer=__import__(
                     "auvtrack.control.settings", fromlist=["ObserverSettings"]).ObserverSettings(eigenvalues=0.05),
                     disturbance=paper_disturbance())):
         m = res.metrics()

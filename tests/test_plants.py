@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 from auvtrack.model.dynamics import VehicleModel, potential_energy
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.kinematics import J
-from auvtrack.plants.base import EulerPlant, RK4Plant, make_plant
+from auvtrack.plants import EulerPlant, RK4Plant, make_plant
 
 ETA0 = np.array([1.0, -2.0, 10.0, 0.2, -0.3, 0.7])
 NU0 = np.array([1.2, 0.3, -0.2, 0.4, 0.2, -0.3])
@@ -121,7 +121,7 @@ def test_plant_parameters_validated(paper_auv):
         make_plant("euler", paper_auv, 0.0)
     with pytest.raises(ConfigurationError, match="substeps"):
         make_plant("rk4", paper_auv, 0.1, substeps=0)
-    with pytest.raises(ConfigurationError, match="allowed: \\['euler', 'rk4'\\]"):
+    with pytest.raises(ConfigurationError, match="allowed: 'euler', 'rk4'"):
         make_plant("midpoint", paper_auv, 0.1)
     with pytest.raises(ValueError, match="finite"):
         make_plant("euler", paper_auv, 0.1).step(ETA0, NU0, [np.nan, 0, 0, 0, 0, 0])

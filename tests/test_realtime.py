@@ -6,7 +6,7 @@ from conftest import ArrayReference
 
 from auvtrack.errors import ConfigurationError, PlanningError
 from auvtrack.planning import plan_path
-from auvtrack.plants.base import EulerPlant
+from auvtrack.plants import EulerPlant
 from auvtrack.control.realtime import RealtimeController
 from auvtrack.sim.engine import simulate
 
@@ -15,7 +15,8 @@ START = (0.0, 0.0, 20.0)
 
 
 def fly(vehicle, arrivals, steps, **kw):
-    """Closed loop with the Euler plant; arrivals: list of (time, way-point)."""
+    """Closed loop with the Euler plant (so the paper's law, unless asked otherwise); arrivals: (time, way-point)."""
+    kw.setdefault("law", "paper")
     ctl = RealtimeController(vehicle, start=START, T=0.1, **kw)
     plant = EulerPlant(vehicle, 0.1)
     eta, nu = np.array([*START, 0, 0, 0.0]), np.zeros(6)
@@ -110,3 +111,37 @@ def test_pitch_singularity_is_an_error(paper_auv):
     ctl = RealtimeController(paper_auv, start=START)
     with pytest.raises(SingularityError, match="theta"):
         ctl.step(0.0, [0, 0, 20, 0, np.pi / 2, 0], np.zeros(6))
+
+
+def test_the_onboard_default_is_the_sampling_consistent_law(paper_auv):
+    # a real vehicle is continuous: the paper's law with its observer diverges there within seconds
+    # (NOTES.md, docs/continuous-plant.md), so the embeddable controller must not default to it
+    from auvtrack.control.laws.sampled import SampledLawRefined
+    from auvtrack.control.settings import default_law
+
+    ctl = RealtimeController(paper_auv, start=START)
+    assert ctl.law == "sampled" and isinstance(ctl.ctrl.law, SampledLawRefined)
+    assert default_law("rk4") == "sampled" and default_law("euler") == "paper" and default_law(None) == "sampled"
+
+
+def test_onboard_default_holds_a_continuous_vehicle(paper_auv):
+    # fly the RK4 (continuous) plant for 30 s with the defaults and one leg: it tracks;
+    # the paper's law on the same plant with its observer eigenvalues diverges (NOTES.md: within ~8 s)
+    from auvtrack.plants import RK4Plant
+
+    def run(**kw):
+        ctl = RealtimeController(paper_auv, start=START, T=0.1, **kw)
+        ctl.add_waypoint((30.0, 10.0, 20.0))
+        plant = RK4Plant(paper_auv, 0.1)
+        eta, nu = np.array([*START, 0, 0, 0.0]), np.zeros(6)
+        worst = 0.0
+        for k in range(300):
+            if not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))) or np.abs(eta[:3]).max() > 1e4:
+                return np.inf
+            tau = ctl.step(k * 0.1, eta, nu)
+            eta, nu = plant.step(eta, nu, tau)
+            worst = max(worst, float(np.linalg.norm(eta[:3] - ctl.last_reference[0][:3])))
+        return worst
+
+    assert run() < 0.2                       # tracks (0.09 m here, at the turn onto the leg)
+    assert run(law="paper") == np.inf        # diverges

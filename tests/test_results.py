@@ -49,7 +49,7 @@ def pd_run(paper_auv):
 
 @pytest.fixture(scope="module")
 def diverged_run(paper_auv):
-    res = simulate(paper_reference(), paper_auv, plant="rk4", observer=ObserverSettings(eigenvalues=0.05),
+    res = simulate(paper_reference(), paper_auv, plant="rk4", law="paper", observer=ObserverSettings(eigenvalues=0.05),
                    disturbance=paper_disturbance())
     assert res.diverged and not np.all(np.isfinite(res.eta))     # precondition of the tests below
     return res

@@ -16,8 +16,9 @@ import numpy as np
 from numba import njit
 
 from auvtrack.model.dynamics import forces_into, forces_trig_into
-from auvtrack.errors import ControllerDesignError
-from auvtrack.model.kinematics import J_inv_times_trig_into, J_times_into, J_times_trig_into, trig, wrap_angle
+from auvtrack.errors import ConfigurationError, ControllerDesignError
+from auvtrack.model.integrators import WORK_ROWS, rk4_step_into
+from auvtrack.model.kinematics import J_inv_times_into, J_inv_times_trig_into, J_times_into, J_times_trig_into, trig, wrap_angle
 
 __all__ = [
     "pd_gains",
@@ -29,7 +30,15 @@ __all__ = [
     "pd_law_into",
     "computed_torque_into",
     "applied_gamma_into",
+    "refine_torque_into",
+    "compensator_into",
+    "torque_into",
+    "TORQUE_WORK_ROWS",
+    "check_prediction",
 ]
+
+#: Rows of the (rows, 6) scratch array :func:`torque_into` needs.
+TORQUE_WORK_ROWS = 3 + WORK_ROWS + 5
 
 
 def _pair(value, dof: int) -> tuple[complex, complex]:
@@ -160,7 +169,7 @@ def computed_torque_trig_into(model, T, c0, c1, eta, nu, eta1, gamma, nu_c, tau_
 
     ``eta1`` is eta(k+1) from eq. (26); c0, c1 the trigonometric values of eta and
     eta1 (:func:`~auvtrack.model.kinematics.trig`); ``nu_c`` a current estimate in the body
-    frame (zero in the paper); ``work`` a (2, 6) scratch array.
+    frame (zero in the paper); ``work`` two scratch 6-vectors (or more; a (2, 6) array also works).
     """
     a = work[0]
     b = work[1]
@@ -180,7 +189,7 @@ def computed_torque_trig_into(model, T, c0, c1, eta, nu, eta1, gamma, nu_c, tau_
         tau_out[i] += s
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def applied_gamma_into(model, T, eta, nu, eta1, tau, nu_c, gamma_out, work):
     """Invert eq. (30): the gamma that a given (e.g. saturated) tau realises.
 
@@ -203,3 +212,75 @@ def applied_gamma_into(model, T, eta, nu, eta1, tau, nu_c, gamma_out, work):
     for i in range(6):
         gamma_out[i] -= f[i] / T
 
+
+@njit(cache=True, error_model="numpy", inline="always")
+def refine_torque_into(model, T, substeps, iterations, eta, nu, gamma, tau, work):
+    """Refine the torque of eq. (30) with a model that is right over one sampling interval.
+
+    Eq. (30) inverts the forward-Euler model, which is poor for modes that are fast
+    next to T (roll of a slender vehicle).  Target: the earth-frame velocity
+    v(k+1) = J(eta) nu + T gamma.  Each iteration integrates the controller's
+    continuous model (1) over T with tau held (RK4, ``substeps``), and corrects
+    tau += M J^-1(eta_p) (v_target - J(eta_p) nu_p) / T, a fixed-point iteration
+    whose contraction factor is the relative error of the Euler input gain
+    (about 0.1 for the roll of the paper's vehicle at T = 0.1 s).
+    ``work`` holds WORK_ROWS + 5 scratch 6-vectors.
+    """
+    eta_p = work[WORK_ROWS]
+    nu_p = work[WORK_ROWS + 1]
+    target = work[WORK_ROWS + 2]
+    r = work[WORK_ROWS + 3]
+    dnu = work[WORK_ROWS + 4]
+    J_times_into(eta, nu, target)
+    for i in range(6):
+        target[i] += T * gamma[i]
+    M = model.M
+    for _ in range(iterations):
+        for i in range(6):
+            r[i] = 0.0
+        rk4_step_into(model, T, substeps, eta, nu, tau, r, eta_p, nu_p, work)
+        J_times_into(eta_p, nu_p, r)
+        for i in range(6):
+            r[i] = target[i] - r[i]
+        J_inv_times_into(eta_p, r, dnu)
+        for i in range(6):
+            s = 0.0
+            for j in range(6):
+                s += M[i, j] * dnu[j]
+            tau[i] += s / T
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def compensator_into(model, T, c0, c1, eta, nu, eta1, gamma, tau, work):
+    """tau(k) for gamma(k) by eq. (30), with no current in the controller's model (the paper).
+
+    ``work`` holds at least 3 scratch 6-vectors (rows).
+    """
+    zero = work[2]
+    for i in range(6):
+        zero[i] = 0.0
+    computed_torque_trig_into(model, T, c0, c1, eta, nu, eta1, gamma, zero, tau, work)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def torque_into(model, T, iterations, substeps, c0, c1, eta, nu, eta1, gamma, tau, work):
+    """tau(k) for gamma(k): eq. (30), then ``iterations`` one-interval refinements (:func:`refine_torque_into`).
+
+    ``work`` has :data:`TORQUE_WORK_ROWS` rows of 6.
+    """
+    compensator_into(model, T, c0, c1, eta, nu, eta1, gamma, tau, work)
+    refine_torque_into(model, T, substeps, iterations, eta, nu, gamma, tau, work[3:])
+
+
+def check_prediction(iterations, substeps) -> tuple[int, int]:
+    """Validate the settings of the one-interval torque refinement.
+
+    Raises
+    ------
+    ConfigurationError
+        Unless ``iterations`` is an integer >= 0 and ``substeps`` an integer >= 1.
+    """
+    for name, value, low in (("prediction_iterations", iterations, 0), ("prediction_substeps", substeps, 1)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            raise ConfigurationError(f"{name} = {value!r}; allowed: an integer >= {low}")
+    return int(iterations), int(substeps)

@@ -10,8 +10,11 @@
 known so far into the reference eta_d(k), eta_d(k+1), eta_d(k+2) the controller
 needs (eq. (30)-(31)), in real time.
 
-:class:`RealtimeController` runs the same compiled step as the simulator
-(:func:`auvtrack.sim.engine.closed_loop_kernel` with no plant), observer included.
+:class:`RealtimeController` runs the same compiled step as the simulator,
+:func:`auvtrack.control.step.control_step`, observer included; it imports
+nothing from the simulator.  Its default law is the sampling-consistent one
+(:func:`~auvtrack.control.settings.default_law`): a real vehicle is continuous,
+and the paper's design diverges there within seconds.
 
 """
 
@@ -21,13 +24,14 @@ import math
 
 import numpy as np
 
-from auvtrack.control.settings import ObserverSettings, build_controller
-from auvtrack.model.dynamics import model_arrays
+from auvtrack.control.observers import observer_state
+from auvtrack.control.settings import ObserverSettings, build_controller, default_law
+from auvtrack.control.step import control_start, control_step, control_work
 from auvtrack.errors import ConfigurationError
+from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.kinematics import check_pitch
-from auvtrack.planning.online_reference import OnlineReference
-from auvtrack.sim.engine import closed_loop_kernel
 from auvtrack.model.vehicle import VehicleParameters
+from auvtrack.planning.online_reference import OnlineReference
 
 __all__ = ["RealtimeController"]
 
@@ -44,8 +48,9 @@ class RealtimeController:
     T : float
         Controller period [s].
     law, pd_eigenvalues, observer, tau_max, prediction_iterations
-        As :func:`auvtrack.control.settings.build_controller` (default: the paper's law
-        with its GESO; use ``law="sampled"`` on a real, continuous vehicle).
+        As :func:`auvtrack.control.settings.build_controller`; ``law`` defaults to
+        ``"sampled"``, the law for a real (continuous) vehicle, with its GESO
+        (``law="paper"`` runs the design as printed).
     start_heading, speed, omega_f, decel
         As :class:`OnlineReference`.
 
@@ -56,24 +61,25 @@ class RealtimeController:
     Call it every T seconds; ``t`` is used to check that the calls keep the rate.
     """
 
-    def __init__(self, vehicle: VehicleParameters, start, *, T: float = 0.1, law: str = "paper",
+    def __init__(self, vehicle: VehicleParameters, start, *, T: float = 0.1, law: str | None = None,
                  pd_eigenvalues=0.95, observer: ObserverSettings | None = ObserverSettings(), tau_max=None,
                  prediction_iterations: int | None = None, start_heading: float = 0.0, speed: float = 1.0,
                  omega_f: float = 0.2, decel: float = 0.05):
         self.reference = OnlineReference(T, start, start_heading=start_heading, speed=speed, omega_f=omega_f,
                                          decel=decel)
-        self.ctrl, self.design = build_controller(T, law=law, pd_eigenvalues=pd_eigenvalues, observer=observer,
+        self.law = default_law(None) if law is None else law
+        self.ctrl, self.design = build_controller(T, law=self.law, pd_eigenvalues=pd_eigenvalues, observer=observer,
                                                   tau_max=tau_max, prediction_iterations=prediction_iterations)
         self.model = model_arrays(vehicle)
         self.T = float(T)
-        self._z = np.zeros((self.ctrl.A_s.shape[0], 6))
+        self._z = observer_state(self.ctrl.observer)
+        self._work = control_work()
         self._started = False
         self._t_start = None
         self._t_last = None
-        z6 = np.zeros((1, 6))
-        self._dist, self._noise_e, self._noise_n, self._current = z6, z6, z6.copy(), np.zeros((1, 3))
-        self._eta_out, self._nu_out = np.zeros((2, 6)), np.zeros((2, 6))
-        self._tau, self._dhat = np.zeros((1, 6)), np.zeros((1, 6))
+        self._no_disturbance = np.zeros(6)
+        self._no_disturbance.setflags(write=False)
+        self._tau, self._dhat = np.zeros(6), np.zeros(6)
         self.last_reference = None
 
     def add_waypoint(self, point, speed: float | None = None) -> None:
@@ -88,8 +94,8 @@ class RealtimeController:
         ConfigurationError
             For a measurement that is not 6 finite numbers, or calls that do not keep the rate T.
         """
-        eta = np.asarray(eta, dtype=float)
-        nu = np.asarray(nu, dtype=float)
+        eta = np.array(eta, dtype=float)  # a copy: made read-only below
+        nu = np.array(nu, dtype=float)
         if eta.shape != (6,) or nu.shape != (6,) or not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
             raise ConfigurationError(f"step(t, eta, nu): eta and nu must be 6 finite numbers each, got {eta!r}, {nu!r}")
         check_pitch(eta[4])  # J(eta) has no inverse at |theta| = 90 deg: no meaningful tau there
@@ -101,15 +107,18 @@ class RealtimeController:
         self._t_last = t
         etas, rates = self.reference.window()
         self.last_reference = (etas[0].copy(), rates[0].copy())
-        closed_loop_kernel(*self.ctrl, self.model, self.model, -1, 1, etas, rates, self._dist, self._noise_e,
-                           self._noise_n, self._current, eta, nu, self._z, not self._started, t - self._t_start,
-                           self._eta_out, self._nu_out, self._tau, self._dhat)
-        self._started = True
+        for a in (eta, nu, etas, rates):
+            a.setflags(write=False)       # the simulator passes read-only inputs: one compiled step for both
+        if not self._started:
+            control_start(self.ctrl.law, self.ctrl.observer, self._z, eta, nu, self._work)
+            self._started = True
+        control_step(*self.ctrl, self.model, self._z, t - self._t_start, eta, nu, etas, rates, self._no_disturbance,
+                     self._tau, self._dhat, self._work)
         self.reference.advance()
-        return self._tau[0].copy()
+        return self._tau.copy()
 
     @property
     def disturbance_estimate(self) -> np.ndarray:
         """The GESO's estimate of the input disturbance at the last step [N, N m]."""
-        return self._dhat[0].copy()
+        return self._dhat.copy()
 

@@ -1,10 +1,15 @@
-"""Controller settings: validated once, packed for the compiled loop (sections IV-V).
+"""Controller settings: validated once, packed for the compiled control step (sections IV-V).
 
-:func:`build_controller` checks the settings and packs them into
-:class:`ControllerArrays`.  The steps themselves are put together in one place,
-the compiled loop :func:`auvtrack.sim.engine.closed_loop_kernel`, which the
-simulation runs for a whole mission and the real-time API
-(:mod:`auvtrack.control.realtime`) for one step at a time.
+:func:`build_controller` checks the settings and packs them into a
+:class:`Controller` record: the registered control law's record, the
+registered observer's record and the torque limits.  The steps themselves are
+put together in one place, :func:`auvtrack.control.step.control_step`, which the
+simulation calls once per sample and the real-time API
+(:mod:`auvtrack.control.realtime`) once per call.
+
+The default law for a plant is decided here, once (:func:`default_law`): the
+paper's law on the paper's discrete plant, the sampling-consistent law on any
+continuous plant (and on a real vehicle).
 
 Per step k:
 
@@ -29,12 +34,32 @@ from typing import NamedTuple
 
 import numpy as np
 
-from auvtrack.control.computed_torque import pd_gains
-from auvtrack.errors import ConfigurationError
+from auvtrack.control.laws import LAWS
+from auvtrack.control.observers import OBSERVERS
 from auvtrack.control.observers.geso import GESODesign, design_geso
-from auvtrack.control.laws.sampled import LAWS, sampled_gains
+from auvtrack.errors import ConfigurationError
 
-__all__ = ["ObserverSettings", "ControllerArrays", "build_controller"]
+__all__ = ["ObserverSettings", "Controller", "build_controller", "default_law", "ONBOARD_LAW"]
+
+#: The law of a controller on a real vehicle (continuous by nature), and of every continuous plant.
+ONBOARD_LAW = "sampled"
+#: The law of the paper's own discrete plant.
+DISCRETE_LAW = "paper"
+
+
+def default_law(plant: str | None) -> str:
+    """The control law used when none is asked for, decided once for every caller.
+
+    ``"paper"`` on a plant that is the paper's discrete model (``"euler"``),
+    ``"sampled"`` on every continuous plant, and on board (``plant=None``): the
+    paper's design diverges within seconds on a continuous vehicle with its
+    observer eigenvalues (docs/continuous-plant.md).
+    """
+    if plant is None:
+        return ONBOARD_LAW
+    from auvtrack.plants import PLANTS
+
+    return ONBOARD_LAW if PLANTS.get(plant).continuous else DISCRETE_LAW
 
 
 
@@ -87,45 +112,23 @@ def _cached_design(order, eigenvalues: tuple, T: float, last_row: str, model: st
     return design_geso(order, list(eigenvalues), T, last_row, model)
 
 
-class ControllerArrays(NamedTuple):
-    """Everything the compiled control step needs, validated and packed (arrays only: fastest in numba).
+class Controller(NamedTuple):
+    """Everything the compiled control step needs, validated and packed.
 
-    The step itself is assembled in :func:`auvtrack.sim.engine.closed_loop_kernel`.
-
-    ``params`` holds the scalars, indexed by the ``P_*`` constants of this module.
+    ``law`` and ``observer`` are records of a registered control law and observer
+    (:mod:`auvtrack.control.laws`, :mod:`auvtrack.control.observers`); numba
+    compiles the step once per pair of record classes.  ``tau_max`` [N, N m] are
+    the actuator limits (inf: none).
     """
 
-    params: np.ndarray
-    K_P: np.ndarray
-    K_D: np.ndarray
-    A_s: np.ndarray
-    B_s: np.ndarray
-    L_s: np.ndarray
+    law: tuple
+    observer: tuple
     tau_max: np.ndarray
 
     @property
     def T(self) -> float:
         """Sampling time [s]."""
-        return float(self.params[P_T])
-
-    @property
-    def law(self) -> int:
-        """Control law code: 0 the paper's, 1 the sampling-consistent one."""
-        return int(self.params[P_LAW])
-
-    @property
-    def pred_iters(self) -> int:
-        """Iterations of the one-interval torque refinement (0: none)."""
-        return int(self.params[P_PRED_ITERS])
-
-    @property
-    def observer_on(self) -> bool:
-        """Whether the GESO runs."""
-        return bool(self.params[P_OBSERVER])
-
-
-# indices into ControllerArrays.params
-P_T, P_LAW, P_PRED_ITERS, P_PRED_SUB, P_OBSERVER, P_Q_INDEX, P_Q_SCALE, P_CLUTCH_Q, P_CLUTCH_EPS, P_FEEDFORWARD = range(10)
+        return float(self.law.T)
 
 
 def _dof_limits(values) -> np.ndarray:
@@ -133,7 +136,7 @@ def _dof_limits(values) -> np.ndarray:
         return np.full(6, np.inf)
     try:
         arr = np.broadcast_to(np.asarray(values, dtype=float), (6,)).copy()
-    except ValueError:
+    except (TypeError, ValueError):
         raise ConfigurationError(f"tau_max = {values!r}; allowed: one number or 6 numbers > 0") from None
     if np.any(np.isnan(arr)) or np.any(~(arr > 0)):
         raise ConfigurationError(f"tau_max = {np.asarray(values).tolist()}; allowed: numbers > 0 (inf for no limit)")
@@ -142,16 +145,18 @@ def _dof_limits(values) -> np.ndarray:
 
 def build_controller(T: float, *, law: str = "paper", pd_eigenvalues=0.95, observer: ObserverSettings | None = None,
                      disturbance_feedforward: bool = False, tau_max=None, prediction_iterations: int | None = None,
-                     prediction_substeps: int = 4) -> tuple[ControllerArrays, GESODesign | None]:
+                     prediction_substeps: int = 4) -> tuple[Controller, GESODesign | None]:
     """Validate controller settings once and pack them for the compiled step.
 
     Parameters
     ----------
     T : float
         Sampling time [s].
-    law : {"paper", "sampled"}
-        ``"paper"``: PD law (31), GESO on eta (40)-(41), compensator (30), as printed.
+    law : str
+        A registered control law (:data:`auvtrack.control.laws.LAWS`):
+        ``"paper"``: PD law (31), GESO on eta (40)-(41), compensator (30), as printed;
         ``"sampled"``: the sampling-consistent variant of :mod:`auvtrack.control.laws.sampled`.
+        See :func:`default_law` for the choice by plant.
     pd_eigenvalues
         Error-dynamics eigenvalues (:func:`~auvtrack.control.computed_torque.pd_gains`).
     observer : ObserverSettings or None
@@ -163,31 +168,20 @@ def build_controller(T: float, *, law: str = "paper", pd_eigenvalues=0.95, obser
     prediction_iterations, prediction_substeps : int
         One-interval torque refinement (default 3 iterations for the sampled law, 0 for the paper's).
 
+    Returns
+    -------
+    Controller, GESODesign or None
+        The packed controller and the placed observer (None without one).
+
     Raises
     ------
     ConfigurationError, ControllerDesignError, ObserverDesignError
     """
-    if law not in LAWS:
-        raise ConfigurationError(f"law {law!r} is unknown; allowed: {sorted(LAWS)}")
+    kind = LAWS.get(law)
     if observer is not None and disturbance_feedforward:
         raise ConfigurationError("disturbance_feedforward (eq. (37)) and an observer exclude each other; choose one")
-    if prediction_iterations is None:
-        prediction_iterations = 0 if law == "paper" else 3
-    for name, value, low in (("prediction_iterations", prediction_iterations, 0),
-                             ("prediction_substeps", prediction_substeps, 1)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            raise ConfigurationError(f"{name} = {value!r}; allowed: an integer >= {low}")
-    K_P, K_D = pd_gains(pd_eigenvalues, T) if law == "paper" else sampled_gains(pd_eigenvalues, T)
-    design = observer.design(T, "position" if law == "paper" else "velocity") if observer is not None else None
-    params = np.zeros(10)
-    params[[P_T, P_LAW, P_PRED_ITERS, P_PRED_SUB, P_FEEDFORWARD]] = (
-        T, LAWS[law], prediction_iterations, prediction_substeps, bool(disturbance_feedforward))
-    if design is not None:
-        params[[P_OBSERVER, P_Q_INDEX, P_Q_SCALE, P_CLUTCH_Q, P_CLUTCH_EPS]] = (
-            1.0, design.q_index, design.q_scale, observer.clutch_q, observer.clutch_eps)
-        A_s, B_s, L_s = design.A_s, design.B_s, design.L_s
-    else:
-        params[[P_Q_SCALE, P_CLUTCH_Q]] = (1.0, 1.0)
-        A_s, B_s, L_s = np.zeros((3, 3)), np.zeros(3), np.zeros(3)
-    arrays = ControllerArrays(params, K_P, K_D, A_s, B_s, L_s, _dof_limits(tau_max))
-    return arrays, design
+    law_record = kind.build(T, pd_eigenvalues, prediction_iterations=prediction_iterations,
+                            prediction_substeps=prediction_substeps)
+    name = "geso" if observer is not None else ("measured" if disturbance_feedforward else "none")
+    obs_record, design = OBSERVERS.get(name).build(observer, float(T), kind.observer_model)
+    return Controller(law_record, obs_record, _dof_limits(tau_max)), design

@@ -83,6 +83,7 @@ from pydantic import (
     model_validator,
 )
 
+from auvtrack.control.settings import default_law
 from auvtrack.control.computed_torque import pd_gains
 from auvtrack.control.settings import ObserverSettings, build_controller
 from auvtrack.sim.disturbances import Disturbance, Sinusoid, Step
@@ -558,7 +559,7 @@ class Scenario(_Section):
         """The law used: as given, else ``"paper"`` on the euler plant and ``"sampled"`` on rk4."""
         if self.controller.law is not None:
             return self.controller.law
-        return "paper" if self.plant.kind == "euler" else "sampled"
+        return default_law(self.plant.kind)
 
     def _check_controller(self) -> ObserverSettings | None:
         c, law = self.controller, self.control_law

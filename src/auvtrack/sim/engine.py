@@ -1,22 +1,16 @@
 """The closed-loop simulation engine.
 
 One engine for every study: planner reference -> controller (+ observer) ->
-plant -> recorded time series.  The loop (:func:`closed_loop_kernel`) is one
+plant -> recorded time series.  The loop (:func:`closed_loop_kernel`) is a
 compiled function over preallocated arrays; :func:`simulate` validates the
 settings once, samples disturbances, noise and currents on the time grid, runs
 the loop and wraps the arrays in a :class:`SimulationResult`.
 
-Per step k (paper sections IV-V):
-
-1. measurement eta(k), nu(k) (plus optional noise);
-2. eta(k+1) predicted from eq. (26);
-3. gamma_bar(k) from the PD law with feed-forward, eq. (31) (law ``"paper"``), or the
-   sampling-consistent law of :mod:`auvtrack.control.laws.sampled` (law ``"sampled"``);
-4. gamma(k) = gamma_bar(k) - s(t) q1_hat(k) with the GESO (eq. (39), NOTES.md scaling),
-   or gamma_bar(k) - J(eta(k+1)) M^-1 d(k) for a measurable disturbance (eq. (37));
-5. tau(k) from the compensator, eq. (30), optionally saturated;
-6. observer update, eq. (41), with the gamma that the applied tau realises;
-7. plant step with tau(k) + d(k) held over the interval.
+Per step k: measurement eta(k), nu(k) (plus optional noise); the control step
+of sections IV-V (:func:`auvtrack.control.step.control_step`, the same compiled
+step the real-time API runs); the plant step with tau(k) + d(k) held over the
+interval (:func:`auvtrack.plants.plant_step`).  The control law, the observer and
+the plant are registered parts, chosen by name.
 
 If the state stops being finite or becomes absurd, the loop stops at that step
 and the result says when, why and in which state.
@@ -32,45 +26,18 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from auvtrack.control.computed_torque import (
-    applied_gamma_into,
-    computed_torque_trig_into,
-    pd_law_into,
-    predict_eta_into,
-    predict_eta_trig_into,
-)
-from auvtrack.control.settings import (
-    P_CLUTCH_EPS,
-    P_CLUTCH_Q,
-    P_FEEDFORWARD,
-    P_LAW,
-    P_OBSERVER,
-    P_PRED_ITERS,
-    P_PRED_SUB,
-    P_Q_INDEX,
-    P_Q_SCALE,
-    P_T,
-    ObserverSettings,
-    build_controller,
-)
-from auvtrack.sim.disturbances import Disturbance, sample
-from auvtrack.model.dynamics import model_arrays
-from auvtrack.errors import ConfigurationError
+from auvtrack.control.settings import ObserverSettings, build_controller, default_law
+from auvtrack.control.step import control_start, control_step, control_work
+from auvtrack.control.observers import observer_state
 from auvtrack.control.observers.geso import GESODesign
-from auvtrack.control.observers.geso import clutch, observer_update_into
-from auvtrack.model.kinematics import (
-    J_inv_times_into,
-    J_inv_times_trig_into,
-    J_times_into,
-    J_times_trig_into,
-    check_pitch,
-    trig,
-    wrap_angle,
-)
-from auvtrack.plants.base import PLANT_KINDS, WORK_ROWS, plant_step_into
-from auvtrack.sim.realism import realize
-from auvtrack.control.laws.sampled import refine_torque_into, sampled_law_into
+from auvtrack.errors import ConfigurationError
+from auvtrack.model.dynamics import model_arrays
+from auvtrack.model.integrators import plant_work
+from auvtrack.model.kinematics import J_inv_times_into, check_pitch, wrap_angle
 from auvtrack.model.vehicle import VehicleParameters
+from auvtrack.plants import PLANTS, plant_step
+from auvtrack.sim.disturbances import Disturbance, sample
+from auvtrack.sim.realism import realize
 
 __all__ = [
     "ObserverSettings",
@@ -178,136 +145,80 @@ def state_status(eta, nu):
 
 
 @njit(cache=True, error_model="numpy")
-def closed_loop_kernel(params, K_P, K_D, A_s, B_s, L_s, tau_max, model_c, model_p, plant_kind, substeps,
-                       eta_d, eta_d_dot, dist, noise_eta, noise_nu, current_ned, eta0, nu0, z, start_observer, t0,
-                       eta_out, nu_out, tau_out, dhat_out):
-    """Run the closed loop for N = len(dist) steps; return (steps done, status code).
+def closed_loop_kernel(ctl, model_c, plant, model_p, reference, inputs, state0, z, start_observer, t0, outputs,
+                       work):
+    """Run the closed loop for N = len(d) steps; return (steps done, status code).
 
-    The controller is given by the arrays of a :class:`~auvtrack.control.settings.ControllerArrays`
-    (``params`` and the gain arrays), model_c is the controller's model, model_p the
-    plant's (equal unless a study perturbs them).  eta_d and eta_d_dot have N + 2
-    rows (the controller needs eta_d(k+2)).  ``z`` is the observer state, started
-    from the first measurement if ``start_observer``; ``t0`` the time since the
-    observer started (for the clutch).  ``plant_kind`` -1 runs the controller
-    only: one control step on the measurement (eta0, nu0), the real-time step of
-    :mod:`auvtrack.control.realtime`.  Outputs: eta_out, nu_out (N + 1, 6), tau_out, dhat_out (N, 6).
-
-    This loop is the one place where the steps of section IV-V are put together.
+    Parameters
+    ----------
+    ctl : Controller
+        The packed controller (:func:`~auvtrack.control.settings.build_controller`).
+    model_c, model_p : ModelArrays
+        The controller's model and the plant's (equal unless a study perturbs them).
+    plant : tuple
+        The record of a registered plant (:mod:`auvtrack.plants`).
+    reference : (eta_d, eta_d_dot)
+        N + 2 rows each (the controller needs eta_d(k+2)).
+    inputs : (d, noise_eta, noise_nu, current_ned)
+        Per step: input disturbance [N, N m], measurement noise, ocean current in NED [m/s] (N rows).
+    state0 : (eta0, nu0)
+        The initial state.
+    z : ndarray
+        Observer state, started from the first measurement if ``start_observer``.
+    t0 : float
+        Time since the observer started (for the clutch).
+    outputs : (eta, nu, tau, d_hat)
+        eta, nu (N + 1, 6), tau, d_hat (N, 6).
+    work : (control work, plant work)
+        Scratch (:func:`~auvtrack.control.step.control_work`, :func:`~auvtrack.model.integrators.plant_work`).
     """
+    eta_d, eta_d_dot = reference
+    dist, noise_eta, noise_nu, current_ned = inputs
+    eta_out, nu_out, tau_out, dhat_out = outputs
     N = dist.shape[0]
-    T = params[P_T]
-    law = int(params[P_LAW])
-    pred_iters = int(params[P_PRED_ITERS])
-    pred_substeps = int(params[P_PRED_SUB])
-    observer_on = params[P_OBSERVER] != 0.0
-    q_index = int(params[P_Q_INDEX])
-    q_scale = params[P_Q_SCALE]
-    clutch_q, clutch_eps = params[P_CLUTCH_Q], params[P_CLUTCH_EPS]
-    feedforward_d = params[P_FEEDFORWARD] != 0.0
-    n_obs = A_s.shape[0]
-    eta = eta0.copy()
-    nu = nu0.copy()
+    law, obs, tau_max = ctl                   # taken out once: see control_work
+    T = law.T
+    eta = state0[0].copy()
+    nu = state0[1].copy()
     eta_m = np.empty(6)
     nu_m = np.empty(6)
-    v_m = np.empty(6)
-    eta1 = np.empty(6)
-    gamma = np.empty(6)
-    gamma_a = np.empty(6)
-    tau = np.empty(6)
     tau_d = np.empty(6)
     nu_c = np.zeros(6)
-    zero6 = np.zeros(6)
+    vec = np.empty(6)
     eta_next = np.empty(6)
     nu_next = np.empty(6)
-    vec = np.empty(6)
-    vec2 = np.empty(6)
-    ct_work = np.empty((2, 6))
-    p_work = np.empty((WORK_ROWS, 6))
-    pred_work = np.empty((WORK_ROWS + 5, 6))
-    z_new = np.empty((n_obs, 6))
-    M_c = model_c.M
+    c_work, p_work = work
+    ref_eta = np.empty((3, 6))
+    ref_rate = np.empty((3, 6))
+    d_k = np.empty(6)
+    tau = np.empty(6)
+    dhat = np.empty(6)
     eta_out[0, :] = eta
     nu_out[0, :] = nu
-    # observer starts from the first measurement: x1 = eta(0), x2 = eta(1) predicted (position
-    # model) or v(0) = J(eta) nu (velocity model); q = 0
-    if observer_on and start_observer:
-        z[:, :] = 0.0
-        if law == 0:
-            predict_eta_into(T, eta0 + noise_eta[0], nu0 + noise_nu[0], eta1)
-            for c in range(6):
-                z[0, c] = eta0[c] + noise_eta[0, c]
-                z[1, c] = eta1[c]
-        else:
-            J_times_into(eta0 + noise_eta[0], nu0 + noise_nu[0], vec)
-            for c in range(6):
-                z[0, c] = vec[c]
+    if start_observer:
+        for i in range(6):
+            eta_m[i] = eta[i] + noise_eta[0, i]
+            nu_m[i] = nu[i] + noise_nu[0, i]
+        control_start(law, obs, z, eta_m, nu_m, c_work)
     status = 0
     k = 0
     while k < N:
-        t = t0 + k * T
         for i in range(6):
             eta_m[i] = eta[i] + noise_eta[k, i]
             nu_m[i] = nu[i] + noise_nu[k, i]
-        c_m = trig(eta_m)                      # sin/cos of the measured angles, computed once
-        predict_eta_trig_into(T, c_m, eta_m, nu_m, eta1)                        # eq. (26)
-        c_1 = trig(eta1)
-        if law == 0:
-            pd_law_into(T, K_P, K_D, eta_m, eta1, eta_d[k], eta_d[k + 1], eta_d[k + 2], gamma)  # eq. (31)
-        else:
-            J_times_trig_into(c_m, nu_m, v_m)
-            sampled_law_into(T, K_P, K_D, eta_m, v_m, eta_d[k], eta_d_dot[k], eta_d_dot[k + 1], gamma)
-        if observer_on:
-            s = clutch(t, clutch_q, clutch_eps)
+        # the rows the step reads, copied element by element: views made per step cost more
+        # (reference counting) than the copies
+        for r in range(3):
             for i in range(6):
-                vec[i] = z[q_index, i] / q_scale                                # q1_hat
-                gamma[i] -= s * vec[i]                                           # eq. (39)
-            J_inv_times_trig_into(c_1, vec, vec2)
-            for i in range(6):
-                acc = 0.0
-                for j in range(6):
-                    acc += M_c[i, j] * vec2[j]
-                dhat_out[k, i] = acc                                             # M J^-1 q1_hat [N, N m]
-        elif feedforward_d:
-            Mi = model_c.M_inv
-            for i in range(6):
-                acc = 0.0
-                for j in range(6):
-                    acc += Mi[i, j] * dist[k, j]
-                vec[i] = acc
-            J_times_trig_into(c_1, vec, vec2)
-            for i in range(6):
-                gamma[i] -= vec2[i]                                              # eq. (37)
-                dhat_out[k, i] = dist[k, i]
-        else:
-            for i in range(6):
-                dhat_out[k, i] = 0.0
-        computed_torque_trig_into(model_c, T, c_m, c_1, eta_m, nu_m, eta1, gamma, zero6, tau, ct_work)  # eq. (30)
-        if pred_iters > 0:
-            refine_torque_into(model_c, T, pred_substeps, pred_iters, eta_m, nu_m, gamma, tau, pred_work)
-        saturated = False
+                ref_eta[r, i] = eta_d[k + r, i]
+                ref_rate[r, i] = eta_d_dot[k + r, i]
         for i in range(6):
-            if tau[i] > tau_max[i]:
-                tau[i] = tau_max[i]
-                saturated = True
-            elif tau[i] < -tau_max[i]:
-                tau[i] = -tau_max[i]
-                saturated = True
-        if observer_on:
-            if saturated:
-                applied_gamma_into(model_c, T, eta_m, nu_m, eta1, tau, zero6, gamma_a, ct_work)
-            else:
-                for i in range(6):
-                    gamma_a[i] = gamma[i]
-            if law == 0:
-                observer_update_into(A_s, B_s, L_s, z, eta_m, gamma_a, z_new, True)   # eq. (41)
-            else:
-                observer_update_into(A_s, B_s, L_s, z, v_m, gamma_a, z_new, False)
+            d_k[i] = dist[k, i]
+        control_step(law, obs, tau_max, model_c, z, t0 + k * T, eta_m, nu_m, ref_eta, ref_rate, d_k, tau, dhat, c_work)
         for i in range(6):
             tau_out[k, i] = tau[i]
-            tau_d[i] = tau[i] + dist[k, i]
-        if plant_kind < 0:
-            k += 1
-            break
+            dhat_out[k, i] = dhat[i]
+            tau_d[i] = tau[i] + d_k[i]
         # ocean current: NED velocity -> body frame, nu_c = J^-1 (v_c, 0)
         if current_ned[k, 0] != 0.0 or current_ned[k, 1] != 0.0 or current_ned[k, 2] != 0.0:
             for i in range(3):
@@ -319,7 +230,7 @@ def closed_loop_kernel(params, K_P, K_D, A_s, B_s, L_s, tau_max, model_c, model_
         else:
             for i in range(6):
                 nu_c[i] = 0.0
-        plant_step_into(plant_kind, model_p, T, substeps, eta, nu, tau_d, nu_c, eta_next, nu_next, p_work)
+        plant_step(plant, model_p, eta, nu, tau_d, nu_c, eta_next, nu_next, p_work)
         k += 1
         status = state_status(eta_next, nu_next)
         for i in range(6):
@@ -395,8 +306,30 @@ class SimulationResult:
         }
 
 
+def _read_only(*arrays) -> tuple:
+    """Read-only views of the inputs: the compiled loop sees one array type, whoever made the arrays.
+
+    numba types a read-only array apart from a writable one; passing every input
+    read-only (a view, no copy) keeps the loop to one compiled version.
+    """
+    views = []
+    for a in arrays:
+        v = np.ascontiguousarray(a, dtype=float).view()
+        v.setflags(write=False)
+        views.append(v)
+    return tuple(views)
+
+
+def _gains(law) -> tuple[np.ndarray, np.ndarray]:
+    """(K_P, second gain: K_D or K_v) of a law record; NaN for a law without them."""
+    nan = np.full(6, np.nan)
+    first = getattr(law, "K_P", nan)
+    second = getattr(law, "K_D", getattr(law, "K_v", nan))
+    return np.asarray(first, dtype=float), np.asarray(second, dtype=float)
+
+
 def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", substeps: int = 10,
-             law: str = "paper", prediction_iterations: int | None = None, prediction_substeps: int = 4,
+             law: str | None = None, prediction_iterations: int | None = None, prediction_substeps: int = 4,
              pd_eigenvalues=0.95, observer: ObserverSettings | None = None,
              disturbance: Disturbance | None = None, disturbance_feedforward: bool = False,
              controller_vehicle: VehicleParameters | None = None, tail: float = 30.0,
@@ -412,11 +345,16 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         ``eta_dot``, ``eta_ddot``), sampled at the controller's period T.
     vehicle : VehicleParameters
         The plant's vehicle.
-    plant : {"euler", "rk4"}
-        The paper's discrete model (26)-(27), or eq. (1) with RK4 under ZOH.
+    plant : str
+        A registered plant (:data:`auvtrack.plants.PLANTS`): ``"euler"``, the
+        paper's discrete model (26)-(27), or ``"rk4"``, eq. (1) with RK4 under ZOH.
+    law : str, optional
+        A registered control law (:data:`auvtrack.control.laws.LAWS`); default
+        by plant (:func:`~auvtrack.control.settings.default_law`): ``"paper"``
+        on the Euler plant, ``"sampled"`` on a continuous one.
     substeps : int
         RK4 sub-steps per sampling interval.
-    law, prediction_iterations, prediction_substeps, pd_eigenvalues, observer, disturbance_feedforward, tau_max
+    prediction_iterations, prediction_substeps, pd_eigenvalues, observer, disturbance_feedforward, tau_max
         Controller settings, see :func:`~auvtrack.control.settings.build_controller`.
     disturbance : Disturbance or None
         Input disturbance d(t) in the body frame [N, N m], held over each interval.
@@ -442,8 +380,8 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     SimulationResult
         ``diverged`` and ``message`` say if and when the loop stopped early.
     """
-    if plant not in PLANT_KINDS:
-        raise ConfigurationError(f"plant {plant!r} is unknown; allowed: {sorted(PLANT_KINDS)}")
+    plant_kind = PLANTS.get(plant)
+    law = default_law(plant) if law is None else law
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise ConfigurationError(f"substeps = {substeps!r}; allowed: an integer >= 1")
     if not (math.isfinite(tail) and tail >= 0):
@@ -493,16 +431,20 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     start = time.perf_counter()
     # long missions run in chunks (the kernel continues from its state) so that a terminal shows progress
     chunk = N if N <= PROGRESS_CHUNK else PROGRESS_CHUNK
-    z = np.zeros((ctrl.A_s.shape[0], 6))
+    z = observer_state(ctrl.observer)
+    plant_record = plant_kind.build(T, int(substeps))
+    inputs = _read_only(d, noise_eta, noise_nu, current)
+    reference_rows = _read_only(ref_eta, ref_dot)
+    work = (control_work(), plant_work())
     steps, status = 0, 0
     with (progress_bar(N, progress) if N > PROGRESS_CHUNK else contextlib.nullcontext(_NoBar())) as bar:
         for a in range(0, N, chunk):
             b = min(a + chunk, N)
+            state0 = _read_only(eta_out[a].copy(), nu_out[a].copy()) if a else _read_only(eta_init, nu_init)
             done, status = closed_loop_kernel(
-                *ctrl, model_c, model_p, PLANT_KINDS[plant], int(substeps), ref_eta[a:b + 2], ref_dot[a:b + 2],
-                d[a:b], noise_eta[a:b], noise_nu[a:b], current[a:b], eta_out[a].copy() if a else eta_init,
-                nu_out[a].copy() if a else nu_init, z, a == 0, a * T, eta_out[a:b + 1], nu_out[a:b + 1],
-                tau_out[a:b], dhat_out[a:b])
+                ctrl, model_c, plant_record, model_p, tuple(r[a:b + 2] for r in reference_rows),
+                tuple(x[a:b] for x in inputs), state0, z, a == 0, a * T,
+                (eta_out[a:b + 1], nu_out[a:b + 1], tau_out[a:b], dhat_out[a:b]), work)
             steps = a + done
             bar.update(done)
             if status != 0:
@@ -518,12 +460,14 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     else:
         message = STATUS_TEXT[0]
     s = slice(0, steps + 1)
+    gains = _gains(ctrl.law)
+    iterations = int(getattr(ctrl.law, "prediction_iterations", 0))
     return SimulationResult(
         t=t[s], eta=eta_out[s], nu=nu_out[s], eta_d=ref_eta[s], eta_d_dot=ref_dot[s], eta_d_ddot=ref_ddot[s],
-        tau=tau_out[:steps], d=d[:steps], d_hat=dhat_out[:steps], T=T, plant=plant, K_P=ctrl.K_P, K_D=ctrl.K_D,
+        tau=tau_out[:steps], d=d[:steps], d_hat=dhat_out[:steps], T=T, plant=plant, K_P=gains[0], K_D=gains[1],
         observer=design, steps=int(steps), diverged=diverged, message=message, wall_seconds=wall,
-        settings={"law": law, "prediction_iterations": int(ctrl.pred_iters),
-                  "prediction_substeps": int(prediction_substeps) if ctrl.pred_iters else 0,
+        settings={"law": law, "prediction_iterations": iterations,
+                  "prediction_substeps": int(prediction_substeps) if iterations else 0,
                   "substeps": int(substeps), "pd_eigenvalues": repr(pd_eigenvalues),
                   "observer": repr(observer), "disturbance": repr(disturbance),
                   "disturbance_feedforward": bool(disturbance_feedforward), "tail_s": tail,

@@ -30,6 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
+from auvtrack.control.laws import LAWS
+from auvtrack.plants import PLANTS
+from auvtrack.control.settings import default_law
 from auvtrack.control.settings import ObserverSettings
 from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.errors import ConfigurationError, SimulationError
@@ -126,7 +129,7 @@ class StudySpec:
 
     @property
     def control_law(self) -> str:
-        return self.law or ("paper" if self.plant == "euler" else "sampled")
+        return self.law or default_law(self.plant)
 
     @classmethod
     def from_scenario(cls, scenario, distributions: Distributions | None = None) -> "StudySpec":
@@ -397,8 +400,8 @@ def add_parser(sub) -> None:
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--out", type=Path, default=Path("results/montecarlo"),
                    help="output folder (default results/montecarlo)")
-    p.add_argument("--plant", choices=["euler", "rk4"], default=None, help="plant (default: euler, or the scenario's)")
-    p.add_argument("--law", choices=["paper", "sampled"], default=None,
+    p.add_argument("--plant", choices=PLANTS.names(), default=None, help="plant (default: euler, or the scenario's)")
+    p.add_argument("--law", choices=LAWS.names(), default=None,
                    help="control law (default: paper on euler, sampled on rk4, or the scenario's)")
     p.add_argument("--uncertainty", type=float, default=None,
                    help=f"model factors in [1-u, 1+u] (default {Distributions.uncertainty:g})")

@@ -26,6 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from auvtrack.control.laws import LAWS
+from auvtrack.plants import PLANTS
+from auvtrack.control.settings import default_law
 from auvtrack.control.computed_torque import pd_gains
 from auvtrack.errors import ConfigurationError
 from auvtrack.io.files import output_folder, write_json, write_text
@@ -79,7 +82,7 @@ class PaperSettings:
         """The law used: as given, else the paper's on its own plant and the sampling-consistent one on RK4."""
         if self.law is not None:
             return self.law
-        return "paper" if self.plant == "euler" else "sampled"
+        return default_law(self.plant)
 
 
 def _observer_table(observer: ObserverSettings) -> dict:
@@ -218,10 +221,10 @@ def add_parser(sub) -> None:
                        description="Run the paper's study: nominal, perturbed with PD, perturbed with GESO; "
                                    "write figures, metrics.json and report.md to DIR.")
     p.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder (default: results/paper)")
-    p.add_argument("--plant", choices=["euler", "rk4"], default="euler",
+    p.add_argument("--plant", choices=PLANTS.names(), default="euler",
                    help="euler: the paper's discrete model (26)-(27); rk4: the continuous model under ZOH")
     p.add_argument("--substeps", type=int, default=10, help="RK4 sub-steps per sampling interval (default 10)")
-    p.add_argument("--law", choices=["paper", "sampled"], default=None,
+    p.add_argument("--law", choices=LAWS.names(), default=None,
                    help="control law: the paper's (eq. (31), GESO on eta) or the sampling-consistent one "
                         "(default: paper on the euler plant, sampled on rk4)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")

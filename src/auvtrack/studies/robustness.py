@@ -12,6 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from auvtrack.control.laws import LAWS
+from auvtrack.plants import PLANTS
+from auvtrack.control.settings import default_law
 from auvtrack.control.settings import ObserverSettings
 from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.errors import ConfigurationError
@@ -49,7 +52,7 @@ def compare_with_and_without_geso(reference, vehicle, *, realism: Realism | None
                                   observer: ObserverSettings = ObserverSettings(), disturbance=None,
                                   substeps=10) -> dict[str, SimulationResult]:
     """The same scenario with PD alone and with PD + GESO."""
-    law = law or ("paper" if plant == "euler" else "sampled")
+    law = law or default_law(plant)
     common = dict(plant=plant, law=law, disturbance=disturbance, realism=realism, substeps=substeps)
     return {"PD only": simulate(reference, vehicle, **common),
             "PD + GESO": simulate(reference, vehicle, observer=observer, **common)}
@@ -112,8 +115,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser("robustness", help="the paper's mission under realism options, with and without GESO",
                        description="Run the paper's perturbed mission with PD alone and with PD + GESO under model "
                                    "uncertainty, sensor noise, thrust limits and ocean current; print a table.")
-    p.add_argument("--plant", choices=["euler", "rk4"], default="rk4", help="plant (default rk4: the continuous one)")
-    p.add_argument("--law", choices=["paper", "sampled"], default=None, help="control law (default: by plant)")
+    p.add_argument("--plant", choices=PLANTS.names(), default="rk4", help="plant (default rk4: the continuous one)")
+    p.add_argument("--law", choices=LAWS.names(), default=None, help="control law (default: by plant)")
     p.add_argument("--observer", type=_floats, default=None, metavar="LAMBDA",
                    help="observer eigenvalue(s) (default: the paper's, 0.04-0.09)")
     p.add_argument("--no-disturbance", action="store_true", help="leave out the paper's sinusoidal disturbance")

@@ -46,14 +46,31 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from auvtrack.control.computed_torque import pd_gains
-from auvtrack.model.kinematics import J_inv_times_into, J_times_into, wrap_angle
-from auvtrack.plants.base import WORK_ROWS, rk4_step_into
+from typing import NamedTuple
 
-__all__ = ["LAWS", "sampled_gains", "sampled_law_into", "refine_torque_into"]
+from auvtrack.control.computed_torque import check_prediction, compensator_into, pd_gains, torque_into
+from auvtrack.control.laws import register_law
+from auvtrack.model.kinematics import wrap_angle
 
-#: control laws: the paper's (eq. (31) + GESO on eta) and the sampling-consistent one
-LAWS = {"paper": 0, "sampled": 1}
+__all__ = ["SampledLaw", "SampledLawRefined", "build", "sampled_gains", "sampled_law_into"]
+
+
+class SampledLaw(NamedTuple):
+    """Gains of the ZOH-sampled PD law: T [s], K_P [1/s^2], K_v [1/s] (6 each), torque refinement settings."""
+
+    T: float
+    K_P: np.ndarray
+    K_v: np.ndarray
+
+
+class SampledLawRefined(NamedTuple):
+    """:class:`SampledLaw` with the one-interval torque refinement (iterations >= 1, RK4 sub-steps)."""
+
+    T: float
+    K_P: np.ndarray
+    K_v: np.ndarray
+    prediction_iterations: int
+    prediction_substeps: int
 
 
 def sampled_gains(eigenvalues, T: float) -> tuple[np.ndarray, np.ndarray]:
@@ -78,38 +95,39 @@ def sampled_law_into(T, K_P, K_v, eta, v, eta_d, v_d0, v_d1, out):
         out[i] = (v_d1[i] - v_d0[i]) / T - K_P[i] * e - K_v[i] * (v[i] - v_d0[i])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def refine_torque_into(model, T, substeps, iterations, eta, nu, gamma, tau, work):
-    """Refine the torque of eq. (30) with a model that is right over one sampling interval.
+def build(T: float, pd_eigenvalues=0.95, *, prediction_iterations: int | None = None,
+          prediction_substeps: int = 4) -> SampledLaw:
+    """The law for sampling time T [s] and error-dynamics eigenvalues (:func:`sampled_gains`).
 
-    Eq. (30) inverts the forward-Euler model, which is poor for modes that are fast
-    next to T (roll of a slender vehicle).  Target: the earth-frame velocity
-    v(k+1) = J(eta) nu + T gamma.  Each iteration integrates the controller's
-    continuous model (1) over T with tau held (RK4, ``substeps``), and corrects
-    tau += M J^-1(eta_p) (v_target - J(eta_p) nu_p) / T, a fixed-point iteration
-    whose contraction factor is the relative error of the Euler input gain
-    (about 0.1 for the roll of the paper's vehicle at T = 0.1 s).
-    ``work`` has WORK_ROWS + 5 rows of 6.
+    ``prediction_iterations`` (default 3) refines the torque of eq. (30) over one
+    interval with the controller's continuous model
+    (:func:`~auvtrack.control.computed_torque.refine_torque_into`).
     """
-    eta_p = work[WORK_ROWS]
-    nu_p = work[WORK_ROWS + 1]
-    target = work[WORK_ROWS + 2]
-    r = work[WORK_ROWS + 3]
-    dnu = work[WORK_ROWS + 4]
-    J_times_into(eta, nu, target)
-    for i in range(6):
-        target[i] += T * gamma[i]
-    M = model.M
-    for _ in range(iterations):
-        for i in range(6):
-            r[i] = 0.0
-        rk4_step_into(model, T, substeps, eta, nu, tau, r, eta_p, nu_p, work)
-        J_times_into(eta_p, nu_p, r)
-        for i in range(6):
-            r[i] = target[i] - r[i]
-        J_inv_times_into(eta_p, r, dnu)
-        for i in range(6):
-            s = 0.0
-            for j in range(6):
-                s += M[i, j] * dnu[j]
-            tau[i] += s / T
+    iterations, substeps = check_prediction(3 if prediction_iterations is None else prediction_iterations,
+                                            prediction_substeps)
+    K_P, K_v = sampled_gains(pd_eigenvalues, T)
+    if iterations == 0:
+        return SampledLaw(float(T), K_P, K_v)
+    return SampledLawRefined(float(T), K_P, K_v, iterations, substeps)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
+    """The PD law on the ZOH double integrator, from eta(k), v(k) and eta_d(k), v_d(k), v_d(k+1)."""
+    sampled_law_into(law.T, law.K_P, law.K_v, eta, v, ref_eta[0], ref_rate[0], ref_rate[1], out)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def torque(law, model, c0, c1, eta, nu, eta1, g, tau, work):
+    """Eq. (30)."""
+    compensator_into(model, law.T, c0, c1, eta, nu, eta1, g, tau, work)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def torque_refined(law, model, c0, c1, eta, nu, eta1, g, tau, work):
+    """Eq. (30) refined over one interval with the continuous model."""
+    torque_into(model, law.T, law.prediction_iterations, law.prediction_substeps, c0, c1, eta, nu, eta1, g, tau, work)
+
+
+register_law("sampled", {SampledLaw: (gamma, torque), SampledLawRefined: (gamma, torque_refined)}, build, observer_model="velocity",
+             description="the sampling-consistent law for continuous plants; its GESO on the measured velocity")

@@ -35,8 +35,12 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from typing import NamedTuple
+
+from auvtrack.control.computed_torque import predict_eta_into
+from auvtrack.control.observers import register_observer
 from auvtrack.errors import ObserverDesignError
-from auvtrack.model.kinematics import wrap_angle
+from auvtrack.model.kinematics import J_inv_times_trig_into, wrap_angle
 
 __all__ = [
     "ROW_VARIANTS",
@@ -46,6 +50,8 @@ __all__ = [
     "ackermann",
     "clutch",
     "observer_update_into",
+    "GesoOnPosition",
+    "GesoOnVelocity",
 ]
 
 ROW_VARIANTS = ("integrator", "paper")
@@ -288,3 +294,102 @@ def observer_update_into(A_s, B_s, L_s, z, y, gamma, znew, wrap):
     for i in range(n):
         for c in range(6):
             z[i, c] = znew[i, c]
+
+
+# ---------------------------------------------------------------------------------------------
+# The compiled observer: records and kernels (registered as "geso")
+# ---------------------------------------------------------------------------------------------
+
+
+class GesoOnPosition(NamedTuple):
+    """A placed GESO on eta, eq. (40)-(41): scaled matrices, q1 = z[2] / T^2, the clutch s(t)."""
+
+    A_s: np.ndarray
+    B_s: np.ndarray
+    L_s: np.ndarray
+    T: float
+    q_index: int
+    q_scale: float
+    clutch_q: float
+    clutch_eps: float
+
+
+class GesoOnVelocity(GesoOnPosition):
+    """A placed GESO on the measured velocity v = J(eta) nu: q1 = z[1] / T, the clutch s(t).
+
+    The fields of :class:`GesoOnPosition`; a class of its own so that the compiled
+    step picks the velocity kernels.
+    """
+
+    __slots__ = ()
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _start_position(obs, state, eta, nu, v):
+    """x1 = eta(0), x2 = eta(1) predicted by eq. (26), q = 0."""
+    z, eta1 = state[0], state[2]
+    z[:, :] = 0.0
+    predict_eta_into(obs.T, eta, nu, eta1)
+    for c in range(6):
+        z[0, c] = eta[c]
+        z[1, c] = eta1[c]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _start_velocity(obs, state, eta, nu, v):
+    """x1 = v(0) = J(eta) nu, q = 0."""
+    z = state[0]
+    z[:, :] = 0.0
+    for c in range(6):
+        z[0, c] = v[c]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _correct(obs, state, t, model, c1, d, gamma, dhat):
+    """gamma = gamma_bar - s(t) q1_hat (eq. (39)); dhat = M J^-1(eta(k+1)) q1_hat [N, N m]."""
+    z, vec, vec2 = state[0], state[2], state[3]
+    s = clutch(t, obs.clutch_q, obs.clutch_eps)
+    for i in range(6):
+        vec[i] = z[obs.q_index, i] / obs.q_scale                            # q1_hat
+        gamma[i] -= s * vec[i]                                               # eq. (39)
+    J_inv_times_trig_into(c1, vec, vec2)
+    M = model.M
+    for i in range(6):
+        acc = 0.0
+        for j in range(6):
+            acc += M[i, j] * vec2[j]
+        dhat[i] = acc
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _update_position(obs, state, eta, v, gamma):
+    """Eq. (41) on the measured eta (angle innovations wrapped)."""
+    observer_update_into(obs.A_s, obs.B_s, obs.L_s, state[0], eta, gamma, state[1], True)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _update_velocity(obs, state, eta, v, gamma):
+    """Eq. (41) on the measured velocity v."""
+    observer_update_into(obs.A_s, obs.B_s, obs.L_s, state[0], v, gamma, state[1], False)
+
+
+def _state(record) -> tuple:
+    """(z, z_next, two scratch 6-vectors): z holds the scaled observer state, one column per DOF."""
+    n = record.A_s.shape[0]
+    return np.zeros((n, 6)), np.zeros((n, 6)), np.zeros(6), np.zeros(6)
+
+
+def _build(settings, T: float, model: str):
+    """The record of the GESO ``settings`` (an :class:`~auvtrack.control.settings.ObserverSettings`)."""
+    design = settings.design(T, model)
+    cls = GesoOnPosition if model == "position" else GesoOnVelocity
+    record = cls(design.A_s, design.B_s, design.L_s, float(T), design.q_index, float(design.q_scale),
+                 float(settings.clutch_q), float(settings.clutch_eps))
+    return record, design
+
+
+register_observer("geso", _build, {GesoOnPosition: (_start_position, _correct, _update_position),
+                                   GesoOnVelocity: (_start_velocity, _correct, _update_velocity)},
+                  _state,
+                  description="the generalized extended state observer of section V (m + 2 states on eta, "
+                              "m + 1 on the velocity)")

@@ -1,0 +1,111 @@
+"""The one control step of sections IV-V, compiled; the simulator and the real-time API both call it.
+
+Per sampling instant k, with the measured eta(k), nu(k) and the reference rows
+k, k+1, k+2:
+
+1. eta(k+1) predicted from eq. (26), v(k) = J(eta(k)) nu(k);
+2. gamma_bar(k) from the control law (:func:`~auvtrack.control.laws.law_gamma`:
+   eq. (31) for ``"paper"``);
+3. gamma(k) = gamma_bar(k) - s(t) q1_hat(k) by the observer
+   (:func:`~auvtrack.control.observers.observer_correct`: eq. (39) for the GESO,
+   eq. (37) for a measured disturbance);
+4. tau(k) from the law's compensator (:func:`~auvtrack.control.laws.law_torque`:
+   eq. (30)), then limited to |tau_i| <= tau_max_i;
+5. the observer, eq. (41), is updated with the gamma that the applied tau
+   realises (anti-windup: its states never integrate torque that was not applied).
+
+The law and the observer are records of registered parts; numba compiles this
+step once per pair of part classes that is used, never for the others.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from auvtrack.control.computed_torque import TORQUE_WORK_ROWS, applied_gamma_into, predict_eta_trig_into
+from auvtrack.control.laws import law_gamma, law_torque
+from auvtrack.control.observers import observer_correct, observer_start, observer_update
+from auvtrack.model.kinematics import J_times_into, J_times_trig_into, trig
+
+__all__ = ["CONTROL_WORK_ROWS", "control_work", "control_start", "control_step"]
+
+#: Rows of the (rows, 6) scratch array of :func:`control_step`.
+CONTROL_WORK_ROWS = 4 + TORQUE_WORK_ROWS  # 6-vectors of scratch in all
+
+
+def control_work() -> tuple:
+    """Scratch space for :func:`control_step`, allocated once by the caller.
+
+    Four 6-vectors (eta(k+1), v(k), gamma, the applied gamma) and the
+    (:data:`~auvtrack.control.computed_torque.TORQUE_WORK_ROWS`, 6) scratch of the
+    torque.  The compiled step takes only these leaves out of the tuple: taking a
+    sub-tuple of arrays out of a tuple in every step costs the reference counting
+    of each array in it.
+    """
+    return np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6), np.zeros((TORQUE_WORK_ROWS, 6))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def control_start(law, obs, z, eta, nu, work):
+    """Start the observer ``obs`` from the first measurement eta(0), nu(0)."""
+    v = work[1]
+    J_times_into(eta, nu, v)
+    observer_start(obs, z, eta, nu, v)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def control_step(law, obs, tau_max, model, z, t, eta, nu, ref_eta, ref_rate, d, tau, dhat, work):
+    """tau(k) [N, N m] for the measurement eta(k), nu(k); advances the observer state z.
+
+    Parameters
+    ----------
+    law, obs, tau_max
+        The three fields of a :class:`~auvtrack.control.settings.Controller`
+        (:func:`~auvtrack.control.settings.build_controller`): the law's and the
+        observer's records and the torque limits [N, N m].  Passed apart, so that
+        a loop takes them out of the controller once, not at every step.
+    model : ModelArrays
+        The controller's model of the vehicle.
+    z : ndarray (rows, 6)
+        Observer state (:func:`~auvtrack.control.observers.observer_state`).
+    t : float
+        Time since the observer started [s] (for the clutch).
+    eta, nu : ndarray (6,)
+        The measurement.
+    ref_eta, ref_rate : ndarray (3, 6)
+        eta_d and its rate at k, k+1, k+2.
+    d : ndarray (6,)
+        The input disturbance d(k) (read only by the ``"measured"`` observer, eq. (37)).
+    tau, dhat : ndarray (6,)
+        Outputs: the torque, and the disturbance estimate as a body force [N, N m].
+    work : tuple
+        Scratch (:func:`control_work`).
+    """
+    T = law.T
+    eta1, v, gamma, gamma_a = work[0], work[1], work[2], work[3]
+    tw = work[4]
+    c0 = trig(eta)                                       # sin/cos of the measured angles, once
+    predict_eta_trig_into(T, c0, eta, nu, eta1)          # eq. (26)
+    c1 = trig(eta1)
+    J_times_trig_into(c0, nu, v)
+    law_gamma(law, eta, v, eta1, ref_eta, ref_rate, gamma)
+    observer_correct(obs, z, t, model, c1, d, gamma, dhat)
+    law_torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, tw)
+    saturated = False
+    for i in range(6):
+        if tau[i] > tau_max[i]:
+            tau[i] = tau_max[i]
+            saturated = True
+        elif tau[i] < -tau_max[i]:
+            tau[i] = -tau_max[i]
+            saturated = True
+    if saturated:
+        zero = tw[2]
+        for i in range(6):
+            zero[i] = 0.0
+        applied_gamma_into(model, T, eta, nu, eta1, tau, zero, gamma_a, tw)
+    else:
+        for i in range(6):
+            gamma_a[i] = gamma[i]
+    observer_update(obs, z, eta, v, gamma_a)

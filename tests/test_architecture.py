@@ -1,0 +1,91 @@
+"""The layout's rule: data flows one way, and the core install needs no optional package.
+
+Every import in the package (module level and inside functions, read from the
+source with :mod:`ast`) is checked against the layer order of docs/architecture.md:
+a stage imports only the stages upstream of it.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "auvtrack"
+
+#: what each stage may import (besides itself); the data flow of docs/architecture.md
+ALLOWED = {
+    "errors": set(),
+    "registry": {"errors"},
+    "model": {"errors"},
+    "planning": {"errors", "model"},
+    "plants": {"errors", "registry", "model"},
+    "control": {"errors", "registry", "model", "planning", "plants"},
+    "sim": {"errors", "registry", "model", "planning", "plants", "control"},
+    "io": {"errors", "registry", "model", "planning", "plants", "control", "sim"},
+    "plots": {"errors", "registry", "model", "planning", "plants", "control", "sim", "io"},
+    "studies": {"errors", "registry", "model", "planning", "plants", "control", "sim", "io", "plots"},
+    "cli": {"errors", "registry", "model", "planning", "plants", "control", "sim", "io", "plots", "studies"},
+}
+
+
+def _stage(module: str) -> str | None:
+    parts = module.split(".")
+    if parts[0] != "auvtrack" or len(parts) < 2:
+        return None
+    return parts[1]
+
+
+def _imports(path: Path) -> list[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.append(node.module)
+            out += [f"{node.module}.{a.name}" for a in node.names if node.module == "auvtrack"]
+    return out
+
+
+def test_every_import_runs_with_the_data_flow():
+    wrong = []
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC)
+        mine = rel.parts[0].removesuffix(".py") if rel.parts[0] != "__init__.py" else None
+        if mine in (None, "__main__"):
+            continue
+        assert mine in ALLOWED, f"{rel}: stage {mine!r} is not in the layout"
+        for module in _imports(path):
+            other = _stage(module)
+            if other in (None, mine, "__init__") or other not in ALLOWED:
+                continue
+            if other not in ALLOWED[mine]:
+                wrong.append(f"{rel} imports {module} ({mine} -> {other})")
+    assert not wrong, "imports against the data flow:\n" + "\n".join(wrong)
+
+
+def test_relative_imports_are_not_used():
+    # absolute imports make the stage of every import visible (and checkable above)
+    rel = [str(p.relative_to(SRC)) for p in SRC.rglob("*.py")
+           if any(isinstance(n, ast.ImportFrom) and n.level for n in ast.walk(ast.parse(p.read_text())))]
+    assert not rel
+
+
+OPTIONAL = ("matplotlib", "pandas", "xarray", "dask", "distributed", "h5py", "h5netcdf")
+
+
+@pytest.mark.parametrize("module", ["auvtrack.control.realtime", "auvtrack.sim.engine", "auvtrack.io.scenario"])
+def test_the_core_loads_no_optional_package(module):
+    code = (f"import sys, {module}\n"
+            f"print(','.join(m for m in {OPTIONAL!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "", f"importing {module} loaded {out}"
+
+
+def test_python_dash_m_runs_the_command_line():
+    proc = subprocess.run([sys.executable, "-m", "auvtrack", "--help"], capture_output=True, text=True)
+    assert proc.returncode == 0 and "paper" in proc.stdout and "montecarlo" in proc.stdout
