@@ -1,9 +1,15 @@
 """Figures of a study: the paper's Fig. 3-14 and the same plots for any run.
 
-Every figure plots reference and actual values with units on the axes and a
-legend; each value panel has an error panel beside it, because on the paper's
-own plant the tracking error is far below what a value plot can show.
-Matplotlib runs with the non-interactive Agg backend; files are written atomically.
+Every figure plots reference and actual values with units on the axes; each value
+panel has an error panel beside it, because on the paper's own plant the tracking
+error is far below what a value plot can show.  Error panels draw the magnitude of
+the error on a log scale: the errors of one figure span many decades (PD alone:
+tenths of a metre; the GESO: 1e-5 m; the nominal run: a 1e-6 m start-up transient,
+then round-off).  Errors below :data:`ERROR_FLOOR` (in the panel's unit) are drawn
+at the floor, which is the bottom of the axis, and the axis label says so, so that
+round-off is never drawn as if it were signal.  A legend is drawn only where a panel
+has more than one line.  Matplotlib runs with the non-interactive Agg backend; files
+are written atomically.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import numpy as np  # noqa: E402
 from auvtrack.io.files import atomic_write  # noqa: E402
 from auvtrack.sim.engine import SimulationResult  # noqa: E402
 
-__all__ = ["QUANTITIES", "plot_quantity", "plot_control_input", "plot_path", "save"]
+__all__ = ["QUANTITIES", "ERROR_FLOOR", "plot_quantity", "plot_control_input", "plot_path", "save"]
 
 #: quantity -> (array picker for actual, for reference, labels, unit per component)
 QUANTITIES = {
@@ -31,6 +37,10 @@ QUANTITIES = {
 }
 TAU_LABELS = ("X [N]", "Y [N]", "Z [N]", "K [N m]", "M [N m]", "N [N m]")
 COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple")
+#: Errors below this, in the unit of the panel (m, rad, m/s, rad/s), are drawn at it: round-off.
+#: On the paper's own plant the nominal error is a start-up transient that has decayed to about
+#: 1e-12 m after 50 s (NOTES.md); what is left, 1e-18 to 1e-14 m or rad, is round-off.
+ERROR_FLOOR = 1e-12
 
 
 def save(fig, target: str | Path, dpi: int = 110) -> Path:
@@ -40,8 +50,55 @@ def save(fig, target: str | Path, dpi: int = 110) -> Path:
     return path
 
 
+def _legend_if_several_lines(ax, **kwargs) -> None:
+    """A legend only where it tells lines apart: a panel with one line gets none."""
+    if len(ax.get_lines()) > 1:
+        ax.legend(**kwargs)
+
+
+def _value_limits(ax, arrays: Sequence[np.ndarray]) -> None:
+    """Keep a value panel whose values are constant up to round-off from magnifying the round-off.
+
+    Where every value of the panel lies within ``ERROR_FLOOR`` (relative to its magnitude, at
+    least 1) of the others, the axis shows the constant as matplotlib shows an exactly constant
+    line: centre +- 5 % of max(|centre|, 1).
+    """
+    values = np.concatenate([np.asarray(v, dtype=float).ravel() for v in arrays])
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return
+    lo, hi = float(values.min()), float(values.max())
+    centre = 0.5 * (lo + hi)
+    scale = max(abs(centre), 1.0)
+    if hi - lo < ERROR_FLOOR * scale:
+        ax.set_ylim(centre - 0.05 * scale, centre + 0.05 * scale)
+
+
+def _error_panel(ax, lines: Sequence[tuple[str, np.ndarray, np.ndarray, str]], label: str, unit: str) -> None:
+    """|error| of each run on a log scale, floored at :data:`ERROR_FLOOR`; the floor is the axis bottom."""
+    floor = ERROR_FLOOR
+    largest = 0.0
+    for name, t, err, color in lines:
+        magnitude = np.abs(np.asarray(err, dtype=float))
+        finite = magnitude[np.isfinite(magnitude)]
+        if finite.size:
+            largest = max(largest, float(finite.max()))
+        ax.plot(t, np.maximum(magnitude, floor), color=color, lw=1.0, label=name)
+    ax.set_yscale("log")
+    ax.set_ylim(floor, 2.0 * max(largest, 100.0 * floor))
+    ax.set_ylabel(f"|{label} − {label}_d| [{unit}]\n(below {floor:g}: drawn at {floor:g})", fontsize=9)
+    if largest < floor:
+        ax.text(0.5, 0.5, f"|{label} − {label}_d| < {floor:g} {unit} throughout", transform=ax.transAxes,
+                ha="center", va="center", fontsize=9)
+
+
 def plot_quantity(quantity: str, runs: Sequence[tuple[str, SimulationResult]], title: str):
-    """Reference vs actual for one quantity (3 components), and the error of each run."""
+    """Reference vs actual for one quantity (3 components), and the magnitude of the error of each run.
+
+    The error column has a log y-axis whose bottom is :data:`ERROR_FLOOR`; errors below it are
+    drawn at it.  The value column has a legend (reference and each run); the error column has
+    one only when it shows more than one run.
+    """
     actual, ref, labels, units = QUANTITIES[quantity]
     fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex=True, constrained_layout=True)
     base = runs[0][1]
@@ -49,22 +106,25 @@ def plot_quantity(quantity: str, runs: Sequence[tuple[str, SimulationResult]], t
     for i in range(3):
         ax, ax_e = axes[i]
         ax.plot(base.t, reference[:, i], color="black", lw=2.2, alpha=0.45, label="reference")
+        shown = [reference[:, i]]
+        errors = []
         for (name, res), color in zip(runs, COLORS):
             values = actual(res)[:, i]
+            shown.append(values)
             ax.plot(res.t, values, color=color, lw=1.0, ls="--", label=name)
             err = values - ref(res)[:, i]
             if quantity == "orientation":
                 err = (err + np.pi) % (2 * np.pi) - np.pi
-            ax_e.plot(res.t, err, color=color, lw=1.0, label=name)
+            errors.append((name, res.t, err, color))
+        _value_limits(ax, shown)
+        _error_panel(ax_e, errors, labels[i], units[i])
         ax.set_ylabel(f"{labels[i]} [{units[i]}]")
-        ax_e.set_ylabel(f"{labels[i]} − {labels[i]}_d [{units[i]}]")
         ax.grid(alpha=0.3)
         ax_e.grid(alpha=0.3)
-        ax_e.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
-    axes[0, 0].legend(loc="best", fontsize=8)
-    axes[0, 1].legend(loc="best", fontsize=8)
+    _legend_if_several_lines(axes[0, 0], loc="best", fontsize=8)
+    _legend_if_several_lines(axes[0, 1], loc="best", fontsize=8)
     axes[0, 0].set_title("reference and actual")
-    axes[0, 1].set_title("tracking error")
+    axes[0, 1].set_title("magnitude of the tracking error (log scale)")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(title)
@@ -72,7 +132,10 @@ def plot_quantity(quantity: str, runs: Sequence[tuple[str, SimulationResult]], t
 
 
 def plot_control_input(res: SimulationResult, title: str, d: bool = True):
-    """The six components of tau, with the disturbance d (and its estimate, if any)."""
+    """The six components of tau, with the disturbance d (and its estimate, if any).
+
+    A panel that shows tau alone has no legend: the figure title names it.
+    """
     fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex=True, constrained_layout=True)
     t = res.t[:-1]
     for i, ax in enumerate(axes.T.ravel()):
@@ -81,9 +144,10 @@ def plot_control_input(res: SimulationResult, title: str, d: bool = True):
             ax.plot(t, res.d[:, i], color="tab:orange", lw=1.0, label="d")
         if res.observer is not None and np.any(res.d[:, i] != 0):
             ax.plot(t, res.d_hat[:, i], color="tab:green", lw=1.0, ls="--", label="d estimate (GESO)")
+        _value_limits(ax, [line.get_ydata() for line in ax.get_lines()])
         ax.set_ylabel(TAU_LABELS[i])
         ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
+        _legend_if_several_lines(ax, loc="best", fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(title)
