@@ -29,8 +29,17 @@ def _floats(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"{text!r}: expected numbers separated by commas") from None
 
 
+def _one_line(message: str) -> str:
+    """The message with its line breaks (numpy wraps long arrays) turned into single spaces."""
+    return " ".join(message.split())
+
+
 def effort_table(runs: dict[str, SimulationResult]) -> str:
-    """Text table: max/RMS position error, max roll/pitch/yaw error, max and RMS |tau|."""
+    """Text table: max/RMS position error, max roll/pitch/yaw error, max and RMS |tau|.
+
+    The status column says ``ok`` or ``DIVERGED``; below the table, each diverged run's
+    message is printed whole (when, why, and the last sound state).
+    """
     head = (f"{'run':<14}{'max pos [m]':>12}{'rms pos [m]':>12}{'max roll':>10}{'max pitch':>10}{'max yaw':>10}"
             f"{'max|tau| [N, N m]':>44}{'rms tau':>9}  status")
     lines = [head, "-" * len(head)]
@@ -41,7 +50,8 @@ def effort_table(runs: dict[str, SimulationResult]) -> str:
         tau = " ".join(f"{x:6.3g}" for x in m["max_abs_tau"])
         lines.append(f"{name:<14}{m['max_position_error_m']:>12.3g}{m['rms_position_error_m']:>12.3g}"
                      f"{o[0]:>10.3g}{o[1]:>10.3g}{o[2]:>10.3g}{tau:>44}{rms_tau:>9.3g}  "
-                     f"{'DIVERGED ' + r.message[9:60] if r.diverged else 'ok'}")
+                     f"{'DIVERGED' if r.diverged else 'ok'}")
+    lines += [f"{name}: {_one_line(r.message)}" for name, r in runs.items() if r.diverged]
     return "\n".join(lines)
 
 
@@ -118,7 +128,8 @@ def add_parser(sub) -> None:
                    help="observer eigenvalue(s) (default: the paper's, 0.04-0.09)")
     p.add_argument("--no-disturbance", action="store_true", help="leave out the paper's sinusoidal disturbance")
     p.add_argument("--vehicle", default="paper-auv", help="vehicle name or file (default paper-auv)")
-    p.add_argument("--json", type=Path, default=None, help="also write the metrics as JSON")
+    p.add_argument("--json", type=Path, default=None,
+                   help="also write the metrics of each run, and its status message, as JSON")
     add_realism_arguments(p)
     p.set_defaults(func=run)
 
@@ -137,5 +148,5 @@ def run(args: argparse.Namespace) -> int:
     print(f"paper mission, plant {args.plant}, {realism}")
     print(effort_table(runs))
     if args.json is not None:
-        write_json(args.json, {name: r.metrics() for name, r in runs.items()})
+        write_json(args.json, {name: {**r.metrics(), "message": _one_line(r.message)} for name, r in runs.items()})
     return 0 if not any(r.diverged for r in runs.values()) else 1
