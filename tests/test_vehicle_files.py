@@ -95,3 +95,18 @@ def test_overflowing_parameters_name_the_problem(tmp_path):
         "diameter = { value = 0.19,", "diameter = { value = 1e199,")
     with pytest.raises(VehicleFileError, match="overflows|not finite"):
         load_vehicle(_write(tmp_path, huge))
+
+
+def test_vehicle_command_without_argument_lists_the_shipped_vehicles(capsys):
+    from auvtrack.cli.main import main
+
+    assert main(["vehicle"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = {line.split()[0]: line.split(maxsplit=2) for line in lines[1:] if line.split()[0] in shipped_vehicles()}
+    assert set(rows) == set(shipped_vehicles())
+    # masses: the paper's m (section VI), and REMUS 100 as the water its spheroid displaces,
+    # 4/3 pi rho a b^2 with L = 1.6 m, D = 0.19 m, rho = 1026 kg/m^3 (NOTES.md, Fossen's simulator)
+    assert float(rows["paper-auv"][1]) == pytest.approx(132.535, abs=5e-4)
+    assert float(rows["remus100"][1]) == pytest.approx(4 / 3 * np.pi * 1026 * 0.8 * 0.095**2, abs=5e-4)
+    for name, (_, _, description) in rows.items():
+        assert description == load_vehicle(name).description  # one line each
