@@ -171,7 +171,11 @@ def write_figures(out: Path, reference, runs: dict[str, SimulationResult]) -> li
 
 
 def report_markdown(metrics: dict, runs: dict[str, SimulationResult], figures: bool) -> str:
-    """report.md: the paper's numbers beside ours, the table of the three runs, divergences and the figures."""
+    """report.md: the paper's numbers beside ours, the table of the three runs, divergences and the figures.
+
+    A diverged run gets a line under "Divergences" with its whole message: when it stopped
+    (t and step), why, and the last sound state.
+    """
     r = metrics["runs"]
     lines = [
         "# auvtrack: the paper's simulation study (section VI)",
@@ -202,9 +206,10 @@ def report_markdown(metrics: dict, runs: dict[str, SimulationResult], figures: b
         lines += ["", f"Under the disturbance the GESO cuts the maximum position error by a factor of "
                   f"{pd['max_position_error_m'] / geso['max_position_error_m']:.3g} and the maximum yaw error by "
                   f"{pd['max_orientation_error_rad'][2] / max(geso['max_orientation_error_rad'][2], 1e-300):.3g}."]
-    for name, res in runs.items():
-        if res.diverged:
-            lines += ["", f"**{name}**: {res.message}"]
+    diverged = [(name, res) for name, res in runs.items() if res.diverged]
+    if diverged:
+        lines += ["", "## Divergences", ""]
+        lines += [f"- **{name}** {' '.join(res.message.split())}" for name, res in diverged]
     if figures:
         lines += ["", "## Figures", ""]
         for fname, caption in FIGURES.items():
