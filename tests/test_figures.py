@@ -135,3 +135,17 @@ def test_velocity_figures_and_saving(tmp_path):
     path_fig = plot_path(res, res.eta_d[::1000, :3], "path")
     _assert_legends_only_on_several_lines(path_fig)
     save(path_fig, tmp_path / "p.png")
+
+
+def test_errors_that_stay_large_do_not_stretch_the_axis_to_the_floor():
+    # a start at rest (error exactly 0 at t = 0), then 1 mm of error with unit-amplitude wiggle:
+    # the axis reaches the decade below the 1st percentile, not the floor's twelve decades below
+    e = np.zeros((len(t), 3))
+    e[1:, 1] = 1e-3 * (1.5 + np.sin(t[1:] / 7))
+    fig = plot_quantity("position", [("vehicle", _result(e))], "noisy")
+    y_ax = _error_axes(fig)[1]
+    bottom, top = y_ax.get_ylim()
+    assert bottom == pytest.approx(1e-4) and top >= 2.5e-3
+    assert f"{ERROR_FLOOR:g}" not in y_ax.get_ylabel()   # the floor is not on this axis
+    x_ax = _error_axes(fig)[0]                            # zero error: at the floor, and says so
+    assert x_ax.get_ylim()[0] == ERROR_FLOOR and f"{ERROR_FLOOR:g}" in x_ax.get_ylabel()

@@ -6,8 +6,8 @@ error is far below what a value plot can show.  Error panels draw the magnitude 
 the error on a log scale: the errors of one figure span many decades (PD alone:
 tenths of a metre; the GESO: 1e-5 m; the nominal run: a 1e-6 m start-up transient,
 then round-off).  Errors below :data:`ERROR_FLOOR` (in the panel's unit) are drawn
-at the floor, which is the bottom of the axis, and the axis label says so, so that
-round-off is never drawn as if it were signal.  A legend is drawn only where a panel
+at the floor, the axis never reaches below it, and where the axis reaches it its
+label says so: round-off is never drawn as if it were signal.  A legend is drawn only where a panel
 has more than one line.  Matplotlib runs with the non-interactive Agg backend; files
 are written atomically.
 """
@@ -75,20 +75,29 @@ def _value_limits(ax, arrays: Sequence[np.ndarray]) -> None:
 
 
 def _error_panel(ax, lines: Sequence[tuple[str, np.ndarray, np.ndarray, str]], label: str, unit: str) -> None:
-    """|error| of each run on a log scale, floored at :data:`ERROR_FLOOR`; the floor is the axis bottom."""
+    """|error| of each run on a log scale, floored at :data:`ERROR_FLOOR`.
+
+    The axis reaches down to the decade below the 1st percentile of the errors, and never below
+    the floor: where a run spends time at round-off, the floor is the bottom of the axis and the
+    label says so; where the errors stay large (noise, model error), a few samples near zero (the
+    start at rest) do not stretch the axis over empty decades.
+    """
     floor = ERROR_FLOOR
-    largest = 0.0
+    drawn = []
     for name, t, err, color in lines:
-        magnitude = np.abs(np.asarray(err, dtype=float))
-        finite = magnitude[np.isfinite(magnitude)]
-        if finite.size:
-            largest = max(largest, float(finite.max()))
-        ax.plot(t, np.maximum(magnitude, floor), color=color, lw=1.0, label=name)
+        magnitude = np.maximum(np.abs(np.asarray(err, dtype=float)), floor)
+        drawn.append(magnitude[np.isfinite(magnitude)])
+        ax.plot(t, magnitude, color=color, lw=1.0, label=name)
+    values = np.concatenate(drawn) if drawn else np.empty(0)
+    largest = float(values.max()) if values.size else floor
+    low = float(np.percentile(values, 1.0)) if values.size else floor
+    bottom = max(floor, 10.0 ** np.floor(np.log10(low)))
     ax.set_yscale("log")
-    ax.set_ylim(floor, 2.0 * max(largest, 100.0 * floor))
-    ax.set_ylabel(f"|{label} − {label}_d| [{unit}]\n(below {floor:g}: drawn at {floor:g})", fontsize=9)
-    if largest < floor:
-        ax.text(0.5, 0.5, f"|{label} − {label}_d| < {floor:g} {unit} throughout", transform=ax.transAxes,
+    ax.set_ylim(bottom, 2.0 * max(largest, 100.0 * bottom))
+    note = f"\n(below {floor:g}: drawn at {floor:g})" if bottom <= floor else ""
+    ax.set_ylabel(f"|{label} − {label}_d| [{unit}]{note}", fontsize=9)
+    if largest <= floor:
+        ax.text(0.5, 0.5, f"|{label} − {label}_d| ≤ {floor:g} {unit} throughout", transform=ax.transAxes,
                 ha="center", va="center", fontsize=9)
 
 
