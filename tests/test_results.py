@@ -7,6 +7,7 @@ import csv
 import dataclasses
 import json
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -113,8 +114,8 @@ def test_run_without_observer_round_trips_with_observer_none(tmp_path, pd_run):
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         assert ds.attrs["observer"] == "none"
         assert "scenario" not in ds.attrs
-        assert np.all(ds["d_hat"].values == 0.0)          # PD only: no estimate
-        assert np.abs(ds["d"].values[:, 0]).max() > 9.0    # the paper's 10 N surge disturbance
+        assert all(np.all(ds[f"d_hat_{c}"].values == 0.0) for c in "XYZKMN")   # PD only: no estimate
+        assert np.abs(ds["d_X"].values).max() > 9.0        # the paper's 10 N surge disturbance
 
 
 def test_diverged_run_round_trips_with_flag_message_and_nan(tmp_path, diverged_run):
@@ -135,11 +136,12 @@ def test_attributes_units_and_layout(tmp_path, geso_run):
     path = R.save_result(geso_run, tmp_path / "run.nc", scenario=SCENARIO)
     with xr.open_dataset(path, engine="h5netcdf", decode_times=False) as ds:
         n = geso_run.steps
-        assert dict(ds.sizes) == {"time": n + 1, "step": n, "dof": 6, "nv": 2}
-        assert list(ds["dof"].values) == ["x", "y", "z", "phi", "theta", "psi"]
+        assert dict(ds.sizes) == {"t": n + 1, "step": n, "dof": 6, "nv": 2}
+        assert list(ds["dof_label"].values) == ["x", "y", "z", "phi", "theta", "psi"]
         a = ds.attrs
         assert a["auvtrack_version"] == auvtrack.__version__
         assert a["Conventions"] == "CF-1.10"
+        assert int(a["auvtrack_results_format"]) == 2
         assert a["plant"] == "euler" and a["T"] == 0.1 and int(a["diverged"]) == 0
         assert a["message"] == "completed"
         assert "auvtrack" in a["history"] and a["title"].endswith("scenario table-i")
@@ -149,28 +151,41 @@ def test_attributes_units_and_layout(tmp_path, geso_run):
         assert obs["order"] == 4 and obs["last_row"] == "integrator" and obs["model"] == "position"
         assert obs["eigenvalues_real"] == geso_run.observer.eigenvalues.real.tolist()
         assert obs["eigenvalues_imag"] == [0.0] * 6
-        assert ds["time"].attrs["units"] == "s" and ds["time"].attrs["standard_name"] == "time"
-        assert ds["step"].attrs["units"] == "s"
-        assert ds["eta"].attrs["units_per_dof"] == "m, m, m, rad, rad, rad"
-        assert ds["nu"].attrs["units_per_dof"] == "m s-1, m s-1, m s-1, rad s-1, rad s-1, rad s-1"
-        assert ds["nu"].attrs["components"] == "u, v, w, p, q, r"
-        assert ds["eta_d_ddot"].attrs["units_per_dof"].startswith("m s-2")
-        assert ds["tau"].attrs["units_per_dof"] == "N, N, N, N m, N m, N m"
-        assert ds["tau"].attrs["components"] == "X, Y, Z, K, M, N"
+        assert ds["t"].attrs["units"] == "s" and ds["step"].attrs["units"] == "s"
+        # one variable per component, one unit each (the units of the paper's quantities)
+        expected_units = {
+            "eta": ("m",) * 3 + ("rad",) * 3, "eta_d": ("m",) * 3 + ("rad",) * 3,
+            "nu": ("m s-1",) * 3 + ("rad s-1",) * 3, "eta_d_dot": ("m s-1",) * 3 + ("rad s-1",) * 3,
+            "eta_d_ddot": ("m s-2",) * 3 + ("rad s-2",) * 3,
+            "tau": ("N",) * 3 + ("N m",) * 3, "d": ("N",) * 3 + ("N m",) * 3, "d_hat": ("N",) * 3 + ("N m",) * 3,
+        }
+        components = {"nu": "u v w p q r", "tau": "X Y Z K M N", "d": "X Y Z K M N", "d_hat": "X Y Z K M N"}
+        seen = set()
+        for vector, units in expected_units.items():
+            source = getattr(geso_run, vector)
+            for i, (c, u) in enumerate(zip(components.get(vector, "x y z phi theta psi").split(), units)):
+                var = ds[f"{vector}_{c}"]
+                seen.add(var.name)
+                assert var.attrs["units"] == u, var.name
+                assert var.attrs["long_name"], var.name
+                assert "_FillValue" not in var.encoding, var.name
+                assert var.dims == (("step",) if vector in ("tau", "d", "d_hat") else ("t",)), var.name
+                assert np.array_equal(bits(var.values), bits(source[:, i])), var.name
+        assert seen == set(R.VARIABLES) and len(seen) == 48
+        assert not any("units_per_dof" in v.attrs for v in ds.variables.values())
+        # standard names only where CF has one for the quantity (SNAME signs of the Euler angles)
+        names = {v: ds[v].attrs["standard_name"] for v in ds.variables if "standard_name" in ds[v].attrs}
+        assert names == {"eta_phi": "platform_roll_starboard_down", "eta_theta": "platform_pitch_fore_up",
+                         "eta_psi": "platform_orientation"}
         assert ds["K_P"].attrs["units"] == "s-2" and ds["K_D"].attrs["units"] == "s-1"
         # the paper's gains for lambda = 0.95, T = 0.1 s: K_P = 0.25, K_D = 1 (section VI)
         np.testing.assert_allclose(ds["K_P"].values, 0.25, rtol=1e-12)
         np.testing.assert_allclose(ds["K_D"].values, 1.0, rtol=1e-12)
-        for name in ("eta", "nu", "eta_d", "eta_d_dot", "eta_d_ddot", "tau", "d", "d_hat"):
-            assert ds[name].attrs["long_name"], name
-            assert "_FillValue" not in ds[name].encoding, name
-        assert ds["tau"].dims == ("step", "dof") and ds["eta"].dims == ("time", "dof")
-        # each step is the interval [t_k, t_k+1] over which tau(k) is held
         assert ds["step"].attrs["bounds"] == "step_bounds"
+        assert np.array_equal(ds["step"].values, geso_run.t[:-1])
         assert np.array_equal(ds["step_bounds"].values[:, 0], geso_run.t[:-1])
         assert np.array_equal(ds["step_bounds"].values[:, 1], geso_run.t[1:])
-        # the file's own coordinates agree with the result's arrays
-        assert np.array_equal(ds["eta"].sel(dof="psi").values, geso_run.eta[:, 5])
+        assert np.array_equal(ds["t"].values, geso_run.t)
 
 
 def test_metadata_decodes_scenario_with_numpy_values(tmp_path, pd_run):
@@ -198,6 +213,196 @@ def test_to_dataset_refuses_inconsistent_result(geso_run):
 
 
 # ---------------------------------------------------------------------------------------------
+# CF conventions: units, standard names, the IOOS compliance checker
+# ---------------------------------------------------------------------------------------------
+
+
+def cf_failures(path):
+    """Failed checks of the IOOS compliance checker's CF suite at the version the file declares.
+
+    Returns (suite name, [(priority, section, messages)], {check: exception}); priority 3 is
+    an error, 2 a warning, 1 information.
+    """
+    from compliance_checker.runner import CheckSuite
+
+    with xr.open_dataset(path, engine="h5netcdf", decode_times=False) as ds:
+        conventions = ds.attrs["Conventions"]
+    assert conventions.startswith("CF-"), conventions
+    suite = "cf:" + conventions[3:]
+    cs = CheckSuite()
+    with warnings.catch_warnings():        # the checker's own deprecation notices about its other suites
+        warnings.simplefilter("ignore", DeprecationWarning)
+        cs.load_all_available_checkers()
+    assert suite in cs.checkers, f"the checker has no suite {suite} (it has {sorted(cs.checkers)})"
+    nc = cs.load_dataset(str(path))
+    try:
+        groups, exceptions = cs.run_all(nc, [suite], skip_checks=[])[suite]
+    finally:
+        nc.close()
+
+    def failed(results):
+        out = []
+        for r in results:
+            out += failed(r.children or [])
+            if r.value is not None and r.value[0] < r.value[1]:
+                out.append((r.weight, r.name, list(r.msgs)))
+        return out
+
+    return suite, failed(groups), {name: repr(exc) for name, (exc, _tb) in exceptions.items()}
+
+
+def write_format_1(result, path, scenario=None):
+    """A results file of format 1 (6-vectors on a dof axis with ``units_per_dof``), written like its writer did."""
+    t = result.t
+    series = {"eta": ("time", "m, m, m, rad, rad, rad"), "nu": ("time", "m s-1, m s-1, m s-1, rad s-1, rad s-1, rad s-1"),
+              "eta_d": ("time", "m, m, m, rad, rad, rad"),
+              "eta_d_dot": ("time", "m s-1, m s-1, m s-1, rad s-1, rad s-1, rad s-1"),
+              "eta_d_ddot": ("time", "m s-2, m s-2, m s-2, rad s-2, rad s-2, rad s-2"),
+              "tau": ("step", "N, N, N, N m, N m, N m"), "d": ("step", "N, N, N, N m, N m, N m"),
+              "d_hat": ("step", "N, N, N, N m, N m, N m")}
+    data = {name: ((dim, "dof"), getattr(result, name), {"long_name": name, "units_per_dof": units})
+            for name, (dim, units) in series.items()}
+    data["K_P"] = (("dof",), result.K_P, {"units": "s-2"})
+    data["K_D"] = (("dof",), result.K_D, {"units": "s-1"})
+    data["step_bounds"] = (("step", "nv"), np.column_stack([t[:-1], t[1:]]),
+                           {"long_name": "sampling interval [t_k, t_k+1] of each step", "units": "s"})
+    coords = {"time": ("time", t, {"standard_name": "time", "units": "s", "axis": "T"}),
+              "step": ("step", t[:-1], {"long_name": "start t_k of the interval", "units": "s",
+                                        "bounds": "step_bounds"}),
+              "dof": ("dof", np.array(["x", "y", "z", "phi", "theta", "psi"], dtype=object), {})}
+    o = result.observer
+    observer = "none" if o is None else json.dumps({
+        "order": o.order, "T": o.T, "last_row": o.last_row, "model": o.model,
+        "eigenvalues_real": np.real(o.eigenvalues).tolist(), "eigenvalues_imag": np.imag(o.eigenvalues).tolist(),
+        "A_s": o.A_s.tolist(), "B_s": o.B_s.tolist(), "L_s": o.L_s.tolist(), "L": o.L.tolist(),
+        "placed_polynomial": o.placed_polynomial.tolist()})
+    attrs = {"Conventions": "CF-1.10", "title": "format 1 run", "auvtrack_results_format": np.int32(1),
+             "T": result.T, "plant": result.plant, "steps": np.int64(result.steps),
+             "diverged": np.int8(result.diverged), "message": result.message, "wall_seconds": result.wall_seconds,
+             "settings": json.dumps(result.settings), "observer": observer}
+    if scenario is not None:
+        attrs["scenario"] = json.dumps(scenario)
+    ds = xr.Dataset(data, coords=coords, attrs=attrs)
+    ds.to_netcdf(path, engine="h5netcdf", encoding={v: {"_FillValue": None} for v in ds.variables
+                                                     if ds[v].dtype.kind == "f"})
+    return path
+
+
+@pytest.mark.parametrize("run", ["geso_run", "pd_run", "diverged_run"])
+def test_written_file_passes_the_cf_checker(tmp_path, request, run):
+    result = request.getfixturevalue(run)
+    path = R.save_result(result, tmp_path / "run.nc", scenario=SCENARIO)
+    suite, failures, exceptions = cf_failures(path)
+    assert suite == "cf:1.10"
+    assert failures == [], failures              # no error, no warning, no information item
+    assert exceptions == {}
+
+
+def test_format_1_file_fails_the_cf_checker_on_units(tmp_path, pd_run):
+    """The check can fail: the old layout's time (standard name time, units s) is an error in CF 3.1/4.4."""
+    _suite, failures, _exc = cf_failures(write_format_1(pd_run, tmp_path / "v1.nc"))
+    errors = {(section, msg) for priority, section, msgs in failures if priority == 3 for msg in msgs}
+    assert ("§3.1 Units", "time must be in a valid units format <unit> since <epoch> not s") in errors
+    assert any(section == "§4.4 Time Coordinate" for section, _ in errors)
+
+
+@pytest.mark.parametrize("change, message", [
+    # a mixed unit string in `units` is no UDUNITS unit
+    (lambda ds: ds["eta_x"].attrs.update(units="m, m, m, rad, rad, rad"),
+     'units for eta_x, "m, m, m, rad, rad, rad" are not recognized by UDUNITS'),
+    # an angle in metres contradicts its standard name
+    (lambda ds: ds["eta_phi"].attrs.update(units="m"), 'Units "m" for variable eta_phi must be convertible'),
+    # no units at all
+    (lambda ds: ds["eta_theta"].attrs.pop("units"), "eta_theta"),
+])
+def test_cf_checker_catches_unit_errors_in_the_new_layout(tmp_path, pd_run, change, message):
+    ds = R.to_dataset(pd_run)
+    change(ds)
+    path = tmp_path / "bad.nc"
+    ds.to_netcdf(path, engine="h5netcdf", encoding=R._encoding(ds))
+    _suite, failures, _exc = cf_failures(path)
+    units_errors = [m for p, section, msgs in failures if p == 3 and section == "§3.1 Units" for m in msgs]
+    assert any(message in m for m in units_errors), failures
+
+
+def test_units_are_udunits_and_consistent_with_the_physics(tmp_path, geso_run):
+    """Units parsed by UDUNITS (cf_units): derivatives divide by s, forces are kg m s-2, moments N m."""
+    import cf_units
+
+    path = R.save_result(geso_run, tmp_path / "run.nc")
+    with xr.open_dataset(path, engine="h5netcdf", decode_times=False) as ds:
+        unit = {name: cf_units.Unit(ds[name].attrs["units"]) for name in R.VARIABLES}
+    s = cf_units.Unit("s")
+    for c in ("x", "y", "z"):
+        assert unit[f"eta_{c}"].convert(1000.0, "km") == pytest.approx(1.0, rel=1e-15)
+        assert unit[f"eta_d_{c}"] == unit[f"eta_{c}"]
+        assert unit[f"eta_d_dot_{c}"] == unit[f"eta_d_{c}"] / s
+        assert unit[f"eta_d_ddot_{c}"] == unit[f"eta_d_{c}"] / (s * s)
+    for c in ("phi", "theta", "psi"):
+        assert unit[f"eta_{c}"].convert(np.pi, "degree") == pytest.approx(180.0, rel=1e-15)
+        assert unit[f"eta_d_dot_{c}"] == unit[f"eta_d_{c}"] / s
+        assert unit[f"eta_d_ddot_{c}"] == unit[f"eta_d_{c}"] / (s * s)
+    for c in "uvw":
+        assert unit[f"nu_{c}"] == unit["eta_x"] / s
+    for c in "pqr":
+        assert unit[f"nu_{c}"] == unit["eta_phi"] / s
+    newton = cf_units.Unit("kg m s-2")
+    for prefix in ("tau", "d", "d_hat"):
+        for c in "XYZ":
+            assert unit[f"{prefix}_{c}"] == newton
+        for c in "KMN":
+            assert unit[f"{prefix}_{c}"] == newton * cf_units.Unit("m")
+
+
+def test_standard_names_are_in_the_cf_table_with_convertible_units(tmp_path, geso_run):
+    import importlib.resources
+    import xml.etree.ElementTree as ET
+
+    import cf_units
+
+    table = importlib.resources.files("compliance_checker") / "data" / "cf-standard-name-table.xml"
+    root = ET.fromstring(table.read_bytes())
+    canonical = {e.get("id"): e.findtext("canonical_units") for e in root.iter("entry")}
+    path = R.save_result(geso_run, tmp_path / "run.nc")
+    with xr.open_dataset(path, engine="h5netcdf", decode_times=False) as ds:
+        named = {v: ds[v].attrs for v in ds.variables if "standard_name" in ds[v].attrs}
+    assert named, "no variable has a standard name"
+    for name, attrs in named.items():
+        sn = attrs["standard_name"]
+        assert sn in canonical, f"{name}: {sn!r} is not in the CF standard name table"
+        assert cf_units.Unit(attrs["units"]).is_convertible(cf_units.Unit(canonical[sn])), name
+
+
+@pytest.mark.parametrize("run", ["geso_run", "diverged_run"])
+def test_format_1_file_loads_to_the_same_result(tmp_path, request, run):
+    result = request.getfixturevalue(run)
+    path = write_format_1(result, tmp_path / "v1.nc", scenario=SCENARIO)
+    with xr.open_dataset(path, engine="h5netcdf") as ds:           # the old layout indeed
+        assert ds["eta"].dims == ("time", "dof") and "units_per_dof" in ds["tau"].attrs
+    loaded = R.load_result(path)
+    assert_same_result(result, loaded)
+    if result.observer is None:
+        assert loaded.observer is None
+    else:
+        for f in dataclasses.fields(result.observer):
+            x, y = getattr(result.observer, f.name), getattr(loaded.observer, f.name)
+            assert np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y, f.name
+    meta = R.load_metadata(path)
+    assert meta["scenario"] == SCENARIO and meta["auvtrack_results_format"] == 1
+    # written again, the run is in the new layout
+    again = R.load_result(R.save_result(loaded, tmp_path / "v2.nc"))
+    assert_same_result(result, again)
+
+
+def test_format_1_file_with_a_missing_vector_names_it(tmp_path, pd_run):
+    path = write_format_1(pd_run, tmp_path / "v1.nc")
+    with xr.open_dataset(path, engine="h5netcdf", decode_times=False, mask_and_scale=False) as ds:
+        ds.load().drop_vars("nu").to_netcdf(tmp_path / "v1_partial.nc", engine="h5netcdf")
+    with pytest.raises(R.ResultsFileError, match=r"v1_partial\.nc.*missing variables \['nu'\]"):
+        R.load_result(tmp_path / "v1_partial.nc")
+
+
+# ---------------------------------------------------------------------------------------------
 # Bad files
 # ---------------------------------------------------------------------------------------------
 
@@ -220,12 +425,12 @@ def test_garbage_file_is_not_netcdf(tmp_path):
 
 def test_netcdf_missing_variables_names_them(tmp_path, geso_run):
     path = tmp_path / "partial.nc"
-    R.to_dataset(geso_run).drop_vars(["tau", "d_hat"]).to_netcdf(path, engine="h5netcdf")
-    with pytest.raises(R.ResultsFileError, match=r"partial\.nc.*missing variables \['tau', 'd_hat'\]"):
+    R.to_dataset(geso_run).drop_vars(["tau_X", "d_hat_N"]).to_netcdf(path, engine="h5netcdf")
+    with pytest.raises(R.ResultsFileError, match=r"partial\.nc.*missing variables \['tau_X', 'd_hat_N'\]"):
         R.load_result(path)
     other = tmp_path / "other.nc"
     xr.Dataset({"x": ("a", np.arange(3.0))}).to_netcdf(other, engine="h5netcdf")
-    with pytest.raises(R.ResultsFileError, match=r"other\.nc' is not an auvtrack results file.*'eta'.*"
+    with pytest.raises(R.ResultsFileError, match=r"other\.nc' is not an auvtrack results file.*'eta_x'.*"
                                                  r"global attributes \['T'"):
         R.load_result(other)
 
@@ -239,18 +444,24 @@ def test_inconsistent_or_newer_file_is_refused(tmp_path, pd_run):
     ds = R.to_dataset(pd_run)
     ds.attrs["auvtrack_results_format"] = np.int32(R.FORMAT_VERSION + 1)
     ds.to_netcdf(tmp_path / "newer.nc", engine="h5netcdf")
-    with pytest.raises(R.ResultsFileError, match="results format 2 is newer"):
+    with pytest.raises(R.ResultsFileError, match=f"results format {R.FORMAT_VERSION + 1} is newer"):
         R.load_result(tmp_path / "newer.nc")
     ds = R.to_dataset(pd_run)
     ds.attrs["settings"] = "{not json"
     ds.to_netcdf(tmp_path / "json.nc", engine="h5netcdf")
     with pytest.raises(R.ResultsFileError, match="'settings' is not valid JSON"):
         R.load_result(tmp_path / "json.nc")
-    # reordered degrees of freedom would silently swap columns: refused
-    ds = R.to_dataset(pd_run).assign_coords(dof=["y", "x", "z", "phi", "theta", "psi"])
+    # reordered degrees of freedom would silently swap the gains: refused
+    ds = R.to_dataset(pd_run).assign_coords(dof_label=("dof", ["y", "x", "z", "phi", "theta", "psi"]))
     ds.to_netcdf(tmp_path / "dof.nc", engine="h5netcdf")
-    with pytest.raises(R.ResultsFileError, match=r"coordinate 'dof' is \['y', 'x'"):
+    with pytest.raises(R.ResultsFileError, match=r"coordinate 'dof_label' is \['y', 'x'"):
         R.load_result(tmp_path / "dof.nc")
+    # a component on the wrong axis
+    ds = R.to_dataset(pd_run)
+    ds["tau_X"] = ("t", np.zeros(pd_run.steps + 1), ds["tau_X"].attrs)
+    ds.to_netcdf(tmp_path / "axis.nc", engine="h5netcdf")
+    with pytest.raises(R.ResultsFileError, match=r"variable 'tau_X' has dimensions \('t',\), expected \('step',\)"):
+        R.load_result(tmp_path / "axis.nc")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -455,10 +666,50 @@ def test_compare_command_table_and_overlays(tmp_path, capsys, pd_run, geso_run, 
     names = sorted(p.name for p in out.iterdir())
     assert names == sorted(f"compare_{q}.png" for q in results_cli.QUANTITY_TITLES)
     assert all(is_png(out / n) for n in names)
-    # same file names in two folders: the labels default to the paths
+    # same file names in two folders, no scenario: the labels default to the folder names
     args = own_parser().parse_args(["compare", str(a), str(b)])
     assert args.func is results_cli.run_compare and results_cli.run(args) == 0
-    assert text != (text2 := capsys.readouterr().out) and str(a) in text2.splitlines()[2]
+    text2 = capsys.readouterr().out
+    assert text2.splitlines()[2].split() == ["metric", "a", "b"]
+    assert text2.splitlines()[0] == f"a: {a} (plant {pd_run.plant}, T = 0.1 s, {pd_run.message})"
+
+
+def test_compare_labels_runs_by_scenario_name(tmp_path, capsys, pd_run, geso_run, main):
+    # `auvtrack run` writes every run as DIR/result.nc with its scenario
+    a = R.save_result(pd_run, tmp_path / "a" / "result.nc", scenario={"name": "pd-only"})
+    b = R.save_result(geso_run, tmp_path / "b" / "result.nc", scenario={"name": "with-geso"})
+    assert main(["compare", str(a), str(b)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith(f"pd-only: {a} (") and lines[1].startswith(f"with-geso: {b} (")
+    assert lines[2].split() == ["metric", "pd-only", "with-geso"]
+    # the same scenario twice: told apart by the end of their paths
+    c = R.save_result(geso_run, tmp_path / "c" / "result.nc", scenario={"name": "pd-only"})
+    assert main(["compare", str(a), str(c)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith(f"pd-only (a/result.nc): {a} (") and lines[1].startswith(f"pd-only (c/result.nc): {c} (")
+    # overlay titles name the runs, not their paths
+    out = tmp_path / "cmp"
+    assert main(["compare", str(a), str(b), "--out", str(out)]) == 0
+    assert "wrote 4 figures" in capsys.readouterr().out
+
+
+def test_compare_labels_fall_back_to_folder_then_file_name():
+    P = results_cli.Path
+    # no scenario name: the folder; a file in the current folder: its name
+    assert results_cli._labels([P("runs/pd/result.nc"), P("geso.nc")], None, [None, {"name": ""}]) == ["pd", "geso"]
+    assert results_cli._labels([P("x/a.nc"), P("y/b.nc")], None, [{"name": 3}, {"title": "t"}]) == ["x", "y"]
+    # same folder name: the shortest distinguishing end of the paths
+    assert results_cli._labels([P("one/run/result.nc"), P("two/run/result.nc"), P("run/other.nc")], None,
+                               [None] * 3) == ["run (one/run/result.nc)", "run (two/run/result.nc)",
+                                               "run (run/other.nc)"]
+    # the same file twice: numbered
+    assert results_cli._labels([P("r/result.nc"), P("r/result.nc")], None, [{"name": "s"}] * 2) == ["s #1", "s #2"]
+    # a scenario named like another run's disambiguated label: all numbered, still distinct
+    labels = results_cli._labels([P("a/result.nc"), P("b/result.nc"), P("c/result.nc")], None,
+                                 [{"name": "s"}, {"name": "s"}, {"name": "s (a/result.nc)"}])
+    assert len(set(labels)) == 3
+    # labels given are kept
+    assert results_cli._labels([P("a.nc"), P("b.nc")], ["A", "B"], [{"name": "s"}] * 2) == ["A", "B"]
 
 
 def test_commands_report_bad_input_in_one_line(tmp_path, capsys, pd_run, main):

@@ -7,7 +7,10 @@
     ``"waypoints"``) as PNGs in DIR, and prints what it wrote and the run's metrics.
 ``auvtrack compare A.nc B.nc [--labels A B] [--out DIR]``
     Prints the metrics of the runs side by side; with ``--out``, also writes
-    the four quantity figures with all runs overlaid.
+    the four quantity figures with all runs overlaid.  Without ``--labels`` a
+    run is labelled by the name of its scenario (stored in the file), else by
+    its folder (``auvtrack run`` writes every run as ``DIR/result.nc``), else
+    by its file name; runs of the same name get the end of their paths added.
 
 Both read the files with :func:`auvtrack.io.results.load_result`; a missing or
 malformed file is reported as one line naming it (exit status 2).
@@ -54,7 +57,8 @@ def add_parser(sub) -> None:
                                    "with all runs overlaid.")
     c.add_argument("results", type=Path, nargs="+", metavar="RESULTS.nc", help="two or more results files")
     c.add_argument("--labels", nargs="+", default=None, metavar="LABEL",
-                   help="one label per file (default: the file names without .nc)")
+                   help="one label per file (default: each run's scenario name, else its folder name, else its "
+                        "file name; runs of the same name are told apart by their paths)")
     c.add_argument("--out", type=Path, default=None, help="also write overlay figures to this folder")
     c.set_defaults(func=run_compare, results_command="compare")
 
@@ -71,7 +75,22 @@ def run(args: argparse.Namespace) -> int:
     raise ConfigurationError(f"results command {command!r} is unknown; allowed: 'plot', 'compare'")
 
 
-def _labels(paths: list[Path], labels: list[str] | None) -> list[str]:
+def _run_name(path: Path, scenario) -> str:
+    """The name of one run: its scenario's ``name``, else the folder it is in, else the file name without suffix."""
+    if isinstance(scenario, dict):
+        name = scenario.get("name")
+        if isinstance(name, str) and name.strip():
+            return name.strip()
+    return path.parent.name or path.stem
+
+
+def _labels(paths: list[Path], labels: list[str] | None, scenarios: list | None = None) -> list[str]:
+    """One distinct label per results file: ``labels`` as given, or each run's name (:func:`_run_name`).
+
+    Runs with the same name get the shortest tail of their paths that tells them
+    apart (``table-i (a/result.nc)``, ``table-i (b/result.nc)``); the same file
+    given twice is numbered (``#1``, ``#2``).
+    """
     from auvtrack.errors import ConfigurationError
 
     if labels is not None:
@@ -81,8 +100,25 @@ def _labels(paths: list[Path], labels: list[str] | None) -> list[str]:
         if len(set(labels)) != len(labels):
             raise ConfigurationError(f"--labels {labels}: labels must differ from each other")
         return list(labels)
-    stems = [p.stem for p in paths]
-    return stems if len(set(stems)) == len(stems) else [str(p) for p in paths]
+    scenarios = scenarios if scenarios is not None else [None] * len(paths)
+    names = [_run_name(p, s) for p, s in zip(paths, scenarios)]
+    out = list(names)
+    for name in set(names):
+        group = [i for i, n in enumerate(names) if n == name]
+        if len(group) == 1:
+            continue
+        parts = [paths[i].parts for i in group]
+        tails = None
+        for k in range(1, max(len(p) for p in parts) + 1):
+            candidate = [str(Path(*p[-k:])) for p in parts]
+            if len(set(candidate)) == len(candidate):
+                tails = candidate
+                break
+        for j, i in enumerate(group):
+            out[i] = f"{name} ({tails[j]})" if tails is not None else f"{name} #{j + 1}"
+    if len(set(out)) != len(out):          # a run named like another's label with its path: number them all
+        out = [f"{label} #{i + 1}" for i, label in enumerate(out)]
+    return out
 
 
 def run_plot(args: argparse.Namespace) -> int:
@@ -117,14 +153,16 @@ def run_plot(args: argparse.Namespace) -> int:
 def run_compare(args: argparse.Namespace) -> int:
     """``auvtrack compare``: the metrics table of several runs; overlay figures with ``--out``."""
     from auvtrack.errors import ConfigurationError
-    from auvtrack.io.results import compare_metrics, load_result
+    from auvtrack.io.results import compare_metrics, load_metadata, load_result
 
     paths: list[Path] = list(args.results)
     if len(paths) < 2:
         raise ConfigurationError(f"compare needs two or more results files, got {len(paths)}: "
                                  f"{[str(p) for p in paths]}")
-    labels = _labels(paths, args.labels)
-    runs = {label: load_result(p) for label, p in zip(labels, paths)}
+    loaded = [load_result(p) for p in paths]
+    scenarios = [load_metadata(p).get("scenario") if args.labels is None else None for p in paths]
+    labels = _labels(paths, args.labels, scenarios)
+    runs = dict(zip(labels, loaded))
     for label, p in zip(labels, paths):
         res = runs[label]
         print(f"{label}: {p} (plant {res.plant}, T = {res.T:g} s, {res.message})")

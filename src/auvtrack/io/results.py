@@ -1,17 +1,24 @@
-"""Saved simulation results: NetCDF (CF-style) and CSV files of a :class:`SimulationResult`.
+"""Saved simulation results: NetCDF (CF-1.10) and CSV files of a :class:`SimulationResult`.
 
 A run is written once and read back bit for bit, so that figures and reports
 can be made later, or elsewhere, from the file alone.  This is the "results"
 stage of the data flow (plant -> results -> plots and reports): it reads
 nothing upstream except the result it is given.
 
-File layout (NetCDF-4 through ``h5netcdf``)
--------------------------------------------
-Dimensions
+File layout (NetCDF-4 through ``h5netcdf``, results format 2)
+-------------------------------------------------------------
+Every variable has one unit (a ``units`` attribute, a UDUNITS string) and a
+``long_name``, so that CF tools read the file without help.  The file follows
+the CF conventions 1.10 (global attribute ``Conventions``).
 
-``time`` (steps + 1)
+Dimensions and coordinates
+
+``t`` (steps + 1)
     The sampling instants t_k = t_0 + k T [s] of the states eta, nu and of the
-    reference eta_d and its derivatives.
+    reference eta_d and its derivatives: coordinate variable ``t``, time since
+    the start of the run.  A run has no calendar date, so ``t`` is an elapsed
+    time in plain seconds, without a reference epoch; a CF time coordinate
+    (standard name ``time``) needs such an epoch, so ``t`` has no standard name.
 ``step`` (steps)
     The sampling intervals [t_k, t_k+1).  tau(k), d(k) and d_hat(k) are held
     over interval k (zero-order hold), so they have one value less than the
@@ -19,33 +26,51 @@ Dimensions
     invented and the round trip is exact.  The coordinate ``step`` holds t_k [s],
     ``step_bounds`` (step, nv = 2) holds [t_k, t_k+1] (CF cell bounds).
 ``dof`` (6)
-    The degree of freedom, labelled x, y, z, phi, theta, psi (the components of
-    eta).  The same index is u, v, w, p, q, r for nu and X, Y, Z, K, M, N for
-    tau, d, d_hat (each such variable says so in its ``components`` attribute).
+    The degree of freedom of the gains ``K_P`` [s-2] and ``K_D`` [s-1]; the
+    auxiliary coordinate ``dof_label`` names them x, y, z, phi, theta, psi.
 
-Units
-    CF gives a variable one ``units`` attribute, but the 6-vectors of the paper
-    mix metres and radians (and N and N m).  Rather than split every vector into
-    a translational and a rotational half, the 6-vectors keep the paper's shape
-    and carry ``units_per_dof`` (e.g. ``"m, m, m, rad, rad, rad"``, UDUNITS
-    strings) and no ``units``; variables with a single unit (``time``, ``step``,
-    ``K_P`` [s-2], ``K_D`` [s-1]) carry ``units``.  Only ``time`` has a CF
-    ``standard_name`` ("time"): CF has no standard name for these mixed
-    vectors.  A run has no calendar date, so time is in plain seconds, without
-    a reference epoch.
+Data variables: one per component of each 6-vector of the paper, named
+``<vector>_<component>`` (the component names of the CSV columns):
+
+| vectors        | axis   | components                   | units             |
+| -------------- | ------ | ---------------------------- | ----------------- |
+| eta, eta_d     | t      | x, y, z / phi, theta, psi    | m / rad           |
+| nu             | t      | u, v, w / p, q, r            | m s-1 / rad s-1   |
+| eta_d_dot      | t      | x, y, z / phi, theta, psi    | m s-1 / rad s-1   |
+| eta_d_ddot     | t      | x, y, z / phi, theta, psi    | m s-2 / rad s-2   |
+| tau, d, d_hat  | step   | X, Y, Z / K, M, N            | N / N m           |
+
+so ``eta_x`` [m] ... ``eta_psi`` [rad], ``nu_u`` [m s-1], ``eta_d_dot_theta``
+[rad s-1], ``tau_X`` [N], ``d_hat_N`` [N m], 48 variables in all.  Positions
+are in the earth-fixed NED frame (x north, y east, z down), nu, tau, d and
+d_hat in the body frame, the reference derivatives in the earth frame.
+Only the vehicle's attitude has CF standard names: ``eta_phi``
+``platform_roll_starboard_down``, ``eta_theta`` ``platform_pitch_fore_up`` and
+``eta_psi`` ``platform_orientation`` (clockwise from north), which match the
+signs of the SNAME Euler angles.  CF has no standard name for the NED
+position relative to an arbitrary origin, for body-frame velocities and
+forces, or for a reference trajectory, so those variables have none.
 
 Values are written without ``_FillValue`` and read without masking or
 decoding, so NaN and inf of a diverged run come back where they were.
 
 Global attributes: ``Conventions`` (CF-1.10), ``title``, ``history``,
-``source``, ``references``, ``auvtrack_version``, ``auvtrack_results_format``,
-``T`` [s], ``plant``, ``steps``, ``diverged`` (0/1), ``message``,
-``wall_seconds``, ``settings`` (JSON), ``observer`` (JSON, or ``"none"``) and,
-if given, ``scenario`` (JSON).  JSON is written as Python's :mod:`json` writes
-it: non-finite numbers (tau_max = inf) appear as ``Infinity``/``NaN``.
-The observer JSON holds order, last_row, model, T, the eigenvalues (real and
-imaginary parts) and the placed matrices, so :func:`load_result` rebuilds the
+``source``, ``references``, ``comment``, ``auvtrack_version``,
+``auvtrack_results_format`` (2), ``T`` [s], ``plant``, ``steps``,
+``diverged`` (0/1), ``message``, ``wall_seconds``, ``settings`` (JSON),
+``observer`` (JSON, or ``"none"``) and, if given, ``scenario`` (JSON).  JSON is
+written as Python's :mod:`json` writes it: non-finite numbers (tau_max = inf)
+appear as ``Infinity``/``NaN``.  The observer JSON holds order, last_row,
+model, T, the eigenvalues (real and imaginary parts) and the placed matrices,
+so :func:`load_result` rebuilds the
 :class:`~auvtrack.control.observers.geso.GESODesign` exactly and plots show the GESO estimate.
+
+Results format 1 (read, no longer written)
+    Dimensions ``time``, ``step`` and ``dof``; each 6-vector one variable
+    (``eta`` (time, dof), ..., ``tau`` (step, dof)) with an attribute
+    ``units_per_dof`` (e.g. ``"m, m, m, rad, rad, rad"``) instead of ``units``;
+    the same global attributes.  :func:`load_result` reads such files to the
+    same :class:`SimulationResult`.
 
 CSV layout
 ----------
@@ -79,6 +104,7 @@ __all__ = [
     "ResultsFileError",
     "FORMAT_VERSION",
     "DOF",
+    "VARIABLES",
     "CSV_COLUMNS",
     "to_dataset",
     "from_dataset",
@@ -91,8 +117,8 @@ __all__ = [
 ]
 
 #: version of the file layout described in the module notes (``auvtrack_results_format``)
-FORMAT_VERSION = 1
-#: labels of the ``dof`` dimension (the components of eta)
+FORMAT_VERSION = 2
+#: labels of the degrees of freedom (the components of eta; ``dof_label`` of the file)
 DOF = ("x", "y", "z", "phi", "theta", "psi")
 NU_LABELS = ("u", "v", "w", "p", "q", "r")
 FORCE_LABELS = ("X", "Y", "Z", "K", "M", "N")
@@ -100,31 +126,58 @@ FORCE_LABELS = ("X", "Y", "Z", "K", "M", "N")
 _PAPER_TITLE = ("Discrete-Time AUV Tracking Controller Design Based on Disturbance Rejection "
                 "and Dynamic Trajectory Planning")
 
-# UDUNITS strings per dof, per kind of quantity
-_U_POS = "m, m, m, rad, rad, rad"
-_U_VEL = "m s-1, m s-1, m s-1, rad s-1, rad s-1, rad s-1"
-_U_ACC = "m s-2, m s-2, m s-2, rad s-2, rad s-2, rad s-2"
-_U_FORCE = "N, N, N, N m, N m, N m"
+_ETA_WORDS = ("position x (north), NED frame", "position y (east), NED frame", "position z (down), NED frame",
+              "roll angle phi (Euler angle)", "pitch angle theta (Euler angle)", "yaw angle psi (Euler angle)")
+_NU_WORDS = ("surge velocity u", "sway velocity v", "heave velocity w", "roll rate p", "pitch rate q", "yaw rate r")
+_FORCE_WORDS = ("surge force X", "sway force Y", "heave force Z", "roll moment K", "pitch moment M", "yaw moment N")
+_HELD = "body frame, held over [t_k, t_k+1)"
 
-#: variable -> (dimension of the rows, units per dof, components, long name)
-_SERIES = {
-    "eta": ("time", _U_POS, DOF, "position (NED) and Euler angles eta = (x, y, z, phi, theta, psi) of the vehicle"),
-    "nu": ("time", _U_VEL, NU_LABELS, "body-frame velocities nu = (u, v, w, p, q, r) of the vehicle"),
-    "eta_d": ("time", _U_POS, DOF, "reference position and Euler angles eta_d"),
-    "eta_d_dot": ("time", _U_VEL, DOF, "time derivative of the reference, d(eta_d)/dt (earth frame)"),
-    "eta_d_ddot": ("time", _U_ACC, DOF, "second time derivative of the reference, d2(eta_d)/dt2 (earth frame)"),
-    "tau": ("step", _U_FORCE, FORCE_LABELS,
-            "control forces and moments tau(k), body frame, held over [t_k, t_k+1) (eq. (30))"),
-    "d": ("step", _U_FORCE, FORCE_LABELS, "input disturbance d(k), body frame, held over [t_k, t_k+1)"),
-    "d_hat": ("step", _U_FORCE, FORCE_LABELS,
-              "disturbance estimate M J^-1 q1_hat (GESO), or d itself with feed-forward, or 0, body frame"),
+#: vector -> (row dimension, component labels, (translational, rotational) UDUNITS units, long-name pattern,
+#: component words)
+_VECTORS = {
+    "eta": ("t", DOF, ("m", "rad"), "vehicle {}", _ETA_WORDS),
+    "nu": ("t", NU_LABELS, ("m s-1", "rad s-1"), "vehicle {}, body frame", _NU_WORDS),
+    "eta_d": ("t", DOF, ("m", "rad"), "reference {}", _ETA_WORDS),
+    "eta_d_dot": ("t", DOF, ("m s-1", "rad s-1"), "time derivative of the reference {}", _ETA_WORDS),
+    "eta_d_ddot": ("t", DOF, ("m s-2", "rad s-2"), "second time derivative of the reference {}", _ETA_WORDS),
+    "tau": ("step", FORCE_LABELS, ("N", "N m"), "control input tau: {}, " + _HELD + " (eq. (30))", _FORCE_WORDS),
+    "d": ("step", FORCE_LABELS, ("N", "N m"), "input disturbance d: {}, " + _HELD, _FORCE_WORDS),
+    "d_hat": ("step", FORCE_LABELS, ("N", "N m"),
+              "disturbance estimate d_hat: {}, " + _HELD + " (GESO M J^-1 q1_hat, d itself with feed-forward, "
+              "or 0)", _FORCE_WORDS),
+}
+#: CF standard names (CF standard name table) of the variables that have one; SNAME signs: phi > 0
+#: starboard down, theta > 0 bow up, psi clockwise from north (x)
+_STANDARD_NAMES = {
+    "eta_phi": "platform_roll_starboard_down",
+    "eta_theta": "platform_pitch_fore_up",
+    "eta_psi": "platform_orientation",
 }
 _GAINS = {
     "K_P": ("s-2", "proportional gain K_P of the discrete PD law, eq. (31)"),
     "K_D": ("s-1", "derivative gain K_D of the discrete PD law, eq. (31)"),
 }
-_REQUIRED_VARIABLES = ("time", "step", "dof", *_SERIES, *_GAINS)
 _REQUIRED_ATTRS = ("T", "plant", "steps", "diverged", "message", "settings")
+
+
+def _component_variables(vector: str) -> list[tuple[str, str, str, str | None]]:
+    """(variable name, units, long name, standard name or None) of the six components of ``vector``."""
+    _dim, labels, (lin, ang), pattern, words = _VECTORS[vector]
+    out = []
+    for i, (label, word) in enumerate(zip(labels, words)):
+        name = f"{vector}_{label}"
+        out.append((name, lin if i < 3 else ang, pattern.format(word), _STANDARD_NAMES.get(name)))
+    return out
+
+
+#: names of the 48 component variables of format 2, vector by vector
+VARIABLES = tuple(v[0] for vector in _VECTORS for v in _component_variables(vector))
+_REQUIRED_VARIABLES = ("t", "step", "dof_label", *VARIABLES, *_GAINS)
+
+# format 1: 6-vectors on a dof axis with units_per_dof (read only)
+_V1_SERIES = {"eta": "time", "nu": "time", "eta_d": "time", "eta_d_dot": "time", "eta_d_ddot": "time",
+              "tau": "step", "d": "step", "d_hat": "step"}
+_V1_REQUIRED_VARIABLES = ("time", "step", "dof", *_V1_SERIES, *_GAINS)
 
 #: CSV column names, in order (49 columns)
 CSV_COLUMNS = (
@@ -214,7 +267,7 @@ def _observer_from_json(text: str, source: str) -> GESODesign | None:
 
 
 def to_dataset(result: SimulationResult, scenario: dict | None = None):
-    """The result as an :class:`xarray.Dataset` in the layout of the module notes.
+    """The result as an :class:`xarray.Dataset` in the layout of the module notes (results format 2).
 
     Parameters
     ----------
@@ -223,13 +276,14 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None):
     scenario : dict or None
         The scenario the run came from, stored as the JSON attribute
         ``scenario`` (way-points under the key ``"waypoints"`` are drawn by
-        ``auvtrack plot``).
+        ``auvtrack plot``; its ``"name"`` labels the run in ``auvtrack compare``).
 
     Returns
     -------
     xarray.Dataset
-        Dimensions ``time`` (steps + 1), ``step`` (steps), ``dof`` (6), ``nv`` (2).
-        The arrays are the result's own values (no copy is guaranteed).
+        Dimensions ``t`` (steps + 1), ``step`` (steps), ``dof`` (6), ``nv`` (2);
+        one variable per component of each 6-vector (:data:`VARIABLES`), each
+        with a single ``units``.
 
     Raises
     ------
@@ -245,9 +299,9 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None):
         raise ConfigurationError(f"result.t must have shape (n + 1,) with n + 1 >= 1, got {t.shape}")
     n = t.size - 1
     arrays = {}
-    for name, (dim, _, _, _) in _SERIES.items():
+    for name, (dim, *_rest) in _VECTORS.items():
         arr = np.asarray(getattr(result, name), dtype=float)
-        rows = n + 1 if dim == "time" else n
+        rows = n + 1 if dim == "t" else n
         if arr.shape != (rows, 6):
             raise ConfigurationError(f"result.{name} must have shape ({rows}, 6) for {n + 1} samples, got {arr.shape}")
         arrays[name] = arr
@@ -260,22 +314,25 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None):
         raise ConfigurationError(f"result.steps = {result.steps} but result.t has {n + 1} samples (steps + 1 expected)")
 
     data_vars = {}
-    for name, (dim, units, components, long_name) in _SERIES.items():
-        data_vars[name] = ((dim, "dof"), arrays[name],
-                           {"long_name": long_name, "units_per_dof": units, "components": ", ".join(components)})
+    for vector, (dim, *_rest) in _VECTORS.items():
+        for i, (name, units, long_name, standard_name) in enumerate(_component_variables(vector)):
+            attrs = {"long_name": long_name, "units": units}
+            if standard_name is not None:
+                attrs["standard_name"] = standard_name
+            data_vars[name] = ((dim,), arrays[vector][:, i].copy(), attrs)
     for name, (units, long_name) in _GAINS.items():
         data_vars[name] = (("dof",), arrays[name], {"long_name": long_name, "units": units})
-    data_vars["step_bounds"] = (("step", "nv"), np.column_stack([t[:-1], t[1:]]),
-                                {"long_name": "sampling interval [t_k, t_k+1] of each step", "units": "s"})
+    # cell bounds share the metadata of their coordinate (CF 7.1): units only, the same as step's
+    data_vars["step_bounds"] = (("step", "nv"), np.column_stack([t[:-1], t[1:]]), {"units": "s"})
     coords = {
-        "time": ("time", t, {"standard_name": "time", "long_name": "time since the start of the run", "units": "s",
-                             "axis": "T", "comment": "a simulation has no calendar date: no reference epoch"}),
+        "t": ("t", t, {"long_name": "time since the start of the run, sampling instants t_k = t_0 + k T",
+                       "units": "s",
+                       "comment": "elapsed time: a simulated run has no calendar date, hence no reference epoch"}),
         "step": ("step", t[:-1].copy(), {"long_name": "start t_k of the sampling interval [t_k, t_k+1) over which "
                                                       "tau, d and d_hat are held", "units": "s",
                                          "bounds": "step_bounds"}),
-        "dof": ("dof", np.array(DOF, dtype=object),
-                {"long_name": "degree of freedom: x, y, z, phi, theta, psi for eta; u, v, w, p, q, r for nu; "
-                              "X, Y, Z, K, M, N for tau, d, d_hat (see each variable's components)"}),
+        "dof_label": ("dof", np.array(DOF, dtype=object),
+                      {"long_name": "degree of freedom of the gains K_P and K_D (components of eta)"}),
     }
     plant = str(result.plant)
     title = f"auvtrack closed-loop run: plant {plant}, T = {float(result.T):g} s"
@@ -288,8 +345,8 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None):
         "history": f"{now}: written by auvtrack {__version__} (auvtrack.io.results.to_dataset)",
         "source": f"auvtrack {__version__} closed-loop simulation",
         "references": _PAPER_TITLE,
-        "comment": ("6-vectors on dof mix units: see units_per_dof; tau, d, d_hat are held over the intervals "
-                    "of the step axis (one fewer than the samples of time)"),
+        "comment": ("one variable per component of the 6-vectors eta, nu, eta_d, eta_d_dot, eta_d_ddot (on t) and "
+                    "tau, d, d_hat (on step: held over the intervals, one fewer than the samples of t)"),
         "auvtrack_version": __version__,
         "auvtrack_results_format": np.int32(FORMAT_VERSION),
         "T": float(result.T),
@@ -369,8 +426,86 @@ def _attr_json(ds, name: str, source: str):
         raise ResultsFileError(f"{source}: global attribute {name!r} is not valid JSON: {exc}") from None
 
 
+def _missing(ds, variables, source: str) -> None:
+    missing = [v for v in variables if v not in ds.variables]
+    missing_attrs = [a for a in _REQUIRED_ATTRS if a not in ds.attrs]
+    if missing or missing_attrs:
+        parts = []
+        if missing:
+            parts.append(f"variables {missing}")
+        if missing_attrs:
+            parts.append(f"global attributes {missing_attrs}")
+        raise ResultsFileError(f"{source} is not an auvtrack results file: missing {' and '.join(parts)}")
+
+
+def _format_version(ds, source: str) -> int:
+    """The results format of ``ds``: its attribute, or (files without one) 1 if it has the 6-vector ``eta``."""
+    fmt = ds.attrs.get("auvtrack_results_format")
+    if fmt is None:
+        return 1 if "eta" in ds.variables else FORMAT_VERSION
+    try:
+        fmt = int(fmt)
+    except (TypeError, ValueError):
+        raise ResultsFileError(f"{source}: attribute auvtrack_results_format = {fmt!r} is not an integer") from None
+    if fmt > FORMAT_VERSION:
+        raise ResultsFileError(f"{source}: results format {fmt} is newer than this auvtrack "
+                               f"({__version__}) reads (format <= {FORMAT_VERSION})")
+    if fmt < 1:
+        raise ResultsFileError(f"{source}: results format {fmt} is unknown; allowed: 1 to {FORMAT_VERSION}")
+    return fmt
+
+
+def _check_labels(ds, name: str, source: str) -> None:
+    labels = [str(x) for x in np.asarray(ds[name].values).tolist()]
+    if labels != list(DOF):
+        raise ResultsFileError(f"{source}: coordinate {name!r} is {labels}, expected {list(DOF)}")
+
+
+def _time_axis(ds, name: str, source: str) -> np.ndarray:
+    if ds[name].dims != (name,) or ds[name].size < 1:
+        raise ResultsFileError(f"{source}: variable {name!r} has dimensions {ds[name].dims} and size "
+                               f"{ds[name].size}, expected ({name!r},) with at least one sample")
+    return np.asarray(ds[name].values, dtype=float)
+
+
+def _read_vectors_v2(ds, n: int, source: str) -> dict[str, np.ndarray]:
+    arrays = {}
+    for vector, (dim, *_rest) in _VECTORS.items():
+        rows = n + 1 if dim == "t" else n
+        columns = []
+        for name, *_meta in _component_variables(vector):
+            var = ds[name]
+            if var.dims != (dim,):
+                raise ResultsFileError(f"{source}: variable {name!r} has dimensions {var.dims}, expected {(dim,)}")
+            col = np.asarray(var.values, dtype=float)
+            if col.shape != (rows,):
+                raise ResultsFileError(f"{source}: variable {name!r} has shape {col.shape}, expected {(rows,)} "
+                                       f"for {n + 1} time samples")
+            columns.append(col)
+        arrays[vector] = np.ascontiguousarray(np.stack(columns, axis=1))
+    return arrays
+
+
+def _read_vectors_v1(ds, n: int, source: str) -> dict[str, np.ndarray]:
+    expected = {"time": (n + 1, 6), "step": (n, 6)}
+    arrays = {}
+    for name, dim in _V1_SERIES.items():
+        var = ds[name]
+        if var.dims != (dim, "dof"):
+            raise ResultsFileError(f"{source}: variable {name!r} has dimensions {var.dims}, expected {(dim, 'dof')}")
+        arr = np.asarray(var.values, dtype=float)
+        if arr.shape != expected[dim]:
+            raise ResultsFileError(f"{source}: variable {name!r} has shape {arr.shape}, expected {expected[dim]} "
+                                   f"for {n + 1} time samples")
+        arrays[name] = arr
+    return arrays
+
+
 def from_dataset(ds, source: str = "dataset") -> SimulationResult:
     """Rebuild a :class:`SimulationResult` from a dataset in the layout of :func:`to_dataset`.
+
+    Datasets of results format 1 (6-vectors on a ``dof`` axis with
+    ``units_per_dof``, see the module notes) are read as well.
 
     Parameters
     ----------
@@ -389,38 +524,19 @@ def from_dataset(ds, source: str = "dataset") -> SimulationResult:
     ResultsFileError
         Naming what is missing or inconsistent.
     """
-    missing = [v for v in _REQUIRED_VARIABLES if v not in ds.variables]
-    missing_attrs = [a for a in _REQUIRED_ATTRS if a not in ds.attrs]
-    if missing or missing_attrs:
-        parts = []
-        if missing:
-            parts.append(f"variables {missing}")
-        if missing_attrs:
-            parts.append(f"global attributes {missing_attrs}")
-        raise ResultsFileError(f"{source} is not an auvtrack results file: missing {' and '.join(parts)}")
-    fmt = ds.attrs.get("auvtrack_results_format", FORMAT_VERSION)
-    if int(fmt) > FORMAT_VERSION:
-        raise ResultsFileError(f"{source}: results format {int(fmt)} is newer than this auvtrack "
-                               f"({__version__}) reads (format <= {FORMAT_VERSION})")
-    labels = [str(x) for x in np.asarray(ds["dof"].values).tolist()]
-    if labels != list(DOF):
-        raise ResultsFileError(f"{source}: coordinate 'dof' is {labels}, expected {list(DOF)}")
-    if ds["time"].dims != ("time",) or ds["time"].size < 1:
-        raise ResultsFileError(f"{source}: variable 'time' has dimensions {ds['time'].dims} and size "
-                               f"{ds['time'].size}, expected ('time',) with at least one sample")
-    t = np.asarray(ds["time"].values, dtype=float)
-    n = t.size - 1
-    expected = {"time": (n + 1, 6), "step": (n, 6)}
-    arrays = {}
-    for name, (dim, _, _, _) in _SERIES.items():
-        var = ds[name]
-        if var.dims != (dim, "dof"):
-            raise ResultsFileError(f"{source}: variable {name!r} has dimensions {var.dims}, expected {(dim, 'dof')}")
-        arr = np.asarray(var.values, dtype=float)
-        if arr.shape != expected[dim]:
-            raise ResultsFileError(f"{source}: variable {name!r} has shape {arr.shape}, expected {expected[dim]} "
-                                   f"for {n + 1} time samples")
-        arrays[name] = arr
+    fmt = _format_version(ds, source)
+    if fmt == 1:
+        _missing(ds, _V1_REQUIRED_VARIABLES, source)
+        _check_labels(ds, "dof", source)
+        t = _time_axis(ds, "time", source)
+        n = t.size - 1
+        arrays = _read_vectors_v1(ds, n, source)
+    else:
+        _missing(ds, _REQUIRED_VARIABLES, source)
+        _check_labels(ds, "dof_label", source)
+        t = _time_axis(ds, "t", source)
+        n = t.size - 1
+        arrays = _read_vectors_v2(ds, n, source)
     for name in _GAINS:
         arr = np.asarray(ds[name].values, dtype=float)
         if arr.shape != (6,):
