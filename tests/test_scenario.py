@@ -246,7 +246,7 @@ def test_duration_cuts_or_extends_the_run(tmp_path):
 BAD = [
     # (what, replace this, by this, key path, texts the message must hold)
     ("unknown key", "[plant]\n", "[plant]\nkinds = 1\n", "plant.kinds",
-     ["plant.kinds = 1", "unknown key", "allowed keys here: kind, substeps"]),
+     ["plant.kinds = 1", "unknown key", "allowed: one of the keys kind, substeps"]),
     ("unknown table", "[plant]\n", "[plants]\nkind = 1\n[plant]\n", "plants",
      ["plants = {'kind': 1}", "unknown key", "vehicle, mission, controller"]),
     ("unknown key in a way-point table", "[20.0, 10.0, 5.0, 0.5]", "{x = 20.0, y = 10.0, z = 5.0, v = 0.5}",
@@ -274,7 +274,7 @@ BAD = [
     ("way-point of 3 numbers", "[20.0, 10.0, 5.0, 0.5]", "[20.0, 10.0, 5.0]", "mission.waypoints[2]",
      ["mission.waypoints[2] = [20.0, 10.0, 5.0]", "[x, y, z, u]"]),
     ("negative speed", "[20.0, 10.0, 5.0, 0.5]", "[20.0, 10.0, 5.0, -0.5]", "mission.waypoints[2]",
-     ["[20.0, 10.0, 5.0, -0.5]", "speed must be finite and >= 0 m/s"]),
+     ["[20.0, 10.0, 5.0, -0.5]", "negative surge speed u = -0.5 m/s", "allowed: u >= 0"]),
     ("repeated way-point", "[40.0, 10.0, 5.0, 0.0]", "[20.0, 10.0, 5.0, 0.0]", "mission.waypoints[3]",
      ["zero-length leg"]),
     ("w_max <= 0", "w_max = 0.4", "w_max = -0.4", "mission.w_max", ["mission.w_max = -0.4", "> 0"]),

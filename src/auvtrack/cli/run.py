@@ -10,15 +10,17 @@
     status 0, or 1 if the run diverged.
 ``auvtrack check SCENARIO.toml``
     Validates the scenario without running it: prints ``SCENARIO.toml: ok`` and a
-    one-line summary (exit status 0).
+    one-line summary (exit status 0), or every problem of the scenario, one line
+    each, naming the file, the key path, the value and what is allowed (exit status 2).
 
-An invalid scenario is reported as one line naming the file, the key path, the
-value and what is allowed (exit status 2).
+``auvtrack run`` refuses an invalid scenario with one line: its first problem and
+how many more there are (exit status 2).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -40,8 +42,8 @@ def add_parser(sub) -> None:
     r.set_defaults(func=run_run, scenario_command="run")
 
     c = sub.add_parser("check", help="validate a scenario file without running it",
-                       description="Validate a scenario file: print 'SCENARIO.toml: ok' and a summary, or the "
-                                   "one problem found (exit status 2).")
+                       description="Validate a scenario file: print 'SCENARIO.toml: ok' and a summary, or every "
+                                   "problem found, one line each (exit status 2).")
     c.add_argument("scenario", type=Path, metavar="SCENARIO.toml", help="a scenario file")
     c.set_defaults(func=run_check, scenario_command="check")
 
@@ -59,12 +61,18 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    """``auvtrack check``: validate, print ``FILE: ok`` and the summary line."""
-    from auvtrack.io.scenario import load_scenario
+    """``auvtrack check``: validate, print ``FILE: ok`` and the summary line, or every problem (one line each)."""
+    from auvtrack.io.scenario import ScenarioError, load_scenario
 
-    scenario = load_scenario(args.scenario)
+    try:
+        scenario = load_scenario(args.scenario)
+        summary = scenario.summary()
+    except ScenarioError as exc:
+        for problem in exc.problems:
+            print(f"auvtrack check: error: {problem}", file=sys.stderr)
+        return 2
     print(f"{args.scenario}: ok")
-    print(f"  {scenario.summary()}")
+    print(f"  {summary}")
     return 0
 
 

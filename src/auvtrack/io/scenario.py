@@ -1,13 +1,19 @@
 """Scenario files: one TOML file describes one run (vehicle, mission, controller, plant, disturbances, realism).
 
 A scenario file is read and validated once, by :func:`load_scenario`.  The
-schema (pydantic models, unknown keys forbidden everywhere) checks types and
-shapes; the values are then checked by the library itself, by building what the
-run needs (the vehicle, the reference of the mission, the PD gains, the observer
-design, the disturbances, the realism options, the Monte Carlo distributions), so
-a scenario is accepted exactly when the run can be set up.  Any problem is
-reported as one :class:`ScenarioError` whose message names the file, the key path
-(``controller.observer.eigenvalues``), the value and what is allowed.
+schema (pydantic models, unknown keys forbidden everywhere) checks types, shapes
+and simple ranges; the values are then checked section by section by the
+library's own small checks (the vehicle file, the PD gains and the observer
+design from their eigenvalues, the disturbances, the realism options, the Monte
+Carlo distributions) and by direct checks of the mission's geometry and speeds.
+Validation does not plan the mission: its reference is planned when first needed
+(:meth:`Scenario.reference`).
+
+Every problem is found, not only the first: the :class:`ScenarioError` raised
+names the first in its message (one line: the file, the key path such as
+``controller.observer.eigenvalues``, the value and what is allowed) and holds
+all of them in ``exc.problems``, one :class:`ScenarioError` each, with the key
+path as ``field``, the offending ``value`` and what is ``allowed``.
 
 Example (the paper's perturbed case with the GESO, ``examples/paper_perturbed_geso.toml``)::
 
@@ -51,7 +57,7 @@ Further tables: ``[realism]`` with ``seed`` and the sub-tables ``uncertainty``
 nu_bias_std, bias_time_constant), ``saturation`` (tau_max) and ``current`` (mean,
 std, time_constant), see :mod:`auvtrack.sim.realism`; ``[montecarlo]`` with ``runs``,
 ``seed`` and ``[montecarlo.distributions]`` (the fields of
-:class:`auvtrack.studies.montecarlo.Distributions`).
+:class:`auvtrack.sim.realism.Distributions`).
 
 :meth:`Scenario.build` gives what :func:`auvtrack.sim.engine.simulate` needs,
 :func:`run_scenario` runs it, :meth:`Scenario.to_dict` is the validated scenario
@@ -65,7 +71,7 @@ import functools
 import inspect
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -77,6 +83,7 @@ from pydantic import (
     ConfigDict,
     Field,
     PrivateAttr,
+    TypeAdapter,
     ValidationError,
     ValidationInfo,
     field_validator,
@@ -85,18 +92,17 @@ from pydantic import (
 
 from auvtrack.control.computed_torque import pd_gains
 from auvtrack.control.settings import ObserverSettings, build_controller
+from auvtrack.errors import MISSING, AuvtrackError, ConfigurationError, PlanningError, describe, plain_value
+from auvtrack.model.vehicle import VehicleParameters, load_vehicle, shipped_vehicles
 from auvtrack.sim.disturbances import Disturbance, Sinusoid, Step
-from auvtrack.errors import AuvtrackError, ConfigurationError
-from auvtrack.studies.montecarlo import Distributions
 from auvtrack.sim.realism import (
+    Distributions,
     MeasurementNoise,
     ModelUncertainty,
     OceanCurrent,
     Realism,
     Saturation,
 )
-from auvtrack.control.laws.sampled import sampled_gains
-from auvtrack.model.vehicle import VehicleParameters, load_vehicle, shipped_vehicles
 
 __all__ = [
     "Scenario",
@@ -149,36 +155,77 @@ _MISSION_DEFAULTS = _mission_defaults()
 
 
 class ScenarioError(ConfigurationError):
-    """A scenario file that cannot be read, is not valid TOML, or holds an invalid entry.
+    """A scenario that cannot be read, is not valid TOML, or holds invalid entries.
+
+    Parameters
+    ----------
+    message : str or None
+        The message; None: ``"SOURCE: FIELD = VALUE: PROBLEM; allowed: ALLOWED"``.
+    source : str
+        The file (or what the scenario was read from).
+    field : str or None
+        The key path of the invalid entry.
+    value, problem, allowed
+        As for :class:`~auvtrack.errors.AuvtrackError`.
+    problems : list of ScenarioError, optional
+        Every problem found (default: this one).
 
     Attributes
     ----------
     source : str
-        The file (or what the scenario was read from).
-    path : str or None
-        The key path of the invalid entry, e.g. ``"controller.observer.eigenvalues"``.
+    field : str or None
+        The key path of the (first) invalid entry, e.g. ``"controller.observer.eigenvalues"``.
+    value, problem, allowed
+        Its value (:data:`~auvtrack.errors.MISSING` if the key is missing), what is wrong, what is allowed.
+    problems : list of ScenarioError
+        Every problem of the scenario, one per invalid entry, in the order of the sections.
     """
 
-    def __init__(self, message: str, source: str, path: str | None = None):
-        super().__init__(message)
-        self.source, self.path = source, path
+    def __init__(self, message: str | None = None, source: str = "scenario", field: str | None = None, *,
+                 value: Any = MISSING, problem: str | None = None, allowed: str | None = None,
+                 problems: list[ScenarioError] | None = None):
+        if message is None:
+            message = f"{source}: {describe(field or '(top level)', value, problem, allowed)}"
+        super().__init__(message, field=field, value=value, problem=problem, allowed=allowed)
+        self.source = source
+        self._problems = list(problems) if problems and len(problems) > 1 else None
+
+    @property
+    def problems(self) -> list[ScenarioError]:
+        """Every problem found, one :class:`ScenarioError` per invalid entry."""
+        return list(self._problems) if self._problems else [self]
+
+    @property
+    def path(self) -> str | None:
+        """The key path of the (first) invalid entry: ``field``."""
+        return self.field
 
 
-class _Problem(Exception):
-    """An invalid value found by the library checks of :class:`Scenario` (full key path known).
+@dataclass(frozen=True)
+class _Found:
+    """One problem found while validating (the loaders add the source).
+
+    ``depends`` are the key paths the check read besides ``field`` (a problem found
+    with one of them refused by the schema, and so left at its default, is dropped).
+    """
+
+    field: str
+    value: Any
+    problem: str | None
+    allowed: str | None = None
+    depends: tuple[str, ...] = ()
+
+
+class _Problems(Exception):
+    """The problems found by the checks after the schema.
 
     Not a ValueError on purpose: pydantic lets it through unchanged, and the
     loaders turn it into a :class:`ScenarioError`.
     """
 
-    def __init__(self, path: str, value: Any, message: str):
-        shown = " is missing" if value is _MISSING else f" = {_show(value)}"
-        super().__init__(f"{path}{shown}: {message}")
-        self.path, self.value, self.message = path, value, message
-
-
-#: the value of a key that is not there
-_MISSING = object()
+    def __init__(self, found: list[_Found]):
+        super().__init__(f"{len(found)} problems")
+        self.found = found
 
 
 # ---------------------------------------------------------------------------------------------
@@ -275,10 +322,11 @@ class MissionSection(_Section):
     waypoints: list[Annotated[list[float], BeforeValidator(_waypoint)]] = Field(
         description="at least 2 way-points, each a row [x, y, z, u] or a table {x, y, z, u}: "
                     "position [m] (NED, z down) and surge speed u >= 0 [m/s]")
-    w_max: float = Field(_MISSION_DEFAULTS["w_max"], description="peak heave speed of a vertical leg [m/s], > 0")
-    omega_f: float = Field(_MISSION_DEFAULTS["omega_f"],
+    w_max: float = Field(_MISSION_DEFAULTS["w_max"], gt=0,
+                         description="peak heave speed of a vertical leg [m/s], > 0")
+    omega_f: float = Field(_MISSION_DEFAULTS["omega_f"], gt=0,
                            description="natural frequency of the surge-speed filter [rad/s], > 0")
-    decel: float = Field(_MISSION_DEFAULTS["decel"], description="peak braking deceleration [m/s^2], > 0")
+    decel: float = Field(_MISSION_DEFAULTS["decel"], gt=0, description="peak braking deceleration [m/s^2], > 0")
     duration: float | None = Field(None, gt=0, description="simulated time [s], a number > 0 "
                                                             "(instead of until_rest)")
     until_rest: bool | None = Field(None, description="true: run until the vehicle rests at the last way-point, "
@@ -396,7 +444,7 @@ class RealismSection(_Section):
 
 
 class DistributionsSection(_Section):
-    """``[montecarlo.distributions]``: what varies from run to run (see :class:`auvtrack.studies.montecarlo.Distributions`)."""
+    """``[montecarlo.distributions]``: what varies from run to run (see :class:`auvtrack.sim.realism.Distributions`)."""
 
     uncertainty: float = Field(Distributions.uncertainty,
                                description="model factors drawn from U(1 - u, 1 + u), 0 <= u < 1")
@@ -459,19 +507,205 @@ def _reference(waypoints: tuple, T: float, w_max: float, omega_f: float, decel: 
     return mission_reference(W[:, :3], W[:, 3], T=T, w_max=w_max, omega_f=omega_f, decel=decel)
 
 
-def _blame(prefix: str, exc: Exception, values: Mapping[str, Any], aliases: Mapping[str, str] | None = None,
-           section_value: Any = None) -> _Problem:
-    """The library's error ``exc`` attributed to the key (of ``values``) that its message names first."""
-    message = str(exc)
-    names = {**{k: k for k in values}, **(aliases or {})}
-    best = None
-    for word, key in names.items():
-        found = re.search(rf"(?<![\w.]){re.escape(word)}(?!\w)", message)
-        if found and (best is None or found.start() < best[0]):
-            best = (found.start(), key)
-    if best is None:
-        return _Problem(prefix, section_value, message)
-    return _Problem(f"{prefix}.{best[1]}", values[best[1]], message)
+# ---------------------------------------------------------------------------------------------
+# the checks after the schema: each section on its own, every problem with its key path
+# ---------------------------------------------------------------------------------------------
+
+
+def _control_law(controller: ControllerSection, plant: PlantSection | None) -> str | None:
+    """The law used: as given, else ``"paper"`` on the euler plant and ``"sampled"`` on rk4 (None: plant unknown)."""
+    if controller.law is not None:
+        return controller.law
+    if plant is None:
+        return None
+    return "paper" if plant.kind == "euler" else "sampled"
+
+
+def _from_library(field: str, value: Any, exc: AuvtrackError, depends: tuple[str, ...] = ()) -> _Found:
+    """A library error as the problem of the scenario entry ``field`` holding ``value``."""
+    if exc.allowed is not None:
+        return _Found(field, value, exc.problem, exc.allowed, depends)
+    return _Found(field, value, str(exc), None, depends)
+
+
+def _each(build: Callable[..., Any], values: Mapping[str, Any], prefix: str, found: list[_Found],
+          depends: tuple[str, ...] = ()) -> Any:
+    """``build(**values)``; or None, with every parameter that ``build`` refuses added to ``found``.
+
+    A library check stops at the first bad parameter.  To find them all, each
+    parameter is tried alone, the others left at ``build``'s defaults; the key path
+    is ``prefix`` and the parameter's name (the one the error carries, if it is one
+    of ``values``).  A combination that fails only as a whole is blamed on ``prefix``.
+    """
+    try:
+        return build(**values)
+    except AuvtrackError as exc:
+        failed = exc
+    bad = []
+    for name, value in values.items():
+        try:
+            build(**{name: value})
+        except AuvtrackError as exc:
+            bad.append((exc.field if exc.field in values else name, exc))
+    if not bad:
+        found.append(_from_library(prefix, dict(values), failed, depends))
+    for name, exc in bad:
+        found.append(_from_library(f"{prefix}.{name}", values[name], exc, depends))
+    return None
+
+
+def _check_vehicle(v: VehicleSection, found: list[_Found]) -> VehicleParameters | None:
+    if v.name is not None and v.name not in shipped_vehicles():
+        found.append(_Found("vehicle.name", v.name, "unknown vehicle",
+                            f"{', '.join(shipped_vehicles())} (or file = a vehicle TOML file)"))
+        return None
+    key = "name" if v.name is not None else "file"
+    try:
+        return load_vehicle(v.name if v.name is not None else Path(v.file))
+    except AuvtrackError as exc:
+        found.append(_from_library(f"vehicle.{key}", getattr(v, key), exc, ("vehicle",)))
+    except UnicodeDecodeError as exc:
+        found.append(_Found("vehicle.file", v.file, f"not a UTF-8 text file ({exc.reason} at byte {exc.start})",
+                            "a vehicle TOML file"))
+    return None
+
+
+def _check_mission(m: MissionSection, T: float | None, found: list[_Found]) -> None:
+    """The mission's end and its way-points (the planner's rules on geometry and speeds, without planning)."""
+    from auvtrack.planning.reference import VERTICAL_TOLERANCE
+
+    end = ("mission.duration", "mission.until_rest", "mission.tail")
+    if m.duration is not None:
+        if m.until_rest:
+            found.append(_Found("mission.until_rest", True, "until_rest = true and a duration exclude each other",
+                                "one of them", end))
+        if m.tail is not None:
+            found.append(_Found("mission.tail", m.tail, "a tail goes with until_rest, not with a duration",
+                                "leave it out, or drop the duration", end))
+        if T is not None and round(m.duration / T) < 1:
+            found.append(_Found("mission.duration", m.duration, "shorter than one sampling interval",
+                                f">= T = {T:g} s", ("controller.T",)))
+    elif m.until_rest is False:
+        found.append(_Found("mission.until_rest", False, "the mission needs an end",
+                            "until_rest = true or a duration [s]", end))
+    W = m.waypoints
+    if len(W) < 2:
+        found.append(_Found("mission.waypoints", W, f"at least 2 way-points, got {len(W)}",
+                            MissionSection.model_fields["waypoints"].description))
+    for i, (x, y, z, u) in enumerate(W):
+        key = f"mission.waypoints[{i}]"
+        if u < 0:
+            found.append(_Found(key, W[i], f"negative surge speed u = {u:g} m/s", "u >= 0 [m/s]"))
+        if i == 0:
+            continue
+        x0, y0, z0, u0 = W[i - 1]
+        vertical = abs(x - x0) < VERTICAL_TOLERANCE and abs(y - y0) < VERTICAL_TOLERANCE
+        if vertical and z == z0:
+            found.append(_Found(key, W[i], f"the position of way-point {i - 1}: a zero-length leg",
+                                "a position apart from the way-point before"))
+        elif not vertical and u == 0 and u0 == 0:
+            found.append(_Found(key, W[i], f"the 3D leg from way-point {i - 1} has speed 0 at both ends: "
+                                           "the vehicle could never move along it",
+                                "a speed u > 0 at one end of a leg that is not vertical"))
+
+
+def _check_controller(c: ControllerSection, law: str | None, found: list[_Found]) -> ObserverSettings | None:
+    """The PD gains and the observer design from their eigenvalues (small pure checks, no controller built)."""
+    try:
+        pd_gains(c.pd_eigenvalues, c.T)       # the sampled law's gains are these too, eq. (35)-(36)
+    except AuvtrackError as exc:
+        found.append(_from_library("controller.pd_eigenvalues", c.pd_eigenvalues, exc, ("controller.T",)))
+    o = c.observer
+    if o is None or not o.enabled:
+        return None
+    if c.disturbance_feedforward:
+        found.append(_Found("controller.disturbance_feedforward", True,
+                            "the disturbance feed-forward (eq. (37)) and an observer exclude each other",
+                            "false, or no observer", ("controller.observer",)))
+    if law is None:                           # the plant is invalid: the observer's model is unknown
+        return None
+    model = "position" if law == "paper" else "velocity"
+
+    def design(eigenvalues=None, clutch_q=ObserverSettings.clutch_q, clutch_eps=ObserverSettings.clutch_eps):
+        settings = ObserverSettings(order=o.order, eigenvalues=eigenvalues, last_row=o.last_row,
+                                    clutch_q=clutch_q, clutch_eps=clutch_eps)
+        settings.design(c.T, model)
+        return settings
+
+    # order and last_row are the schema's; the library checks the rest
+    return _each(design, {"eigenvalues": o.eigenvalues, "clutch_q": o.clutch_q, "clutch_eps": o.clutch_eps},
+                 "controller.observer", found, ("controller.T", "controller.law", "plant.kind",
+                                                "controller.observer.order", "controller.observer.last_row"))
+
+
+def _sinusoid(amplitude=(0.0,) * 6, frequency=0.0, start=0.0, phase=0.0) -> Sinusoid:
+    return Sinusoid(amplitude, frequency, start=start, phase=phase)
+
+
+def _step(value=(0.0,) * 6, start=0.0) -> Step:
+    return Step(value, start=start)
+
+
+def _check_disturbances(disturbances: list[DisturbanceSection], found: list[_Found]) -> Disturbance | None:
+    total, complete = None, True
+    for i, d in enumerate(disturbances):
+        prefix = f"disturbances[{i}]"
+        required, optional = _DISTURBANCE_KEYS[d.kind]
+        ok = True
+        for key in DisturbanceSection.model_fields:
+            if key not in ("kind",) + required + optional and getattr(d, key) is not None:
+                found.append(_Found(f"{prefix}.{key}", getattr(d, key), f"not a key of a {d.kind!r} disturbance",
+                                    ", ".join(required + optional), (f"{prefix}.kind",)))
+                ok = False
+        for key in required:
+            if getattr(d, key) is None:
+                found.append(_Found(f"{prefix}.{key}", MISSING, f"required for a {d.kind!r} disturbance",
+                                    DisturbanceSection.model_fields[key].description, (f"{prefix}.kind",)))
+                ok = False
+        values = {key: getattr(d, key) for key in required + optional if getattr(d, key) is not None}
+        one = _each(_sinusoid if d.kind == "sinusoid" else _step, values, prefix, found) if ok else None
+        if one is None:
+            complete = False
+        elif complete:
+            total = one if total is None else total + one
+    return total if complete else None
+
+
+#: the tables of [realism]: key -> the library class of the option
+_REALISM = {"uncertainty": ModelUncertainty, "noise": MeasurementNoise, "saturation": Saturation,
+            "current": OceanCurrent}
+
+
+def _check_realism(r: RealismSection, found: list[_Found]) -> Realism | None:
+    parts = {key: None if getattr(r, key) is None else
+             _each(cls, getattr(r, key).model_dump(), f"realism.{key}", found)
+             for key, cls in _REALISM.items()}
+    return Realism(seed=r.seed, **parts)
+
+
+def _check_sections(sections: Mapping[str, Any]) -> tuple[dict, list[_Found]]:
+    """Every check after the schema, on the sections that passed it (None: absent or invalid).
+
+    Returns what the checks built (vehicle, observer, disturbance, realism,
+    distributions) and every problem found.
+    """
+    found: list[_Found] = []
+    built: dict = {}
+    vehicle, mission, controller, plant = (sections.get(k) for k in ("vehicle", "mission", "controller", "plant"))
+    if vehicle is not None:
+        built["vehicle"] = _check_vehicle(vehicle, found)
+    if mission is not None:
+        _check_mission(mission, controller.T if controller is not None else None, found)
+    if controller is not None:
+        built["observer"] = _check_controller(controller, _control_law(controller, plant), found)
+    if sections.get("disturbances") is not None:
+        built["disturbance"] = _check_disturbances(sections["disturbances"], found)
+    if sections.get("realism") is not None:
+        built["realism"] = _check_realism(sections["realism"], found)
+    if sections.get("montecarlo") is not None:
+        built["distributions"] = _each(Distributions, sections["montecarlo"].distributions.model_dump(),
+                                       "montecarlo.distributions", found)
+    return built, found
 
 
 class Scenario(_Section):
@@ -479,7 +713,7 @@ class Scenario(_Section):
 
     Build one with :func:`load_scenario` (a TOML file), :func:`parse_scenario`
     (TOML text) or :meth:`from_dict`; each validates once and raises
-    :class:`ScenarioError` with one message naming the key path.
+    :class:`ScenarioError` naming every problem by its key path.
     """
 
     name: str | None = Field(None, description="a text")
@@ -502,141 +736,22 @@ class Scenario(_Section):
     _realism: Realism | None = PrivateAttr(None)
     _distributions: Distributions | None = PrivateAttr(None)
 
-    # -----------------------------------------------------------------------------------------
-    # the library checks: build everything once, each error with its key path
-    # -----------------------------------------------------------------------------------------
-
     @model_validator(mode="after")
-    def _build_with_library(self):
-        self._vehicle = self._check_vehicle()
-        self._check_mission()
-        self._observer = self._check_controller()
-        self._disturbance = self._check_disturbances()
-        self._realism = self._check_realism()
-        self._distributions = self._check_montecarlo()
+    def _check_with_library(self):
+        built, found = _check_sections({name: getattr(self, name) for name in type(self).model_fields})
+        if found:
+            raise _Problems(found)
+        self._vehicle = built["vehicle"]
+        self._observer = built["observer"]
+        self._disturbance = built.get("disturbance")
+        self._realism = built.get("realism")
+        self._distributions = built.get("distributions")
         return self
-
-    def _check_vehicle(self) -> VehicleParameters:
-        v = self.vehicle
-        if v.name is not None and v.name not in shipped_vehicles():
-            raise _Problem("vehicle.name", v.name, f"unknown vehicle; allowed: {', '.join(shipped_vehicles())} "
-                                                   "(or file = a vehicle TOML file)")
-        key = "name" if v.name is not None else "file"
-        try:
-            return load_vehicle(v.name if v.name is not None else Path(v.file))
-        except AuvtrackError as exc:
-            raise _Problem(f"vehicle.{key}", getattr(v, key), str(exc)) from None
-
-    def _check_mission(self) -> None:
-        m, T = self.mission, self.controller.T
-        if m.duration is not None:
-            if m.until_rest:
-                raise _Problem("mission.until_rest", True, "until_rest = true and a duration exclude each other; "
-                                                           "allowed: one of them")
-            if m.tail is not None:
-                raise _Problem("mission.tail", m.tail, "a tail goes with until_rest, not with a duration; "
-                                                       "allowed: leave it out, or drop the duration")
-            if round(m.duration / T) < 1:
-                raise _Problem("mission.duration", m.duration, f"shorter than one sampling interval; "
-                                                               f"allowed: >= T = {T:g} s")
-        elif m.until_rest is False:
-            raise _Problem("mission.until_rest", False, "the mission needs an end; allowed: until_rest = true "
-                                                        "or a duration [s]")
-        try:
-            self._reference = _reference(tuple(map(tuple, m.waypoints)), T, m.w_max, m.omega_f, m.decel)
-        except AuvtrackError as exc:
-            found = re.search(r"way-point (\d+)", str(exc))
-            if found and int(found.group(1)) < len(m.waypoints):
-                i = int(found.group(1))
-                raise _Problem(f"mission.waypoints[{i}]", m.waypoints[i], str(exc)) from None
-            values = {"w_max": m.w_max, "omega_f": m.omega_f, "decel": m.decel, "waypoints": m.waypoints}
-            raise _blame("mission", exc, values, {"speed": "waypoints", "speeds": "waypoints",
-                                                  "way-points": "waypoints"}, m.waypoints) from None
 
     @property
     def control_law(self) -> str:
         """The law used: as given, else ``"paper"`` on the euler plant and ``"sampled"`` on rk4."""
-        if self.controller.law is not None:
-            return self.controller.law
-        return "paper" if self.plant.kind == "euler" else "sampled"
-
-    def _check_controller(self) -> ObserverSettings | None:
-        c, law = self.controller, self.control_law
-        try:
-            (pd_gains if law == "paper" else sampled_gains)(c.pd_eigenvalues, c.T)
-        except AuvtrackError as exc:
-            raise _Problem("controller.pd_eigenvalues", c.pd_eigenvalues, str(exc)) from None
-        observer = None
-        if c.observer is not None and c.observer.enabled:
-            observer = c.observer.settings()
-            try:
-                observer.design(c.T, "position" if law == "paper" else "velocity")
-            except AuvtrackError as exc:
-                values = c.observer.model_dump()
-                raise _blame("controller.observer", exc, values, {"eigenvalue": "eigenvalues", "m": "order"},
-                             values) from None
-        try:
-            build_controller(c.T, law=law, pd_eigenvalues=c.pd_eigenvalues, observer=observer,
-                             disturbance_feedforward=c.disturbance_feedforward,
-                             prediction_iterations=c.prediction_iterations,
-                             prediction_substeps=c.prediction_substeps)
-        except AuvtrackError as exc:
-            values = c.model_dump(exclude={"observer"})
-            raise _blame("controller", exc, values, section_value=values) from None
-        return observer
-
-    def _check_disturbances(self) -> Disturbance | None:
-        total = None
-        for i, d in enumerate(self.disturbances):
-            prefix = f"disturbances[{i}]"
-            required, optional = _DISTURBANCE_KEYS[d.kind]
-            for key in DisturbanceSection.model_fields:
-                if key in ("kind",) + required + optional:
-                    continue
-                if getattr(d, key) is not None:
-                    raise _Problem(f"{prefix}.{key}", getattr(d, key), f"not a key of a {d.kind!r} disturbance; "
-                                                                       f"allowed: {', '.join(required + optional)}")
-            for key in required:
-                if getattr(d, key) is None:
-                    raise _Problem(f"{prefix}.{key}", _MISSING, f"required for a {d.kind!r} disturbance; allowed: "
-                                                            f"{DisturbanceSection.model_fields[key].description}")
-            try:
-                if d.kind == "sinusoid":
-                    one = Sinusoid(d.amplitude, d.frequency, start=d.start, phase=d.phase or 0.0)
-                else:
-                    one = Step(d.value, start=d.start)
-            except AuvtrackError as exc:
-                values = d.model_dump()
-                raise _blame(prefix, exc, values, section_value=values) from None
-            total = one if total is None else total + one
-        return total
-
-    def _check_realism(self) -> Realism | None:
-        r = self.realism
-        if r is None:
-            return None
-        parts = {}
-        for key, cls in (("uncertainty", ModelUncertainty), ("noise", MeasurementNoise),
-                         ("saturation", Saturation), ("current", OceanCurrent)):
-            section = getattr(r, key)
-            if section is None:
-                parts[key] = None
-                continue
-            values = section.model_dump()
-            try:
-                parts[key] = cls(**values)
-            except AuvtrackError as exc:
-                raise _blame(f"realism.{key}", exc, values, section_value=values) from None
-        return Realism(seed=r.seed, **parts)
-
-    def _check_montecarlo(self) -> Distributions | None:
-        if self.montecarlo is None:
-            return None
-        values = self.montecarlo.distributions.model_dump()
-        try:
-            return Distributions(**values)
-        except AuvtrackError as exc:
-            raise _blame("montecarlo.distributions", exc, values, section_value=values) from None
+        return _control_law(self.controller, self.plant)
 
     # -----------------------------------------------------------------------------------------
     # public API
@@ -657,22 +772,24 @@ class Scenario(_Section):
         Raises
         ------
         ScenarioError
-            One message naming ``source``, the key path, the value and what is allowed.
+            Naming ``source``, the key path, the value and what is allowed of the first
+            problem; ``exc.problems`` holds every problem found, one per invalid entry.
         """
         context = {"base_dir": str(base_dir) if base_dir is not None else None}
         try:
             scenario = cls.model_validate(data, context=context)
         except ValidationError as exc:
-            raise _from_validation_error(exc, source) from None
-        except _Problem as exc:
-            message = str(exc)
-            if "allowed" not in exc.message:
-                _, info = _walk(_loc_of(exc.path))
-                if info is not None and info.description:
-                    message += f"; allowed: {info.description}"
-            raise ScenarioError(f"{source}: {message}", source, exc.path) from None
-        scenario._source = source
-        return scenario
+            # the schema's problems, then the checks on what is left without the entries it refused
+            found = _schema_problems(exc)
+            refused = [_key_path(_field_loc(tuple(err["loc"]))) for err in exc.errors(include_url=False)]
+            _, checked = _check_sections(_valid_sections(_without(data, exc), context))
+            found += [f for f in checked if not any(_related(p, r) for p in (f.field, *f.depends) for r in refused)]
+        except _Problems as exc:
+            found = exc.found
+        else:
+            scenario._source = source
+            return scenario
+        raise _scenario_error(found, source) from None
 
     @property
     def source(self) -> str:
@@ -710,7 +827,7 @@ class Scenario(_Section):
         m = self.mission
         if m.duration is None:
             return m.tail if m.tail is not None else DEFAULT_TAIL
-        last = len(self._reference.t) - 1
+        last = len(self._planned().t) - 1
         return max(0, round(m.duration / self.controller.T) - last) * self.controller.T
 
     @property
@@ -719,11 +836,29 @@ class Scenario(_Section):
         T = self.controller.T
         if self.mission.duration is not None:
             return round(self.mission.duration / T) * T
-        return (len(self._reference.t) - 1) * T + round(self.tail / T) * T
+        return (len(self._planned().t) - 1) * T + round(self.tail / T) * T
+
+    def _planned(self):
+        """The whole mission's reference at T, planned on first use (validation does not plan)."""
+        if self._reference is None:
+            m = self.mission
+            try:
+                self._reference = _reference(tuple(map(tuple, m.waypoints)), self.controller.T, m.w_max,
+                                             m.omega_f, m.decel)
+            except PlanningError as exc:
+                raise ScenarioError(None, self.source, "mission.waypoints", value=m.waypoints,
+                                    problem=f"no reference can be planned: {exc}") from None
+        return self._reference
 
     def reference(self):
-        """The mission's reference sampled at T, cut to ``mission.duration`` if that is shorter."""
-        ref, m = self._reference, self.mission
+        """The mission's reference sampled at T, cut to ``mission.duration`` if that is shorter.
+
+        Raises
+        ------
+        ScenarioError
+            If the planner finds no reference through the way-points (``field`` ``"mission.waypoints"``).
+        """
+        ref, m = self._planned(), self.mission
         if m.duration is None:
             return ref
         n = round(m.duration / self.controller.T) + 1
@@ -774,13 +909,13 @@ class Scenario(_Section):
             if value is None:
                 node.pop(last, None)
             else:
-                node[last] = _plain(value)
+                node[last] = plain_value(value)
         return Scenario.from_dict(data, source=self.source)
 
     def summary(self) -> str:
         """One line: vehicle, way-points, simulated time, plant and controller."""
         m, c = self.mission, self.controller
-        ref = self._reference
+        ref = self._planned()
         if m.duration is not None:
             span = f"{self.simulated_seconds:g} s (duration)"
         else:
@@ -806,20 +941,78 @@ class Scenario(_Section):
 # ---------------------------------------------------------------------------------------------
 
 
-def _plain(value: Any) -> Any:
-    """Tuples and NumPy values as the lists and numbers a TOML file gives."""
-    if hasattr(value, "tolist"):
-        value = value.tolist()
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, Mapping):
-        return {k: _plain(v) for k, v in value.items()}
-    return value
+_SECTION_ORDER = list(Scenario.model_fields)
+
+#: one validator per top-level key, to check the sections one by one when the whole fails
+_SECTION_ADAPTERS = {name: TypeAdapter(info.annotation) for name, info in Scenario.model_fields.items()}
 
 
-def _show(value: Any, limit: int = 120) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 5] + " ...]"
+def _valid_sections(data: Any, context: dict) -> dict:
+    """The top-level sections of ``data`` that pass the schema on their own (defaults for those not given)."""
+    if not isinstance(data, Mapping):
+        return {}
+    sections = {}
+    for name, info in Scenario.model_fields.items():
+        if name in data:
+            try:
+                sections[name] = _SECTION_ADAPTERS[name].validate_python(data[name], strict=True, context=context)
+            except ValidationError:
+                pass
+        elif not info.is_required():
+            sections[name] = info.get_default(call_default_factory=True)
+    return sections
+
+
+def _without(data: Any, exc: ValidationError) -> Any:
+    """A copy of ``data`` without the table keys that the schema refused (the entries then take their defaults)."""
+    import copy
+
+    data = copy.deepcopy(data)
+    for err in exc.errors(include_url=False):
+        _drop_last_key(data, _field_loc(tuple(err["loc"])))
+    return data
+
+
+def _drop_last_key(data: Any, loc: tuple) -> None:
+    """Remove the entry at ``loc`` from ``data``, or the table key holding it if it lies in a list."""
+    keys = [j for j, part in enumerate(loc) if isinstance(part, str)]
+    if not keys:
+        return
+    j = keys[-1]
+    node = data
+    for part in loc[:j]:
+        try:
+            node = node[part]
+        except (KeyError, IndexError, TypeError):
+            return
+    if isinstance(node, dict):
+        node.pop(loc[j], None)
+
+
+def _related(a: str, b: str) -> bool:
+    """Whether key path ``a`` is ``b``, lies inside it, or holds it."""
+    return a == b or any(x.startswith(y + sep) for x, y in ((a, b), (b, a)) for sep in (".", "["))
+
+
+def _scenario_error(found: list[_Found], source: str) -> ScenarioError:
+    """One ScenarioError: the first problem in its message, all of them in ``problems`` (in section order)."""
+    def section(f: _Found) -> int:
+        top = re.split(r"[.\[]", f.field, maxsplit=1)[0]
+        return _SECTION_ORDER.index(top) if top in _SECTION_ORDER else len(_SECTION_ORDER)
+
+    errors = []
+    for f in sorted(found, key=section):
+        allowed = f.allowed
+        if allowed is None and not (f.problem and "allowed:" in f.problem):
+            _, info = _walk(_loc_of(f.field))
+            allowed = info.description if info is not None else None
+        errors.append(ScenarioError(None, source, f.field, value=f.value, problem=f.problem, allowed=allowed))
+    first, more = errors[0], len(errors) - 1
+    message = str(first)
+    if more:
+        message += f" (and {more} more problem{'s' if more > 1 else ''} after this one)"
+    return ScenarioError(message, source, first.field, value=first.value, problem=first.problem,
+                         allowed=first.allowed, problems=errors)
 
 
 def _key_path(loc: tuple) -> str:
@@ -857,6 +1050,21 @@ def _walk(loc: tuple):
     return model, info
 
 
+def _field_loc(loc: tuple) -> tuple:
+    """A pydantic error location without the names pydantic adds for the members of a union."""
+    out, model = [], Scenario
+    for part in loc:
+        if isinstance(part, int):
+            out.append(part)
+        elif model is not None and part in model.model_fields:
+            out.append(part)
+            model = _inner_model(model.model_fields[part].annotation)
+        elif model is not None:        # an unknown key: the error is about it
+            out.append(part)
+            model = None
+    return tuple(out)
+
+
 _PROBLEMS = {
     "missing": "missing",
     "finite_number": "not a finite number",
@@ -867,20 +1075,26 @@ _PROBLEMS = {
 }
 
 
-def _from_validation_error(exc: ValidationError, source: str) -> ScenarioError:
-    errors = exc.errors(include_url=False)
-    err = errors[0]
-    loc = tuple(err["loc"])
-    path = _key_path(loc)
-    kind = err["type"]
-    value = err.get("input")
-    if kind == "extra_forbidden":
-        parent, _ = _walk(loc[:-1])
-        keys = ", ".join(parent.model_fields) if parent is not None else "none"
-        text = f"{path} = {_show(value)}: unknown key; allowed keys here: {keys}"
-    else:
+def _schema_problems(exc: ValidationError) -> list[_Found]:
+    """Every problem pydantic found, with its key path, value and what is allowed."""
+    found, seen = [], set()
+    for err in exc.errors(include_url=False):
+        loc = _field_loc(tuple(err["loc"]))
+        path = _key_path(loc)
+        if path in seen:                  # one problem per entry (a union reports each member)
+            continue
+        seen.add(path)
+        kind, value = err["type"], err.get("input", MISSING)
+        if kind == "extra_forbidden":
+            parent, _ = _walk(loc[:-1])
+            keys = ", ".join(parent.model_fields) if parent is not None else "none"
+            found.append(_Found(path, value, "unknown key", f"one of the keys {keys}"))
+            continue
         _, info = _walk(loc)
         allowed = info.description if info is not None and info.description else err["msg"]
+        if kind == "missing":
+            found.append(_Found(path, MISSING, None, allowed))
+            continue
         if kind == "value_error":
             problem = err["msg"].removeprefix("Value error, ")
         elif kind.endswith("_type") or kind in ("model_attributes_type", "dict_type", "list_type"):
@@ -889,14 +1103,8 @@ def _from_validation_error(exc: ValidationError, source: str) -> ScenarioError:
             problem = "out of range"
         else:
             problem = _PROBLEMS.get(kind) or err["msg"]
-        if kind == "missing":
-            text = f"{path} is missing; allowed: {allowed}"
-        else:
-            text = f"{path} = {_show(value)}: {problem}; allowed: {allowed}"
-    more = len(errors) - 1
-    if more:
-        text += f" (and {more} more problem{'s' if more > 1 else ''} after this one)"
-    return ScenarioError(f"{source}: {text}", source, path)
+        found.append(_Found(path, value, problem, allowed))
+    return found
 
 
 # ---------------------------------------------------------------------------------------------
@@ -976,7 +1184,8 @@ def paper_scenario(name: str) -> Scenario:
         For a name not in :data:`PAPER_SCENARIOS`.
     """
     if name not in PAPER_SCENARIOS:
-        raise ConfigurationError(f"paper scenario {name!r} is unknown; allowed: {', '.join(PAPER_SCENARIOS)}")
+        raise ConfigurationError(f"paper scenario {name!r} is unknown; allowed: {', '.join(PAPER_SCENARIOS)}",
+                                 field="name", value=name, allowed=", ".join(PAPER_SCENARIOS))
     resource = resources.files("auvtrack") / "data" / "scenarios" / PAPER_SCENARIOS[name]
     with resources.as_file(resource) as path:
         return load_scenario(path)

@@ -15,6 +15,11 @@ the same run, bit for bit, on any machine and in any process.
 * :class:`OceanCurrent`: a current constant in NED plus a first-order Gauss-Markov
   part; it enters the plant through the relative velocity nu_r = nu - nu_c in the
   damping and the added-mass Coriolis terms (Fossen 2011, section 10.3).
+* :class:`Distributions`: what a Monte Carlo study draws from run to run
+  (:mod:`auvtrack.studies.montecarlo`): one :class:`Realism` per run.
+
+Each error on a bad option is a :class:`~auvtrack.errors.ConfigurationError`
+whose ``field`` is the name of the parameter (``exc.field == "eta_std"``).
 """
 
 from __future__ import annotations
@@ -26,23 +31,40 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import lfilter
 
-from auvtrack.errors import ConfigurationError
+from auvtrack.errors import ConfigurationError, describe
 from auvtrack.model.vehicle import VehicleParameters
 
-__all__ = ["ModelUncertainty", "MeasurementNoise", "Saturation", "OceanCurrent", "Realism", "realize",
-           "gauss_markov", "perturbed_vehicle"]
+__all__ = ["ModelUncertainty", "MeasurementNoise", "Saturation", "OceanCurrent", "Realism", "Distributions",
+           "realize", "gauss_markov", "perturbed_vehicle"]
 
 
-def _vector(values, n: int, name: str, *, low: float | None = None, strict: bool = False,
+def _invalid(option: str, field: str, value, allowed: str) -> ConfigurationError:
+    """The error on parameter ``field`` of ``option``: its message names both, the value and what is allowed."""
+    return ConfigurationError(describe(f"{option} {field}", value, None, allowed), field=field, value=value,
+                              allowed=allowed)
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _positive(option: str, field: str, value, unit: str = "") -> float:
+    """``value`` as a float, if it is a finite number > 0."""
+    if not (_is_real(value) and math.isfinite(value) and value > 0):
+        raise _invalid(option, field, value, f"a finite number > 0{unit}")
+    return float(value)
+
+
+def _vector(values, n: int, option: str, field: str, *, low: float | None = None, strict: bool = False,
             allow_inf: bool = False) -> np.ndarray:
     try:
         arr = np.broadcast_to(np.asarray(values, dtype=float), (n,)).copy()
     except (ValueError, TypeError):
-        raise ConfigurationError(f"{name} = {values!r}; allowed: one number or {n} numbers") from None
+        raise _invalid(option, field, values, f"one number or {n} numbers") from None
     if (np.any(np.isnan(arr)) or not allow_inf) and not np.all(np.isfinite(arr)):
-        raise ConfigurationError(f"{name} = {arr.tolist()}; allowed: finite numbers" + (" or inf" if allow_inf else ""))
+        raise _invalid(option, field, values, "finite numbers" + (" or inf" if allow_inf else ""))
     if low is not None and (np.any(arr <= low) if strict else np.any(arr < low)):
-        raise ConfigurationError(f"{name} = {arr.tolist()}; allowed: numbers {'>' if strict else '>='} {low:g}")
+        raise _invalid(option, field, values, f"numbers {'>' if strict else '>='} {low:g}")
     return arr
 
 
@@ -60,9 +82,7 @@ class ModelUncertainty:
 
     def __post_init__(self):
         for name in ("mass", "damping", "restoring"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigurationError(f"model uncertainty factor {name} = {value!r}; allowed: a finite number > 0")
+            _positive("model uncertainty factor", name, getattr(self, name))
 
 
 def perturbed_vehicle(vehicle: VehicleParameters, u: ModelUncertainty) -> VehicleParameters:
@@ -111,9 +131,8 @@ class MeasurementNoise:
 
     def __post_init__(self):
         for name in ("eta_std", "nu_std", "eta_bias_std", "nu_bias_std"):
-            object.__setattr__(self, name, _vector(getattr(self, name), 6, f"noise {name}", low=0.0))
-        if not (math.isfinite(self.bias_time_constant) and self.bias_time_constant > 0):
-            raise ConfigurationError(f"noise bias_time_constant = {self.bias_time_constant!r} s; allowed: > 0")
+            object.__setattr__(self, name, _vector(getattr(self, name), 6, "noise", name, low=0.0))
+        _positive("noise", "bias_time_constant", self.bias_time_constant, " [s]")
 
     def sample(self, rng: np.random.Generator, n: int, T: float) -> tuple[np.ndarray, np.ndarray]:
         """Noise on eta and nu for n steps of T [s]: two (n, 6) arrays."""
@@ -131,8 +150,8 @@ class Saturation:
     tau_max: object = math.inf
 
     def __post_init__(self):
-        object.__setattr__(self, "tau_max", _vector(self.tau_max, 6, "saturation tau_max", low=0.0, strict=True,
-                                                      allow_inf=True))
+        object.__setattr__(self, "tau_max", _vector(self.tau_max, 6, "saturation", "tau_max", low=0.0,
+                                                      strict=True, allow_inf=True))
 
 
 @dataclass(frozen=True)
@@ -154,10 +173,9 @@ class OceanCurrent:
     time_constant: float = 300.0
 
     def __post_init__(self):
-        object.__setattr__(self, "mean", _vector(self.mean, 3, "current mean"))
-        object.__setattr__(self, "std", _vector(self.std, 3, "current std", low=0.0))
-        if not (math.isfinite(self.time_constant) and self.time_constant > 0):
-            raise ConfigurationError(f"current time_constant = {self.time_constant!r} s; allowed: > 0")
+        object.__setattr__(self, "mean", _vector(self.mean, 3, "current", "mean"))
+        object.__setattr__(self, "std", _vector(self.std, 3, "current", "std", low=0.0))
+        _positive("current", "time_constant", self.time_constant, " [s]")
 
     def sample(self, rng: np.random.Generator, n: int, T: float) -> np.ndarray:
         """Current velocity in NED for n steps of T [s]: an (n, 3) array [m/s]."""
@@ -177,7 +195,7 @@ class Realism:
 
     def __post_init__(self):
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ConfigurationError(f"seed = {self.seed!r}; allowed: an integer >= 0")
+            raise _invalid("realism", "seed", self.seed, "an integer >= 0")
 
     def __str__(self) -> str:
         parts = []
@@ -192,6 +210,64 @@ class Realism:
         if self.current is not None:
             parts.append(f"current {self.current.mean.tolist()} m/s + GM std {self.current.std.max():g}")
         return ("realism: " + "; ".join(parts) + f" (seed {self.seed})") if parts else "no realism options"
+
+
+@dataclass(frozen=True)
+class Distributions:
+    """What varies from run to run of a Monte Carlo study (uniform distributions; 0 switches an option off).
+
+    Parameters
+    ----------
+    uncertainty : float
+        Controller model factors on M, D, g drawn independently from U(1 - u, 1 + u), 0 <= u < 1.
+    current_speed : float
+        Constant current speed drawn from U(0, current_speed) [m/s], horizontal, random heading.
+    current_std : float
+        Standard deviation of the Gauss-Markov current part [m/s].
+    noise_eta, noise_nu : float
+        Position [m] / linear velocity [m/s] white-noise std drawn from U(0, value); angles
+        and angular rates get a tenth of it [rad, rad/s].
+    tau_max : float
+        Actuator limit on every DOF [N, N m] (inf: none), fixed.
+
+    Raises
+    ------
+    ConfigurationError
+        For a value out of range; ``field`` is the parameter's name.
+    """
+
+    uncertainty: float = 0.1
+    current_speed: float = 0.1
+    current_std: float = 0.0
+    noise_eta: float = 0.0
+    noise_nu: float = 0.0
+    tau_max: float = math.inf
+
+    def __post_init__(self):
+        u = self.uncertainty
+        if not (_is_real(u) and 0 <= u < 1):
+            raise _invalid("distribution", "uncertainty", u, "0 <= u < 1 (factors in [1-u, 1+u])")
+        for name in ("current_speed", "current_std", "noise_eta", "noise_nu"):
+            value = getattr(self, name)
+            if not (_is_real(value) and math.isfinite(value) and value >= 0):
+                raise _invalid("distribution", name, value, "a finite number >= 0")
+        if not (_is_real(self.tau_max) and self.tau_max > 0):
+            raise _invalid("distribution", "tau_max", self.tau_max, "a number > 0 (inf for none)")
+
+    def draw(self, rng: np.random.Generator, seed: int) -> Realism:
+        """The realism options of one run."""
+        u = self.uncertainty
+        unc = ModelUncertainty(*rng.uniform(1 - u, 1 + u, 3)) if u > 0 else None
+        speed, heading = rng.uniform(0, self.current_speed), rng.uniform(-math.pi, math.pi)
+        cur = None
+        if self.current_speed > 0 or self.current_std > 0:
+            cur = OceanCurrent([speed * math.cos(heading), speed * math.sin(heading), 0.0], self.current_std)
+        noise = None
+        if self.noise_eta > 0 or self.noise_nu > 0:
+            se, sn = rng.uniform(0, self.noise_eta), rng.uniform(0, self.noise_nu)
+            noise = MeasurementNoise([se] * 3 + [se / 10] * 3, [sn] * 3 + [sn / 10] * 3)
+        sat = Saturation(self.tau_max) if math.isfinite(self.tau_max) else None
+        return Realism(unc, noise, sat, cur, seed=seed)
 
 
 def realize(realism: Realism | None, vehicle: VehicleParameters, n_steps: int, T: float) -> dict:

@@ -34,65 +34,14 @@ from auvtrack.control.settings import ObserverSettings
 from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.errors import ConfigurationError, SimulationError
 from auvtrack.io.files import output_folder, write_json
-from auvtrack.sim.realism import MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation
+from auvtrack.sim.realism import Distributions, Realism
 
+# Distributions lives with the realism options it draws (auvtrack.sim.realism); named here as well.
 __all__ = ["Distributions", "StudySpec", "run_one", "run_chunk", "run_montecarlo", "aggregate", "plot_distributions",
            "add_parser", "run"]
 
 PERCENTILES = (5, 25, 50, 75, 95)
 METRICS = ("max_position_error_m", "rms_position_error_m", "max_yaw_error_rad", "max_abs_tau", "rms_tau")
-
-
-@dataclass(frozen=True)
-class Distributions:
-    """What varies from run to run (uniform distributions; 0 switches an option off).
-
-    Parameters
-    ----------
-    uncertainty : float
-        Controller model factors on M, D, g drawn independently from U(1 - u, 1 + u), 0 <= u < 1.
-    current_speed : float
-        Constant current speed drawn from U(0, current_speed) [m/s], horizontal, random heading.
-    current_std : float
-        Standard deviation of the Gauss-Markov current part [m/s].
-    noise_eta, noise_nu : float
-        Position [m] / linear velocity [m/s] white-noise std drawn from U(0, value); angles
-        and angular rates get a tenth of it [rad, rad/s].
-    tau_max : float
-        Actuator limit on every DOF [N, N m] (inf: none), fixed.
-    """
-
-    uncertainty: float = 0.1
-    current_speed: float = 0.1
-    current_std: float = 0.0
-    noise_eta: float = 0.0
-    noise_nu: float = 0.0
-    tau_max: float = math.inf
-
-    def __post_init__(self):
-        if not (0 <= self.uncertainty < 1):
-            raise ConfigurationError(f"uncertainty = {self.uncertainty!r}; allowed: 0 <= u < 1 (factors in [1-u, 1+u])")
-        for name in ("current_speed", "current_std", "noise_eta", "noise_nu"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ConfigurationError(f"{name} = {value!r}; allowed: a finite number >= 0")
-        if not (self.tau_max > 0):
-            raise ConfigurationError(f"tau_max = {self.tau_max!r}; allowed: a number > 0 (inf for none)")
-
-    def draw(self, rng: np.random.Generator, seed: int) -> Realism:
-        """The realism options of one run."""
-        u = self.uncertainty
-        unc = ModelUncertainty(*rng.uniform(1 - u, 1 + u, 3)) if u > 0 else None
-        speed, heading = rng.uniform(0, self.current_speed), rng.uniform(-math.pi, math.pi)
-        cur = None
-        if self.current_speed > 0 or self.current_std > 0:
-            cur = OceanCurrent([speed * math.cos(heading), speed * math.sin(heading), 0.0], self.current_std)
-        noise = None
-        if self.noise_eta > 0 or self.noise_nu > 0:
-            se, sn = rng.uniform(0, self.noise_eta), rng.uniform(0, self.noise_nu)
-            noise = MeasurementNoise([se] * 3 + [se / 10] * 3, [sn] * 3 + [sn / 10] * 3)
-        sat = Saturation(self.tau_max) if math.isfinite(self.tau_max) else None
-        return Realism(unc, noise, sat, cur, seed=seed)
 
 
 @dataclass(frozen=True)
