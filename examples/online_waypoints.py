@@ -10,51 +10,94 @@ continuous RK4 plant) starts at rest at (0, 0, 20) and is driven by
 without a jump whenever a way-point arrives, and when no more come the vehicle stops at the last
 one.  The run ends after --duration seconds or once the vehicle has rested at the last way-point
 for 20 s after the input has been read to its end.
+
+Bad input (a missing or malformed way-point file, a way-point the planner refuses, a bad option)
+is reported as one line ``online_waypoints.py: error: ...`` on stderr, exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
-from auvtrack.plants.base import make_plant
 from auvtrack.control.realtime import RealtimeController
+from auvtrack.errors import AuvtrackError, ConfigurationError
 from auvtrack.model.vehicle import load_vehicle
+from auvtrack.plants.base import make_plant
 
 START = (0.0, 0.0, 20.0)
 
 
-def read_arrivals(stream) -> list[tuple[float, tuple[float, float, float], float | None]]:
+def read_arrivals(stream, source: str = "input") -> list[tuple[float, tuple[float, float, float], float | None]]:
+    """The lines ``t x y z [speed]`` of ``stream``: (t [s], (x, y, z) [m], speed [m/s] or None) each.
+
+    Raises
+    ------
+    ConfigurationError
+        For a line that is not 4 or 5 finite numbers (``field`` is ``"line N"``), or decreasing times.
+    """
+    allowed = "4 or 5 finite numbers 't x y z [speed]'"
     arrivals = []
     for number, line in enumerate(stream, start=1):
         text = line.split("#", 1)[0].strip()
         if not text:
             continue
-        fields = text.split()
         try:
-            values = [float(x) for x in fields]
+            values = [float(x) for x in text.split()]
         except ValueError:
-            raise SystemExit(f"line {number}: expected numbers 't x y z [speed]', got {line.strip()!r}")
-        if len(values) not in (4, 5):
-            raise SystemExit(f"line {number}: expected 4 or 5 numbers 't x y z [speed]', got {len(values)}")
+            values = None
+        if values is None or len(values) not in (4, 5) or not all(map(math.isfinite, values)):
+            raise ConfigurationError(f"{source}: line {number} = {line.strip()!r}; allowed: {allowed}",
+                                     field=f"line {number}", value=line.strip(), allowed=allowed)
         arrivals.append((values[0], tuple(values[1:4]), values[4] if len(values) == 5 else None))
-    if [a[0] for a in arrivals] != sorted(a[0] for a in arrivals):
-        raise SystemExit("the arrival times must not decrease")
+    times = [a[0] for a in arrivals]
+    if times != sorted(times):
+        raise ConfigurationError(f"{source}: the arrival times {times} decrease; allowed: times that do not decrease",
+                                 field="t", value=times, allowed="times that do not decrease")
     return arrivals
 
 
+def read_arrivals_from(name: str):
+    """:func:`read_arrivals` of the file ``name``, or of standard input for ``-``."""
+    if name == "-":
+        return read_arrivals(sys.stdin, "standard input")
+    try:
+        with open(name, encoding="utf-8") as stream:
+            return read_arrivals(stream, name)
+    except OSError as exc:
+        raise ConfigurationError(f"{name}: cannot read the way-point file: {exc.strerror or exc}",
+                                 field="WAYPOINTS.txt", value=name) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigurationError(f"{name}: not a UTF-8 text file ({exc.reason} at byte {exc.start})",
+                                 field="WAYPOINTS.txt", value=name) from None
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    """Run the example; bad input gives one line on stderr and exit status 2."""
+    try:
+        return run(argv)
+    except AuvtrackError as exc:
+        print(f"online_waypoints.py: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def run(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="online_waypoints.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("waypoints", nargs="?", default="examples/online_waypoints.txt",
                         help="file with lines 't x y z [speed]', or - for standard input")
     parser.add_argument("--plot", default=None, help="write a plot of the run (PNG)")
     parser.add_argument("--duration", type=float, default=1000.0, help="longest simulated time [s]")
     args = parser.parse_args(argv)
-    stream = sys.stdin if args.waypoints == "-" else open(args.waypoints, encoding="utf-8")
-    with stream:
-        arrivals = read_arrivals(stream)
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise ConfigurationError(field="--duration", value=args.duration, allowed="a finite number > 0 [s]")
+    if args.plot and not Path(args.plot).resolve().parent.is_dir():
+        raise ConfigurationError(field="--plot", value=args.plot, problem="its folder does not exist",
+                                 allowed="a PNG file in an existing folder")
+    arrivals = read_arrivals_from(args.waypoints)
 
     vehicle = load_vehicle("paper-auv")
     T = 0.1
@@ -99,7 +142,11 @@ def main(argv=None) -> int:
         ax2.set_xlabel("t [s]")
         ax2.set_ylabel("position error [m]")
         ax2.grid(alpha=0.3)
-        fig.savefig(args.plot, dpi=100)
+        try:
+            fig.savefig(args.plot, dpi=100)
+        except (OSError, ValueError) as exc:          # no permission, or a format matplotlib cannot write
+            raise ConfigurationError(field="--plot", value=args.plot, problem=f"cannot write it ({exc})",
+                                     allowed="a PNG file in a folder one may write to") from None
         print(f"wrote {args.plot}")
     return 0
 

@@ -350,6 +350,62 @@ def test_several_problems_report_the_first_and_count_the_rest(tmp_path):
     assert str(exc).endswith("(and 1 more problem after this one)")
 
 
+FOUR_MISTAKES = [
+    # (replace this, by this, the key path, the value as the message shows it)
+    ('name = "paper-auv"', 'name = "nautilus"', "vehicle.name", "'nautilus'"),
+    ("[20.0, 10.0, 5.0, 0.5]", "[20.0, 10.0, 5.0, -0.5]", "mission.waypoints[2]", "[20.0, 10.0, 5.0, -0.5]"),
+    ("order = 4", "order = 4\neigenvalues = 1.2", "controller.observer.eigenvalues", "1.2"),
+    ('kind = "euler"\n', 'kind = "euler"\n\n[realism.noise]\neta_std = -1.0\n', "realism.noise.eta_std", "-1.0"),
+]
+
+
+def test_check_lists_every_problem(main, tmp_path, capsys):
+    text = SMALL
+    for old, new, _, _ in FOUR_MISTAKES:
+        assert old in text
+        text = text.replace(old, new, 1)
+    path = write(tmp_path, text)
+    assert main(["check", str(path)]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert captured.out == "" and len(lines) == 4, lines
+    for line, (_, _, field, shown) in zip(lines, FOUR_MISTAKES):
+        assert line.startswith(f"auvtrack check: error: {path}: {field} = {shown}"), line
+        assert "allowed: " in line, line
+    # the library's view: the first problem in the message, every one with its field
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert [p.field for p in info.value.problems] == [m[2] for m in FOUR_MISTAKES]
+    assert info.value.field == "vehicle.name" and info.value.value == "nautilus"
+    assert str(info.value).endswith("(and 3 more problems after this one)")
+    # auvtrack run refuses it with one line
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert len(capsys.readouterr().err.splitlines()) == 1
+
+
+def test_schema_and_library_problems_of_one_section(tmp_path):
+    text = SMALL.replace("w_max = 0.4", 'w_max = "fast"').replace("[20.0, 10.0, 5.0, 0.5]", "[20.0, 10.0, 5.0, -0.5]")
+    exc = error_of(tmp_path, text)
+    assert [p.field for p in exc.problems] == ["mission.waypoints[2]", "mission.w_max"]     # in the schema's order
+    assert exc.problems[0].value == [20.0, 10.0, 5.0, -0.5] and exc.problems[1].value == "fast"
+
+
+@pytest.mark.parametrize("replacements, field", [
+    # a refused plant leaves the law, and so the observer's number of states (5 for rk4, 6 for euler), unknown
+    ([('kind = "euler"', 'kind = "rk5"'), ("order = 4", "order = 4\neigenvalues = [0.1, 0.1, 0.1, 0.1, 0.1]")],
+     "plant.kind"),
+    # a refused duration: no complaint that the mission has no end
+    ([("until_rest = true\ntail = 5.0", 'until_rest = false\nduration = "long"')], "mission.duration"),
+])
+def test_no_problem_follows_from_a_refused_entry(tmp_path, replacements, field):
+    text = SMALL
+    for old, new in replacements:
+        assert old in text
+        text = text.replace(old, new)
+    exc = error_of(tmp_path, text)
+    assert [p.field for p in exc.problems] == [field]
+
+
 def test_missing_file(tmp_path):
     with pytest.raises(ScenarioError, match="nope.toml: cannot read the scenario file"):
         load_scenario(tmp_path / "nope.toml")

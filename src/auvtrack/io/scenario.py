@@ -941,8 +941,6 @@ class Scenario(_Section):
 # ---------------------------------------------------------------------------------------------
 
 
-_SECTION_ORDER = list(Scenario.model_fields)
-
 #: one validator per top-level key, to check the sections one by one when the whole fails
 _SECTION_ADAPTERS = {name: TypeAdapter(info.annotation) for name, info in Scenario.model_fields.items()}
 
@@ -996,12 +994,8 @@ def _related(a: str, b: str) -> bool:
 
 def _scenario_error(found: list[_Found], source: str) -> ScenarioError:
     """One ScenarioError: the first problem in its message, all of them in ``problems`` (in section order)."""
-    def section(f: _Found) -> int:
-        top = re.split(r"[.\[]", f.field, maxsplit=1)[0]
-        return _SECTION_ORDER.index(top) if top in _SECTION_ORDER else len(_SECTION_ORDER)
-
     errors = []
-    for f in sorted(found, key=section):
+    for f in sorted(found, key=lambda f: _schema_order(_loc_of(f.field))):
         allowed = f.allowed
         if allowed is None and not (f.problem and "allowed:" in f.problem):
             _, info = _walk(_loc_of(f.field))
@@ -1048,6 +1042,19 @@ def _walk(loc: tuple):
         info = model.model_fields[part]
         model = _inner_model(info.annotation)
     return model, info
+
+
+def _schema_order(loc: tuple) -> tuple:
+    """Where the entry at ``loc`` comes in the schema (keys in the order of the models, then unknown keys)."""
+    out, model = [], Scenario
+    for part in loc:
+        if isinstance(part, int):
+            out.append(part)
+            continue
+        keys = list(model.model_fields) if model is not None else []
+        out.append(keys.index(part) if part in keys else len(keys))
+        model = _inner_model(model.model_fields[part].annotation) if part in keys else None
+    return tuple(out)
 
 
 def _field_loc(loc: tuple) -> tuple:
