@@ -91,8 +91,8 @@ def test_realtime_step_equals_the_simulator(paper_auv):
 
 def test_bad_input(paper_auv):
     ctl = RealtimeController(paper_auv, start=START)
-    with pytest.raises(PlanningError, match="only in depth"):
-        ctl.add_waypoint((0.0, 0.0, 30.0))
+    with pytest.raises(PlanningError, match="equals the previous way-point"):
+        ctl.add_waypoint(START)
     with pytest.raises(PlanningError, match="speed of way-point 1"):
         ctl.add_waypoint((10.0, 0.0, 20.0), speed=-1.0)
     with pytest.raises(PlanningError, match="finite"):

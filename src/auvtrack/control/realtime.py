@@ -26,6 +26,7 @@ from auvtrack.model.dynamics import model_arrays
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.kinematics import check_pitch
 from auvtrack.planning.online_reference import OnlineReference
+from auvtrack.planning.timing import DEFAULT_DECEL, DEFAULT_FILTER_ORDER, DEFAULT_OMEGA_F
 from auvtrack.sim.engine import closed_loop_kernel
 from auvtrack.model.vehicle import VehicleParameters
 
@@ -46,8 +47,10 @@ class RealtimeController:
     law, pd_eigenvalues, observer, tau_max, prediction_iterations
         As :func:`auvtrack.control.settings.build_controller` (default: the paper's law
         with its GESO; use ``law="sampled"`` on a real, continuous vehicle).
-    start_heading, speed, omega_f, decel
-        As :class:`OnlineReference`.
+    start_heading, start_pitch, speed, omega_f, decel, filter_order, dt, w_max, turn_rate
+        As :class:`~auvtrack.planning.online_reference.OnlineReference` (the settings of
+        :func:`~auvtrack.planning.reference.mission_reference`: with all way-points known
+        at the start, the reference is the batch mission reference).
 
     Notes
     -----
@@ -58,10 +61,13 @@ class RealtimeController:
 
     def __init__(self, vehicle: VehicleParameters, start, *, T: float = 0.1, law: str = "paper",
                  pd_eigenvalues=0.95, observer: ObserverSettings | None = ObserverSettings(), tau_max=None,
-                 prediction_iterations: int | None = None, start_heading: float = 0.0, speed: float = 1.0,
-                 omega_f: float = 0.2, decel: float = 0.05):
-        self.reference = OnlineReference(T, start, start_heading=start_heading, speed=speed, omega_f=omega_f,
-                                         decel=decel)
+                 prediction_iterations: int | None = None, start_heading: float = 0.0, start_pitch: float = 0.0,
+                 speed: float = 1.0, omega_f: float = DEFAULT_OMEGA_F, decel: float = DEFAULT_DECEL,
+                 filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
+                 turn_rate: float = 0.1):
+        self.reference = OnlineReference(T, start, start_heading=start_heading, start_pitch=start_pitch, speed=speed,
+                                         omega_f=omega_f, decel=decel, filter_order=filter_order, dt=dt,
+                                         w_max=w_max, turn_rate=turn_rate)
         self.ctrl, self.design = build_controller(T, law=law, pd_eigenvalues=pd_eigenvalues, observer=observer,
                                                   tau_max=tau_max, prediction_iterations=prediction_iterations)
         self.model = model_arrays(vehicle)
@@ -77,7 +83,10 @@ class RealtimeController:
         self.last_reference = None
 
     def add_waypoint(self, point, speed: float | None = None) -> None:
-        """Add a way-point between steps (see :meth:`OnlineReference.add_waypoint`)."""
+        """Add a way-point [m] with its surge speed [m/s] between steps (see :meth:`OnlineReference.add_waypoint`).
+
+        A way-point below or above the previous one (same x, y) is a vertical leg (§III-A).
+        """
         self.reference.add_waypoint(point, speed)
 
     def step(self, t: float, eta, nu) -> np.ndarray:

@@ -198,6 +198,34 @@ class OnlinePlanner:
         for p in block:
             self._add(p, None)
 
+    @property
+    def n_committed(self) -> int:
+        """Number of committed segments: segments 0 … n_committed − 1 of the path are final."""
+        return self._n_seg
+
+    def segments_from(self, index: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Breaks and coefficients of the provisional path from segment ``index`` on (O(segments returned)).
+
+        Parameters
+        ----------
+        index : int
+            0 <= index <= :attr:`n_committed` (the window's segments always follow).
+
+        Returns
+        -------
+        breaks : ndarray, shape (m + 1,)
+        coeffs : ndarray, shape (m, 6, 3)
+            As in :meth:`path`, for segments ``index`` … the last.
+        """
+        if self._n < 2:
+            raise PlanningError(f"a path needs at least 2 way-points, {self._n} known")
+        if not 0 <= index <= self._n_seg:
+            raise PlanningError(f"index must lie in [0, {self._n_seg}] (the committed segments), got {index!r}")
+        n = self._n_seg
+        breaks = np.concatenate([self._seg_breaks[index : n + 1], self._win_theta[1:]])
+        coeffs = np.concatenate([self._seg_coeffs[index:n], self._win_coeffs])
+        return breaks, coeffs
+
     def path(self) -> QuinticPath:
         """The provisional path through all known way-points, ending at rest.
 

@@ -1,135 +1,477 @@
-"""The online reference: eta_d over the way-points known so far, advanced one period at a time.
+"""The online reference: the mission reference of :mod:`.reference`, streamed over the way-points known so far.
 
-The path is the provisional path of the :class:`~auvtrack.planning.online.OnlinePlanner`
-(it always ends at rest at the last known way-point, section VII), timed by a
-surge speed that is the way-point speed passed through a critically damped
-third-order low-pass filter (the paper's "low-pass filtered" speed, section VI),
-advanced by the exact discretization of that filter.  When the remaining arc
-length reaches the braking distance, a degree-7 polynomial in time brings the
-reference to rest exactly at the path's end with zero speed, acceleration and
-jerk.  A way-point that arrives while braking or at rest cancels the stop: the
-filter resumes from the current speed, acceleration and jerk, so the reference
-stays smooth.  New way-points are passed to the planner with the path variable
-the reference has already handed out (two samples ahead), so the planner's
-late-way-point rule keeps p, p' and p'' continuous there and the reference never
-jumps.
+The reference law is the one of :func:`~auvtrack.planning.reference.mission_reference`
+(paper §III, §VI), computed as far ahead as the controller needs it (rows k, k+1,
+k+2 of eq. (30)–(31)) instead of for the whole mission at once:
 
-Limitation: a leg that changes only depth would need the vertical maneuver of
-section III-A (a 3D path there asks for theta = +-90 deg); the online reference
-refuses it with a clear error.
+* **legs** as in :func:`~auvtrack.planning.reference.plan_mission`: a way-point that
+  differs from the previous one only in depth starts a vertical leg (§III-A, the
+  :class:`~auvtrack.planning.reference.VerticalLeg` itself), every other one extends
+  the current 3D path;
+* **path**: the provisional path of the :class:`~auvtrack.planning.online.OnlinePlanner`
+  (Fig. 2), mirrored segment by segment with one arc-length table each
+  (:class:`~auvtrack.planning.timing.SegmentArc`); a new way-point rebuilds only the
+  segments the planner changed, and segments the reference has passed are dropped;
+* **time law**: the speed profile of :mod:`.timing` (stretches between rest points,
+  target speed linear in arc length, the critically damped filter on the fine RK4
+  grid, the braking stop), streamed knot by knot by
+  :class:`~auvtrack.planning.timing.StretchLaw`;
+* **pose**: η_d, η̇_d from p(Θ(s(t))) by eq. (23)–(25), the formulas of
+  :class:`~auvtrack.planning.reference.PathLeg`, with its rest-point limits.
+
+So with all way-points known before the first sample, the online reference is the
+batch mission reference (to round-off: the arc-length tables are summed per segment).
+
+**Way-points during the mission.**  A new way-point is passed to the planner with
+the path variable the reference has already handed out (two samples ahead), so the
+planner's late-way-point rule keeps p, p', p'' continuous there; the time law keeps
+its knots up to the handed-out time and recomputes the rest on the new course.  A
+braking stop toward the old end is cut where it is (the filter resumes from its
+speed, acceleration and jerk), and a reference at rest resumes from rest.  Where the
+reference is at rest and the path leaves in another direction than the current
+heading (at the start, or after a full stop), it first turns on the spot with the
+rest-to-rest quintic of §III-A (peak rate ``turn_rate``); the batch reference never
+needs that turn when its start heading is the path's.  A vertical leg turns the
+heading toward the 3D path known when it starts; if later way-points change the
+start of that path, the turn on the spot at the bottom makes up the difference.
 """
 
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 
 import numpy as np
 from numba import njit
-from scipy.linalg import expm
 
 from auvtrack.errors import ConfigurationError, PlanningError
 from auvtrack.planning.online import OnlinePlanner
-from auvtrack.planning.timing import ArcLength, _theta_of_s
+from auvtrack.planning.path import QuinticPath
+from auvtrack.planning.quintic import RestToRestQuintic
+from auvtrack.planning.reference import VERTICAL_TOLERANCE, VerticalLeg, rest_end_data
+from auvtrack.planning.timing import (
+    DEFAULT_DECEL,
+    DEFAULT_DT,
+    DEFAULT_FILTER_ORDER,
+    DEFAULT_OMEGA_F,
+    HermitePiece,
+    SegmentArc,
+    StretchLaw,
+    braking_factor,
+)
 
 __all__ = ["OnlineReference"]
 
-_BRAKE_FACTOR = 15.0 / 8.0  # peak rate of the smooth stop of order 3 (see planning.timing)
+_TWO_PI = 2.0 * math.pi
+_REST_RTOL_END = 1e-10  # as reference._REST_RTOL_END: |p'| below this (relative) at the path end counts as rest
+_KNOT_WINDOW = 5  # way-points of the course handed to the RK4 kernel: the one passed last and four ahead
 
 
-def _stop_polynomial(s0, u0, a0, j0, length, duration):
-    """Coefficients (in tau = t - t_b0) of the degree-7 s(tau) from (s0, u0, a0, j0) to (length, 0, 0, 0)."""
-    A = np.zeros((8, 8))
-    b = np.array([s0, u0, a0, j0, length, 0.0, 0.0, 0.0])
-    for d in range(4):
-        A[d, d] = math.factorial(d)
-        for n in range(d, 8):
-            A[4 + d, n] = math.factorial(n) / math.factorial(n - d) * duration ** (n - d)
-    return np.linalg.solve(A, b)
+# ---------------------------------------------------------------------------------------------
+# Pose: eq. (23)-(25), the formulas of reference.PathLeg._kinematics for one sample
+# ---------------------------------------------------------------------------------------------
 
 
-@njit(cache=True, error_model="numpy")
-def _pose_kernel(s, u, psi_prev, coeffs, breaks, tab_theta, tab_seg, tab_sl, tab_sr, S, R, xg, wg, length,
-                 buf, eta, rate):  # pragma: no cover - compiled
-    """eta_d and eta_d_dot at arc length s and speed u (eq. (23)-(25)); returns (psi, Theta).
+@njit(cache=True)
+def _pose_kernel(c, sigma, sd, sdd, rest, tau_lim, tau_rate, th_dot_rest, eta, rate):  # pragma: no cover
+    """η_d (without ψ) and η̇_d at local σ on a segment with coefficients c (6, 3); returns the raw atan2 ψ.
 
-    Θ(s) by the arc-length inverse of :mod:`auvtrack.planning.timing`; p, p', p'' by
-    Horner's rule on the local power basis; at a rest point (p' = 0) the direction is
-    the first non-vanishing derivative (with the sign rule at the path's end) and the
-    angle rates are zero.
+    p and its derivatives by Horner's rule (as QuinticPath.evaluate); τ̂ = p'/|p'|,
+    Θ̇ = ṡ/|p'| (eq. 23), ṗ = τ̂ ṡ, θ_d = atan2(−τ̂_z, |τ̂_xy|) (eq. 24),
+    ψ_d = atan2(τ̂_y, τ̂_x) (eq. 25) and their rates from dτ̂/dt; where ``rest``, the
+    limit direction ``tau_lim``, its Θ-rate ``tau_rate`` and Θ̇ = ``th_dot_rest``.
     """
-    s = min(max(s, 0.0), length)
-    buf[0] = s
-    buf[1] = length - s
-    _theta_of_s(buf[0:1], buf[1:2], coeffs, breaks, tab_theta, tab_seg, tab_sl, tab_sr, S, R, xg, wg, buf[2:3])
-    theta = min(max(buf[2], breaks[0]), breaks[-1])
-    n_seg = breaks.shape[0] - 1
-    seg = 0
-    lo, hi = 0, n_seg
-    while hi - lo > 1:  # bisection: breaks[seg] <= theta
-        mid = (lo + hi) // 2
-        if breaks[mid] <= theta:
-            lo = mid
-        else:
-            hi = mid
-    seg = lo
-    sig = theta - breaks[seg]
-    d = np.zeros((6, 3))  # p, p', ..., p^(5)
-    for k in range(6):
-        for c in range(3):
-            acc = 0.0
-            for j in range(5, k - 1, -1):
+    d = np.zeros((4, 3))
+    for k in range(4):
+        for j in range(3):
+            f5 = 1.0
+            for q in range(5 - k + 1, 6):
+                f5 *= q
+            acc = c[5, j] * f5
+            for i in range(4, k - 1, -1):
                 f = 1.0
-                for m in range(j - k + 1, j + 1):
-                    f *= m
-                acc = acc * sig + coeffs[seg, j, c] * f
-            d[k, c] = acc
-    speed = math.sqrt(d[1, 0] ** 2 + d[1, 1] ** 2 + d[1, 2] ** 2)
-    tx, ty, tz = 0.0, 0.0, 0.0
-    theta_dot = 0.0
-    if speed > 1e-9 * max(1.0, length):
-        tx, ty, tz = d[1, 0] / speed, d[1, 1] / speed, d[1, 2] / speed
-        theta_dot = u / speed
+                for q in range(i - k + 1, i + 1):
+                    f *= q
+                acc = acc * sigma + c[i, j] * f
+            d[k, j] = acc
+    n = math.sqrt(d[1, 0] * d[1, 0] + d[1, 1] * d[1, 1] + d[1, 2] * d[1, 2])
+    tau = np.empty(3)
+    tau_t = np.empty(3)
+    if rest:
+        for j in range(3):
+            tau[j] = tau_lim[j]
+            tau_t[j] = tau_rate[j]
+        th_dot = th_dot_rest
     else:
-        top = 0.0
-        for k in range(1, 6):
-            top = max(top, math.sqrt(d[k, 0] ** 2 + d[k, 1] ** 2 + d[k, 2] ** 2))
-        for k in range(2, 6):
-            nk = math.sqrt(d[k, 0] ** 2 + d[k, 1] ** 2 + d[k, 2] ** 2)
-            if nk > 1e-9 * top:
-                sign = -1.0 if (theta == breaks[-1] and k % 2 == 0) else 1.0
-                tx, ty, tz = sign * d[k, 0] / nk, sign * d[k, 1] / nk, sign * d[k, 2] / nk
-                break
-    psi_raw = math.atan2(ty, tx)                                                     # eq. (25)
-    psi = psi_prev + ((psi_raw - psi_prev + math.pi) % (2.0 * math.pi) - math.pi)    # continuous
-    eta[0], eta[1], eta[2] = d[0, 0], d[0, 1], d[0, 2]
+        for j in range(3):
+            tau[j] = d[1, j] / n
+        n1 = tau[0] * d[2, 0] + tau[1] * d[2, 1] + tau[2] * d[2, 2]
+        for j in range(3):
+            tau_t[j] = (d[2, j] - n1 * tau[j]) / n
+        th_dot = sd / n
+    level = math.hypot(tau[0], tau[1])
+    tdot0 = tau_t[0] * th_dot
+    tdot1 = tau_t[1] * th_dot
+    tdot2 = tau_t[2] * th_dot
+    for j in range(3):
+        eta[j] = d[0, j]
+        rate[j] = tau[j] * sd
     eta[3] = 0.0
-    eta[4] = math.atan2(-tz, math.sqrt(tx * tx + ty * ty))                           # eq. (24)
-    eta[5] = psi
-    rate[0], rate[1], rate[2] = tx * u, ty * u, tz * u
-    rate[3] = rate[4] = rate[5] = 0.0
-    if theta_dot != 0.0:
-        xy2 = d[1, 0] ** 2 + d[1, 1] ** 2
-        if xy2 > 0.0:
-            rate[5] = (d[1, 0] * d[2, 1] - d[1, 1] * d[2, 0]) / xy2 * theta_dot
-            h = math.sqrt(xy2)
-            rate[4] = ((-d[2, 2] * h + d[1, 2] * (d[1, 0] * d[2, 0] + d[1, 1] * d[2, 1]) / h)
-                       / (xy2 + d[1, 2] ** 2) * theta_dot)
-    return psi, theta
+    eta[4] = math.atan2(-tau[2], level)
+    rate[3] = 0.0
+    rate[4] = -tdot2 / level
+    rate[5] = (tau[0] * tdot1 - tau[1] * tdot0) / (level * level)
+    return math.atan2(tau[1], tau[0])
 
 
-def _poly_eval(c, tau):
-    """s, u, a, j of the polynomial at tau."""
-    out = np.zeros(4)
-    for d in range(4):
-        acc = 0.0
-        for n in range(len(c) - 1, d - 1, -1):
-            acc = acc * tau + c[n] * math.factorial(n) / math.factorial(n - d)
-        out[d] = acc
-    return out
+@njit(cache=True)
+def _path_speed(c, sigma):  # pragma: no cover - compiled
+    """|p'(σ)| on a segment with coefficients c (6, 3), by Horner's rule as QuinticPath.evaluate."""
+    acc2 = 0.0
+    for j in range(3):
+        acc = c[5, j] * 5.0
+        for i in range(4, 0, -1):
+            acc = acc * sigma + c[i, j] * i
+        acc2 += acc * acc
+    return math.sqrt(acc2)
+
+
+# ---------------------------------------------------------------------------------------------
+# The provisional path, segment by segment
+# ---------------------------------------------------------------------------------------------
+
+
+class _PathTail:
+    """Segments of the planner's provisional path with one arc-length table each.
+
+    Segment i: breaks[i], coeffs[i], its :class:`SegmentArc`, and offset[i], the arc
+    length from the path start to its start.  Segments before ``lo`` have been passed
+    and dropped.  Replacing the last few segments costs O(those segments).
+    """
+
+    def __init__(self) -> None:
+        self.breaks: list[float] = [0.0]
+        self.coeffs: list[np.ndarray] = []
+        self.arcs: list[SegmentArc | None] = []
+        self.offset: list[float] = [0.0]
+        self.lo = 0          # first segment kept
+        self._hint = 0
+
+    @property
+    def n(self) -> int:
+        return len(self.coeffs)
+
+    @property
+    def length(self) -> float:
+        """Arc length of the whole path [m]."""
+        return self.offset[-1]
+
+    @property
+    def theta_end(self) -> float:
+        return self.breaks[-1]
+
+    def replace_from(self, index: int, breaks: np.ndarray, coeffs: np.ndarray) -> None:
+        """Segments ``index`` … the last become ``coeffs`` with ``breaks``."""
+        del self.breaks[index + 1:], self.coeffs[index:], self.arcs[index:], self.offset[index + 1:]
+        for i in range(coeffs.shape[0]):
+            c = np.ascontiguousarray(coeffs[i : i + 1])
+            arc = SegmentArc(c, float(breaks[i]), float(breaks[i + 1]))
+            self.coeffs.append(c[0])
+            self.arcs.append(arc)
+            self.breaks.append(float(breaks[i + 1]))
+            self.offset.append(self.offset[-1] + arc.length)
+        self._hint = min(self._hint, max(index - 1, self.lo))
+
+    def drop_before(self, index: int) -> None:
+        """Forget the tables of segments before ``index`` (passed by the reference)."""
+        for i in range(self.lo, min(index, self.n)):
+            self.arcs[i] = None
+            self.coeffs[i] = None  # type: ignore[call-overload]
+        self.lo = max(self.lo, min(index, self.n))
+
+    def segment_of_s(self, s: float) -> int:
+        """Segment containing arc length s (searched from the last one used)."""
+        i = min(max(self._hint, self.lo), self.n - 1)
+        off = self.offset
+        while i < self.n - 1 and off[i + 1] <= s:
+            i += 1
+        while i > self.lo and off[i] > s:
+            i -= 1
+        self._hint = i
+        return i
+
+    def s_at_break(self, theta: float) -> float:
+        """Arc length at a break Θ (a way-point) [m]."""
+        i = bisect_right(self.breaks, theta, lo=self.lo) - 1
+        return self.offset[min(i, self.n)]
+
+    def theta(self, s: float, r: float) -> tuple[int, float]:
+        """(segment, Θ) at arc length s from the start and r to the end of the path."""
+        i = self.segment_of_s(s)
+        arc = self.arcs[i]
+        th = arc.theta(s - self.offset[i], r - (self.length - self.offset[i + 1]))
+        return i, min(max(th, self.breaks[i]), self.breaks[i + 1])
+
+
+# ---------------------------------------------------------------------------------------------
+# Legs
+# ---------------------------------------------------------------------------------------------
+
+
+class _VerticalStream:
+    """A vertical leg (§III-A), fixed when it starts: :class:`VerticalLeg` with the next path's start heading."""
+
+    kind = "vertical"
+
+    def __init__(self, ref: OnlineReference, first: int, start, end) -> None:
+        self.ref = ref
+        self.first = first
+        self.start = np.array(start, dtype=float)
+        self.end = np.array(end, dtype=float)
+        self.leg: VerticalLeg | None = None
+        self.t_start: float | None = None
+
+    @property
+    def t_end(self) -> float:
+        return math.inf if self.leg is None else self.leg.t_end
+
+    def ended_by(self, t: float) -> bool:
+        return t >= self.t_end
+
+    def begin(self, t_start: float, heading: float, pitch: float, nxt) -> None:
+        heading_end, pitch_end = heading, pitch
+        if nxt is not None and nxt.planner.n_waypoints >= 2:
+            tau = nxt.start_direction()
+            psi_f = math.atan2(tau[1], tau[0])
+            heading_end = psi_f + _TWO_PI * round((heading - psi_f) / _TWO_PI)
+            pitch_end = math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
+        self.t_start = t_start
+        self.leg = VerticalLeg(self.first, self.start, self.end, t_start, self.ref.w_max,
+                               (pitch, pitch_end), (heading, heading_end))
+
+    def pose(self, t: float, psi_prev: float, eta: np.ndarray, rate: np.ndarray) -> float:
+        e, ed, _, _ = self.leg.evaluate(np.array([min(max(t, self.leg.t_start), self.leg.t_end)]))
+        eta[:] = e[0]
+        rate[:] = ed[0] if self.leg.t_start <= t <= self.leg.t_end else 0.0
+        return float(eta[5])
+
+    def end_state(self) -> tuple[float, float]:
+        return self.leg.heading_end, self.leg.pitch_end
+
+
+class _PathStream:
+    """A 3D path leg (§III-B, §VI), planned and timed as its way-points arrive."""
+
+    kind = "path"
+
+    def __init__(self, ref: OnlineReference, first: int, start, speed: float) -> None:
+        self.ref = ref
+        self.first = first
+        self.planner = OnlinePlanner()
+        self.planner.add_waypoint(start)
+        self.tail = _PathTail()
+        self.speeds = [float(speed)]
+        self.wp_s = [0.0]
+        self.closed = False                 # a vertical leg follows: no more way-points
+        self.t_start: float | None = None
+        self.t_law: float | None = None     # when the time law starts (after a turn on the spot)
+        self.turn: tuple[float, float, float, float] | None = None
+        self.stretches: list[list] = []     # [StretchLaw, a, b, s_base]
+        self._pieces: dict = {}
+        self._ends: dict = {}
+        self._start_point = np.array(start, dtype=float)
+        self._resume_at = -math.inf         # a stretch may not start before rows already handed out
+
+    # -- geometry --------------------------------------------------------------------------
+    def add(self, point: np.ndarray, speed: float, theta_now: float | None) -> None:
+        first_changed = self.planner.n_committed
+        self.planner.add_waypoint(point, theta_now=theta_now)
+        breaks, coeffs = self.planner.segments_from(first_changed)
+        self.tail.replace_from(first_changed, breaks, coeffs)
+        self.speeds.append(float(speed))
+        self.wp_s.append(0.0)
+        for k in range(max(int(math.ceil(breaks[0])), 1), len(self.wp_s)):
+            self.wp_s[k] = self.tail.s_at_break(float(k))
+        self.wp_s[-1] = self.tail.length
+        self._ends.pop("end", None)
+        if first_changed == 0:
+            self._ends.pop("start", None)
+
+    def start_direction(self) -> np.ndarray:
+        return self._end_data("start")["tau"]
+
+    def _end_data(self, side: str) -> dict:
+        if side not in self._ends:
+            i = 0 if side == "start" else self.tail.n - 1
+            b0, b1 = self.tail.breaks[i], self.tail.breaks[i + 1]
+            path = QuinticPath([b0, b1], self.tail.coeffs[i][None], np.zeros((0, 3)))
+            self._ends[side] = rest_end_data(path, b0 if side == "start" else b1)
+        return self._ends[side]
+
+    # -- time law --------------------------------------------------------------------------
+    def _stretch_end(self, a: int) -> int:
+        u = self.speeds
+        for k in range(a + 1, len(u) - 1):
+            if u[k] == 0.0:
+                return k
+        return len(u) - 1
+
+    def _targets(self, a: int, b: int, lo: int, hi: int) -> np.ndarray:
+        u = self.speeds
+        tgt = np.array(u[lo : hi + 1], dtype=float)
+        if lo == a and tgt[0] == 0.0:
+            tgt[0] = u[a + 1]
+        if hi == b and tgt[-1] == 0.0:
+            tgt[-1] = u[b - 1]
+        return tgt
+
+    def _new_stretch(self, a: int, t0: float) -> None:
+        ref = self.ref
+        law = StretchLaw(t0, ref._gains, ref._kbrake, ref.dt,
+                         f"way-points {a + self.first} to {self._stretch_end(a) + self.first}")
+        self.stretches.append([law, a, self._stretch_end(a), self.wp_s[a], a])
+        self._course(self.stretches[-1])
+
+    def _course(self, entry) -> None:
+        law, a, b, s_base, _ = entry
+        s_now = law.y[-1][0]
+        lo = min(max(bisect_right(self.wp_s, s_base + s_now, lo=a, hi=b + 1) - 1, a), b - 1)
+        hi = min(b, lo + _KNOT_WINDOW - 1)
+        s_knots = np.array(self.wp_s[lo : hi + 1]) - s_base
+        if lo == a:
+            s_knots[0] = 0.0
+        law.set_course(s_knots, self._targets(a, b, lo, hi), self.wp_s[b] - s_base)
+        entry[4] = lo
+
+    def _extend(self, entry, t: float) -> None:
+        law = entry[0]
+        while law.t[-1] <= t and not law.complete:
+            if entry[4] < entry[2] - 1 and law.y[-1][0] + entry[3] >= self.wp_s[entry[4] + 1]:
+                self._course(entry)
+            law.extend()
+
+    def law_at(self, t: float):
+        """(stretch entry, knot index) of the piece containing t, extending the law as needed; None past the end."""
+        while True:
+            entry = self.stretches[-1]
+            law, a, b, _ = entry[:4]
+            self._extend(entry, t)
+            if not law.complete or t < law.t[-1]:
+                break
+            if b < len(self.speeds) - 1:   # an interior stop: the next stretch starts there, at once
+                self._new_stretch(b, max(law.t[-1], self._resume_at))
+                continue
+            return None
+        for entry in reversed(self.stretches):
+            if t >= entry[0].t[0]:
+                j = max(bisect_right(entry[0].t, t) - 1, 0)
+                return entry, j
+        return self.stretches[0], 0
+
+    def ended_by(self, t: float) -> bool:
+        """Whether the leg is over at time t (at rest at its last way-point)."""
+        return self.t_law is not None and t >= self.t_law and self.law_at(t) is None
+
+    @property
+    def t_end(self) -> float:
+        """End of the leg [s] (call once :meth:`ended_by` is true)."""
+        return self.stretches[-1][0].t[-1]
+
+    def replanned(self, t_keep: float) -> None:
+        """The course changed: keep the time law up to t_keep and recompute the rest."""
+        if not self.stretches:
+            return
+        self._resume_at = t_keep
+        while len(self.stretches) > 1 and self.stretches[-1][0].t[0] > t_keep:
+            self.stretches.pop()
+        entry = self.stretches[-1]
+        law, a, b = entry[0], entry[1], entry[2]
+        if law.complete and law.t[-1] <= t_keep and b < len(self.speeds) - 1 and self.speeds[b] == 0.0:
+            return  # at rest at a stop: the next stretch starts from there (law_at)
+        entry[2] = self._stretch_end(a)
+        law.rewind(t_keep)
+        entry[0].label = f"way-points {entry[1] + self.first} to {entry[2] + self.first}"
+        self._course(entry)
+        self._pieces.clear()
+
+    # -- pose --------------------------------------------------------------------------------
+    def pose(self, t: float, psi_prev: float, eta: np.ndarray, rate: np.ndarray) -> tuple[float, float]:
+        """η_d and η̇_d at time t; returns (ψ_d, Θ)."""
+        if self.turn is not None and t < self.t_law:
+            return self._turn_pose(t, eta, rate), 0.0
+        tail = self.tail
+        L = tail.length
+        where = self.law_at(t) if self.t_law is not None and t >= self.t_law else None
+        if where is None:
+            at_end = self.t_law is not None and t >= self.t_law
+            s, r, sd, sdd, held = (L, 0.0, 0.0, 0.0, True) if at_end else (0.0, L, 0.0, 0.0, True)
+        else:
+            entry, j = where
+            law, s_base = entry[0], entry[3]
+            if j >= len(law.t) - 1:
+                j = len(law.t) - 2
+            key = (id(law), law.t[j], law.t[j + 1])
+            piece = self._pieces.get(key)
+            if piece is None:
+                ya = law.y[j].copy()
+                yb = law.y[j + 1].copy()
+                ya[0] += s_base
+                yb[0] = self.wp_s[entry[2]] if (law.complete and j + 1 == len(law.t) - 1) else yb[0] + s_base
+                bases = np.array([-(L - ya[0]), -(L - yb[0])])
+                if len(self._pieces) > 8:
+                    self._pieces.clear()
+                piece = self._pieces[key] = (HermitePiece(law.t[j], ya, law.t[j + 1], yb), bases)
+            hp, bases = piece
+            s = hp.value(t, 0)
+            r = -hp.value(t, 0, bases)
+            sd = hp.value(t, 1)
+            sdd = hp.value(t, 2)
+            held = t < law.t[0]
+            s = min(max(s, 0.0), L)
+            r = min(max(r, 0.0), L)
+        i, th = tail.theta(s, r)
+        c = tail.coeffs[i]
+        sigma = th - tail.breaks[i]
+        span = tail.theta_end - tail.breaks[0]
+        n = _path_speed(c, sigma)
+        near_start = th - tail.breaks[0] < tail.theta_end - th
+        rest = n <= (0.0 if near_start else _REST_RTOL_END * L / span)
+        tau_lim = tau_rate = np.zeros(3)
+        th_dot_rest = 0.0
+        if rest:
+            end = self._end_data("start" if near_start else "end")
+            tau_lim, tau_rate = end["tau"], end["tau_rate"]
+            m = self.ref.filter_order + 1
+            if m == end["d"] and where is not None:
+                jerk = abs(hp.value(t, m))
+                th_dot_rest = (jerk * math.factorial(end["d"]) / (math.factorial(m) * end["norm_d"])) ** (1.0 / m)
+        raw = _pose_kernel(c, sigma, sd, sdd, rest, np.asarray(tau_lim, dtype=float),
+                           np.asarray(tau_rate, dtype=float), th_dot_rest, eta, rate)
+        psi = raw + _TWO_PI * round((psi_prev - raw) / _TWO_PI)
+        eta[5] = psi
+        if held:
+            rate[:] = 0.0
+        return psi, th
+
+    def _turn_pose(self, t: float, eta: np.ndarray, rate: np.ndarray) -> float:
+        t0, psi0, dpsi, dur = self.turn
+        q = RestToRestQuintic(t0, dur, psi0, psi0 + dpsi)
+        eta[:3] = self._start_point
+        eta[3] = 0.0
+        eta[4] = 0.0
+        eta[5] = float(q.evaluate(t))
+        rate[:] = 0.0
+        rate[5] = float(q.evaluate(t, derivative=1))
+        return float(eta[5])
+
+
+# ---------------------------------------------------------------------------------------------
+# The reference
+# ---------------------------------------------------------------------------------------------
 
 
 class OnlineReference:
-    """Real-time reference generator over the way-points known so far.
+    """Real-time reference over the way-points known so far: the mission reference, streamed.
 
     Parameters
     ----------
@@ -138,185 +480,231 @@ class OnlineReference:
     start : array_like (3,)
         Where the vehicle starts, at rest: way-point 0 [m].
     start_heading : float
-        Heading psi_d [rad] while no path is known.
+        Heading ψ_d [rad] at the start (``start_heading`` of
+        :func:`~auvtrack.planning.reference.mission_reference`).
+    start_pitch : float
+        Pitch θ_d [rad] at the start, |θ| < π/2.
     speed : float
-        Default surge speed [m/s] of a leg whose way-point gives none.
-    omega_f : float
-        Natural frequency of the speed filter [rad/s].
-    decel : float
-        Peak deceleration of the final stop [m/s^2].
+        Surge speed [m/s] of a way-point added without one.
+    omega_f, decel, filter_order, dt
+        Speed-profile settings of :class:`~auvtrack.planning.timing.SpeedProfile`
+        (``dt`` default min(T/10, 0.01 s), as :func:`mission_reference`).
+    w_max : float
+        Peak heave speed of vertical legs [m/s].
     turn_rate : float
         Peak yaw rate of a turn on the spot [rad/s].
+
+    Raises
+    ------
+    ConfigurationError
+        For a setting that is not a finite number in its range (naming it).
     """
 
-    def __init__(self, T: float, start, *, start_heading: float = 0.0, speed: float = 1.0,
-                 omega_f: float = 0.2, decel: float = 0.05, turn_rate: float = 0.1):
+    def __init__(self, T: float, start, *, start_heading: float = 0.0, start_pitch: float = 0.0,
+                 speed: float = 1.0, omega_f: float = DEFAULT_OMEGA_F, decel: float = DEFAULT_DECEL,
+                 filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
+                 turn_rate: float = 0.1):
         for name, value in (("T", T), ("speed", speed), ("omega_f", omega_f), ("decel", decel),
-                            ("turn_rate", turn_rate)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                            ("w_max", w_max), ("turn_rate", turn_rate)) + ((("dt", dt),) if dt is not None else ()):
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigurationError(f"{name} = {value!r}; allowed: a finite number > 0")
+        for name, value in (("start_heading", start_heading), ("start_pitch", start_pitch)):
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ConfigurationError(f"{name} = {value!r}; allowed: a finite number [rad]")
+        if not abs(start_pitch) < 0.5 * math.pi:
+            raise ConfigurationError(f"start_pitch = {start_pitch!r}; allowed: |start_pitch| < pi/2 rad")
+        if isinstance(filter_order, bool) or not isinstance(filter_order, int) or not 2 <= filter_order <= 6:
+            raise ConfigurationError(f"filter_order = {filter_order!r}; allowed: an integer in 2..6")
+        p0 = np.asarray(start, dtype=float)
+        if p0.shape != (3,) or not np.all(np.isfinite(p0)):
+            raise ConfigurationError(f"start = {start!r}; allowed: 3 finite numbers (x, y, z) [m]")
         self.T = float(T)
         self.default_speed = float(speed)
+        self.omega_f = float(omega_f)
         self.decel = float(decel)
-        self.planner = OnlinePlanner()
-        self.planner.add_waypoint(start)
-        self._start = np.asarray(start, dtype=float)
-        self._speeds = [0.0]
-        self._path = None
-        self._arc = None
-        # time law state x = (s, u, a, j) and its exact discretization for the filter
-        # (d/dt + w)^3 u = w^3 u_target over one period T (zero-order hold on u_target)
-        w = float(omega_f)
-        A = np.zeros((5, 5))
-        A[0, 1] = A[1, 2] = A[2, 3] = 1.0
-        A[3, 1], A[3, 2], A[3, 3], A[3, 4] = -w**3, -3 * w**2, -3 * w, w**3
-        E = expm(A * self.T)
-        self._Phi, self._Gam = E[:4, :4], E[:4, 4]
-        self._x = np.zeros(4)
-        self._brake = None          # (t0, coeffs, duration) of the active stop
-        self.t = 0.0                # time of sample k [s]
-        self._psi = float(start_heading)
-        self._theta_handed = 0.0
-        self._next = None
-        self._buf = np.zeros(3)
-        self._turning = None
+        self.filter_order = int(filter_order)
+        self.dt = min(self.T / 10.0, DEFAULT_DT) if dt is None else float(dt)
+        self.w_max = float(w_max)
         self.turn_rate = float(turn_rate)
+        n = self.filter_order
+        self._gains = np.array([math.comb(n, k) * self.omega_f ** (n - k) for k in range(n)], dtype=float)
+        self._kbrake = braking_factor(n) / (2.0 * self.decel)
+        self._points = [p0.copy()]
+        self._speeds = [0.0]
+        self._legs: list = []
+        self._leg = 0                     # index of the leg of sample k
+        self._heading0 = float(start_heading)
+        self._pitch0 = float(start_pitch)
+        self.k = 0                        # sample index
+        self.t = 0.0                      # time of sample k, k·T [s]
+        self._psi = float(start_heading)  # ψ_d of the last row handed out before sample k
+        self._rows: list = []             # cached (t, eta, rate, psi, leg, theta) of rows k, k+1, k+2
+        self._t_handed = -math.inf
+        self._theta_handed = 0.0
+        self._leg_handed = -1
 
     # -- way-points ------------------------------------------------------------------------
     def add_waypoint(self, point, speed: float | None = None) -> None:
-        """Add a way-point (x, y, z) [m] with the surge speed [m/s] of the leg that ends there.
+        """Add way-point n (x, y, z) [m] with its surge speed [m/s] (Table I, row u; 0 makes it a stop).
+
+        A way-point that differs from the previous one only in depth adds a
+        vertical leg (§III-A); any other extends the 3D path.
 
         Raises
         ------
         PlanningError
-            For a non-finite or repeated point, a leg that changes only depth, or a speed <= 0.
+            For a point that is not 3 finite numbers or equals the previous one, or a
+            speed that is not a finite number >= 0 (or 0 where the vehicle could then
+            never move).  The reference is unchanged then.
         """
-        p = np.asarray(point, dtype=float)
-        last = self.planner.waypoints[-1]
-        if p.shape == (3,) and np.all(np.isfinite(p)) and np.allclose(p[:2], last[:2], atol=1e-9) and p[2] != last[2]:
-            raise PlanningError(
-                f"way-point {self.planner.n_waypoints} = {p.tolist()} differs from the previous one only in depth: "
-                "a vertical leg needs the vertical maneuver of section III-A, which the online reference does not "
-                "fly; add a way-point with a horizontal offset")
+        index = len(self._points)
+        p = np.array(point, dtype=float) if np.ndim(point) == 1 else np.full(0, np.nan)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise PlanningError(f"way-point {index} = {point!r}; allowed: 3 finite numbers (x, y, z) [m]")
         v = self.default_speed if speed is None else speed
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise PlanningError(f"speed of way-point {self.planner.n_waypoints} = {speed!r}; allowed: a number > 0")
-        self._next = None
-        theta_now = self._theta_handed if self._path is not None else None
-        self.planner.add_waypoint(p, theta_now=theta_now)
+        if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise PlanningError(f"speed of way-point {index} = {speed!r}; allowed: a finite number >= 0 [m/s]")
+        last = self._points[-1]
+        if np.array_equal(p, last):
+            raise PlanningError(f"way-point {index} equals the previous way-point (zero-length leg): {p.tolist()!r}")
+        vertical = abs(p[0] - last[0]) < VERTICAL_TOLERANCE and abs(p[1] - last[1]) < VERTICAL_TOLERANCE
+        leg = self._legs[-1] if self._legs else None
+        if vertical:
+            if leg is not None and leg.kind == "path":
+                leg.closed = True
+            self._legs.append(_VerticalStream(self, index - 1, last, p))
+        else:
+            if leg is None or leg.kind == "vertical":
+                if v == 0.0 and self._speeds[-1] == 0.0:
+                    raise _never_moves(index)
+                leg = _PathStream(self, index - 1, last, self._speeds[-1])
+                self._legs.append(leg)
+            else:
+                a = max(k for k in range(len(leg.speeds)) if k == 0 or leg.speeds[k] == 0.0)
+                if v == 0.0 and a == len(leg.speeds) - 1:
+                    raise _never_moves(index)
+            on_leg = len(self._legs) - 1 == self._leg_handed
+            theta_now = None
+            if on_leg and leg.tail.n and not math.isnan(self._theta_handed):
+                theta_now = min(self._theta_handed, leg.planner.theta_end)
+            leg.add(p, float(v), theta_now)
+            if leg.stretches:
+                leg.replanned(self._t_handed)
+        self._points.append(p)
         self._speeds.append(float(v))
-        s_now = self._x[0]
-        theta_here = self._theta_of(s_now) if self._path is not None else 0.0
-        self._path = self.planner.path()
-        self._arc = ArcLength(self._path)
-        # the path up to the handed-out samples is unchanged: carry the arc length over
-        self._x[0] = float(self._arc.s(theta_here)) if theta_here > 0 else 0.0
-        if self._brake is not None:  # the end moved: resume the filter from the stop's state
-            self._x = self._brake_state(self.t)
-            self._x[0] = float(self._arc.s(theta_here)) if theta_here > 0 else 0.0
-            self._brake = None
+        self._rows = self._rows[:2]  # rows handed out stay as they are
 
     @property
     def n_waypoints(self) -> int:
-        return self.planner.n_waypoints
+        return len(self._points)
 
     @property
     def at_rest(self) -> bool:
         """True once the reference has stopped at the last known way-point."""
-        return self._path is None or (self._x[0] >= self._arc.length and self._x[1] == 0.0)
+        if not self._legs:
+            return True
+        leg = self._legs[-1]
+        if self._leg < len(self._legs) - 1:
+            return False
+        if leg.kind == "vertical":
+            return leg.leg is not None and self.t >= leg.t_end
+        if leg.t_law is None or self.t < leg.t_law:
+            return False
+        return leg.law_at(self.t) is None
 
-    # -- time law ----------------------------------------------------------------------------
-    def _theta_of(self, s: float) -> float:
-        return self._arc.theta_scalar(s)
+    # -- evaluation --------------------------------------------------------------------------
+    def _row(self, t: float, psi_prev: float, leg_index: int):
+        """η_d, η̇_d at time t, starting the search at leg ``leg_index``; (eta, rate, psi, leg, theta)."""
+        eta = np.zeros(6)
+        rate = np.zeros(6)
+        legs = self._legs
+        if not legs:
+            eta[:3] = self._points[0]
+            eta[4] = self._pitch0
+            eta[5] = psi_prev
+            return eta, rate, psi_prev, 0, math.nan
+        i = leg_index
+        while True:
+            leg = legs[i]
+            if leg.t_start is None:
+                self._begin(i, psi_prev)
+            if i + 1 >= len(legs) or not leg.ended_by(t):
+                break  # the last leg is held at its end
+            i += 1
+        if leg.kind == "vertical":
+            return eta, rate, leg.pose(t, psi_prev, eta, rate), i, math.nan
+        psi, th = leg.pose(t, psi_prev, eta, rate)
+        return eta, rate, psi, i, th
 
-    def _target_speed(self, theta: float) -> float:
-        leg = min(int(theta) + 1, len(self._speeds) - 1)
-        return self._speeds[leg]
-
-    def _brake_state(self, t: float) -> np.ndarray:
-        t0, c, dur = self._brake
-        return _poly_eval(c, min(t - t0, dur))
-
-    def _advance(self, x: np.ndarray, t: float, brake, theta: float):
-        """The time-law state one period later, and the (possibly new) stop; theta is Θ at x."""
-        if self._path is None:
-            return x, brake
-        L = self._arc.length
-        if brake is None:
-            u = x[1]
-            if u > 0 and L - x[0] <= _BRAKE_FACTOR * u * u / (2.0 * self.decel):
-                dur = 2.0 * (L - x[0]) / u
-                c = _stop_polynomial(x[0], x[1], x[2], x[3], L, dur)
-                for _ in range(60):  # lengthen the stop until the speed stays >= 0
-                    taus = np.linspace(0, dur, 64)
-                    if min(_poly_eval(c, tau)[1] for tau in taus) >= -1e-12:
-                        break
-                    dur *= 1.05
-                    c = _stop_polynomial(x[0], x[1], x[2], x[3], L, dur)
-                brake = (t, c, dur)
-        if brake is not None:
-            t0, c, dur = brake
-            if t + self.T - t0 >= dur:
-                return np.array([L, 0.0, 0.0, 0.0]), brake
-            return _poly_eval(c, t + self.T - t0), brake
-        return self._Phi @ x + self._Gam * self._target_speed(theta), brake
-
-    def _pose(self, x: np.ndarray, psi_prev: float, eta: np.ndarray, rate: np.ndarray) -> tuple[float, float]:
-        """Write eta_d and eta_d_dot at time-law state x; return (psi_d, Θ)."""
-        if self._path is None:
-            eta[:3] = self._start
-            eta[3:] = (0.0, 0.0, psi_prev)
-            rate[:] = 0.0
-            return psi_prev, 0.0
-        a = self._arc
-        return _pose_kernel(x[0], x[1], psi_prev, *a.tables, a.length, self._buf, eta, rate)
-
-    def _turn(self, turn, t: float, eta: np.ndarray, rate: np.ndarray) -> None:
-        """Overwrite psi_d and its rate with the rest-to-rest turn (eq. (10)-(11)) at time t."""
-        t0, psi0, dpsi, dur = turn
-        tau = min(max((t - t0) / dur, 0.0), 1.0)
-        eta[5] = psi0 + dpsi * tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-        rate[5] = dpsi / dur * 30.0 * tau * tau * (1.0 - tau) ** 2
+    def _begin(self, i: int, psi_prev: float) -> None:
+        """Fix the start of leg i (the previous one has ended, or i = 0)."""
+        legs = self._legs
+        leg = legs[i]
+        prev_end = 0.0 if i == 0 else legs[i - 1].t_end
+        t0 = max(prev_end, self._t_handed)  # never before rows already handed out
+        if leg.kind == "vertical":
+            pitch, heading = self._pitch0, psi_prev
+            if i > 0 and legs[i - 1].kind == "vertical":
+                heading, pitch = legs[i - 1].end_state()
+            elif i > 0:  # the heading and pitch the path ends with (its limit direction), not its last sample's
+                tau = legs[i - 1]._end_data("end")["tau"]
+                pitch = math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
+                heading = math.atan2(tau[1], tau[0])
+                heading += _TWO_PI * round((psi_prev - heading) / _TWO_PI)
+            nxt = legs[i + 1] if i + 1 < len(legs) and legs[i + 1].kind == "path" else None
+            leg.begin(t0, heading, pitch, nxt)
+            return
+        leg.t_start = t0
+        if i > 0 and legs[i - 1].kind == "vertical":
+            psi_prev = legs[i - 1].end_state()[0]  # the heading the vertical leg ends with, not its last sample's
+        tau = leg.start_direction()
+        psi_f = math.atan2(tau[1], tau[0])
+        psi_f += _TWO_PI * round((psi_prev - psi_f) / _TWO_PI)
+        dpsi = psi_f - psi_prev if abs(psi_f - psi_prev) > 1e-9 else 0.0
+        if dpsi != 0.0:
+            dur = max(15.0 * abs(dpsi) / (8.0 * self.turn_rate), self.T)
+            leg.turn = (t0, psi_prev, dpsi, dur)
+            leg.t_law = t0 + dur
+        else:
+            leg.t_law = t0
+        leg._new_stretch(0, leg.t_law)
 
     def window(self) -> tuple[np.ndarray, np.ndarray]:
-        """(eta_d rows k, k+1, k+2; eta_d_dot rows k, k+1, k+2) from the current state.
+        """(η_d rows k, k+1, k+2; η̇_d rows k, k+1, k+2), shape (3, 6) each.
 
-        Nothing is committed; :meth:`advance` then moves on by one period.  Where the
-        reference is at rest and the path ahead leaves in another direction than the
-        current heading (at the start, or after a stop), it first turns on the spot
-        with the rest-to-rest quintic of section III-A (peak rate ``turn_rate``).
+        Nothing is committed; :meth:`advance` then moves on by one period.
         """
-        etas = np.empty((3, 6))
-        rates = np.empty((3, 6))
-        x, brake, turn, t, psi = self._x, self._brake, self._turning, self.t, self._psi
-        for i in range(3):
-            psi_path, theta = self._pose(x, psi, etas[i], rates[i])
-            if (turn is None and self._path is not None and x[1] == 0.0 and x[2] == 0.0
-                    and x[0] < self._arc.length and abs(psi_path - psi) > 1e-9):
-                dur = max(15.0 * abs(psi_path - psi) / (8.0 * self.turn_rate), self.T)
-                turn = (t, psi, psi_path - psi, dur)
-            if turn is not None:
-                self._turn(turn, t, etas[i], rates[i])
-                psi_path = etas[i, 5]
-            psi = psi_path
-            if i < 2:
-                if turn is not None and t + self.T < turn[0] + turn[3]:
-                    pass  # turning on the spot: the time law waits
-                else:
-                    if turn is not None and t >= turn[0] + turn[3] - 1e-12:
-                        turn = None
-                    x, brake = self._advance(x, t, brake, theta)
-                t += self.T
-            if i == 0:
-                self._next = (psi, x, brake, turn)
-        if self._path is not None:
-            self._theta_handed = theta
+        rows = self._rows
+        while len(rows) < 3:
+            if rows:
+                t_prev, _, _, psi_prev, leg, _ = rows[-1]
+                t = self.T * (self.k + len(rows))
+            else:
+                t, psi_prev, leg = self.t, self._psi, self._leg
+            eta, rate, psi, leg, th = self._row(t, psi_prev, leg)
+            rows.append((t, eta, rate, psi, leg, th))
+        self._t_handed = max(self._t_handed, rows[2][0])
+        self._leg_handed = rows[2][4]
+        self._theta_handed = rows[2][5]
+        etas = np.array([r[1] for r in rows])
+        rates = np.array([r[2] for r in rows])
         return etas, rates
 
     def advance(self) -> None:
         """Commit one period (after :meth:`window`)."""
-        if self._next is None:
+        if not self._rows:
             self.window()
-        self._psi, self._x, self._brake, self._turning = self._next
-        self._next = None
-        self.t += self.T
+        row = self._rows.pop(0)
+        self._psi, self._leg = row[3], row[4]
+        self.k += 1
+        self.t = self.T * self.k
+        leg = self._legs[self._leg] if self._legs else None
+        if leg is not None and leg.kind == "path" and not math.isnan(row[5]):
+            tail = leg.tail
+            seg = bisect_right(tail.breaks, row[5], lo=tail.lo) - 1
+            tail.drop_before(min(seg - 1, leg.planner.n_committed))
+
+
+def _never_moves(index: int) -> PlanningError:
+    return PlanningError(f"speed of way-point {index} = 0 after a stop: the vehicle could never move between them; "
+                         "allowed: a speed > 0 on one of the two")

@@ -312,6 +312,29 @@ class VerticalLeg:
         return out[0], out[1], out[2], np.full(n, np.nan)
 
 
+def rest_end_data(path: QuinticPath, theta: float) -> dict:
+    """Limit data of a path at a rest end Θ (p' = 0): the first non-vanishing derivative p^(d) and the direction.
+
+    Returns a dict with ``theta``, ``d``, ``tau`` (limit direction), ``tau_rate``
+    (dτ̂/dΘ there) and ``norm_d`` (|p^(d)|), used where the reference is at rest on a
+    3D path (see :class:`PathLeg`).
+    """
+    derivs = [path.evaluate(theta, d) for d in range(1, 6)]
+    norms = np.array([np.linalg.norm(v) for v in derivs])
+    nonzero = norms > 1e-9 * norms.max()
+    d = int(np.argmax(nonzero)) + 1  # first non-vanishing derivative p^(d)
+    tau = path.tangent_direction(theta)
+    # direction rate dτ̂/dΘ at the rest point: p^(d+1)⊥ / (d |p^(d)|) (times the sign of ΔΘ^(d−1))
+    if d < 5:
+        nxt = derivs[d]
+        perp = nxt - np.dot(nxt, tau) * tau
+        sign = 1.0 if (theta == path.theta_start or (d - 1) % 2 == 0) else -1.0
+        rate = sign * perp / (d * norms[d - 1])
+    else:
+        rate = np.zeros(3)
+    return {"theta": theta, "d": d, "tau": tau, "tau_rate": rate, "norm_d": norms[d - 1]}
+
+
 class PathLeg:
     """3D path over mission way-points ``first`` … ``last``, timed by a speed profile (§III-B, §VI).
 
@@ -384,20 +407,7 @@ class PathLeg:
         return f"PathLeg(way-points {self.first}..{self.last}, t=[{self.t_start:g}, {self.t_end:g}] s)"
 
     def _end_data(self, theta: float) -> dict:
-        derivs = [self.path.evaluate(theta, d) for d in range(1, 6)]
-        norms = np.array([np.linalg.norm(v) for v in derivs])
-        nonzero = norms > 1e-9 * norms.max()
-        d = int(np.argmax(nonzero)) + 1  # first non-vanishing derivative p^(d)
-        tau = self.path.tangent_direction(theta)
-        # direction rate dτ̂/dΘ at the rest point: p^(d+1)⊥ / (d |p^(d)|) (times the sign of ΔΘ^(d−1))
-        if d < 5:
-            nxt = derivs[d]
-            perp = nxt - np.dot(nxt, tau) * tau
-            sign = 1.0 if (theta == self.path.theta_start or (d - 1) % 2 == 0) else -1.0
-            rate = sign * perp / (d * norms[d - 1])
-        else:
-            rate = np.zeros(3)
-        return {"theta": theta, "d": d, "tau": tau, "tau_rate": rate, "norm_d": norms[d - 1]}
+        return rest_end_data(self.path, theta)
 
     def heading(self, theta: NDArray[np.float64], tau: NDArray[np.float64]) -> NDArray[np.float64]:
         """ψ_d on the leg's continuous branch at path variable ``theta`` with tangent ``tau``."""

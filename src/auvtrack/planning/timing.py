@@ -65,6 +65,7 @@ the time law stops there (see that function).
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 from dataclasses import dataclass
 from typing import Callable
 
@@ -82,10 +83,15 @@ __all__ = [
     "DEFAULT_FILTER_ORDER",
     "DEFAULT_DT",
     "ArcLength",
+    "SegmentArc",
     "TimeLaw",
     "SpeedProfile",
     "PathTiming",
     "TimingSamples",
+    "StretchLaw",
+    "HermitePiece",
+    "plan_stop",
+    "target_arrays",
     "braking_factor",
     "braking_distance",
     "time_law_from_speed",
@@ -231,6 +237,52 @@ def _theta_of_s(
             if step <= 1e-15 * scale or hi - lo <= 1e-15 * scale or step == 0.0:
                 break
         out[q] = x
+
+
+class SegmentArc:
+    """Arc-length table of one path segment: the per-segment part of :class:`ArcLength`, for a path that grows.
+
+    The same sub-intervals, Gauss–Legendre rule and inverse (``_theta_of_s``) as
+    :class:`ArcLength`, on segment ``i`` of ``coeffs`` alone, so that a path can keep
+    one table per segment and rebuild only the segments that change.
+
+    Parameters
+    ----------
+    coeffs : ndarray, shape (1, 6, 3)
+        The segment's local power-basis coefficients.
+    start, end : float
+        Its breaks Θ_i < Θ_{i+1}.
+
+    Attributes
+    ----------
+    length : float
+        Arc length of the segment [m].
+    """
+
+    def __init__(self, coeffs: NDArray[np.float64], start: float, end: float,
+                 subdivisions: int = _SUBDIVISIONS) -> None:
+        m = subdivisions
+        h = end - start
+        frac = np.arange(m + 1) / m
+        sl = h * frac[:-1]
+        sr = h * frac[1:]
+        sr[m - 1] = h
+        theta = np.append(start + sl, end)
+        theta[0] = start
+        seg = np.zeros(m, dtype=np.int64)
+        pieces = np.array([_gl(coeffs, 0, sl[j], sr[j], _GL_X, _GL_W) for j in range(m)])
+        S = np.concatenate([[0.0], np.cumsum(pieces)])
+        R = np.concatenate([np.cumsum(pieces[::-1])[::-1], [0.0]])
+        self.length = float(S[-1])
+        self.tables = (coeffs, np.array([start, end]), theta, seg, sl, sr, S, R, _GL_X, _GL_W)
+        self._buf = np.zeros(3)
+
+    def theta(self, s: float, remaining: float) -> float:
+        """Θ at arc length ``s`` from the segment start and ``remaining`` to its end [m] (the nearer one is used)."""
+        buf = self._buf
+        buf[0], buf[1] = s, remaining
+        _theta_of_s(buf[:1], buf[1:2], *self.tables, buf[2:3])
+        return float(buf[2])
 
 
 class ArcLength:
@@ -970,11 +1022,7 @@ class SpeedProfile:
         # buffer for the expected number of steps: cruise at the slowest target plus filter settling
         expected = (length / float(np.min(tgt[tgt > 0.0])) + 4.0 * n / self.omega_f) / dt
         chunk = int(min(max(1.25 * expected, 1000.0), _CHUNK_STEPS))
-        # knots padded with one far beyond the end; slopes zero from the last real knot on
-        sk = np.append(s_knots, s_knots[-1] + 1e6 * max(length, 1.0))
-        uk = np.append(tgt, tgt[-1])
-        slopes = np.zeros(sk.size)
-        slopes[:-2] = np.diff(tgt) / np.diff(s_knots)
+        sk, uk, slopes = target_arrays(s_knots, tgt, length)
         while True:
             Y, rows, triggered = _rk4_until_brake(y, dt, chunk, sk, uk, slopes, gains, length, kbrake)
             block = Y[:rows]
@@ -995,28 +1043,218 @@ class SpeedProfile:
         keep[::_KNOT_STRIDE] = True
         keep[-1] = True
         ts, ys = ts[keep], ys[keep]
-        y_sw = ys[-1]
-        d = length - y_sw[0]
-        u0 = y_sw[1]
-        if not (u0 > 0.0 and d > 0.0):
-            raise PlanningError(
-                f"way-points {a + first_index} to {b + first_index}: braking started with speed {u0!r} m/s and "
-                f"{d!r} m to go; take a smaller dt"
-            )
-        t_b0 = 2.0 * d / u0
-        for lam in _braking_scales():
-            t_b = lam * t_b0
-            if _stop_is_monotone(y_sw, length, t_b):
-                break
-        else:  # pragma: no cover - needs an absurd filter state
-            raise PlanningError(
-                f"way-points {a + first_index} to {b + first_index}: no braking time keeps the speed >= 0"
-            )
+        t_b, lam = plan_stop(ys[-1], length, f"way-points {a + first_index} to {b + first_index}")
         end = np.zeros(n + 1)
         end[0] = length
         ts = np.append(ts, ts[-1] + t_b)
         ys = np.vstack([ys, end])
         return ts, ys, float(ts[-2]), float(t_b), float(lam)
+
+
+class StretchLaw:
+    """The time law of one stretch (rest to rest), computed knot by knot: the streaming form of :class:`SpeedProfile`.
+
+    The same rule and the same kernels as :class:`SpeedProfile` (RK4 of the filter on
+    the fine grid, a knot every ``_KNOT_STRIDE`` steps and at the braking switch, the
+    stop of :func:`plan_stop`), advanced only as far as it is asked for, so that the
+    course ahead (way-points, their speeds, the length of the stretch) may still
+    change.  With an unchanged course it gives the knots of the batch profile.
+
+    Parameters
+    ----------
+    t0 : float
+        Time the stretch starts, at rest [s].
+    gains, kbrake : ndarray, float
+        Filter gains C(n, k) ω^(n−k) and c_n / (2 a_max), as in :class:`SpeedProfile`.
+    dt : float
+        Fine RK4 step [s].
+    label : str
+        Names the stretch in error messages.
+
+    Attributes
+    ----------
+    t : list of float
+        Knot times [s].
+    y : list of ndarray
+        States (s, ṡ, s̈, …) at the knots, s from the start of the stretch [m].
+    complete : bool
+        True once the stop is planned: the last knot is the rest at the stretch end.
+    """
+
+    def __init__(self, t0: float, gains: NDArray[np.float64], kbrake: float, dt: float, label: str) -> None:
+        self.gains = gains
+        self.kbrake = kbrake
+        self.dt = dt
+        self.label = label
+        n1 = gains.shape[0] + 1
+        self.t = [float(t0)]
+        self.y = [np.zeros(n1)]
+        self.complete = False
+        self._origin = float(t0)   # knot times are origin + dt·k
+        self._k = 0                # fine steps from the origin to the last knot
+        self._course = None
+
+    def set_course(self, s_knots: NDArray[np.float64], targets: NDArray[np.float64], length: float) -> None:
+        """The course ahead: way-point arc lengths from the stretch start [m], their target speeds [m/s], and
+        the length of the stretch [m].
+
+        ``s_knots`` may start at any way-point of the stretch at or before the
+        current position (the ones passed are not needed).
+        """
+        self._course = (target_arrays(s_knots, targets, length), float(length))
+
+    def rewind(self, t_keep: float) -> None:
+        """Forget the knots after the first knot at or after ``t_keep`` [s], to recompute them on a new course.
+
+        If ``t_keep`` falls inside the braking stop, the stop is cut there: a knot at
+        ``t_keep`` with the stop's state (the piece up to it is the same polynomial),
+        from which the filter resumes; after the stop, the filter resumes from rest
+        at ``t_keep``.
+        """
+        ts = self.t
+        if self.complete and ts[-1] <= t_keep:  # at rest after the stop
+            if ts[-1] < t_keep:
+                ts.append(float(t_keep))
+                self.y.append(self.y[-1].copy())
+            self._restart_at_last()
+            return
+        j = bisect_left(ts, t_keep)  # first knot at or after t_keep
+        if j >= len(ts):
+            return
+        if self.complete and j == len(ts) - 1 and j >= 1:  # inside the stop piece
+            state = hermite_state(ts[j - 1], self.y[j - 1], ts[j], self.y[j], t_keep)
+            del ts[j:], self.y[j:]
+            ts.append(float(t_keep))
+            self.y.append(state)
+            self._restart_at_last()
+            return
+        del ts[j + 1:], self.y[j + 1:]
+        self.complete = False
+        self._k = int(round((ts[-1] - self._origin) / self.dt))
+
+    def _restart_at_last(self) -> None:
+        self.complete = False
+        self._origin = self.t[-1]
+        self._k = 0
+
+    def extend(self) -> None:
+        """Add the next knot (or the switch and the end of the stop)."""
+        if self.complete:
+            return
+        (sk, uk, slopes), length = self._course
+        y = self.y[-1]
+        steps = _KNOT_STRIDE - self._k % _KNOT_STRIDE
+        Y, rows, triggered = _rk4_until_brake(y, self.dt, steps, sk, uk, slopes, self.gains, length, self.kbrake)
+        if rows > 1:
+            self._k += rows - 1
+            self.t.append(self._origin + self.dt * self._k)
+            self.y.append(Y[rows - 1].copy())
+        if self._k * self.dt > _MAX_TOTAL_STEPS * self.dt:  # pragma: no cover - absurdly slow profile
+            raise PlanningError(f"{self.label}: the speed profile did not reach the end of the stretch")
+        if triggered:
+            t_b, _ = plan_stop(self.y[-1], length, self.label)
+            end = np.zeros_like(y)
+            end[0] = length
+            self.t.append(self.t[-1] + t_b)
+            self.y.append(end)
+            self.complete = True
+
+    def upto(self, t: float) -> None:
+        """Extend until a knot at or after ``t`` [s] exists, or the stop is planned."""
+        while self.t[-1] < t and not self.complete:
+            self.extend()
+
+    @property
+    def t_end(self) -> float:
+        """End of the stop [s] (inf while it is not planned)."""
+        return self.t[-1] if self.complete else math.inf
+
+
+class HermitePiece:
+    """One piece of a :class:`TimeLaw` between two knots, with the law's coefficients and evaluation.
+
+    Parameters
+    ----------
+    ta, tb : float
+        Knot times [s], ta < tb.
+    ya, yb : ndarray, shape (n + 1,)
+        s and its first n derivatives at the knots [m, m/s, …].
+    """
+
+    def __init__(self, ta: float, ya: NDArray[np.float64], tb: float, yb: NDArray[np.float64]) -> None:
+        n1 = ya.shape[0]
+        order = n1 - 1
+        D = np.empty((2, n1))
+        D[0] = ya
+        D[1] = yb
+        self._h = np.array([tb - ta])
+        self._tk = np.array([ta, tb])
+        self._cl = np.empty((1, 2 * n1))
+        self._cr = np.empty((1, 2 * n1))
+        _hermite_coeffs(D, self._h, np.ascontiguousarray(_hermite_inverse(order, 0.0, 1.0)),
+                        np.ascontiguousarray(_hermite_inverse(order, -1.0, 0.0)), self._cl, self._cr)
+        deg = 2 * order + 1
+        self._falling = [np.array([_falling(i, m) for i in range(deg + 1)]) for m in range(deg + 1)]
+        self._s = np.array([ya[0], yb[0]])
+        self._tq = np.empty(1)
+        self._out = np.empty(1)
+        self.order = order
+
+    def value(self, t: float, m: int = 0, bases: NDArray[np.float64] | None = None) -> float:
+        """m-th time derivative at ``t`` [s]; for m = 0 relative to the nearer knot plus its ``bases`` value.
+
+        ``bases`` defaults to the knots' s; give (−(L − s_a), −(L − s_b)) and negate
+        the result for the remaining arc length L − s(t), as :meth:`TimeLaw.remaining`.
+        """
+        self._tq[0] = t
+        b = self._s if bases is None else bases
+        _hermite_eval(self._tq, self._tk, self._h, b, b, self._cl, self._cr, m, self._falling[m], self._out)
+        return float(self._out[0])
+
+    def state(self, t: float) -> NDArray[np.float64]:
+        """(s, ṡ, …, s^(n)) at ``t`` [s]."""
+        return np.array([self.value(t, m) for m in range(self.order + 1)])
+
+
+def hermite_state(ta: float, ya: NDArray[np.float64], tb: float, yb: NDArray[np.float64],
+                  t: float) -> NDArray[np.float64]:
+    """s and its first n derivatives at ``t`` on the time-law piece from (ta, ya) to (tb, yb)."""
+    return HermitePiece(ta, ya, tb, yb).state(t)
+
+
+def target_arrays(
+    s_knots: NDArray[np.float64], targets: NDArray[np.float64], length: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Knots, values and slopes of the target speed u_tgt(s) as the RK4 kernel takes them.
+
+    ``s_knots`` (arc length of the stretch's way-points from its start [m]) and
+    ``targets`` [m/s] get one padding knot far beyond the end; the slopes are zero
+    from the last real knot on, so u_tgt is held there.
+    """
+    sk = np.append(s_knots, s_knots[-1] + 1e6 * max(length, 1.0))
+    uk = np.append(targets, targets[-1])
+    slopes = np.zeros(sk.size)
+    slopes[:-2] = np.diff(targets) / np.diff(s_knots)
+    return sk, uk, slopes
+
+
+def plan_stop(y_switch: NDArray[np.float64], length: float, label: str) -> tuple[float, float]:
+    """Duration t_b of the braking stop from state ``y_switch`` = (s, ṡ, s̈, …) to (length, 0, …).
+
+    t_b = λ · 2 (L − s0) / u0 with the factor λ closest to 1 that keeps ṡ >= 0
+    (module notes, rule 4).  Returns (t_b [s], λ).  ``label`` names the stretch in
+    the error raised when the stop cannot be planned.
+    """
+    d = length - y_switch[0]
+    u0 = y_switch[1]
+    if not (u0 > 0.0 and d > 0.0):
+        raise PlanningError(f"{label}: braking started with speed {u0!r} m/s and {d!r} m to go; take a smaller dt")
+    t_b0 = 2.0 * d / u0
+    for lam in _braking_scales():
+        t_b = lam * t_b0
+        if _stop_is_monotone(y_switch, length, t_b):
+            return float(t_b), float(lam)
+    raise PlanningError(f"{label}: no braking time keeps the speed >= 0")  # pragma: no cover - absurd state
 
 
 def _braking_scales() -> list[float]:
