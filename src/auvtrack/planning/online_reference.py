@@ -271,6 +271,7 @@ class _PathStream:
         self.planner.add_waypoint(start)
         self.tail = _PathTail()
         self.speeds = [float(speed)]
+        self.stops = [0]                    # way-points with speed 0 (the first one always starts from rest)
         self.wp_s = [0.0]
         self.closed = False                 # a vertical leg follows: no more way-points
         self.t_start: float | None = None
@@ -289,6 +290,8 @@ class _PathStream:
         breaks, coeffs = self.planner.segments_from(first_changed)
         self.tail.replace_from(first_changed, breaks, coeffs)
         self.speeds.append(float(speed))
+        if speed == 0.0:
+            self.stops.append(len(self.speeds) - 1)
         self.wp_s.append(0.0)
         for k in range(max(int(math.ceil(breaks[0])), 1), len(self.wp_s)):
             self.wp_s[k] = self.tail.s_at_break(float(k))
@@ -310,11 +313,9 @@ class _PathStream:
 
     # -- time law --------------------------------------------------------------------------
     def _stretch_end(self, a: int) -> int:
-        u = self.speeds
-        for k in range(a + 1, len(u) - 1):
-            if u[k] == 0.0:
-                return k
-        return len(u) - 1
+        """The rest way-point that ends the stretch starting at way-point a."""
+        j = bisect_right(self.stops, a)
+        return self.stops[j] if j < len(self.stops) else len(self.speeds) - 1
 
     def _targets(self, a: int, b: int, lo: int, hi: int) -> np.ndarray:
         u = self.speeds
@@ -580,8 +581,7 @@ class OnlineReference:
                 leg = _PathStream(self, index - 1, last, self._speeds[-1])
                 self._legs.append(leg)
             else:
-                a = max(k for k in range(len(leg.speeds)) if k == 0 or leg.speeds[k] == 0.0)
-                if v == 0.0 and a == len(leg.speeds) - 1:
+                if v == 0.0 and leg.stops[-1] == len(leg.speeds) - 1 and leg.speeds[-1] == 0.0:
                     raise _never_moves(index)
             on_leg = len(self._legs) - 1 == self._leg_handed
             theta_now = None

@@ -239,6 +239,35 @@ def _theta_of_s(
         out[q] = x
 
 
+@njit(cache=True)
+def _segment_tables(coeffs, start, end, m, xg, wg):  # pragma: no cover - compiled
+    """Nodes Θ, sub-interval ends σ_l, σ_r and the arc lengths S (from the start), R (to the end) of segment 0.
+
+    The sub-intervals and the Gauss–Legendre rule of :class:`ArcLength`, for one segment.
+    """
+    h = end - start
+    theta = np.empty(m + 1)
+    sl = np.empty(m)
+    sr = np.empty(m)
+    pieces = np.empty(m)
+    for j in range(m):
+        sl[j] = h * (j / m)
+        sr[j] = h * ((j + 1) / m)
+    sr[m - 1] = h
+    for j in range(m):
+        theta[j] = start + sl[j]
+        pieces[j] = _gl(coeffs, 0, sl[j], sr[j], xg, wg)
+    theta[0] = start
+    theta[m] = end
+    S = np.zeros(m + 1)
+    R = np.zeros(m + 1)
+    for j in range(m):
+        S[j + 1] = S[j] + pieces[j]
+    for j in range(m - 1, -1, -1):
+        R[j] = R[j + 1] + pieces[j]
+    return theta, sl, sr, S, R
+
+
 class SegmentArc:
     """Arc-length table of one path segment: the per-segment part of :class:`ArcLength`, for a path that grows.
 
@@ -261,18 +290,8 @@ class SegmentArc:
 
     def __init__(self, coeffs: NDArray[np.float64], start: float, end: float,
                  subdivisions: int = _SUBDIVISIONS) -> None:
-        m = subdivisions
-        h = end - start
-        frac = np.arange(m + 1) / m
-        sl = h * frac[:-1]
-        sr = h * frac[1:]
-        sr[m - 1] = h
-        theta = np.append(start + sl, end)
-        theta[0] = start
-        seg = np.zeros(m, dtype=np.int64)
-        pieces = np.array([_gl(coeffs, 0, sl[j], sr[j], _GL_X, _GL_W) for j in range(m)])
-        S = np.concatenate([[0.0], np.cumsum(pieces)])
-        R = np.concatenate([np.cumsum(pieces[::-1])[::-1], [0.0]])
+        theta, sl, sr, S, R = _segment_tables(coeffs, start, end, subdivisions, _GL_X, _GL_W)
+        seg = np.zeros(subdivisions, dtype=np.int64)
         self.length = float(S[-1])
         self.tables = (coeffs, np.array([start, end]), theta, seg, sl, sr, S, R, _GL_X, _GL_W)
         self._buf = np.zeros(3)
