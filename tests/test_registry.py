@@ -44,7 +44,7 @@ law = "{law}"
 order = 4
 eigenvalues = 0.6
 
-[disturbance]
+[[disturbances]]
 kind = "sinusoid"
 amplitude = [5.0, 0.0, 0.0, 0.0, 0.0, 2.0]
 frequency = 0.02
