@@ -31,6 +31,7 @@ exclude_docs: |
 
 hooks:
   - docs/hooks/cli_help.py
+  - docs/hooks/registries.py
 
 markdown_extensions:
   - toc:

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from auvtrack.sim.disturbances import paper_disturbance, sample
-from auvtrack.sim.engine import ObserverSettings, simulate
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.vehicle import load_vehicle
+from auvtrack.sim.disturbances import paper_disturbance, sample
+from auvtrack.sim.engine import ObserverSettings, simulate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from minimal_loop import minimal_loop  # noqa: E402
@@ -84,8 +84,10 @@ def main():
     print(f"mission: {len(ref.t) - 1:,} control steps per run, T = {ref.T} s")
     engine = {}
     for plant, law, label, obs, substeps in cases:
-        run = lambda: simulate(ref, vehicle, plant=plant, law=law, substeps=substeps, observer=obs,  # noqa: E731
-                               disturbance=paper_disturbance(), tail=0.0)
+        def run(plant=plant, law=law, substeps=substeps, obs=obs):
+            return simulate(ref, vehicle, plant=plant, law=law, substeps=substeps, observer=obs,
+                            disturbance=paper_disturbance(), tail=0.0)
+
         first = run()
         if first.diverged:
             print(f"{plant:5s} {law:7s} {label:30s} diverged: {first.message}")

@@ -9,8 +9,8 @@ import numpy as np
 from numba import njit
 
 from auvtrack.model.dynamics import model_arrays
-from auvtrack.plants import PLANTS, plant_step, plant_work
 from auvtrack.model.vehicle import load_vehicle
+from auvtrack.plants import PLANTS, plant_step, plant_work
 
 
 @njit

@@ -10,9 +10,9 @@ import time
 
 import numpy as np
 
-from auvtrack.plants import make_plant
 from auvtrack.control.realtime import RealtimeController
 from auvtrack.model.vehicle import load_vehicle
+from auvtrack.plants import make_plant
 
 
 def main():

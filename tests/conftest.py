@@ -1,12 +1,15 @@
 import os
-
-# HDF5's file locks fail spuriously on some file systems; the tests write only their own temp files
-os.environ.setdefault("HDF5_USE_FILE_LOCKING", "FALSE")
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from auvtrack.model.vehicle import load_vehicle
+
+# HDF5's file locks fail spuriously on some file systems; the tests write only their own temp files
+# (read by HDF5 when it opens its first file, after these imports)
+os.environ.setdefault("HDF5_USE_FILE_LOCKING", "FALSE")
 
 
 @pytest.fixture(scope="session")
@@ -23,14 +26,10 @@ def remus():
 def rng():
     return np.random.default_rng(12345)
 
-from hypothesis import settings
-
 # Compiled kernels compile on their first call: no per-example deadline.
 settings.register_profile("auvtrack", deadline=None, max_examples=60)
 settings.load_profile("auvtrack")
 
-
-from dataclasses import dataclass
 
 
 @dataclass

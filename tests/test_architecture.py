@@ -20,6 +20,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "auvtrack"
 ALLOWED = {
     "errors": set(),
     "registry": {"errors"},
+    "optional": {"errors"},
     "model": {"errors"},
     "planning": {"errors", "model"},
     "plants": {"errors", "registry", "model"},
@@ -63,7 +64,7 @@ def test_every_import_runs_with_the_data_flow():
             other = _stage(module)
             if other in (None, mine, "__init__") or other not in ALLOWED:
                 continue
-            if other not in ALLOWED[mine]:
+            if other not in ALLOWED[mine] and not (other == "optional" and mine != "errors"):
                 wrong.append(f"{rel} imports {module} ({mine} -> {other})")
     assert not wrong, "imports against the data flow:\n" + "\n".join(wrong)
 

@@ -5,8 +5,8 @@ import pytest
 from conftest import smooth_reference
 
 from auvtrack.control.computed_torque import deadbeat_gains, error_polynomial, pd_gains
-from auvtrack.sim.disturbances import Sinusoid
 from auvtrack.errors import ControllerDesignError
+from auvtrack.sim.disturbances import Sinusoid
 from auvtrack.sim.engine import simulate
 
 
@@ -88,8 +88,8 @@ def test_measurable_disturbance_eq_37_restores_nominal_error(paper_auv):
 
 def test_long_mission_in_chunks_equals_one_run(paper_auv, monkeypatch):
     # the kernel continues from its state: running in chunks (for the progress bar) changes nothing
-    from auvtrack.sim import engine as simulation
     from auvtrack.control.settings import ObserverSettings
+    from auvtrack.sim import engine as simulation
     from auvtrack.sim.disturbances import paper_disturbance
 
     ref = smooth_reference(duration=400.0)

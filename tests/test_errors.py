@@ -13,8 +13,7 @@ import pytest
 import auvtrack.io.scenario as scenario_module
 from auvtrack.errors import MISSING, AuvtrackError, ConfigurationError, PlanningError, describe, format_value
 from auvtrack.io.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
-from auvtrack.sim.realism import (Distributions, MeasurementNoise, ModelUncertainty, OceanCurrent, Realism,
-                                  Saturation)
+from auvtrack.sim.realism import Distributions, MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation
 
 SMALL = """\
 [vehicle]

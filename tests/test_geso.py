@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from conftest import hold_reference
 
-from auvtrack.sim.disturbances import FromFunction, Step
-from auvtrack.errors import ObserverDesignError
 from auvtrack.control.observers.geso import clutch, design_geso, extended_matrices
+from auvtrack.errors import ObserverDesignError
+from auvtrack.sim.disturbances import FromFunction, Step
 from auvtrack.sim.engine import ObserverSettings, simulate
 
 

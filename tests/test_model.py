@@ -8,8 +8,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from auvtrack.model.dynamics import VehicleModel, potential_energy
 from auvtrack.errors import SingularityError
+from auvtrack.model.dynamics import VehicleModel, potential_energy
 from auvtrack.model.kinematics import J, J_inv
 from auvtrack.model.vehicle import load_vehicle, rigid_body_mass_matrix
 

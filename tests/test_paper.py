@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from auvtrack.cli.main import main
-from auvtrack.sim.disturbances import paper_disturbance
-from auvtrack.studies.paper import FIGURES, PaperSettings, run_study
-from auvtrack.planning import paper_reference
-from auvtrack.sim.engine import simulate
 from auvtrack.control.settings import ObserverSettings
 from auvtrack.model.vehicle import load_vehicle
+from auvtrack.planning import paper_reference
+from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.sim.engine import simulate
+from auvtrack.studies.paper import FIGURES, PaperSettings, run_study
 
 RUN_KEYS = {"max_position_error_m", "rms_position_error_m", "max_orientation_error_rad", "max_abs_tau",
             "steps", "simulation_seconds", "diverged"}

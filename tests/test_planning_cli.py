@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import make_interp_spline
 
-from auvtrack.errors import ConfigurationError, PlanningError
 from auvtrack.cli import path as cli_path
+from auvtrack.errors import ConfigurationError, PlanningError
 
 # Table I, way-points 2..11, with the surge speeds u of the table [m/s].
 TABLE_I_CSV = """x,y,z,u
@@ -155,8 +155,8 @@ def test_run_validates_namespace_built_by_hand(tmp_path, table_csv):
 def test_row_longer_than_header_and_missing_plot_folder(tmp_path):
     import argparse
 
-    from auvtrack.errors import ConfigurationError, PlanningError
     from auvtrack.cli import path as cli_path
+    from auvtrack.errors import ConfigurationError, PlanningError
 
     parser = argparse.ArgumentParser()
     cli_path.add_parser(parser.add_subparsers())

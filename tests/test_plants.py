@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from auvtrack.model.dynamics import VehicleModel, potential_energy
 from auvtrack.errors import ConfigurationError
+from auvtrack.model.dynamics import VehicleModel, potential_energy
 from auvtrack.model.kinematics import J
 from auvtrack.plants import EulerPlant, RK4Plant, make_plant
 

@@ -5,11 +5,19 @@ import pytest
 from conftest import hold_reference
 
 from auvtrack.control.settings import ObserverSettings
-from auvtrack.sim.disturbances import Step
 from auvtrack.errors import ConfigurationError
-from auvtrack.sim.realism import (MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation, gauss_markov,
-                              perturbed_vehicle, realize)
+from auvtrack.sim.disturbances import Step
 from auvtrack.sim.engine import simulate
+from auvtrack.sim.realism import (
+    MeasurementNoise,
+    ModelUncertainty,
+    OceanCurrent,
+    Realism,
+    Saturation,
+    gauss_markov,
+    perturbed_vehicle,
+    realize,
+)
 
 
 def test_same_seed_same_draws(paper_auv):

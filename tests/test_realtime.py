@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from conftest import ArrayReference
 
+from auvtrack.control.realtime import RealtimeController
 from auvtrack.errors import ConfigurationError, PlanningError
 from auvtrack.planning import plan_path
 from auvtrack.plants import EulerPlant
-from auvtrack.control.realtime import RealtimeController
 from auvtrack.sim.engine import simulate
 
 WAYPOINTS = [(40.0, 60.0, 20.0), (80.0, 80.0, 20.0), (120.0, 60.0, 20.0), (160.0, 80.0, 25.0)]

@@ -1,136 +1,61 @@
-"""Parts added by registration: a toy control law and a toy plant, defined here, run through a scenario.
+"""Parts added by registration: a toy control law, a toy plant and a toy output format.
 
-Nothing in the package is touched: the law and the plant are registered from this
-file, the scenario names them, and the schema, the CLI choices and the simulator
-find them through the registries.  The toy law is eq. (31) of the paper written
-out again here from the printed formula; the toy plant is the forward-Euler model
-(26)-(27) written out again here.  Run through the same scenario they must give
-what the shipped ``paper`` law on the ``euler`` plant gives.
+Nothing in the package is touched: the parts are defined and registered from the
+tests (tests/toy_parts.py), a scenario names them, and the schema, the CLI
+choices and the simulator find them through the registries.  The toy law is
+eq. (31) of the paper written out again from the printed formula; the toy plant
+is the forward-Euler model (26)-(27) written out again.  Run through the same
+scenario they must give what the shipped ``paper`` law on the ``euler`` plant gives.
+
+The toy run happens in a subprocess with its own numba cache folder: numba's
+cache index of the simulation loop records the classes of the parts it was
+compiled for, and a process that cannot import the tests' module must not find
+them in the shared cache.
 """
 
 from __future__ import annotations
 
-import math
-from typing import NamedTuple
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
-import numpy as np
 import pytest
-from numba import njit
+import toy_parts
 
 from auvtrack.cli.main import build_parser
-from auvtrack.control.computed_torque import compensator_into
-from auvtrack.control.laws import LAWS, register_law
-from auvtrack.io.scenario import parse_scenario, run_scenario
-from auvtrack.model.dynamics import acceleration_into
-from auvtrack.plants import PLANTS, register_plant
+from auvtrack.control.laws import LAWS
+from auvtrack.io.scenario import parse_scenario
+from auvtrack.plants import PLANTS
 
-SCENARIO = """\
-name = "registry"
-
-[vehicle]
-name = "paper-auv"
-
-[mission]
-waypoints = [[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 4.0, 0.0], [20.0, 10.0, 4.0, 0.6], [40.0, 0.0, 6.0, 0.0]]
-w_max = 0.4
-tail = 5.0
-
-[controller]
-T = 0.1
-pd_eigenvalues = 0.9
-law = "{law}"
-
-[controller.observer]
-order = 4
-eigenvalues = 0.6
-
-[[disturbances]]
-kind = "sinusoid"
-amplitude = [5.0, 0.0, 0.0, 0.0, 0.0, 2.0]
-frequency = 0.02
-
-[plant]
-kind = "{plant}"
-"""
-
-
-class ToyPD(NamedTuple):
-    T: float
-    kp: float
-    kd: float
-
-
-@njit(cache=False)
-def toy_gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
-    # eq. (31) of the paper as printed, with the angle errors wrapped
-    T = law.T
-    for i in range(6):
-        e = eta[i] - ref_eta[0, i]
-        if i >= 3:
-            e = math.atan2(math.sin(e), math.cos(e))
-        de = eta1[i] - eta[i] - ref_eta[1, i] + ref_eta[0, i]
-        out[i] = (ref_eta[2, i] - 2.0 * ref_eta[1, i] + ref_eta[0, i]) / T**2 - law.kp * e - law.kd / T * de
-
-
-@njit(cache=False)
-def toy_torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
-    compensator_into(model, law.T, c0, c1, eta, nu, eta1, gamma, tau, work)
-
-
-def build_toy(T, pd_eigenvalues=0.95, **options):
-    # eq. (35)-(36) for a double eigenvalue
-    lam = float(pd_eigenvalues)
-    return ToyPD(float(T), (1.0 - lam) ** 2 / T**2, 2.0 * (1.0 - lam) / T)
-
-
-class ToyEuler(NamedTuple):
-    T: float
-
-
-@njit(cache=False)
-def toy_step(plant, model, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
-    # eq. (26)-(27): eta+ = eta + T J(eta) nu, nu+ = nu + T M^-1 (tau + d - C nu - D nu - g)
-    T = plant.T
-    acc = work[0]
-    acceleration_into(model, eta, nu, nu_c, tau_d, acc, work[1])
-    phi, theta, psi = eta[3], eta[4], eta[5]
-    cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
-    R = np.array([[cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
-                  [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
-                  [-st, ct * sf, ct * cf]])
-    Tm = np.array([[1.0, sf * st / ct, cf * st / ct], [0.0, cf, -sf], [0.0, sf / ct, cf / ct]])
-    for i in range(3):
-        eta_out[i] = eta[i] + T * (R[i, 0] * nu[0] + R[i, 1] * nu[1] + R[i, 2] * nu[2])
-        eta_out[3 + i] = eta[3 + i] + T * (Tm[i, 0] * nu[3] + Tm[i, 1] * nu[4] + Tm[i, 2] * nu[5])
-    for i in range(6):
-        nu_out[i] = nu[i] + T * acc[i]
+SCENARIO = toy_parts.SCENARIO
+HERE = Path(__file__).resolve().parent
 
 
 @pytest.fixture
-def toy_parts():
-    register_law("toy-pd", {ToyPD: (toy_gamma, toy_torque)}, build_toy, observer_model="position",
-                 description="eq. (31) written out in a test")
-    register_plant("toy-euler", ToyEuler, lambda T, substeps: ToyEuler(float(T)), toy_step, continuous=False,
-                   description="eq. (26)-(27) written out in a test")
+def toy_parts_registered():
+    toy_parts.register()
     yield
     LAWS.unregister("toy-pd")
     PLANTS.unregister("toy-euler")
 
 
-def test_a_registered_law_and_plant_run_a_scenario(toy_parts):
-    toy = run_scenario(parse_scenario(SCENARIO.format(law="toy-pd", plant="toy-euler")))
-    shipped = run_scenario(parse_scenario(SCENARIO.format(law="paper", plant="euler")))
-    assert not toy.diverged and not shipped.diverged
-    assert toy.steps == shipped.steps > 500
+def test_a_registered_law_and_plant_run_a_scenario(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), PYTHONPATH=str(HERE))
+    proc = subprocess.run([sys.executable, str(HERE / "toy_parts.py")], env=env, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert r["diverged"] == [False, False]
+    assert r["steps"][0] == r["steps"][1] > 500
     # the same equations written twice: equal to rounding, over a disturbed mission with the GESO on
-    scale = np.abs(shipped.eta).max()
-    assert np.max(np.abs(toy.eta - shipped.eta)) <= 1e-9 * scale
-    assert np.max(np.abs(toy.tau - shipped.tau)) <= 1e-9 * np.abs(shipped.tau).max()
-    assert np.abs(shipped.d_hat).max() > 1.0          # the observer did act: the comparison is not trivial
-    assert toy.settings["law"] == "toy-pd" and toy.plant == "toy-euler"
+    assert r["eta_diff"] <= 1e-9 * r["eta_scale"]
+    assert r["tau_diff"] <= 1e-9 * r["tau_scale"]
+    assert r["d_hat_max"] > 1.0          # the observer did act: the comparison is not trivial
+    assert r["law"] == "toy-pd" and r["plant"] == "toy-euler"
 
 
-def test_registered_parts_are_offered_by_the_cli(toy_parts):
+def test_registered_parts_are_offered_by_the_cli(toy_parts_registered):
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
     paper = sub.choices["paper"]
@@ -140,6 +65,11 @@ def test_registered_parts_are_offered_by_the_cli(toy_parts):
     assert "toy-pd" in law_choices and "sampled" in law_choices
 
 
+def test_a_registered_part_passes_the_scenario_schema(toy_parts_registered):
+    scenario = parse_scenario(SCENARIO.format(law="toy-pd", plant="toy-euler"))
+    assert scenario.control_law == "toy-pd" and scenario.plant.kind == "toy-euler"
+
+
 def test_an_unknown_part_names_what_is_registered():
     from auvtrack.io.scenario import ScenarioError
 
@@ -147,3 +77,28 @@ def test_an_unknown_part_names_what_is_registered():
         parse_scenario(SCENARIO.format(law="nonesuch", plant="euler"))
     assert "controller.law" in str(err.value)
     assert "'paper'" in str(err.value) and "'sampled'" in str(err.value)
+
+
+def test_a_registered_output_format_is_written_by_run(tmp_path):
+    import json
+
+    from auvtrack.cli.main import main
+    from auvtrack.io.results import load_result
+    from auvtrack.io.writers import WRITERS, register_writer
+
+    def write_json_positions(result, path, scenario):
+        path.write_text(json.dumps({"t": result.t.tolist(), "x": result.eta[:, 0].tolist()}))
+        return path
+
+    register_writer("toy-json", "positions.json", write_json_positions, description="x(t) as JSON, from a test")
+    try:
+        scenario = tmp_path / "s.toml"
+        scenario.write_text(SCENARIO.format(law="paper", plant="euler"))
+        out = tmp_path / "out"
+        assert main(["run", str(scenario), "--out", str(out), "--no-figures", "--formats", "toy-json", "netcdf"]) == 0
+    finally:
+        WRITERS.unregister("toy-json")
+    data = json.loads((out / "positions.json").read_text())
+    reference = load_result(out / "result.nc")                       # the shipped format, read back
+    assert data["x"] == reference.eta[:, 0].tolist() and data["t"] == reference.t.tolist()
+    assert not (out / "result.csv").exists()                          # only the formats asked for

@@ -14,12 +14,12 @@ import pytest
 import xarray as xr
 
 import auvtrack
-from auvtrack.cli.main import main as cli_main
 from auvtrack.cli import results as results_cli
-from auvtrack.io import results as R
-from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.cli.main import main as cli_main
 from auvtrack.errors import AuvtrackError, ConfigurationError
+from auvtrack.io import results as R
 from auvtrack.planning import paper_reference
+from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.sim.engine import ObserverSettings, simulate
 
 ARRAYS = ("t", "eta", "nu", "eta_d", "eta_d_dot", "eta_d_ddot", "tau", "d", "d_hat", "K_P", "K_D")

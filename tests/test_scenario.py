@@ -14,11 +14,6 @@ import pytest
 
 from auvtrack.cli.main import main as cli_main
 from auvtrack.io import results as R
-from auvtrack.sim.disturbances import paper_disturbance
-from auvtrack.studies.montecarlo import Distributions, StudySpec, run_montecarlo
-from auvtrack.studies.paper import PaperSettings, paper_scenarios, run_study
-from auvtrack.planning import TABLE_I, paper_reference
-from auvtrack.sim.realism import MeasurementNoise, OceanCurrent, Realism
 from auvtrack.io.scenario import (
     PAPER_SCENARIOS,
     Scenario,
@@ -27,7 +22,12 @@ from auvtrack.io.scenario import (
     paper_scenario,
     run_scenario,
 )
+from auvtrack.planning import TABLE_I, paper_reference
+from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.sim.engine import ObserverSettings, simulate
+from auvtrack.sim.realism import MeasurementNoise, OceanCurrent, Realism
+from auvtrack.studies.montecarlo import Distributions, StudySpec, run_montecarlo
+from auvtrack.studies.paper import PaperSettings, paper_scenarios, run_study
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 EXAMPLE_FILES = ("paper_nominal.toml", "paper_perturbed_pd.toml", "paper_perturbed_geso.toml",

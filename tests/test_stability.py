@@ -5,11 +5,11 @@ import pytest
 from conftest import smooth_reference
 
 from auvtrack.sim.disturbances import Sinusoid
+from auvtrack.sim.engine import ObserverSettings, simulate
+from auvtrack.studies.stability import channel_plants, closed_loop_matrix, spectral_radius
 
 # the paper's disturbance, acting from t = 20 s so that the short runs below feel it
 EARLY_DISTURBANCE = Sinusoid([10.0, 0, 0, 0, 0, 10.0], frequency=0.01, start=20.0)
-from auvtrack.studies.stability import channel_plants, closed_loop_matrix, spectral_radius
-from auvtrack.sim.engine import ObserverSettings, simulate
 
 T = 0.1
 OBS = [0.04, 0.05, 0.06, 0.07, 0.08, 0.09]

@@ -5,11 +5,11 @@ Run: python docs/scripts/variants.py
 """
 
 from auvtrack.control.settings import ObserverSettings
-from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.model.vehicle import load_vehicle
 from auvtrack.planning import paper_reference
+from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.sim.engine import simulate
 from auvtrack.studies.stability import channel_plants, closed_loop_matrix, spectral_radius
-from auvtrack.model.vehicle import load_vehicle
 
 VARIANTS = [
     # label, plant, law, prediction iterations, observer eigenvalues (None: PD only; "paper": 0.04-0.09)

@@ -123,8 +123,8 @@ def _labels(paths: list[Path], labels: list[str] | None, scenarios: list | None 
 
 def run_plot(args: argparse.Namespace) -> int:
     """``auvtrack plot``: the six figures of one saved run; prints the files and the metrics."""
-    from auvtrack.plots import figures as F
     from auvtrack.io.results import compare_metrics, load_metadata, load_result, scenario_waypoints
+    from auvtrack.plots import figures as F
 
     path: Path = args.results
     result = load_result(path)

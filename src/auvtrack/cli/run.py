@@ -27,11 +27,13 @@ from pathlib import Path
 __all__ = ["add_parser", "run", "run_run", "run_check", "write_run_figures", "RUN_FILES"]
 
 #: the files ``auvtrack run`` writes besides the figures
-RUN_FILES = ("result.nc", "result.csv", "metrics.json")
+RUN_FILES = ("result.nc", "result.csv", "metrics.json")   # with the shipped output formats
 
 
 def add_parser(sub) -> None:
     """Register the commands ``run`` and ``check`` on the sub-parsers ``sub``."""
+    from auvtrack.io.writers import WRITERS
+
     r = sub.add_parser("run", help="run a scenario file (SCENARIO.toml): results, metrics and figures",
                        description="Validate and run a scenario file; write result.nc, result.csv, metrics.json "
                                    "and the figures to DIR, and print the run's metrics.")
@@ -39,6 +41,8 @@ def add_parser(sub) -> None:
     r.add_argument("--out", type=Path, default=None,
                    help="output folder (default: results/SCENARIO, after the file's name)")
     r.add_argument("--no-figures", action="store_true", help="skip the figures")
+    r.add_argument("--formats", nargs="+", choices=WRITERS.names(), default=None, metavar="FORMAT",
+                   help=f"output formats to write (default: all: {', '.join(WRITERS.names())})")
     r.set_defaults(func=run_run, scenario_command="run")
 
     c = sub.add_parser("check", help="validate a scenario file without running it",
@@ -78,8 +82,8 @@ def run_check(args: argparse.Namespace) -> int:
 
 def write_run_figures(out: Path, result, waypoints, name: str) -> list[Path]:
     """The six figures of one run (the files of :data:`auvtrack.cli.results.PLOT_FIGURES`)."""
-    from auvtrack.plots import figures as F
     from auvtrack.cli.results import QUANTITY_TITLES
+    from auvtrack.plots import figures as F
 
     written = []
     for quantity, title in QUANTITY_TITLES.items():
@@ -95,8 +99,9 @@ def run_run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from auvtrack.io.files import output_folder, write_json
-    from auvtrack.io.results import compare_metrics, save_csv, save_result
+    from auvtrack.io.results import compare_metrics
     from auvtrack.io.scenario import load_scenario, run_scenario
+    from auvtrack.io.writers import write_outputs
 
     path: Path = args.scenario
     scenario = load_scenario(path)
@@ -107,10 +112,9 @@ def run_run(args: argparse.Namespace) -> int:
     print(f"  {scenario.summary()}")
     start = time.perf_counter()
     result = run_scenario(scenario)
-    save_result(result, out / "result.nc", scenario=scenario.to_dict())
-    save_csv(result, out / "result.csv")
+    written = [p.name for p in write_outputs(result, out, scenario.to_dict(), args.formats)]
     write_json(out / "metrics.json", result.metrics())
-    written = list(RUN_FILES)
+    written.append("metrics.json")
     if not args.no_figures:
         waypoints = np.array(scenario.mission.waypoints)[:, :3]
         written += [p.name for p in write_run_figures(out, result, waypoints, label)]

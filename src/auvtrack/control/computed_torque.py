@@ -15,10 +15,17 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from auvtrack.model.dynamics import forces_into, forces_trig_into
 from auvtrack.errors import ConfigurationError, ControllerDesignError
+from auvtrack.model.dynamics import forces_into, forces_trig_into
 from auvtrack.model.integrators import WORK_ROWS, rk4_step_into
-from auvtrack.model.kinematics import J_inv_times_into, J_inv_times_trig_into, J_times_into, J_times_trig_into, trig, wrap_angle
+from auvtrack.model.kinematics import (
+    J_inv_times_into,
+    J_inv_times_trig_into,
+    J_times_into,
+    J_times_trig_into,
+    trig,
+    wrap_angle,
+)
 
 __all__ = [
     "pd_gains",

@@ -26,7 +26,7 @@ import numpy as np
 
 from auvtrack.control.observers import observer_state
 from auvtrack.control.settings import ObserverSettings, build_controller, default_law
-from auvtrack.control.step import control_start, control_step, control_work
+from auvtrack.control.step import compile_notice, control_start, control_step, control_work
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.kinematics import check_pitch
@@ -119,6 +119,7 @@ class RealtimeController:
         for a in (eta, nu, etas, rates):
             a.setflags(write=False)       # the simulator passes read-only inputs: one compiled step for both
         if not self._started:
+            compile_notice(control_step, 30.0)
             control_start(self.ctrl.law, self.ctrl.observer, self._z, eta, nu, self._work)
             self._started = True
         control_step(*self.ctrl, self.model, self._z, t - self._t_start, eta, nu, etas, rates, self._no_disturbance,

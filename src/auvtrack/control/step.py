@@ -20,6 +20,9 @@ step once per pair of part classes that is used, never for the others.
 
 from __future__ import annotations
 
+import os
+import sys
+
 import numpy as np
 from numba import njit
 
@@ -28,7 +31,27 @@ from auvtrack.control.laws import law_gamma, law_torque
 from auvtrack.control.observers import observer_correct, observer_start, observer_update
 from auvtrack.model.kinematics import J_times_into, J_times_trig_into, trig
 
-__all__ = ["CONTROL_WORK_ROWS", "control_work", "control_start", "control_step"]
+__all__ = ["CONTROL_WORK_ROWS", "control_work", "control_start", "control_step", "compile_notice"]
+
+_NOTICE_GIVEN = False
+
+
+def compile_notice(kernel, seconds: float) -> None:
+    """Say on stderr, once per process, that the kernels are compiling when numba's cache is empty.
+
+    ``kernel`` is the compiled entry point about to be called, ``seconds`` the
+    measured compilation time of a first run on a 2-core machine
+    (benchmarks/bench_compile.py).  Silent when the cache holds the kernel.
+    """
+    global _NOTICE_GIVEN
+    if _NOTICE_GIVEN:
+        return
+    cache = getattr(kernel, "_cache", None)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    if index is None or os.path.exists(index):
+        return
+    _NOTICE_GIVEN = True
+    print(f"auvtrack: compiling the kernels, first run only, about {seconds:.0f} s", file=sys.stderr, flush=True)
 
 #: Rows of the (rows, 6) scratch array of :func:`control_step`.
 CONTROL_WORK_ROWS = 4 + TORQUE_WORK_ROWS  # 6-vectors of scratch in all

@@ -95,9 +95,10 @@ from pathlib import Path
 import numpy as np
 
 from auvtrack import __version__
-from auvtrack.errors import AuvtrackError, ConfigurationError
 from auvtrack.control.observers.geso import GESODesign
+from auvtrack.errors import AuvtrackError, ConfigurationError
 from auvtrack.io.files import atomic_write
+from auvtrack.optional import require
 from auvtrack.sim.engine import SimulationResult
 
 __all__ = [
@@ -292,7 +293,7 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None):
         (time (n + 1,), states (n + 1, 6), held inputs (n, 6), gains (6,)),
         or the scenario holds a value that JSON cannot store.
     """
-    import xarray as xr
+    xr = require("xarray", "netcdf", "NetCDF results")
 
     t = np.asarray(result.t, dtype=float)
     if t.ndim != 1 or t.size < 1:
@@ -402,7 +403,7 @@ def save_result(result: SimulationResult, path: str | Path, scenario: dict | Non
 
 
 def _open(path: Path):
-    import xarray as xr
+    xr = require("xarray", "netcdf", "NetCDF results")
 
     if not path.exists():
         raise ResultsFileError(f"results file {str(path)!r} does not exist")

@@ -91,9 +91,8 @@ from pydantic import (
 )
 
 from auvtrack.control.computed_torque import pd_gains
-from auvtrack.control.settings import ObserverSettings, build_controller
 from auvtrack.control.laws import LAWS
-from auvtrack.control.settings import default_law
+from auvtrack.control.settings import ObserverSettings, build_controller, default_law
 from auvtrack.errors import MISSING, AuvtrackError, ConfigurationError, PlanningError, describe, plain_value
 from auvtrack.model.vehicle import VehicleParameters, load_vehicle, shipped_vehicles
 from auvtrack.plants import PLANTS

@@ -54,8 +54,9 @@ def rk4_step_into(model, T, substeps, eta, nu, tau_d, nu_c, eta_out, nu_out, wor
     h = T / substeps
     e, v, et, vt, f = work[0], work[1], work[2], work[3], work[4]
     ke, kv = work[5:9], work[9:13]
-    e[:] = eta
-    v[:] = nu
+    for i in range(6):
+        e[i] = eta[i]
+        v[i] = nu[i]
     for _ in range(substeps):
         c = trig(e)
         J_times_trig_into(c, v, ke[0])
@@ -71,5 +72,6 @@ def rk4_step_into(model, T, substeps, eta, nu, tau_d, nu_c, eta_out, nu_out, wor
         for i in range(6):
             e[i] += h / 6.0 * (ke[0][i] + 2.0 * ke[1][i] + 2.0 * ke[2][i] + ke[3][i])
             v[i] += h / 6.0 * (kv[0][i] + 2.0 * kv[1][i] + 2.0 * kv[2][i] + kv[3][i])
-    eta_out[:] = e
-    nu_out[:] = v
+    for i in range(6):
+        eta_out[i] = e[i]
+        nu_out[i] = v[i]

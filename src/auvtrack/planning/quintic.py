@@ -15,12 +15,12 @@ peak heave speed w_max therefore fixes the duration T = 15|h|/(8 w_max)
 
 from __future__ import annotations
 
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from auvtrack.errors import PlanningError
-from auvtrack.planning._checks import finite_array as _finite_array, finite_float as _finite_float
+from auvtrack.planning._checks import finite_array as _finite_array
+from auvtrack.planning._checks import finite_float as _finite_float
 
 __all__ = ["RestToRestQuintic", "vertical_duration"]
 

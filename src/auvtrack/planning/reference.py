@@ -44,7 +44,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from auvtrack.errors import PlanningError
-from auvtrack.planning._checks import finite_float as _finite, positive_float as _positive
+from auvtrack.planning._checks import finite_float as _finite
+from auvtrack.planning._checks import positive_float as _positive
 from auvtrack.planning.online import plan_path
 from auvtrack.planning.path import QuinticPath
 from auvtrack.planning.quintic import RestToRestQuintic, vertical_duration

@@ -66,15 +66,16 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_left
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from auvtrack.errors import PlanningError
-from auvtrack.planning._checks import finite_float as _finite, positive_float as _positive
+from auvtrack.planning._checks import finite_float as _finite
+from auvtrack.planning._checks import positive_float as _positive
 from auvtrack.planning.path import QuinticPath
 
 __all__ = [

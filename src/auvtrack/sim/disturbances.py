@@ -29,7 +29,7 @@ class Disturbance:
         """
         return None
 
-    def __add__(self, other: "Disturbance") -> "Disturbance":
+    def __add__(self, other: Disturbance) -> Disturbance:
         return FromFunction(lambda t: self(t) + other(t), description=f"{self} + {other}")
 
 

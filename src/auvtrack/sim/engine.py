@@ -26,10 +26,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from auvtrack.control.settings import ObserverSettings, build_controller, default_law
-from auvtrack.control.step import control_start, control_step, control_work
 from auvtrack.control.observers import observer_state
 from auvtrack.control.observers.geso import GESODesign
+from auvtrack.control.settings import ObserverSettings, build_controller, default_law
+from auvtrack.control.step import compile_notice, control_start, control_step, control_work
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.integrators import plant_work
@@ -54,6 +54,10 @@ POSITION_LIMIT = 1.0e6
 VELOCITY_LIMIT = 1.0e3
 #: missions longer than this many steps run in chunks, with a progress bar on a terminal
 PROGRESS_CHUNK = 500_000
+#: rows of 6 of the loop's own scratch (state, measurement, plant input and output)
+LOOP_WORK_ROWS = 9
+#: compilation of a first ``auvtrack paper`` on a 2-core machine [s] (benchmarks/bench_compile.py)
+COMPILE_SECONDS = 60.0
 #: |cos(theta)| below which the Euler angles are treated as singular
 PITCH_COS_LIMIT = 1.0e-3
 
@@ -144,7 +148,7 @@ def state_status(eta, nu):
     return 0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def closed_loop_kernel(ctl, model_c, plant, model_p, reference, inputs, state0, z, start_observer, t0, outputs,
                        work):
     """Run the closed loop for N = len(d) steps; return (steps done, status code).
@@ -169,8 +173,16 @@ def closed_loop_kernel(ctl, model_c, plant, model_p, reference, inputs, state0, 
         Time since the observer started (for the clutch).
     outputs : (eta, nu, tau, d_hat)
         eta, nu (N + 1, 6), tau, d_hat (N, 6).
-    work : (control work, plant work)
-        Scratch (:func:`~auvtrack.control.step.control_work`, :func:`~auvtrack.model.integrators.plant_work`).
+    work : (control work, plant work, loop work)
+        Scratch (:func:`~auvtrack.control.step.control_work`, :func:`~auvtrack.model.integrators.plant_work`,
+        :data:`LOOP_WORK_ROWS` rows of 6).
+
+    Notes
+    -----
+    Compiled without numba's reference counting (``_nrt=False``): the loop allocates
+    nothing (every buffer comes from the caller, who keeps the arrays alive), so
+    the atomic reference counts numba would otherwise keep on every array view and
+    record field in every step are not needed; they cost about half the step.
     """
     eta_d, eta_d_dot = reference
     dist, noise_eta, noise_nu, current_ned = inputs
@@ -178,23 +190,15 @@ def closed_loop_kernel(ctl, model_c, plant, model_p, reference, inputs, state0, 
     N = dist.shape[0]
     law, obs, tau_max = ctl                   # taken out once: see control_work
     T = law.T
-    eta = state0[0].copy()
-    nu = state0[1].copy()
-    eta_m = np.empty(6)
-    nu_m = np.empty(6)
-    tau_d = np.empty(6)
-    nu_c = np.zeros(6)
-    vec = np.empty(6)
-    eta_next = np.empty(6)
-    nu_next = np.empty(6)
-    c_work, p_work = work
-    ref_eta = np.empty((3, 6))
-    ref_rate = np.empty((3, 6))
-    d_k = np.empty(6)
-    tau = np.empty(6)
-    dhat = np.empty(6)
-    eta_out[0, :] = eta
-    nu_out[0, :] = nu
+    c_work, p_work, buf = work
+    eta, nu, eta_m, nu_m, tau_d, nu_c = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5]
+    vec, eta_next, nu_next = buf[6], buf[7], buf[8]
+    for i in range(6):
+        eta[i] = state0[0][i]
+        nu[i] = state0[1][i]
+    for i in range(6):
+        eta_out[0, i] = eta[i]
+        nu_out[0, i] = nu[i]
     if start_observer:
         for i in range(6):
             eta_m[i] = eta[i] + noise_eta[0, i]
@@ -206,19 +210,11 @@ def closed_loop_kernel(ctl, model_c, plant, model_p, reference, inputs, state0, 
         for i in range(6):
             eta_m[i] = eta[i] + noise_eta[k, i]
             nu_m[i] = nu[i] + noise_nu[k, i]
-        # the rows the step reads, copied element by element: views made per step cost more
-        # (reference counting) than the copies
-        for r in range(3):
-            for i in range(6):
-                ref_eta[r, i] = eta_d[k + r, i]
-                ref_rate[r, i] = eta_d_dot[k + r, i]
+        tau = tau_out[k]
+        control_step(law, obs, tau_max, model_c, z, t0 + k * T, eta_m, nu_m, eta_d[k:k + 3], eta_d_dot[k:k + 3], dist[k],
+                     tau, dhat_out[k], c_work)
         for i in range(6):
-            d_k[i] = dist[k, i]
-        control_step(law, obs, tau_max, model_c, z, t0 + k * T, eta_m, nu_m, ref_eta, ref_rate, d_k, tau, dhat, c_work)
-        for i in range(6):
-            tau_out[k, i] = tau[i]
-            dhat_out[k, i] = dhat[i]
-            tau_d[i] = tau[i] + d_k[i]
+            tau_d[i] = tau[i] + dist[k, i]
         # ocean current: NED velocity -> body frame, nu_c = J^-1 (v_c, 0)
         if current_ned[k, 0] != 0.0 or current_ned[k, 1] != 0.0 or current_ned[k, 2] != 0.0:
             for i in range(3):
@@ -435,7 +431,8 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     plant_record = plant_kind.build(T, int(substeps))
     inputs = _read_only(d, noise_eta, noise_nu, current)
     reference_rows = _read_only(ref_eta, ref_dot)
-    work = (control_work(), plant_work())
+    work = (control_work(), plant_work(), np.zeros((LOOP_WORK_ROWS, 6)))
+    compile_notice(closed_loop_kernel, COMPILE_SECONDS)
     steps, status = 0, 0
     with (progress_bar(N, progress) if N > PROGRESS_CHUNK else contextlib.nullcontext(_NoBar())) as bar:
         for a in range(0, N, chunk):
@@ -455,8 +452,8 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         # the last sound state, one step before the loop stopped
         e, v = eta_out[steps - 1], nu_out[steps - 1]
         message = (f"diverged at t = {t[steps]:.3f} s (step {steps}): {STATUS_TEXT[status]}; last sound state at "
-                   f"t = {t[steps - 1]:.3f} s: eta = {np.array2string(e, precision=4)}, "
-                   f"nu = {np.array2string(v, precision=4)}")
+                   f"t = {t[steps - 1]:.3f} s: eta = {np.array2string(e, precision=4, max_line_width=10_000)}, "
+                   f"nu = {np.array2string(v, precision=4, max_line_width=10_000)}")
     else:
         message = STATUS_TEXT[0]
     s = slice(0, steps + 1)

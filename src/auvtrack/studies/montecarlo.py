@@ -31,12 +31,12 @@ from pathlib import Path
 import numpy as np
 
 from auvtrack.control.laws import LAWS
-from auvtrack.plants import PLANTS
-from auvtrack.control.settings import default_law
-from auvtrack.control.settings import ObserverSettings
-from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.control.settings import ObserverSettings, default_law
 from auvtrack.errors import ConfigurationError, SimulationError
 from auvtrack.io.files import output_folder, write_json
+from auvtrack.optional import require
+from auvtrack.plants import PLANTS
+from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.sim.realism import Distributions, Realism
 
 # Distributions lives with the realism options it draws (auvtrack.sim.realism); named here as well.
@@ -81,7 +81,7 @@ class StudySpec:
         return self.law or default_law(self.plant)
 
     @classmethod
-    def from_scenario(cls, scenario, distributions: Distributions | None = None) -> "StudySpec":
+    def from_scenario(cls, scenario, distributions: Distributions | None = None) -> StudySpec:
         """The study of a :class:`~auvtrack.io.scenario.Scenario`, with its ``[montecarlo]``
         distributions unless ``distributions`` is given."""
         observer = scenario.observer_settings
@@ -95,8 +95,8 @@ class StudySpec:
 
 @functools.lru_cache(maxsize=4)
 def _mission(vehicle: str):
-    from auvtrack.planning import paper_reference
     from auvtrack.model.vehicle import load_vehicle
+    from auvtrack.planning import paper_reference
 
     return paper_reference(), load_vehicle(vehicle)
 
@@ -288,7 +288,7 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: st
 
 
 def _connect(address: str, timeout: float):
-    from dask.distributed import Client
+    Client = require("dask.distributed", "cluster", "Dask clusters").Client
 
     try:
         client = Client(address, timeout=f"{timeout}s")

@@ -26,12 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from auvtrack.control.laws import LAWS
-from auvtrack.plants import PLANTS
-from auvtrack.control.settings import default_law
 from auvtrack.control.computed_torque import pd_gains
+from auvtrack.control.laws import LAWS
+from auvtrack.control.settings import default_law
 from auvtrack.errors import ConfigurationError
 from auvtrack.io.files import output_folder, write_json, write_text
+from auvtrack.plants import PLANTS
 from auvtrack.sim.engine import ObserverSettings, SimulationResult
 
 __all__ = ["PAPER", "FIGURES", "PaperSettings", "paper_scenarios", "run_study", "study_metrics", "write_figures",

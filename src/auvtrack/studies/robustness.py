@@ -13,14 +13,13 @@ from pathlib import Path
 import numpy as np
 
 from auvtrack.control.laws import LAWS
-from auvtrack.plants import PLANTS
-from auvtrack.control.settings import default_law
-from auvtrack.control.settings import ObserverSettings
-from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.control.settings import ObserverSettings, default_law
 from auvtrack.errors import ConfigurationError
 from auvtrack.io.files import write_json
-from auvtrack.sim.realism import MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation
+from auvtrack.plants import PLANTS
+from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.sim.engine import SimulationResult, simulate
+from auvtrack.sim.realism import MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation
 
 __all__ = ["effort_table", "compare_with_and_without_geso", "add_parser", "run", "realism_from_args"]
 
@@ -139,8 +138,8 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """``auvtrack robustness``: PD alone and PD + GESO under the options; exit 1 if a run diverged."""
-    from auvtrack.planning import paper_reference
     from auvtrack.model.vehicle import load_vehicle
+    from auvtrack.planning import paper_reference
 
     realism = realism_from_args(args)
     observer = ObserverSettings() if args.observer is None else ObserverSettings(

@@ -32,9 +32,9 @@ import numpy as np
 from scipy.linalg import expm
 
 from auvtrack.control.computed_torque import pd_gains
-from auvtrack.errors import ConfigurationError
-from auvtrack.control.observers.geso import design_geso
 from auvtrack.control.laws.sampled import sampled_gains
+from auvtrack.control.observers.geso import design_geso
+from auvtrack.errors import ConfigurationError
 
 __all__ = ["ChannelPlant", "channel_plants", "closed_loop_matrix", "spectral_radius", "sweep", "add_parser", "run"]
 

@@ -43,10 +43,10 @@ Use the paper's law there, which is the default for the Euler plant.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
-
-from typing import NamedTuple
 
 from auvtrack.control.computed_torque import check_prediction, compensator_into, pd_gains, torque_into
 from auvtrack.control.laws import register_law

@@ -31,11 +31,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-
-from typing import NamedTuple
 
 from auvtrack.control.computed_torque import predict_eta_into
 from auvtrack.control.observers import register_observer
@@ -328,7 +327,9 @@ class GesoOnVelocity(GesoOnPosition):
 def _start_position(obs, state, eta, nu, v):
     """x1 = eta(0), x2 = eta(1) predicted by eq. (26), q = 0."""
     z, eta1 = state[0], state[2]
-    z[:, :] = 0.0
+    for i in range(z.shape[0]):
+        for c in range(6):
+            z[i, c] = 0.0
     predict_eta_into(obs.T, eta, nu, eta1)
     for c in range(6):
         z[0, c] = eta[c]
@@ -339,7 +340,9 @@ def _start_position(obs, state, eta, nu, v):
 def _start_velocity(obs, state, eta, nu, v):
     """x1 = v(0) = J(eta) nu, q = 0."""
     z = state[0]
-    z[:, :] = 0.0
+    for i in range(z.shape[0]):
+        for c in range(6):
+            z[i, c] = 0.0
     for c in range(6):
         z[0, c] = v[c]
 

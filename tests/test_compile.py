@@ -1,0 +1,56 @@
+"""One compiled version per combination of parts: no input flag compiles a kernel twice.
+
+numba compiles a kernel once per distinct argument type.  Read-only or writable
+arrays, a disturbance or none, noise or none, batch or real time: none of these
+may make a second version of the loop or of the control step; only a different
+law, observer or plant may.  Checked on the dispatchers' signatures.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvtrack.control.realtime import RealtimeController
+from auvtrack.control.settings import ObserverSettings
+from auvtrack.control.step import control_step
+from auvtrack.planning import paper_reference
+from auvtrack.sim.disturbances import paper_disturbance
+from auvtrack.sim.engine import closed_loop_kernel, simulate
+
+
+def _variant(sig) -> str:
+    # the types of the controller record (law, observer) and of the plant record: the parts
+    return str(sig[0]) + str(sig[2])
+
+
+def test_input_flags_do_not_compile_a_second_version(paper_auv):
+    ref = paper_reference()
+    n = len(ref.eta) - 1 + 10
+    writable = np.zeros((n, 6))
+    read_only = np.zeros((n, 6))
+    read_only.setflags(write=False)
+    runs = [
+        dict(),                                                    # no disturbance
+        dict(disturbance=paper_disturbance()),                     # a disturbance
+        dict(noise_eta=writable, noise_nu=read_only),              # noise, writable and read-only arrays
+        dict(current_ned=np.zeros((n, 3)), tau_max=500.0),         # current and limits
+    ]
+    for obs in (None, ObserverSettings()):
+        for kw in runs:
+            simulate(ref, paper_auv, observer=obs, tail=1.0, **kw)
+    variants = [_variant(s) for s in closed_loop_kernel.signatures]
+    assert len(variants) == len(set(variants)), "a kernel was compiled twice for the same parts"
+    assert len(set(variants)) >= 2                                 # PD alone and PD + GESO
+
+
+def test_real_time_and_batch_share_the_control_step(paper_auv):
+    before = len(control_step.signatures)
+    for law in ("paper", "paper"):
+        ctl = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), law=law)
+        ctl.add_waypoint((30.0, 10.0, 20.0))
+        for k in range(3):
+            ctl.step(0.1 * k, np.array([0, 0, 20.0, 0, 0, 0]), np.zeros(6))
+    after = control_step.signatures
+    assert len(after) - before <= 1                                # the two controllers: one version
+    arg_types = [s[:3] for s in after]
+    assert len(arg_types) == len(set(map(str, arg_types)))
