@@ -39,7 +39,7 @@ start of that path, the turn on the spot at the bottom makes up the difference.
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
+from bisect import bisect_left, bisect_right
 
 import numpy as np
 from numba import njit
@@ -278,16 +278,22 @@ class _PathStream:
         self.t_law: float | None = None     # when the time law starts (after a turn on the spot)
         self.turn: tuple[float, float, float, float] | None = None
         self.stretches: list[list] = []     # [StretchLaw, a, b, s_base]
-        self._pieces: dict = {}
+        self._pieces: dict = {}             # Hermite pieces of the time law in use, by (generation, law, knots)
+        self._generation = 0
         self._ends: dict = {}
         self._start_point = np.array(start, dtype=float)
         self._resume_at = -math.inf         # a stretch may not start before rows already handed out
 
     # -- geometry --------------------------------------------------------------------------
     def add(self, point: np.ndarray, speed: float, theta_now: float | None) -> None:
-        first_changed = self.planner.n_committed
-        self.planner.add_waypoint(point, theta_now=theta_now)
-        breaks, coeffs = self.planner.segments_from(first_changed)
+        planner = self.planner
+        first_changed = planner.n_committed
+        if theta_now is None or theta_now <= planner.provisional_from:
+            # the normal step: the path up to provisional_from stays as it is (a segment of the
+            # window is committed unchanged), so its arc-length tables are kept
+            first_changed = bisect_left(self.tail.breaks, planner.provisional_from, lo=first_changed)
+        planner.add_waypoint(point, theta_now=theta_now)
+        breaks, coeffs = planner.segments_from(first_changed)
         self.tail.replace_from(first_changed, breaks, coeffs)
         self.speeds.append(float(speed))
         if speed == 0.0:
@@ -364,10 +370,17 @@ class _PathStream:
                 continue
             return None
         for entry in reversed(self.stretches):
-            if t >= entry[0].t[0]:
+            if t >= entry[0].t0:
                 j = max(bisect_right(entry[0].t, t) - 1, 0)
                 return entry, j
         return self.stretches[0], 0
+
+    def forget_before(self, t: float) -> None:
+        """Forget the time law before t [s] (rows before t are never asked for again)."""
+        for entry in reversed(self.stretches):
+            if entry[0].t0 <= t:
+                entry[0].forget_before(t)
+                return
 
     def ended_by(self, t: float) -> bool:
         """Whether the leg is over at time t (at rest at its last way-point)."""
@@ -383,7 +396,7 @@ class _PathStream:
         if not self.stretches:
             return
         self._resume_at = t_keep
-        while len(self.stretches) > 1 and self.stretches[-1][0].t[0] > t_keep:
+        while len(self.stretches) > 1 and self.stretches[-1][0].t0 > t_keep:
             self.stretches.pop()
         entry = self.stretches[-1]
         law, a, b = entry[0], entry[1], entry[2]
@@ -393,7 +406,7 @@ class _PathStream:
         law.rewind(t_keep)
         entry[0].label = f"way-points {entry[1] + self.first} to {entry[2] + self.first}"
         self._course(entry)
-        self._pieces.clear()
+        self._generation += 1  # the pieces cached before depend on the old course and path length
 
     # -- pose --------------------------------------------------------------------------------
     def pose(self, t: float, psi_prev: float, eta: np.ndarray, rate: np.ndarray) -> tuple[float, float]:
@@ -411,7 +424,7 @@ class _PathStream:
             law, s_base = entry[0], entry[3]
             if j >= len(law.t) - 1:
                 j = len(law.t) - 2
-            key = (id(law), law.t[j], law.t[j + 1])
+            key = (self._generation, id(law), law.t[j], law.t[j + 1])
             piece = self._pieces.get(key)
             if piece is None:
                 ya = law.y[j].copy()
@@ -427,7 +440,7 @@ class _PathStream:
             r = -hp.value(t, 0, bases)
             sd = hp.value(t, 1)
             sdd = hp.value(t, 2)
-            held = t < law.t[0]
+            held = t < law.t0
             s = min(max(s, 0.0), L)
             r = min(max(r, 0.0), L)
         i, th = tail.theta(s, r)
@@ -531,6 +544,7 @@ class OnlineReference:
         self._gains = np.array([math.comb(n, k) * self.omega_f ** (n - k) for k in range(n)], dtype=float)
         self._kbrake = braking_factor(n) / (2.0 * self.decel)
         self._points = [p0.copy()]
+        self._last = tuple(p0.tolist())   # the last way-point, as floats
         self._speeds = [0.0]
         self._legs: list = []
         self._leg = 0                     # index of the leg of sample k
@@ -542,6 +556,7 @@ class OnlineReference:
         self._rows: list = []             # cached (t, eta, rate, psi, leg, theta) of rows k, k+1, k+2
         self._t_handed = -math.inf
         self._theta_handed = 0.0
+        self._z_handed = float(p0[2])
         self._leg_handed = -1
 
     # -- way-points ------------------------------------------------------------------------
@@ -559,16 +574,18 @@ class OnlineReference:
             never move).  The reference is unchanged then.
         """
         index = len(self._points)
-        p = np.array(point, dtype=float) if np.ndim(point) == 1 else np.full(0, np.nan)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
+        xyz = _three_finite(point)
+        if xyz is None:
             raise PlanningError(f"way-point {index} = {point!r}; allowed: 3 finite numbers (x, y, z) [m]")
         v = self.default_speed if speed is None else speed
         if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise PlanningError(f"speed of way-point {index} = {speed!r}; allowed: a finite number >= 0 [m/s]")
+        last = self._last
+        if xyz == last:
+            raise PlanningError(f"way-point {index} equals the previous way-point (zero-length leg): {list(xyz)!r}")
+        p = np.array(xyz)
+        vertical = abs(xyz[0] - last[0]) < VERTICAL_TOLERANCE and abs(xyz[1] - last[1]) < VERTICAL_TOLERANCE
         last = self._points[-1]
-        if np.array_equal(p, last):
-            raise PlanningError(f"way-point {index} equals the previous way-point (zero-length leg): {p.tolist()!r}")
-        vertical = abs(p[0] - last[0]) < VERTICAL_TOLERANCE and abs(p[1] - last[1]) < VERTICAL_TOLERANCE
         leg = self._legs[-1] if self._legs else None
         if vertical:
             if leg is not None and leg.kind == "path":
@@ -591,12 +608,32 @@ class OnlineReference:
             if leg.stretches:
                 leg.replanned(self._t_handed)
         self._points.append(p)
+        self._last = xyz
         self._speeds.append(float(v))
         self._rows = self._rows[:2]  # rows handed out stay as they are
 
     @property
     def n_waypoints(self) -> int:
         return len(self._points)
+
+    @property
+    def progress(self) -> float:
+        """How far along the way-points the reference has been handed out, as a fractional way-point index.
+
+        i + f for the last row handed out (row k+2 of the last :meth:`window`)
+        between way-points i and i + 1: on a 3D path f is the path variable Θ past
+        way-point i (way-point k at Θ = k, as the planner), on a vertical leg the
+        fraction of its depth change.  0 before the first window.  A caller that adds
+        way-points as the vehicle goes can keep a few of them ahead of this value.
+        """
+        if self._leg_handed < 0 or not self._legs:
+            return 0.0
+        leg = self._legs[self._leg_handed]
+        if leg.kind == "path":
+            theta = self._theta_handed
+            return leg.first + (0.0 if math.isnan(theta) else theta)
+        z0, z1 = leg.start[2], leg.end[2]
+        return leg.first + min(max((self._z_handed - z0) / (z1 - z0), 0.0), 1.0)
 
     @property
     def at_rest(self) -> bool:
@@ -686,6 +723,7 @@ class OnlineReference:
         self._t_handed = max(self._t_handed, rows[2][0])
         self._leg_handed = rows[2][4]
         self._theta_handed = rows[2][5]
+        self._z_handed = float(rows[2][1][2])
         etas = np.array([r[1] for r in rows])
         rates = np.array([r[2] for r in rows])
         return etas, rates
@@ -703,6 +741,22 @@ class OnlineReference:
             tail = leg.tail
             seg = bisect_right(tail.breaks, row[5], lo=tail.lo) - 1
             tail.drop_before(min(seg - 1, leg.planner.n_committed))
+            leg.forget_before(self.t)
+
+
+def _three_finite(point) -> tuple[float, float, float] | None:
+    """(x, y, z) as floats if ``point`` is 3 finite real numbers, else None."""
+    try:
+        if len(point) != 3:
+            return None
+        xyz = (float(point[0]), float(point[1]), float(point[2]))
+    except (TypeError, ValueError, IndexError, KeyError):
+        return None
+    if isinstance(point, np.ndarray) and (point.ndim != 1 or point.dtype.kind not in "biuf"):
+        return None
+    if isinstance(point, (str, bytes)) or not all(map(math.isfinite, xyz)):
+        return None
+    return xyz
 
 
 def _never_moves(index: int) -> PlanningError:

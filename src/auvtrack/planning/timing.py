@@ -65,7 +65,7 @@ the time law stops there (see that function).
 from __future__ import annotations
 
 import math
-from bisect import bisect_left
+from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 from typing import Callable
 
@@ -123,6 +123,7 @@ _MAX_TOTAL_STEPS = 50_000_000
 # keep s̈ and s⃛ cleaner.
 _KNOT_STRIDE = 10
 _CHUNK_STEPS = 200_000
+_FORGET_BATCH = 64  # a streamed time law forgets its passed knots this many at a time
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1098,6 +1099,9 @@ class StretchLaw:
         States (s, ṡ, s̈, …) at the knots, s from the start of the stretch [m].
     complete : bool
         True once the stop is planned: the last knot is the rest at the stretch end.
+    t0 : float
+        Time the stretch starts [s] (``t`` may have forgotten its first knots, see
+        :meth:`forget_before`).
     """
 
     def __init__(self, t0: float, gains: NDArray[np.float64], kbrake: float, dt: float, label: str) -> None:
@@ -1106,6 +1110,7 @@ class StretchLaw:
         self.dt = dt
         self.label = label
         n1 = gains.shape[0] + 1
+        self.t0 = float(t0)
         self.t = [float(t0)]
         self.y = [np.zeros(n1)]
         self.complete = False
@@ -1150,6 +1155,16 @@ class StretchLaw:
         del ts[j + 1:], self.y[j + 1:]
         self.complete = False
         self._k = int(round((ts[-1] - self._origin) / self.dt))
+
+    def forget_before(self, t: float) -> None:
+        """Forget the knots before the piece that contains ``t`` [s]: the law before t is no longer needed.
+
+        The knots go in batches of ``_FORGET_BATCH``, so that the cost is O(1) per
+        knot and the lists stay short however long the stretch is.
+        """
+        j = bisect_right(self.t, t) - 1
+        if j >= _FORGET_BATCH:
+            del self.t[:j], self.y[:j]
 
     def _restart_at_last(self) -> None:
         self.complete = False
@@ -1250,10 +1265,23 @@ def target_arrays(
     ``targets`` [m/s] get one padding knot far beyond the end; the slopes are zero
     from the last real knot on, so u_tgt is held there.
     """
-    sk = np.append(s_knots, s_knots[-1] + 1e6 * max(length, 1.0))
-    uk = np.append(targets, targets[-1])
-    slopes = np.zeros(sk.size)
-    slopes[:-2] = np.diff(targets) / np.diff(s_knots)
+    return _target_arrays(np.asarray(s_knots, dtype=float), np.asarray(targets, dtype=float), float(length))
+
+
+@njit(cache=True)
+def _target_arrays(s_knots, targets, length):  # pragma: no cover - compiled
+    """:func:`target_arrays` compiled (one call, not four NumPy ones, per change of course)."""
+    n = s_knots.shape[0]
+    sk = np.empty(n + 1)
+    uk = np.empty(n + 1)
+    slopes = np.zeros(n + 1)
+    for i in range(n):
+        sk[i] = s_knots[i]
+        uk[i] = targets[i]
+    sk[n] = s_knots[n - 1] + 1e6 * max(length, 1.0)
+    uk[n] = targets[n - 1]
+    for i in range(n - 1):
+        slopes[i] = (targets[i + 1] - targets[i]) / (s_knots[i + 1] - s_knots[i])
     return sk, uk, slopes
 
 
