@@ -127,3 +127,164 @@ def test_bad_waypoints_name_the_field():
         ref.add_waypoint((10.0, 0.0, 0.0), speed=0.0)
     ref.add_waypoint((0.0, 0.0, 5.0))      # a vertical leg is allowed
     assert ref.n_waypoints == 2
+
+
+# -- way-points during the mission: properties of the streamed reference --------------------------
+# With T = 0.1 s and speeds <= 1 m/s, accelerations ~0.05 m/s^2 (the braking rate) and jerks of
+# order omega_f * 0.05 = 0.01 m/s^3, one-sample differences are small: |d2 p| = |a| T^2 <= ~1e-3 m,
+# while a jump of p by 1 cm, or of the velocity by 1 cm/s, would show as 1e-2 m or 1e-3 m/s in one
+# sample.  The checks below compare the arrival with its neighbourhood and with these scales.
+
+
+def fly_with_arrival(ref, n, trigger, arrivals):
+    """Fly n samples; after the sample where trigger(k, eta_k, rate_k) first holds, add ``arrivals``
+    (between two steps, as RealtimeController does).  Checks at every sample that the rows handed
+    out by the previous window (k+1, k+2) are handed out again unchanged.  Returns rows 0, the
+    progress after each window and the first sample after the arrival."""
+    eta, rate, progress = np.empty((n, 6)), np.empty((n, 6)), np.empty(n)
+    prev, k_arrival = None, None
+    for k in range(n):
+        e, r = ref.window()
+        if prev is not None:
+            np.testing.assert_array_equal(e[:2], prev[0][1:])
+            np.testing.assert_array_equal(r[:2], prev[1][1:])
+        eta[k], rate[k], progress[k] = e[0], r[0], ref.progress
+        prev = (e, r)
+        ref.advance()
+        if k_arrival is None and trigger(k, e[0], r[0]):
+            for p, v in arrivals:
+                ref.add_waypoint(p, v)
+            k_arrival = k + 1
+    assert k_arrival is not None
+    return eta, rate, progress, k_arrival
+
+
+def assert_smooth_at(eta, rate, k, half=3, around=100):
+    """p, p' (the rate rows) and p'' (their one-sample differences) continuous at sample k: the largest
+    one-sample differences within ``half`` samples of k are no larger than twice those in the ``around``
+    samples before (or than the filter's jerk scale, after a rest), far below the size of a jump (see above)."""
+    win = slice(k - half, k + half)
+    ref = slice(k - around, k - half)
+    d1 = np.abs(np.diff(eta[:, :3], axis=0))
+    d2v = np.abs(np.diff(rate[:, :3], 2, axis=0))  # one-sample change of the acceleration * T
+    assert d1[win].max() <= 1.01 * 0.1          # |v| <= 1 m/s: at most 0.1 m a sample
+    assert np.abs(np.diff(eta[:, :3], 2, axis=0))[win].max() < 2e-3
+    assert d2v[win].max() <= max(2.0 * d2v[ref].max(), 0.01 * T**2)  # jerk of the filter, ~0.01 m/s^3
+
+
+def assert_moves_forward(eta, rate, progress):
+    """The path variable never decreases and the velocity never points backwards along the path."""
+    assert np.all(np.diff(progress) >= 0.0)
+    step = eta[2:, :3] - eta[:-2, :3]
+    assert np.all(np.einsum("ij,ij->i", rate[1:-1, :3], step) >= -1e-12)
+
+
+def braking(threshold):
+    """Trigger: the speed of row 0 is falling and below ``threshold`` (the stop is in progress)."""
+    last = [math.inf]
+
+    def trigger(k, e, r):
+        speed = np.linalg.norm(r[:3])
+        falling, last[0] = speed < last[0], speed
+        return k > 300 and falling and 0.05 < speed < threshold
+    return trigger
+
+
+PATH4 = [(0.0, 0.0, 10.0), (40.0, 20.0, 10.0), (80.0, 10.0, 12.0), (120.0, 30.0, 12.0)]
+MORE = [((160.0, 10.0, 14.0), 1.0), ((200.0, 30.0, 14.0), 0.0)]
+
+
+def path4_reference():
+    ref = OnlineReference(T, PATH4[0], start_heading=math.atan2(20.0, 40.0))
+    for p in PATH4[1:]:
+        ref.add_waypoint(p, 1.0)
+    return ref
+
+
+@pytest.mark.parametrize("threshold", [0.9, 0.5])
+def test_waypoint_during_the_final_stop_cuts_it_without_a_jump(threshold):
+    eta, rate, progress, k = fly_with_arrival(path4_reference(), 5000, braking(threshold), MORE)
+    speed = np.linalg.norm(rate[:, :3], axis=1)
+    assert 0.05 < speed[k] < threshold and np.linalg.norm(eta[k, :3] - PATH4[-1]) > 0.5  # the stop was cut
+    assert_smooth_at(eta, rate, k)
+    assert_moves_forward(eta, rate, progress)
+    # exact stop, at rest, at the last way-point
+    np.testing.assert_allclose(eta[-1, :3], MORE[-1][0], rtol=0, atol=1e-9)
+    assert np.abs(rate[-1]).max() == 0.0
+
+
+@pytest.mark.xfail(strict=True, reason="known defect: after a late way-point near a rest end, the planner's "
+                   "replanned segment from the reference to the old end way-point (a fraction of one unit of "
+                   "Theta, from nearly zero p') swings the path round: the heading jumps by 0.4-1.4 rad in one "
+                   "sample and the acceleration reaches ~4 m/s^2 near the old end")
+@pytest.mark.parametrize("threshold", [0.9, 0.5])
+def test_waypoint_during_the_final_stop_keeps_the_heading_continuous(threshold):
+    eta, rate, _, _ = fly_with_arrival(path4_reference(), 5000, braking(threshold), MORE)
+    assert np.abs(np.diff(eta[:, 5])).max() < 0.05   # yaw rate < 0.5 rad/s: far below any pi or 2 pi jump
+    assert np.abs(np.diff(rate[:, :3], axis=0)).max() / T < 0.2
+
+
+def fly_interior_stop():
+    """Way-point 2 has speed 0: the reference stops there, at rest, and waits; way-points 3 and 4
+    arrive 20 s after it came to rest.  Returns the flight and the first sample at rest."""
+    ref = OnlineReference(T, PATH4[0], start_heading=math.atan2(20.0, 40.0))
+    ref.add_waypoint(PATH4[1], 1.0)
+    ref.add_waypoint(PATH4[2], 0.0)
+    rest_since = [None]
+
+    def at_rest_20s(k, e, r):
+        if ref.at_rest and rest_since[0] is None:
+            rest_since[0] = k
+        return rest_since[0] is not None and k >= rest_since[0] + 200
+
+    eta, rate, progress, k = fly_with_arrival(ref, 4500, at_rest_20s, [(PATH4[3], 1.0), ((160.0, 10.0, 14.0), 0.0)])
+    return eta, rate, progress, k, rest_since[0] + 1  # at_rest is asked after advance(): of the next sample
+
+
+def test_resumes_after_an_interior_stop_once_the_next_waypoints_arrive():
+    eta, rate, progress, k, k_rest = fly_interior_stop()
+    # at rest exactly at the stop from when it arrived until the arrival, and a little after
+    np.testing.assert_allclose(eta[k_rest:k + 1, :3], np.broadcast_to(PATH4[2], (k + 1 - k_rest, 3)), rtol=0, atol=1e-9)
+    assert np.abs(rate[k_rest:k + 1]).max() == 0.0
+    # it resumes from rest smoothly: the speed grows from 0 with no step (the filter starts from rest)
+    speed = np.linalg.norm(rate[:, :3], axis=1)
+    assert speed[k + 1] < 1e-3 and speed[k + 100] > 0.05
+    assert_smooth_at(eta, rate, k + 2)
+    assert_moves_forward(eta, rate, progress)
+    np.testing.assert_allclose(eta[-1, :3], (160.0, 10.0, 14.0), rtol=0, atol=1e-9)
+    assert np.abs(rate[-1]).max() == 0.0
+
+
+@pytest.mark.xfail(strict=True, reason="known defect: the path known at the stop ended there at rest, so the "
+                   "late-way-point window leaves the stop from p' = p'' = 0 in another direction than the one it "
+                   "arrived in; the reference resumes without a turn on the spot and psi_d jumps by 1.65 rad in "
+                   "one sample at the stop")
+def test_resumes_after_an_interior_stop_with_the_heading_continuous():
+    eta, _, _, _, _ = fly_interior_stop()
+    assert np.abs(np.diff(eta[:, 5])).max() < 0.05   # yaw rate < 0.5 rad/s: far below any pi or 2 pi jump
+
+
+def test_vertical_leg_whose_next_path_changes_turns_on_the_spot_at_the_bottom():
+    # A dive from 0 to 10 m, then a 3D path of three way-points; the vertical leg turns the heading
+    # toward that path's start direction.  A fourth way-point, added once the dive has begun,
+    # changes the path's start (its window is re-solved): at the bottom the reference turns on the
+    # spot by the difference, at most at turn_rate, holding its position, then follows the path.
+    ref = OnlineReference(T, (0.0, 0.0, 0.0), turn_rate=0.1)
+    ref.add_waypoint((0.0, 0.0, 10.0), 0.0)
+    for p in [(40.0, 0.0, 10.0), (60.0, 40.0, 10.0)]:
+        ref.add_waypoint(p, 1.0)
+    eta, rate, progress, k = fly_with_arrival(ref, 3000, lambda k, e, r: k == 100,
+                                              [((30.0, 80.0, 10.0), 1.0), ((0.0, 100.0, 10.0), 0.0)])
+    assert 0.0 < eta[k, 2] < 10.0                                     # the arrival is during the dive
+    t_dive = 15.0 * 10.0 / (8.0 * 0.4)                                 # §III-A: 46.875 s
+    bottom = int(round(t_dive / T))
+    psi = eta[:, 5]
+    turning = np.flatnonzero(np.abs(rate[bottom:, 5]) > 0) + bottom
+    on_spot = turning[np.all(np.abs(eta[turning, :3] - (0.0, 0.0, 10.0)) < 1e-12, axis=1)]
+    assert on_spot.size > 0 and on_spot[0] >= bottom                  # a turn on the spot at the bottom
+    assert np.abs(rate[on_spot, 5]).max() <= 0.1 * (1 + 1e-9)         # at most at turn_rate
+    assert np.abs(rate[on_spot, :3]).max() == 0.0
+    assert np.abs(np.diff(psi)).max() < 0.05                          # no pi or 2 pi jump anywhere
+    assert_moves_forward(eta[bottom:], rate[bottom:], progress[bottom:])
+    np.testing.assert_allclose(eta[-1, :3], (0.0, 100.0, 10.0), rtol=0, atol=1e-9)
+    assert np.abs(rate[-1]).max() == 0.0
