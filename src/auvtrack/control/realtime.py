@@ -85,6 +85,9 @@ class RealtimeController:
     def add_waypoint(self, point, speed: float | None = None) -> None:
         """Add a way-point [m] with its surge speed [m/s] between steps (see :meth:`OnlineReference.add_waypoint`).
 
+        The speed is the target at this way-point, interpolated in arc length toward the
+        next one's; 0 makes the way-point a stop.
+
         A way-point below or above the previous one (same x, y) is a vertical leg (§III-A).
         """
         self.reference.add_waypoint(point, speed)

@@ -563,6 +563,10 @@ class OnlineReference:
     def add_waypoint(self, point, speed: float | None = None) -> None:
         """Add way-point n (x, y, z) [m] with its surge speed [m/s] (Table I, row u; 0 makes it a stop).
 
+        The speed belongs to the way-point: the target speed there, interpolated linearly in
+        arc length between way-points (as :mod:`.timing`); the last known way-point is a stop
+        until a later one arrives.
+
         A way-point that differs from the previous one only in depth adds a
         vertical leg (§III-A); any other extends the 3D path.
 
