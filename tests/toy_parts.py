@@ -90,13 +90,15 @@ def toy_step(plant, model, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     acceleration_into(model, eta, nu, nu_c, tau_d, acc, work[1])
     phi, theta, psi = eta[3], eta[4], eta[5]
     cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
-    R = np.array([[cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
-                  [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
-                  [-st, ct * sf, ct * cf]])
-    Tm = np.array([[1.0, sf * st / ct, cf * st / ct], [0.0, cf, -sf], [0.0, sf / ct, cf / ct]])
-    for i in range(3):
-        eta_out[i] = eta[i] + T * (R[i, 0] * nu[0] + R[i, 1] * nu[1] + R[i, 2] * nu[2])
-        eta_out[3 + i] = eta[3 + i] + T * (Tm[i, 0] * nu[3] + Tm[i, 1] * nu[4] + Tm[i, 2] * nu[5])
+    # R(Theta) and T(Theta) of Fossen's eq. (2.18), (2.28), written out entry by entry (no allocation:
+    # a part runs inside the simulation loop, which allocates nothing)
+    u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
+    eta_out[0] = eta[0] + T * (cp * ct * u + (-sp * cf + cp * st * sf) * v + (sp * sf + cp * cf * st) * w)
+    eta_out[1] = eta[1] + T * (sp * ct * u + (cp * cf + sf * st * sp) * v + (-cp * sf + st * sp * cf) * w)
+    eta_out[2] = eta[2] + T * (-st * u + ct * sf * v + ct * cf * w)
+    eta_out[3] = eta[3] + T * (p + sf * st / ct * q + cf * st / ct * r)
+    eta_out[4] = eta[4] + T * (cf * q - sf * r)
+    eta_out[5] = eta[5] + T * (sf / ct * q + cf / ct * r)
     for i in range(6):
         nu_out[i] = nu[i] + T * acc[i]
 

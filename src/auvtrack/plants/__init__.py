@@ -15,6 +15,10 @@ work)`` kernel, and one call to :func:`register_plant`.  The simulation loop cal
 Each plant says whether it is continuous (a sampled physical vehicle) or the
 paper's own discrete model: that decides the default control law
 (:func:`auvtrack.control.settings.default_law`).
+
+The kernels run inside the simulation loop, which is compiled without numba's
+reference counting and allocates nothing: a kernel must not create arrays (it
+gets scratch space as arguments), and must be written for numba's nopython mode.
 """
 
 from __future__ import annotations

@@ -27,6 +27,10 @@ kernels per record class and one call to :func:`register_law`:
 
 The compiled step calls :func:`law_gamma` and :func:`law_torque`, which numba
 resolves from the record's class at compile time.
+
+The kernels run inside the simulation loop, which is compiled without numba's
+reference counting and allocates nothing: a kernel must not create arrays (it
+gets scratch space as arguments), and must be written for numba's nopython mode.
 """
 
 from __future__ import annotations

@@ -25,6 +25,10 @@ made by :func:`observer_state`.  Shipped observers:
     PD alone.
 ``"measured"`` (:mod:`auvtrack.control.observers.measured`)
     A measured disturbance fed forward, eq. (37).
+
+The kernels run inside the simulation loop, which is compiled without numba's
+reference counting and allocates nothing: a kernel must not create arrays (it
+gets scratch space as arguments), and must be written for numba's nopython mode.
 """
 
 from __future__ import annotations
