@@ -122,7 +122,7 @@ class RealtimeController:
         for a in (eta, nu, etas, rates):
             a.setflags(write=False)       # the simulator passes read-only inputs: one compiled step for both
         if not self._started:
-            compile_notice(control_step, 30.0)
+            compile_notice(control_step, 50.0)
             control_start(self.ctrl.law, self.ctrl.observer, self._z, eta, nu, self._work)
             self._started = True
         control_step(*self.ctrl, self.model, self._z, t - self._t_start, eta, nu, etas, rates, self._no_disturbance,

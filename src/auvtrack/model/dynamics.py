@@ -119,7 +119,7 @@ def forces_into(model, eta, nu, nu_c, out):
     forces_trig_into(model, trig(eta), nu, nu_c, out)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def forces_trig_into(model, c, nu, nu_c, out):
     """out = C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta), nu_r = nu - nu_c.
 

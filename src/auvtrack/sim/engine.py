@@ -57,7 +57,7 @@ PROGRESS_CHUNK = 500_000
 #: rows of 6 of the loop's own scratch (state, measurement, plant input and output)
 LOOP_WORK_ROWS = 9
 #: compilation of a first ``auvtrack paper`` on a 2-core machine [s] (benchmarks/bench_compile.py)
-COMPILE_SECONDS = 60.0
+COMPILE_SECONDS = 30.0
 #: |cos(theta)| below which the Euler angles are treated as singular
 PITCH_COS_LIMIT = 1.0e-3
 
