@@ -110,3 +110,17 @@ def test_scheduler_without_workers_is_an_error():
     with distributed.LocalCluster(n_workers=0, host="127.0.0.1", processes=True, dashboard_address=None) as cluster:
         with pytest.raises(SimulationError, match="has no workers"):
             run_montecarlo(SPEC, 2, scheduler=cluster.scheduler_address, connect_timeout=2.0, progress=False)
+
+
+def test_a_dask_study_leaves_the_global_dask_configuration_alone():
+    # a client made the default would send later xarray writes (NetCDF results) to a closed cluster
+    dask = pytest.importorskip("dask")
+    distributed = pytest.importorskip("distributed")
+    before = dask.config.get("scheduler", None)
+    with pytest.raises(SimulationError):
+        run_montecarlo(SPEC, 2, scheduler="tcp://127.0.0.1:9", connect_timeout=1.0, progress=False)
+    with distributed.LocalCluster(n_workers=1, host="127.0.0.1", processes=False, dashboard_address=None) as cluster:
+        run_montecarlo(SPEC, 2, seed=3, scheduler=cluster.scheduler_address, progress=False)
+    assert dask.config.get("scheduler", None) == before
+    with pytest.raises(ValueError):
+        distributed.default_client()          # no client left behind as the default

@@ -246,7 +246,7 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: st
             chunks = _chunks(n_runs, n_workers)
             futures = client.map(run_chunk, [spec] * len(chunks), [seed] * len(chunks), chunks, pure=False)
             with _progress(n_runs, progress) as bar:
-                for fut in dask_completed(futures):
+                for fut in dask_completed(futures, loop=client.loop):
                     part = fut.result()
                     results.extend(part)
                     bar.update(len(part))
@@ -291,7 +291,8 @@ def _connect(address: str, timeout: float):
     Client = require("dask.distributed", "cluster", "Dask clusters").Client
 
     try:
-        client = Client(address, timeout=f"{timeout}s")
+        # not the default client: the global dask configuration (which xarray reads) stays untouched
+        client = Client(address, timeout=f"{timeout}s", set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         raise SimulationError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({exc}); "
                               "start one with `dask scheduler` and workers with `dask worker ADDRESS`, "
