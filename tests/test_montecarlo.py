@@ -39,9 +39,16 @@ def test_local_processes_equal_serial(serial):
 
 def test_dask_local_cluster_equals_serial(serial):
     distributed = pytest.importorskip("distributed")
+    import dask
+
+    before = dask.config.get("scheduler", None)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", processes=True,
                                   dashboard_address=None) as cluster:
         data = run_montecarlo(SPEC, 6, seed=11, scheduler=cluster.scheduler_address, progress=False)
+        # the study's client is not the default: later xarray writes (NetCDF results) must not go to it
+        assert dask.config.get("scheduler", None) == before
+        with pytest.raises(ValueError):
+            distributed.default_client()
     assert _strip(data) == _strip(serial)
     assert data["study"]["engine"].startswith("dask tcp://127.0.0.1")
 
@@ -111,16 +118,3 @@ def test_scheduler_without_workers_is_an_error():
         with pytest.raises(SimulationError, match="has no workers"):
             run_montecarlo(SPEC, 2, scheduler=cluster.scheduler_address, connect_timeout=2.0, progress=False)
 
-
-def test_a_dask_study_leaves_the_global_dask_configuration_alone():
-    # a client made the default would send later xarray writes (NetCDF results) to a closed cluster
-    dask = pytest.importorskip("dask")
-    distributed = pytest.importorskip("distributed")
-    before = dask.config.get("scheduler", None)
-    with pytest.raises(SimulationError):
-        run_montecarlo(SPEC, 2, scheduler="tcp://127.0.0.1:9", connect_timeout=1.0, progress=False)
-    with distributed.LocalCluster(n_workers=1, host="127.0.0.1", processes=False, dashboard_address=None) as cluster:
-        run_montecarlo(SPEC, 2, seed=3, scheduler=cluster.scheduler_address, progress=False)
-    assert dask.config.get("scheduler", None) == before
-    with pytest.raises(ValueError):
-        distributed.default_client()          # no client left behind as the default
