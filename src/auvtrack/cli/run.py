@@ -101,9 +101,10 @@ def run_run(args: argparse.Namespace) -> int:
     from auvtrack.io.files import output_folder, write_json
     from auvtrack.io.results import compare_metrics
     from auvtrack.io.scenario import load_scenario, run_scenario
-    from auvtrack.io.writers import write_outputs
+    from auvtrack.io.writers import check_formats, write_outputs
 
     path: Path = args.scenario
+    check_formats(args.formats)             # a missing package is reported before the run, not after
     scenario = load_scenario(path)
     out: Path = args.out if args.out is not None else Path("results") / path.stem
     label = scenario.name or path.stem

@@ -21,9 +21,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from auvtrack.io.results import save_csv, save_result
+from auvtrack.optional import require
 from auvtrack.registry import Registry
 
-__all__ = ["OutputFormat", "WRITERS", "register_writer", "write_outputs"]
+__all__ = ["OutputFormat", "WRITERS", "register_writer", "check_formats", "write_outputs"]
 
 
 @dataclass(frozen=True)
@@ -34,25 +35,42 @@ class OutputFormat:
     filename: str
     write: Callable
     description: str
+    requires: tuple = ()      # (module, extra) pairs the writer imports
+
+
+def check_formats(formats=None) -> list[OutputFormat]:
+    """The formats asked for (default: all), each known and with its packages installed.
+
+    Raises
+    ------
+    ConfigurationError, MissingDependencyError
+        Before anything is run or written.
+    """
+    kinds = [WRITERS.get(n) for n in (WRITERS.names() if formats is None else list(formats))]
+    for kind in kinds:
+        for module, extra in kind.requires:
+            require(module, extra, f"{kind.name} results")
+    return kinds
 
 
 #: The registered output formats, by name.
 WRITERS: Registry[OutputFormat] = Registry("output format", "format")
 
 
-def register_writer(name: str, filename: str, write: Callable, *, description: str) -> OutputFormat:
-    """Register an output format; ``write(result, path, scenario) -> Path``."""
-    return WRITERS.register(name, OutputFormat(name, filename, write, description))
+def register_writer(name: str, filename: str, write: Callable, *, description: str,
+                    requires: tuple = ()) -> OutputFormat:
+    """Register an output format; ``write(result, path, scenario) -> Path``; ``requires``: (module, extra) pairs."""
+    return WRITERS.register(name, OutputFormat(name, filename, write, description, tuple(requires)))
 
 
 def write_outputs(result, folder: Path, scenario: dict | None, formats=None) -> list[Path]:
     """Write ``result`` in each of ``formats`` (default: every registered one) into ``folder``."""
-    names = WRITERS.names() if formats is None else list(formats)
-    kinds = [WRITERS.get(n) for n in names]           # every name checked before anything is written
+    kinds = check_formats(formats)                     # every format checked before anything is written
     return [kind.write(result, Path(folder) / kind.filename, scenario) for kind in kinds]
 
 
 register_writer("netcdf", "result.nc", lambda result, path, scenario: save_result(result, path, scenario=scenario),
-                description="the run and its scenario as NetCDF-4 (CF conventions)")
+                description="the run and its scenario as NetCDF-4 (CF conventions)",
+                requires=(("xarray", "netcdf"), ("h5netcdf", "netcdf")))
 register_writer("csv", "result.csv", lambda result, path, scenario: save_csv(result, path),
                 description="one row per sample, units in the column names")
