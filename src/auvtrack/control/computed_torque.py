@@ -40,6 +40,8 @@ __all__ = [
     "refine_torque_into",
     "compensator_into",
     "torque_into",
+    "law_compensator",
+    "law_refined_torque",
     "TORQUE_WORK_ROWS",
     "check_prediction",
 ]
@@ -277,6 +279,22 @@ def torque_into(model, T, iterations, substeps, c0, c1, eta, nu, eta1, gamma, ta
     """
     compensator_into(model, T, c0, c1, eta, nu, eta1, gamma, tau, work)
     refine_torque_into(model, T, substeps, iterations, eta, nu, gamma, tau, work[3:])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def law_compensator(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
+    """The ``torque`` kernel of a law whose torque is eq. (30) as printed (a record with ``T``)."""
+    compensator_into(model, law.T, c0, c1, eta, nu, eta1, gamma, tau, work)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def law_refined_torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
+    """The ``torque`` kernel of a law refining eq. (30) over one interval.
+
+    The record has ``T``, ``prediction_iterations`` and ``prediction_substeps``.
+    """
+    torque_into(model, law.T, law.prediction_iterations, law.prediction_substeps, c0, c1, eta, nu, eta1, gamma, tau,
+                work)
 
 
 def check_prediction(iterations, substeps) -> tuple[int, int]:

@@ -31,9 +31,10 @@ from auvtrack.control.laws import law_gamma, law_torque
 from auvtrack.control.observers import observer_correct, observer_start, observer_update
 from auvtrack.model.kinematics import J_times_into, J_times_trig_into, trig
 
-__all__ = ["CONTROL_WORK_ROWS", "control_work", "control_start", "control_step", "compile_notice"]
+__all__ = ["control_work", "control_start", "control_step", "compile_notice"]
 
 _NOTICE_GIVEN = False
+_CHECKED: set = set()      # kernels whose cache was looked at: once per kernel and process
 
 
 def compile_notice(kernel, seconds: float) -> None:
@@ -44,8 +45,9 @@ def compile_notice(kernel, seconds: float) -> None:
     (benchmarks/bench_compile.py).  Silent when the cache holds the kernel.
     """
     global _NOTICE_GIVEN
-    if _NOTICE_GIVEN:
+    if _NOTICE_GIVEN or kernel in _CHECKED:
         return
+    _CHECKED.add(kernel)
     cache = getattr(kernel, "_cache", None)
     index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
     if index is None or os.path.exists(index):
@@ -53,8 +55,6 @@ def compile_notice(kernel, seconds: float) -> None:
     _NOTICE_GIVEN = True
     print(f"auvtrack: compiling the kernels, first run only, about {seconds:.0f} s", file=sys.stderr, flush=True)
 
-#: Rows of the (rows, 6) scratch array of :func:`control_step`.
-CONTROL_WORK_ROWS = 4 + TORQUE_WORK_ROWS  # 6-vectors of scratch in all
 
 
 def control_work() -> tuple:

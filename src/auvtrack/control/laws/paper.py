@@ -16,7 +16,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from auvtrack.control.computed_torque import check_prediction, compensator_into, pd_gains, pd_law_into, torque_into
+from auvtrack.control.computed_torque import (
+    check_prediction,
+    law_compensator,
+    law_refined_torque,
+    pd_gains,
+    pd_law_into,
+)
 from auvtrack.control.laws import register_law
 
 __all__ = ["PaperLaw", "PaperLawRefined", "build"]
@@ -61,17 +67,5 @@ def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
     pd_law_into(law.T, law.K_P, law.K_D, eta, eta1, ref_eta[0], ref_eta[1], ref_eta[2], out)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def torque(law, model, c0, c1, eta, nu, eta1, g, tau, work):
-    """Eq. (30)."""
-    compensator_into(model, law.T, c0, c1, eta, nu, eta1, g, tau, work)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def torque_refined(law, model, c0, c1, eta, nu, eta1, g, tau, work):
-    """Eq. (30) (refined over one interval if asked)."""
-    torque_into(model, law.T, law.prediction_iterations, law.prediction_substeps, c0, c1, eta, nu, eta1, g, tau, work)
-
-
-register_law("paper", {PaperLaw: (gamma, torque), PaperLawRefined: (gamma, torque_refined)}, build, observer_model="position",
+register_law("paper", {PaperLaw: (gamma, law_compensator), PaperLawRefined: (gamma, law_refined_torque)}, build, observer_model="position",
              description="the paper's PD law (31) with the compensator (30); its GESO on eta (40)")

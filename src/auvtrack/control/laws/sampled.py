@@ -48,7 +48,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from auvtrack.control.computed_torque import check_prediction, compensator_into, pd_gains, torque_into
+from auvtrack.control.computed_torque import check_prediction, law_compensator, law_refined_torque, pd_gains
 from auvtrack.control.laws import register_law
 from auvtrack.model.kinematics import wrap_angle
 
@@ -117,17 +117,5 @@ def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
     sampled_law_into(law.T, law.K_P, law.K_v, eta, v, ref_eta[0], ref_rate[0], ref_rate[1], out)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def torque(law, model, c0, c1, eta, nu, eta1, g, tau, work):
-    """Eq. (30)."""
-    compensator_into(model, law.T, c0, c1, eta, nu, eta1, g, tau, work)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def torque_refined(law, model, c0, c1, eta, nu, eta1, g, tau, work):
-    """Eq. (30) refined over one interval with the continuous model."""
-    torque_into(model, law.T, law.prediction_iterations, law.prediction_substeps, c0, c1, eta, nu, eta1, g, tau, work)
-
-
-register_law("sampled", {SampledLaw: (gamma, torque), SampledLawRefined: (gamma, torque_refined)}, build, observer_model="velocity",
+register_law("sampled", {SampledLaw: (gamma, law_compensator), SampledLawRefined: (gamma, law_refined_torque)}, build, observer_model="velocity",
              description="the sampling-consistent law for continuous plants; its GESO on the measured velocity")

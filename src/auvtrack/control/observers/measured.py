@@ -8,6 +8,7 @@ import numpy as np
 from numba import njit
 
 from auvtrack.control.observers import register_observer
+from auvtrack.control.observers.none import no_start, no_update
 from auvtrack.model.kinematics import J_times_trig_into
 
 __all__ = ["MeasuredDisturbance"]
@@ -17,11 +18,6 @@ class MeasuredDisturbance(NamedTuple):
     """Feed-forward of the measured input disturbance; T [s]."""
 
     T: float
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def start(obs, z, eta, nu, v):
-    """Nothing to initialise."""
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -40,11 +36,6 @@ def correct(obs, z, t, model, c1, d, gamma, dhat):
         dhat[i] = d[i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def update(obs, z, eta, v, gamma):
-    """Nothing to advance."""
-
-
 register_observer("measured", lambda settings, T, model: (MeasuredDisturbance(float(T)), None),
-                  {MeasuredDisturbance: (start, correct, update)}, lambda record: (np.zeros(6), np.zeros(6)),
+                  {MeasuredDisturbance: (no_start, correct, no_update)}, lambda record: (np.zeros(6), np.zeros(6)),
                   description="the measured disturbance fed forward, eq. (37)")

@@ -9,7 +9,7 @@ from numba import njit
 
 from auvtrack.control.observers import register_observer
 
-__all__ = ["NoObserver"]
+__all__ = ["NoObserver", "no_start", "no_update"]
 
 
 class NoObserver(NamedTuple):
@@ -19,8 +19,8 @@ class NoObserver(NamedTuple):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def start(obs, z, eta, nu, v):
-    """Nothing to initialise."""
+def no_start(obs, z, eta, nu, v):
+    """Nothing to initialise (the ``start`` kernel of an observer without state)."""
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -31,9 +31,9 @@ def correct(obs, z, t, model, c1, d, gamma, dhat):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def update(obs, z, eta, v, gamma):
-    """Nothing to advance."""
+def no_update(obs, z, eta, v, gamma):
+    """Nothing to advance (the ``update`` kernel of an observer without state)."""
 
 
-register_observer("none", lambda settings, T, model: (NoObserver(float(T)), None), {NoObserver: (start, correct, update)},
+register_observer("none", lambda settings, T, model: (NoObserver(float(T)), None), {NoObserver: (no_start, correct, no_update)},
                   lambda record: (np.zeros(6),), description="no observer: PD alone")
