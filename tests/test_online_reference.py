@@ -29,16 +29,24 @@ def streamed(ref, n):
 
 
 def assert_equal_to_batch(eta, rate, batch, rest_margin=0.3):
-    """Positions to 1e-9 m, angles to 1e-9 rad, rates to 1e-9 (angle rates to 1e-7 rad/s within
-    ``rest_margin`` s before a rest end of a 3D path, where they are the limit of s ∝ Θ³)."""
+    """Positions to 1e-9 m, angles to 1e-9 rad, rates to 1e-9; within ``rest_margin`` s before a
+    rest end of a 3D path angles to 1e-8 rad and angle rates to 1e-6 rad/s.
+
+    There the direction p'/|p'| and its rate are limits of 0/0 (s ∝ (Θ_end − Θ)³): the
+    round-off of Θ, which the two references sum in different orders (whole path or per
+    segment), is amplified as |p'| vanishes, by an amount that depends on the CPU's
+    arithmetic (seen: 1.9e-9 rad in pitch and 1.05e-7 rad/s in pitch rate 0.05 s before the
+    end of Table I on one machine, below 1e-9 and 1e-7 on another).
+    """
     np.testing.assert_allclose(eta[:, :3], batch.eta[:, :3], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(eta[:, 3:], batch.eta[:, 3:], rtol=0, atol=1e-9)
     np.testing.assert_allclose(rate[:, :3], batch.eta_dot[:, :3], rtol=0, atol=1e-9)
     near_rest = np.zeros(batch.n_samples, dtype=bool)
     for t_end in batch.leg_times[1:]:
         near_rest |= (batch.t > t_end - rest_margin) & (batch.t <= t_end)
+    np.testing.assert_allclose(eta[~near_rest, 3:], batch.eta[~near_rest, 3:], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(eta[near_rest, 3:], batch.eta[near_rest, 3:], rtol=0, atol=1e-8)
     np.testing.assert_allclose(rate[~near_rest, 3:], batch.eta_dot[~near_rest, 3:], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(rate[near_rest, 3:], batch.eta_dot[near_rest, 3:], rtol=0, atol=1e-7)
+    np.testing.assert_allclose(rate[near_rest, 3:], batch.eta_dot[near_rest, 3:], rtol=0, atol=1e-6)
 
 
 def online_all_known(W, u, **kw):

@@ -15,11 +15,12 @@ from bisect import bisect_right
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from auvtrack.errors import PlanningError
 from auvtrack.planning.path import N_COEFFS, QuinticPath, power_basis_row
-from auvtrack.planning.window import MAX_WINDOW_POINTS, solve_window_unchecked
+from auvtrack.planning.window import MAX_WINDOW_POINTS, factor_window, lu_solve_inplace, rhs_into
 
 __all__ = ["OnlinePlanner", "plan_path", "MIN_REPLAN_SEGMENT"]
 
@@ -27,6 +28,12 @@ MIN_REPLAN_SEGMENT = 0.05
 """Shortest first segment (in Θ) that a late-way-point replan may create."""
 
 _INITIAL_CAPACITY = 64
+
+# The window buffer: node positions (MAX_WINDOW_POINTS x 3), then the start velocity and acceleration.
+_WIN_POINTS = slice(0, 3 * MAX_WINDOW_POINTS)
+_WIN_V0 = slice(3 * MAX_WINDOW_POINTS, 3 * MAX_WINDOW_POINTS + 3)
+_WIN_A0 = slice(3 * MAX_WINDOW_POINTS + 3, 3 * MAX_WINDOW_POINTS + 6)
+_WIN_SIZE = 3 * MAX_WINDOW_POINTS + 6 + 18 * (MAX_WINDOW_POINTS - 1)  # and scratch for the solve
 
 
 class OnlinePlanner:
@@ -108,17 +115,17 @@ class OnlinePlanner:
         # All way-points, way-point k at Θ = k.
         self._points = np.empty((_INITIAL_CAPACITY, 3))
         self._n = 0
-        # Committed segments: breaks[0..n_seg], coeffs[0..n_seg-1].
-        self._seg_breaks = np.empty(_INITIAL_CAPACITY + 1)
-        self._seg_breaks[0] = 0.0
-        self._seg_coeffs = np.empty((_INITIAL_CAPACITY, N_COEFFS, 3))
+        # Segments of the provisional path: 0 … n_seg − 1 committed, then the n_win − 1 segments of
+        # the current (last) window; breaks[n_seg … n_seg + n_win − 1] are the window's node Θs.
+        self._breaks = np.zeros(_INITIAL_CAPACITY + 1)
+        self._coeffs = np.zeros((_INITIAL_CAPACITY, N_COEFFS, 3))
         self._n_seg = 0
-        # The current (last) window: node Θs, node positions, start state, solution.
-        self._win_theta: list[float] = []
-        self._win_points = np.empty((MAX_WINDOW_POINTS, 3))
-        self._win_v0 = self._start_velocity.copy()
-        self._win_a0 = self._start_acceleration.copy()
-        self._win_coeffs: NDArray[np.float64] | None = None
+        self._n_win = 0
+        self._unit_window = True  # every segment of the window has length 1 in Θ
+        # The window's node positions, start velocity and acceleration, in one buffer (see _WIN_*).
+        self._win = np.zeros(_WIN_SIZE)
+        self._win[_WIN_V0] = self._start_velocity
+        self._win[_WIN_A0] = self._start_acceleration
 
     # -- public API --------------------------------------------------------------------------
 
@@ -154,9 +161,9 @@ class OnlinePlanner:
         The path on [0, provisional_from] is final unless a late way-point
         (``theta_now`` beyond this value) triggers a replan.
         """
-        if len(self._win_theta) == MAX_WINDOW_POINTS:
-            return self._win_theta[1]
-        return self._win_theta[0] if self._win_theta else 0.0
+        if self._n_win == MAX_WINDOW_POINTS:
+            return float(self._breaks[self._n_seg + 1])
+        return float(self._breaks[self._n_seg])
 
     def add_waypoint(self, point: ArrayLike, theta_now: float | None = None) -> None:
         """Add one way-point and update the path (O(1) work).
@@ -221,10 +228,8 @@ class OnlinePlanner:
             raise PlanningError(f"a path needs at least 2 way-points, {self._n} known")
         if not 0 <= index <= self._n_seg:
             raise PlanningError(f"index must lie in [0, {self._n_seg}] (the committed segments), got {index!r}")
-        n = self._n_seg
-        breaks = np.concatenate([self._seg_breaks[index : n + 1], self._win_theta[1:]])
-        coeffs = np.concatenate([self._seg_coeffs[index:n], self._win_coeffs])
-        return breaks, coeffs
+        end = self._n_seg + self._n_win - 1
+        return self._breaks[index : end + 1].copy(), self._coeffs[index:end].copy()
 
     def path(self) -> QuinticPath:
         """The provisional path through all known way-points, ending at rest.
@@ -241,87 +246,75 @@ class OnlinePlanner:
         """
         if self._n < 2:
             raise PlanningError(f"a path needs at least 2 way-points, {self._n} known")
-        assert self._win_coeffs is not None
-        n = self._n_seg
-        breaks = np.concatenate([self._seg_breaks[: n + 1], self._win_theta[1:]])
-        coeffs = np.concatenate([self._seg_coeffs[:n], self._win_coeffs])
-        return QuinticPath(breaks, coeffs, self._points[: self._n])
+        end = self._n_seg + self._n_win - 1
+        return QuinticPath(self._breaks[: end + 1].copy(), self._coeffs[:end].copy(), self._points[: self._n])
 
     # -- algorithm ---------------------------------------------------------------------------
 
     def _add(self, point: NDArray[np.float64], theta_now: float | None) -> None:
         """One planner step for a validated way-point (the single code path)."""
-        k = self._n
-        self._store_point(point)
-        if k == 0:
-            self._win_theta = [0.0]
-            self._win_points[0] = point
-            return
-        if theta_now is not None and theta_now > self.provisional_from:
-            self._commit_until(self._replan_theta(theta_now))
-        elif len(self._win_theta) == MAX_WINDOW_POINTS:
-            self._commit_until(self._win_theta[1])
-        self._win_points[len(self._win_theta)] = point
-        self._win_theta.append(float(k))
-        theta = self._win_theta
-        lengths = tuple(theta[i + 1] - theta[i] for i in range(len(theta) - 1))
-        self._win_coeffs = solve_window_unchecked(
-            self._win_points[: len(theta)], self._win_v0, self._win_a0, lengths
-        )
+        self._n_seg, self._n_win = planner_step(*self._step_arguments(point, theta_now))
 
-    def _replan_theta(self, theta_now: float) -> float:
+    def _step_arguments(self, point: NDArray[np.float64], theta_now: float | None) -> tuple:
+        """Store the way-point and decide the step; the arguments of :func:`planner_step`.
+
+        The decisions on the window's few node Θs (commit, split, the new window's
+        segment lengths and their cached LU factors) are made here; the array work is
+        compiled.
+        """
+        k = self._n
+        if k == self._points.shape[0]:
+            self._points = _doubled(self._points, k)
+        self._n = k + 1
+        self._reserve(self._n_seg + MAX_WINDOW_POINTS + 2)
+        n_seg, n_win = self._n_seg, self._n_win
+        if self._unit_window and (theta_now is None or theta_now <= self.provisional_from) and k > 0:
+            # the normal step on a window of unit segments (every step but the few after a late
+            # way-point): commit the first segment of a full window; the new window's segments
+            # are unit too
+            lu, piv = _UNIT_FACTORS[min(n_win, MAX_WINDOW_POINTS - 1)]
+            q, rows = (1, _UNIT_ROWS) if n_win == MAX_WINDOW_POINTS else (-1, _NO_ROWS)
+            return (self._points, point, k, self._breaks, self._coeffs, self._win, n_seg, n_win, q, False, -1.0, rows,
+                    lu, piv)
+        theta = self._breaks[n_seg : n_seg + n_win].tolist()
+        theta_r = -1.0  # no commit
+        if theta_now is not None and theta_now > self.provisional_from:
+            theta_r = self._replan_theta(theta, theta_now)
+        elif n_win == MAX_WINDOW_POINTS:
+            theta_r = theta[1]
+        q, split, rows = -1, False, _NO_ROWS
+        if theta_r >= 0.0:  # commit the window's path up to Θ_r (class Notes)
+            q = bisect_right(theta, theta_r) - 1  # theta[q] <= theta_r, q >= 0
+            split = theta[q] != theta_r
+            if split:  # the segment containing Θ_r is split there
+                rows = _state_rows(theta_r - theta[q])
+                theta = [theta_r] + theta[q + 1 :]
+            else:  # a node (q >= 1): the state from the left segment's end
+                rows = _state_rows(theta[q] - theta[q - 1])
+                theta = theta[q:]
+        theta.append(float(k))
+        self._unit_window = theta[0] == math.floor(theta[0])  # way-point nodes only: Θ = k at way-point k
+        if len(theta) > 1:
+            lu, piv = factor_window(tuple(theta[i + 1] - theta[i] for i in range(len(theta) - 1)))
+        else:
+            lu, piv = _NO_FACTORS
+        return (self._points, point, k, self._breaks, self._coeffs, self._win, n_seg, n_win, q, split, theta_r, rows,
+                lu, piv)
+
+    def _replan_theta(self, theta: list[float], theta_now: float) -> float:
         """Replanning point Θ_r for a late way-point (class Notes, step 1)."""
-        theta = self._win_theta
         s = min(bisect_right(theta, theta_now) - 1, len(theta) - 2)
         b = theta[s + 1]
         return b if b - theta_now < MIN_REPLAN_SEGMENT else theta_now
 
-    def _commit_until(self, theta_r: float) -> None:
-        """Commit the window's path on [window start, Θ_r]; Θ_r starts the new window.
-
-        Θ_r > window start.  If Θ_r is a node, the segments before it are
-        committed whole; else the segment containing Θ_r is split there.  The
-        new window keeps the nodes after Θ_r and starts with p, p', p'' of
-        the committed path at Θ_r.
-        """
-        theta = self._win_theta
-        coeffs = self._win_coeffs
-        assert coeffs is not None
-        n_nodes = len(theta)
-        q = bisect_right(theta, theta_r) - 1  # theta[q] <= theta_r, q >= 0
-        for i in range(q):
-            self._push_segment(coeffs[i], theta[i + 1])
-        if theta[q] == theta_r:  # a node (q >= 1): state from the left segment's end
-            state = _state_rows(theta[q] - theta[q - 1]) @ coeffs[q - 1]
-            kept = self._win_points[q:n_nodes].copy()
-            self._win_points[: n_nodes - q] = kept
-            self._win_theta = theta[q:]
-        else:  # split segment q at theta_r
-            self._push_segment(coeffs[q], theta_r)
-            state = _state_rows(theta_r - theta[q]) @ coeffs[q]
-            kept = self._win_points[q + 1 : n_nodes].copy()
-            self._win_points[0] = state[0]
-            self._win_points[1 : 1 + kept.shape[0]] = kept
-            self._win_theta = [theta_r] + theta[q + 1 :]
-        self._win_v0 = state[1]
-        self._win_a0 = state[2]
-
     # -- storage -----------------------------------------------------------------------------
 
-    def _store_point(self, point: NDArray[np.float64]) -> None:
-        if self._n == self._points.shape[0]:
-            self._points = _doubled(self._points, self._n)
-        self._points[self._n] = point
-        self._n += 1
-
-    def _push_segment(self, coeffs: NDArray[np.float64], end: float) -> None:
-        n = self._n_seg
-        if n == self._seg_coeffs.shape[0]:
-            self._seg_coeffs = _doubled(self._seg_coeffs, n)
-            self._seg_breaks = _doubled(self._seg_breaks, n + 1)
-        self._seg_coeffs[n] = coeffs
-        self._seg_breaks[n + 1] = end
-        self._n_seg = n + 1
+    def _reserve(self, n_segments: int) -> None:
+        """Room for ``n_segments`` segments (the arrays double when full)."""
+        if n_segments > self._coeffs.shape[0]:
+            used = self._n_seg + self._n_win
+            self._coeffs = _doubled(self._coeffs, used)
+            self._breaks = _doubled(self._breaks, used + 1)
 
     def _last_point(self) -> NDArray[np.float64] | None:
         return self._points[self._n - 1] if self._n else None
@@ -373,6 +366,72 @@ def _state_rows(sigma: float) -> NDArray[np.float64]:
     rows = np.stack([power_basis_row(sigma, d) for d in (0, 1, 2)])
     rows.setflags(write=False)
     return rows
+
+
+def _read_only(a: NDArray) -> NDArray:
+    a.setflags(write=False)
+    return a
+
+
+# placeholders of a step that commits nothing (the first way-points), typed as the cached ones
+_NO_ROWS = _read_only(np.zeros((3, N_COEFFS)))
+_NO_FACTORS = (_read_only(np.zeros((1, 1))), _read_only(np.zeros(1, dtype=np.int32)))
+
+
+# the factors and end rows of unit segments, used by every normal step
+_UNIT_FACTORS = (_NO_FACTORS,) + tuple(factor_window((1.0,) * m) for m in range(1, MAX_WINDOW_POINTS))
+_UNIT_ROWS = _state_rows(1.0)
+
+
+@njit(cache=True, nogil=True)
+def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu,
+                 piv):  # pragma: no cover - compiled
+    """The array work of one planner step (:meth:`OnlinePlanner._step_arguments` decided it); (n_seg, n_win) after it.
+
+    Way-point k, ``point``, is stored.  With q >= 0 the window's path is committed up
+    to Θ_r: its first q segments whole, and with ``split`` the part of segment q before
+    Θ_r, which then ends there.  The new window starts at Θ_r with p, p', p'' =
+    ``rows`` @ (the segment that ends there) and keeps the later nodes; way-point k (at
+    Θ = k) is appended and the window solved (eq. (21)) with the LU factors of its
+    lengths.  Allocates nothing but the 3 × 3 state.
+    """
+    points[k] = point
+    pts = win[:12].reshape((4, 3))
+    v0 = win[12:15]
+    a0 = win[15:18]
+    if q >= 0:
+        seg = n_seg + q if split else n_seg + q - 1
+        state = rows @ coeffs[seg]
+        if split:
+            keep = n_win - q - 1
+            for i in range(keep, 0, -1):  # nodes q+1 … move one place right of Θ_r
+                breaks[n_seg + q + 1 + i] = breaks[n_seg + q + i]
+            breaks[n_seg + q + 1] = theta_r
+            for i in range(keep):
+                pts[1 + i] = pts[q + 1 + i]
+            pts[0] = state[0]
+            n_seg += q + 1
+            n_win = keep + 1
+        else:
+            for i in range(n_win - q):
+                pts[i] = pts[q + i]
+            n_seg += q
+            n_win -= q
+        v0[:] = state[1]
+        a0[:] = state[2]
+    pts[n_win] = point
+    breaks[n_seg + n_win] = float(k)
+    n_win += 1
+    if n_win > 1:
+        m = n_win - 1
+        x = win[18 : 18 + 18 * m].reshape((6 * m, 3))
+        rhs_into(pts[:n_win], v0, a0, x)
+        lu_solve_inplace(lu, piv, x)
+        for i in range(m):
+            for r in range(6):
+                for j in range(3):
+                    coeffs[n_seg + i, r, j] = x[6 * i + r, j]
+    return n_seg, n_win
 
 
 def _doubled(arr: NDArray[np.float64], used: int) -> NDArray[np.float64]:

@@ -39,13 +39,13 @@ start of that path, the turn on the spot at the bottom makes up the difference.
 from __future__ import annotations
 
 import math
-from bisect import bisect_left, bisect_right
+from bisect import bisect_right
 
 import numpy as np
 from numba import njit
 
 from auvtrack.errors import ConfigurationError, PlanningError
-from auvtrack.planning.online import OnlinePlanner
+from auvtrack.planning.online import OnlinePlanner, planner_step
 from auvtrack.planning.path import QuinticPath
 from auvtrack.planning.quintic import RestToRestQuintic
 from auvtrack.planning.reference import VERTICAL_TOLERANCE, VerticalLeg, rest_end_data
@@ -54,11 +54,15 @@ from auvtrack.planning.timing import (
     DEFAULT_DT,
     DEFAULT_FILTER_ORDER,
     DEFAULT_OMEGA_F,
+    SEGMENT_TABLE_WIDTH,
     HermitePiece,
-    SegmentArc,
     StretchLaw,
     braking_factor,
+    segment_tables_into,
+    segment_theta,
+    target_arrays_kernel,
 )
+from auvtrack.planning.window import MAX_WINDOW_POINTS
 
 __all__ = ["OnlineReference"]
 
@@ -141,52 +145,69 @@ def _path_speed(c, sigma):  # pragma: no cover - compiled
 # ---------------------------------------------------------------------------------------------
 
 
-class _PathTail:
-    """Segments of the planner's provisional path with one arc-length table each.
+class _StretchName:
+    """Names a stretch in error messages ("way-points a to b"), formatted only when one is raised."""
 
-    Segment i: breaks[i], coeffs[i], its :class:`SegmentArc`, and offset[i], the arc
-    length from the path start to its start.  Segments before ``lo`` have been passed
-    and dropped.  Replacing the last few segments costs O(those segments).
+    __slots__ = ("first", "a", "b")
+
+    def __init__(self, first: int, a: int, b: int) -> None:
+        self.first, self.a, self.b = first, a, b
+
+    def __str__(self) -> str:
+        return f"way-points {self.a + self.first} to {self.b + self.first}"
+
+
+_NO_ARRAY = np.zeros(0)
+
+
+class _PathTail:
+    """Arc-length tables of the planner's provisional path, one row per segment (:func:`segment_tables_into`).
+
+    Segment i is the planner's (breaks[i], coeffs[i]) with its table row and offset[i],
+    the arc length from the path start to its start.  Segments before ``lo`` have been
+    passed by the reference.  A new way-point rebuilds the rows of the segments it
+    changed, in the same compiled call as the planner step (:func:`_path_add`).
     """
 
-    def __init__(self) -> None:
-        self.breaks: list[float] = [0.0]
-        self.coeffs: list[np.ndarray] = []
-        self.arcs: list[SegmentArc | None] = []
-        self.offset: list[float] = [0.0]
-        self.lo = 0          # first segment kept
+    def __init__(self, planner: OnlinePlanner) -> None:
+        self.planner = planner
+        cap = planner._coeffs.shape[0]
+        self.tab = np.zeros((cap, SEGMENT_TABLE_WIDTH))
+        self.offset = np.zeros(cap + 1)
+        self.n = 0           # segments with a table
+        self.lo = 0          # first segment not yet passed
         self._hint = 0
+        self._buf = np.zeros(3)
 
     @property
-    def n(self) -> int:
-        return len(self.coeffs)
+    def breaks(self) -> np.ndarray:
+        return self.planner._breaks
+
+    @property
+    def coeffs(self) -> np.ndarray:
+        return self.planner._coeffs
 
     @property
     def length(self) -> float:
         """Arc length of the whole path [m]."""
-        return self.offset[-1]
+        return float(self.offset[self.n])
 
     @property
     def theta_end(self) -> float:
-        return self.breaks[-1]
+        return float(self.planner._breaks[self.n])
 
-    def replace_from(self, index: int, breaks: np.ndarray, coeffs: np.ndarray) -> None:
-        """Segments ``index`` … the last become ``coeffs`` with ``breaks``."""
-        del self.breaks[index + 1:], self.coeffs[index:], self.arcs[index:], self.offset[index + 1:]
-        for i in range(coeffs.shape[0]):
-            c = np.ascontiguousarray(coeffs[i : i + 1])
-            arc = SegmentArc(c, float(breaks[i]), float(breaks[i + 1]))
-            self.coeffs.append(c[0])
-            self.arcs.append(arc)
-            self.breaks.append(float(breaks[i + 1]))
-            self.offset.append(self.offset[-1] + arc.length)
-        self._hint = min(self._hint, max(index - 1, self.lo))
+    def reserve(self) -> None:
+        """As many rows as the planner has room for segments."""
+        cap = self.planner._coeffs.shape[0]
+        if cap > self.tab.shape[0]:
+            tab = np.zeros((cap, SEGMENT_TABLE_WIDTH))
+            tab[: self.n] = self.tab[: self.n]
+            offset = np.zeros(cap + 1)
+            offset[: self.n + 1] = self.offset[: self.n + 1]
+            self.tab, self.offset = tab, offset
 
     def drop_before(self, index: int) -> None:
-        """Forget the tables of segments before ``index`` (passed by the reference)."""
-        for i in range(self.lo, min(index, self.n)):
-            self.arcs[i] = None
-            self.coeffs[i] = None  # type: ignore[call-overload]
+        """Segments before ``index`` have been passed by the reference (searches start there)."""
         self.lo = max(self.lo, min(index, self.n))
 
     def segment_of_s(self, s: float) -> int:
@@ -200,17 +221,70 @@ class _PathTail:
         self._hint = i
         return i
 
-    def s_at_break(self, theta: float) -> float:
-        """Arc length at a break Θ (a way-point) [m]."""
-        i = bisect_right(self.breaks, theta, lo=self.lo) - 1
-        return self.offset[min(i, self.n)]
-
     def theta(self, s: float, r: float) -> tuple[int, float]:
         """(segment, Θ) at arc length s from the start and r to the end of the path."""
         i = self.segment_of_s(s)
-        arc = self.arcs[i]
-        th = arc.theta(s - self.offset[i], r - (self.length - self.offset[i + 1]))
-        return i, min(max(th, self.breaks[i]), self.breaks[i + 1])
+        off = self.offset
+        breaks = self.planner._breaks
+        th = segment_theta(breaks, self.planner._coeffs, self.tab, i, s - off[i], r - (off[self.n] - off[i + 1]),
+                           self._buf)
+        return i, min(max(th, float(breaks[i])), float(breaks[i + 1]))
+
+
+@njit(cache=True)
+def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv,
+              tab, offset, wp, first_changed, n_wp, speed, course, a, b, s_base, s_now):  # pragma: no cover - compiled
+    """A way-point on a 3D leg in one compiled call.
+
+    The planner step (:func:`~auvtrack.planning.online.planner_step`), the tables of the
+    segments it changed, the way-points' arc lengths ``wp[0, j]`` from way-point
+    j = ⌈Θ of the first changed segment⌉ on and the new way-point's speed ``wp[1, n_wp − 1]``;
+    with ``course``, the course of the stretch from way-point a to b (:func:`_course_arrays`).
+    Returns (n_seg, n_win, lo, knots, targets, slopes, length).
+    """
+    wp_s = wp[0]
+    wp[1, n_wp - 1] = speed
+    n_seg, n_win = planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv)
+    end = n_seg + n_win - 1
+    segment_tables_into(breaks, coeffs, tab, offset, first_changed, end)
+    j = first_changed
+    for k in range(max(int(math.ceil(breaks[first_changed])), 1), n_wp):
+        while j < end and breaks[j + 1] <= k:  # the last segment starting at or before Θ = k
+            j += 1
+        wp_s[k] = offset[j]
+    wp_s[n_wp - 1] = offset[end]
+    if course:
+        lo, sk, uk, slopes, length = _course_arrays(wp, a, b, s_base, s_now)
+    else:
+        lo, sk, uk, slopes, length = 0, _NO_ARRAY, _NO_ARRAY, _NO_ARRAY, 0.0
+    return n_seg, n_win, lo, sk, uk, slopes, length
+
+
+@njit(cache=True)
+def _course_arrays(wp, a, b, s_base, s_now):  # pragma: no cover - compiled
+    """The course of the stretch from way-point a to the rest way-point b as its time law takes it.
+
+    ``wp`` rows: the way-points' arc lengths [m] and speeds [m/s]; ``s_base`` the arc
+    length where the stretch starts, ``s_now`` how far its law has come [m].  Returns
+    (lo, knots, targets, slopes, length): the way-points lo … lo + _KNOT_WINDOW − 1 from
+    the last one passed (:func:`~auvtrack.planning.timing.target_arrays`), a stop's zero
+    speed replaced by its neighbour's on the stretch's ends, the length from the start.
+    """
+    wp_s = wp[0]
+    lo = a + np.searchsorted(wp_s[a : b + 1], s_base + s_now, side="right") - 1
+    lo = min(max(lo, a), b - 1)
+    hi = min(b, lo + _KNOT_WINDOW - 1)
+    s_knots = wp_s[lo : hi + 1] - s_base
+    if lo == a:
+        s_knots[0] = 0.0
+    tgt = wp[1, lo : hi + 1].copy()
+    if lo == a and tgt[0] == 0.0:
+        tgt[0] = wp[1, a + 1]
+    if hi == b and tgt[-1] == 0.0:
+        tgt[-1] = wp[1, b - 1]
+    length = wp_s[b] - s_base
+    sk, uk, slopes = target_arrays_kernel(s_knots, tgt, length)
+    return lo, sk, uk, slopes, length
 
 
 # ---------------------------------------------------------------------------------------------
@@ -269,10 +343,12 @@ class _PathStream:
         self.first = first
         self.planner = OnlinePlanner()
         self.planner.add_waypoint(start)
-        self.tail = _PathTail()
+        self.tail = _PathTail(self.planner)
         self.speeds = [float(speed)]
         self.stops = [0]                    # way-points with speed 0 (the first one always starts from rest)
-        self.wp_s = [0.0]
+        self._wp = np.zeros((2, 64))        # way-point k of the leg: arc length from its start [m], speed [m/s]
+        self._wp[1, 0] = speed
+        self.wp_s = self._wp[0]
         self.closed = False                 # a vertical leg follows: no more way-points
         self.t_start: float | None = None
         self.t_law: float | None = None     # when the time law starts (after a turn on the spot)
@@ -285,26 +361,63 @@ class _PathStream:
         self._resume_at = -math.inf         # a stretch may not start before rows already handed out
 
     # -- geometry --------------------------------------------------------------------------
-    def add(self, point: np.ndarray, speed: float, theta_now: float | None) -> None:
-        planner = self.planner
+    def add(self, point: np.ndarray, speed: float, theta_now: float | None, t_keep: float) -> None:
+        """Way-point ``point`` with its speed; the reference has handed out Θ = ``theta_now`` and rows up to
+        ``t_keep`` [s], which stay as they were (the time law is rewound there and recomputed on the new course).
+
+        One compiled call (:func:`_path_add`) does the planner step, the tables of the
+        segments it changed, the way-points' arc lengths and the new course.
+        """
+        planner, tail = self.planner, self.tail
         first_changed = planner.n_committed
-        if theta_now is None or theta_now <= planner.provisional_from:
-            # the normal step: the path up to provisional_from stays as it is (a segment of the
-            # window is committed unchanged), so its arc-length tables are kept
-            first_changed = bisect_left(self.tail.breaks, planner.provisional_from, lo=first_changed)
-        planner.add_waypoint(point, theta_now=theta_now)
-        breaks, coeffs = planner.segments_from(first_changed)
-        self.tail.replace_from(first_changed, breaks, coeffs)
-        self.speeds.append(float(speed))
+        if (theta_now is None or theta_now <= planner.provisional_from) and planner._n_win == MAX_WINDOW_POINTS:
+            # the normal step with a full window: its first segment is committed unchanged, so
+            # its table is kept
+            first_changed += 1
+        self.speeds.append(speed)
+        n_wp = len(self.speeds)
         if speed == 0.0:
-            self.stops.append(len(self.speeds) - 1)
-        self.wp_s.append(0.0)
-        for k in range(max(int(math.ceil(breaks[0])), 1), len(self.wp_s)):
-            self.wp_s[k] = self.tail.s_at_break(float(k))
-        self.wp_s[-1] = self.tail.length
+            self.stops.append(n_wp - 1)
+        entry = self._rewind(t_keep)
+        args = planner._step_arguments(point, theta_now)
+        tail.reserve()
+        if n_wp > self._wp.shape[1]:
+            self._wp = np.concatenate([self._wp, np.zeros_like(self._wp)], axis=1)
+            self.wp_s = self._wp[0]
+        if entry is None:
+            course = (False, 0, 1, 0.0, 0.0)
+        else:
+            course = (True, entry[1], entry[2], entry[3], entry[0].y[-1][0])
+        n_seg, n_win, lo, sk, uk, slopes, length = _path_add(*args, tail.tab, tail.offset, self._wp, first_changed,
+                                                             n_wp, speed, *course)
+        planner._n_seg, planner._n_win = n_seg, n_win
+        tail.n = n_seg + n_win - 1
+        if tail._hint > first_changed:
+            tail._hint = max(first_changed - 1, tail.lo)
+        if entry is not None:
+            entry[0].set_target_arrays(sk, uk, slopes, length)
+            entry[4] = lo
         self._ends.pop("end", None)
         if first_changed == 0:
             self._ends.pop("start", None)
+
+    def _rewind(self, t_keep: float):
+        """The course is about to change: keep the time law up to t_keep; the stretch entry whose course
+        must be recomputed, or None."""
+        if not self.stretches:
+            return None
+        self._resume_at = t_keep
+        while len(self.stretches) > 1 and self.stretches[-1][0].t0 > t_keep:
+            self.stretches.pop()
+        entry = self.stretches[-1]
+        law, a, b = entry[0], entry[1], entry[2]
+        if law.complete and law.t[-1] <= t_keep and b < len(self.speeds) - 1 and self.speeds[b] == 0.0:
+            return None  # at rest at a stop: the next stretch starts from there (law_at)
+        entry[2] = self._stretch_end(a)
+        law.rewind(t_keep)
+        law.label = _StretchName(self.first, a, entry[2])
+        self._generation += 1  # the pieces cached before depend on the old course and path length
+        return entry
 
     def start_direction(self) -> np.ndarray:
         return self._end_data("start")["tau"]
@@ -313,7 +426,7 @@ class _PathStream:
         if side not in self._ends:
             i = 0 if side == "start" else self.tail.n - 1
             b0, b1 = self.tail.breaks[i], self.tail.breaks[i + 1]
-            path = QuinticPath([b0, b1], self.tail.coeffs[i][None], np.zeros((0, 3)))
+            path = QuinticPath([b0, b1], self.tail.coeffs[i : i + 1].copy(), np.zeros((0, 3)))
             self._ends[side] = rest_end_data(path, b0 if side == "start" else b1)
         return self._ends[side]
 
@@ -323,31 +436,17 @@ class _PathStream:
         j = bisect_right(self.stops, a)
         return self.stops[j] if j < len(self.stops) else len(self.speeds) - 1
 
-    def _targets(self, a: int, b: int, lo: int, hi: int) -> np.ndarray:
-        u = self.speeds
-        tgt = np.array(u[lo : hi + 1], dtype=float)
-        if lo == a and tgt[0] == 0.0:
-            tgt[0] = u[a + 1]
-        if hi == b and tgt[-1] == 0.0:
-            tgt[-1] = u[b - 1]
-        return tgt
-
     def _new_stretch(self, a: int, t0: float) -> None:
         ref = self.ref
-        law = StretchLaw(t0, ref._gains, ref._kbrake, ref.dt,
-                         f"way-points {a + self.first} to {self._stretch_end(a) + self.first}")
+        law = StretchLaw(t0, ref._gains, ref._kbrake, ref.dt, _StretchName(self.first, a, self._stretch_end(a)))
         self.stretches.append([law, a, self._stretch_end(a), self.wp_s[a], a])
         self._course(self.stretches[-1])
 
     def _course(self, entry) -> None:
+        """Hand the stretch's law the course ahead of where it is (:func:`_course_arrays`)."""
         law, a, b, s_base, _ = entry
-        s_now = law.y[-1][0]
-        lo = min(max(bisect_right(self.wp_s, s_base + s_now, lo=a, hi=b + 1) - 1, a), b - 1)
-        hi = min(b, lo + _KNOT_WINDOW - 1)
-        s_knots = np.array(self.wp_s[lo : hi + 1]) - s_base
-        if lo == a:
-            s_knots[0] = 0.0
-        law.set_course(s_knots, self._targets(a, b, lo, hi), self.wp_s[b] - s_base)
+        lo, sk, uk, slopes, length = _course_arrays(self._wp, a, b, s_base, law.y[-1][0])
+        law.set_target_arrays(sk, uk, slopes, length)
         entry[4] = lo
 
     def _extend(self, entry, t: float) -> None:
@@ -390,23 +489,6 @@ class _PathStream:
     def t_end(self) -> float:
         """End of the leg [s] (call once :meth:`ended_by` is true)."""
         return self.stretches[-1][0].t[-1]
-
-    def replanned(self, t_keep: float) -> None:
-        """The course changed: keep the time law up to t_keep and recompute the rest."""
-        if not self.stretches:
-            return
-        self._resume_at = t_keep
-        while len(self.stretches) > 1 and self.stretches[-1][0].t0 > t_keep:
-            self.stretches.pop()
-        entry = self.stretches[-1]
-        law, a, b = entry[0], entry[1], entry[2]
-        if law.complete and law.t[-1] <= t_keep and b < len(self.speeds) - 1 and self.speeds[b] == 0.0:
-            return  # at rest at a stop: the next stretch starts from there (law_at)
-        entry[2] = self._stretch_end(a)
-        law.rewind(t_keep)
-        entry[0].label = f"way-points {entry[1] + self.first} to {entry[2] + self.first}"
-        self._course(entry)
-        self._generation += 1  # the pieces cached before depend on the old course and path length
 
     # -- pose --------------------------------------------------------------------------------
     def pose(self, t: float, psi_prev: float, eta: np.ndarray, rate: np.ndarray) -> tuple[float, float]:
@@ -608,9 +690,7 @@ class OnlineReference:
             theta_now = None
             if on_leg and leg.tail.n and not math.isnan(self._theta_handed):
                 theta_now = min(self._theta_handed, leg.planner.theta_end)
-            leg.add(p, float(v), theta_now)
-            if leg.stretches:
-                leg.replanned(self._t_handed)
+            leg.add(p, float(v), theta_now, self._t_handed)
         self._points.append(p)
         self._last = xyz
         self._speeds.append(float(v))
@@ -743,7 +823,7 @@ class OnlineReference:
         leg = self._legs[self._leg] if self._legs else None
         if leg is not None and leg.kind == "path" and not math.isnan(row[5]):
             tail = leg.tail
-            seg = bisect_right(tail.breaks, row[5], lo=tail.lo) - 1
+            seg = bisect_right(tail.breaks, row[5], lo=tail.lo, hi=tail.n + 1) - 1
             tail.drop_before(min(seg - 1, leg.planner.n_committed))
             leg.forget_before(self.t)
 

@@ -84,7 +84,9 @@ __all__ = [
     "DEFAULT_FILTER_ORDER",
     "DEFAULT_DT",
     "ArcLength",
-    "SegmentArc",
+    "segment_tables_into",
+    "segment_theta",
+    "SEGMENT_TABLE_WIDTH",
     "TimeLaw",
     "SpeedProfile",
     "PathTiming",
@@ -241,69 +243,61 @@ def _theta_of_s(
         out[q] = x
 
 
+SEGMENT_TABLE_WIDTH = 5 * _SUBDIVISIONS + 3
+"""Columns of a row of :func:`segment_tables_into`: Θ (m + 1), σ_l (m), σ_r (m), S (m + 1), R (m + 1)."""
+
+_M = _SUBDIVISIONS
+_ZERO_SEG = np.zeros(_SUBDIVISIONS, dtype=np.int64)
+
+
 @njit(cache=True)
-def _segment_tables(coeffs, start, end, m, xg, wg):  # pragma: no cover - compiled
-    """Nodes Θ, sub-interval ends σ_l, σ_r and the arc lengths S (from the start), R (to the end) of segment 0.
+def segment_tables_into(breaks, coeffs, tab, offset, first, end):  # pragma: no cover - compiled
+    """Arc-length tables of segments ``first`` … ``end`` − 1 of a path that grows, one row of ``tab`` each.
 
-    The sub-intervals and the Gauss–Legendre rule of :class:`ArcLength`, for one segment.
+    Row i holds, for segment i alone (``breaks``, ``coeffs`` as in :class:`QuinticPath`),
+    the sub-intervals and Gauss–Legendre rule of :class:`ArcLength`: the nodes Θ, the
+    sub-interval ends σ_l, σ_r and the arc lengths S (from the segment start) and R (to
+    its end), so that a path can rebuild only the segments that change;
+    ``offset[i + 1] = offset[i] + length of segment i`` (offset[first] is kept).
     """
-    h = end - start
-    theta = np.empty(m + 1)
-    sl = np.empty(m)
-    sr = np.empty(m)
-    pieces = np.empty(m)
-    for j in range(m):
-        sl[j] = h * (j / m)
-        sr[j] = h * ((j + 1) / m)
-    sr[m - 1] = h
-    for j in range(m):
-        theta[j] = start + sl[j]
-        pieces[j] = _gl(coeffs, 0, sl[j], sr[j], xg, wg)
-    theta[0] = start
-    theta[m] = end
-    S = np.zeros(m + 1)
-    R = np.zeros(m + 1)
-    for j in range(m):
-        S[j + 1] = S[j] + pieces[j]
-    for j in range(m - 1, -1, -1):
-        R[j] = R[j + 1] + pieces[j]
-    return theta, sl, sr, S, R
+    m = _M
+    for i in range(first, end):
+        start = breaks[i]
+        h = breaks[i + 1] - start
+        row = tab[i]
+        for j in range(m):
+            row[m + 1 + j] = h * (j / m)              # σ_l
+            row[2 * m + 1 + j] = h * ((j + 1) / m)    # σ_r
+        row[3 * m] = h
+        for j in range(m):
+            row[j] = start + row[m + 1 + j]           # Θ
+        row[0] = start
+        row[m] = breaks[i + 1]
+        row[3 * m + 1] = 0.0                          # S, with the pieces kept in R's places
+        for j in range(m):
+            piece = _gl(coeffs, i, row[m + 1 + j], row[2 * m + 1 + j], _GL_X, _GL_W)
+            row[4 * m + 2 + j] = piece
+            row[3 * m + 2 + j] = row[3 * m + 1 + j] + piece
+        row[5 * m + 2] = 0.0                          # R
+        for j in range(m - 1, -1, -1):
+            row[4 * m + 2 + j] = row[4 * m + 3 + j] + row[4 * m + 2 + j]
+        offset[i + 1] = offset[i] + row[4 * m + 1]
 
 
-class SegmentArc:
-    """Arc-length table of one path segment: the per-segment part of :class:`ArcLength`, for a path that grows.
+@njit(cache=True)
+def segment_theta(breaks, coeffs, tab, i, s, remaining, buf):  # pragma: no cover - compiled
+    """Θ on segment i at arc length ``s`` from its start and ``remaining`` to its end [m] (the nearer one is used).
 
-    The same sub-intervals, Gauss–Legendre rule and inverse (``_theta_of_s``) as
-    :class:`ArcLength`, on segment ``i`` of ``coeffs`` alone, so that a path can keep
-    one table per segment and rebuild only the segments that change.
-
-    Parameters
-    ----------
-    coeffs : ndarray, shape (1, 6, 3)
-        The segment's local power-basis coefficients.
-    start, end : float
-        Its breaks Θ_i < Θ_{i+1}.
-
-    Attributes
-    ----------
-    length : float
-        Arc length of the segment [m].
+    The inverse of :class:`ArcLength` (``_theta_of_s``) on the row of
+    :func:`segment_tables_into`; ``buf`` is scratch of 3 floats.
     """
-
-    def __init__(self, coeffs: NDArray[np.float64], start: float, end: float,
-                 subdivisions: int = _SUBDIVISIONS) -> None:
-        theta, sl, sr, S, R = _segment_tables(coeffs, start, end, subdivisions, _GL_X, _GL_W)
-        seg = np.zeros(subdivisions, dtype=np.int64)
-        self.length = float(S[-1])
-        self.tables = (coeffs, np.array([start, end]), theta, seg, sl, sr, S, R, _GL_X, _GL_W)
-        self._buf = np.zeros(3)
-
-    def theta(self, s: float, remaining: float) -> float:
-        """Θ at arc length ``s`` from the segment start and ``remaining`` to its end [m] (the nearer one is used)."""
-        buf = self._buf
-        buf[0], buf[1] = s, remaining
-        _theta_of_s(buf[:1], buf[1:2], *self.tables, buf[2:3])
-        return float(buf[2])
+    row = tab[i]
+    buf[0] = s
+    buf[1] = remaining
+    _theta_of_s(buf[0:1], buf[1:2], coeffs[i : i + 1], breaks[i : i + 2], row[0 : _M + 1], _ZERO_SEG,
+                row[_M + 1 : 2 * _M + 1], row[2 * _M + 1 : 3 * _M + 1], row[3 * _M + 1 : 4 * _M + 2],
+                row[4 * _M + 2 : 5 * _M + 3], _GL_X, _GL_W, buf[2:3])
+    return buf[2]
 
 
 class ArcLength:
@@ -1089,8 +1083,8 @@ class StretchLaw:
         Filter gains C(n, k) ω^(n−k) and c_n / (2 a_max), as in :class:`SpeedProfile`.
     dt : float
         Fine RK4 step [s].
-    label : str
-        Names the stretch in error messages.
+    label : object
+        Names the stretch in error messages (its ``str()``, formatted only then).
 
     Attributes
     ----------
@@ -1105,7 +1099,7 @@ class StretchLaw:
         :meth:`forget_before`).
     """
 
-    def __init__(self, t0: float, gains: NDArray[np.float64], kbrake: float, dt: float, label: str) -> None:
+    def __init__(self, t0: float, gains: NDArray[np.float64], kbrake: float, dt: float, label: object) -> None:
         self.gains = gains
         self.kbrake = kbrake
         self.dt = dt
@@ -1127,6 +1121,11 @@ class StretchLaw:
         current position (the ones passed are not needed).
         """
         self._course = (target_arrays(s_knots, targets, length), float(length))
+
+    def set_target_arrays(self, sk: NDArray[np.float64], uk: NDArray[np.float64], slopes: NDArray[np.float64],
+                          length: float) -> None:
+        """:meth:`set_course` with the course already as :func:`target_arrays` gives it."""
+        self._course = ((sk, uk, slopes), float(length))
 
     def rewind(self, t_keep: float) -> None:
         """Forget the knots after the first knot at or after ``t_keep`` [s], to recompute them on a new course.
@@ -1266,11 +1265,11 @@ def target_arrays(
     ``targets`` [m/s] get one padding knot far beyond the end; the slopes are zero
     from the last real knot on, so u_tgt is held there.
     """
-    return _target_arrays(np.asarray(s_knots, dtype=float), np.asarray(targets, dtype=float), float(length))
+    return target_arrays_kernel(np.asarray(s_knots, dtype=float), np.asarray(targets, dtype=float), float(length))
 
 
 @njit(cache=True)
-def _target_arrays(s_knots, targets, length):  # pragma: no cover - compiled
+def target_arrays_kernel(s_knots, targets, length):  # pragma: no cover - compiled
     """:func:`target_arrays` compiled (one call, not four NumPy ones, per change of course)."""
     n = s_knots.shape[0]
     sk = np.empty(n + 1)

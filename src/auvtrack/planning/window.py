@@ -102,7 +102,10 @@ def window_rhs(points: ArrayLike, v0: ArrayLike, a0: ArrayLike) -> NDArray[np.fl
         (a0, v0, x_0, x_1, x_1, 0, 0, 0, 0, …, 0, 0, x_m), one column per
         coordinate.
     """
-    return _rhs_kernel(*_contiguous(points, v0, a0))
+    pts, v, a = _contiguous(points, v0, a0)
+    rhs = np.empty((6 * (pts.shape[0] - 1), pts.shape[1]))
+    rhs_into(pts, v, a, rhs)
+    return rhs
 
 
 def solve_window(
@@ -164,13 +167,13 @@ def solve_window_unchecked(
     arrays and ``lengths`` a tuple of n_pts − 1 positive floats, all
     already checked.
     """
-    lu, piv = _factor(lengths)
-    x = _solve_kernel(lu, piv, points, v0, a0)
+    lu, piv = factor_window(lengths)
+    x = solve_kernel(lu, piv, points, v0, a0)
     return x.reshape(len(lengths), N_COEFFS, points.shape[1])
 
 
 @lru_cache(maxsize=256)
-def _factor(lengths: tuple[float, ...]) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+def factor_window(lengths: tuple[float, ...]) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
     """LU factors of P for one tuple of segment lengths (cached)."""
     lu, piv = scipy.linalg.lu_factor(window_matrix(lengths), check_finite=False)
     lu.setflags(write=False)
@@ -185,10 +188,11 @@ def _factor(lengths: tuple[float, ...]) -> tuple[NDArray[np.float64], NDArray[np
 
 
 @numba.njit(cache=True, nogil=True)
-def _rhs_kernel(points, v0, a0):  # pragma: no cover - compiled
-    n_pts, dim = points.shape
+def rhs_into(points, v0, a0, rhs):  # pragma: no cover - compiled
+    """X_way of eq. (21) for the window's nodes and start state, into ``rhs`` (6m, dim)."""
+    n_pts = points.shape[0]
     m = n_pts - 1
-    rhs = np.zeros((6 * m, dim))
+    rhs[:, :] = 0.0
     rhs[0, :] = a0
     rhs[1, :] = v0
     rhs[2, :] = points[0]
@@ -196,7 +200,6 @@ def _rhs_kernel(points, v0, a0):  # pragma: no cover - compiled
         rhs[6 * i - 3, :] = points[i]
         rhs[6 * i - 2, :] = points[i]
     rhs[6 * m - 1, :] = points[m]
-    return rhs
 
 
 @numba.njit(cache=True, nogil=True)
@@ -240,8 +243,9 @@ def lu_solve_inplace(lu, piv, b):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def _solve_kernel(lu, piv, points, v0, a0):  # pragma: no cover - compiled
-    x = _rhs_kernel(points, v0, a0)
+def solve_kernel(lu, piv, points, v0, a0):  # pragma: no cover - compiled
+    x = np.empty((6 * (points.shape[0] - 1), points.shape[1]))
+    rhs_into(points, v0, a0, x)
     lu_solve_inplace(lu, piv, x)
     return x
 
