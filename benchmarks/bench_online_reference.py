@@ -7,7 +7,8 @@ stops.  Prints, in one run, the median, 99th percentile and maximum of add_waypo
 100 way-points that end at way-point 100, 1,000 and 10,000, the ratio of the medians (and of the
 99th percentiles) at 10,000 and at 100 (1 if the cost does not grow with the mission), the
 peak resident memory of the process at each of them, and the time per sample of window() +
-advance().
+advance(), on its own for the samples right after an add_waypoint() (which extend the time law on
+the new course: add_waypoint() rewinds the law, the next window() recomputes it).
 
 Run: python benchmarks/bench_online_reference.py [N_WAYPOINTS]
 """
@@ -29,7 +30,7 @@ def next_point(rng, point):
     return point + [40.0 * np.cos(angle), 40.0 * np.sin(angle), rng.uniform(-2.0, 2.0)]
 
 
-def fly(n_waypoints, rng, adds=None, rss_mb=None, samples=None):
+def fly(n_waypoints, rng, adds=None, rss_mb=None, samples=None, after_add=None):
     """Fly the mission to way-point n_waypoints; record the times if given lists to fill."""
     ref = OnlineReference(0.1, (0.0, 0.0, 20.0))
     point = np.array([0.0, 0.0, 20.0])
@@ -38,7 +39,9 @@ def fly(n_waypoints, rng, adds=None, rss_mb=None, samples=None):
         ref.add_waypoint(point)
     n = ref.n_waypoints
     while n <= n_waypoints:
+        added = False
         if ref.progress > n - 1 - 4:
+            added = True
             point = next_point(rng, point)
             t0 = time.perf_counter()
             ref.add_waypoint(point)
@@ -51,7 +54,7 @@ def fly(n_waypoints, rng, adds=None, rss_mb=None, samples=None):
         ref.window()
         ref.advance()
         if samples is not None:
-            samples.append(time.perf_counter() - t0)
+            (after_add if added else samples).append(time.perf_counter() - t0)
     return ref
 
 
@@ -60,10 +63,11 @@ def main(n_waypoints: int = 10_000) -> None:
     adds = np.zeros(n_waypoints + 1)
     rss_mb = {}
     samples = array("d")  # 8 bytes a sample, so that the figures of memory are the reference's
+    after_add = array("d")
     t_run = time.perf_counter()
-    ref = fly(n_waypoints, np.random.default_rng(0), adds, rss_mb, samples)
+    ref = fly(n_waypoints, np.random.default_rng(0), adds, rss_mb, samples, after_add)
     t_run = time.perf_counter() - t_run
-    print(f"{n_waypoints} way-points, {len(samples)} samples ({len(samples) * ref.T / 3600:.1f} h of mission) "
+    print(f"{n_waypoints} way-points, {len(samples) + len(after_add)} samples ({(len(samples) + len(after_add)) * ref.T / 3600:.1f} h of mission) "
           f"in {t_run:.0f} s")
     stats = {}
     for last in CHECKPOINTS:
@@ -80,6 +84,9 @@ def main(n_waypoints: int = 10_000) -> None:
     s = np.array(samples[100:]) * 1e6
     print(f"window() + advance() over {len(s)} samples: median {np.median(s):6.1f} us, "
           f"p99 {np.percentile(s, 99):6.1f} us, max {s.max():7.1f} us")
+    a = np.array(after_add[10:]) * 1e6
+    print(f"window() + advance() right after an add_waypoint(), {len(a)} samples: median {np.median(a):6.1f} us, "
+          f"p99 {np.percentile(a, 99):6.1f} us, max {a.max():7.1f} us")
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ import numpy as np
 from numba import njit
 
 from auvtrack.model.dynamics import model_arrays
+from auvtrack.model.kinematics import trig
 from auvtrack.model.vehicle import load_vehicle
 from auvtrack.plants import PLANTS, plant_step, plant_work
 
@@ -21,7 +22,7 @@ def _run(plant, model, n, work):
     tau = np.array([10.0, 1.0, 1.0, 0.1, 0.5, 0.5])
     nu_c = np.zeros(6)
     for _ in range(n):
-        plant_step(plant, model, eta, nu, tau, nu_c, eta2, nu2, work)
+        plant_step(plant, model, trig(eta), eta, nu, tau, nu_c, eta2, nu2, work)
         eta, eta2 = eta2, eta
         nu, nu2 = nu2, nu
     return eta[0]

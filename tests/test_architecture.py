@@ -19,17 +19,18 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "auvtrack"
 #: what each stage may import (besides itself); the data flow of docs/architecture.md
 ALLOWED = {
     "errors": set(),
+    "compiled": set(),
     "registry": {"errors"},
     "optional": {"errors"},
-    "model": {"errors"},
-    "planning": {"errors", "model"},
-    "plants": {"errors", "registry", "model"},
-    "control": {"errors", "registry", "model", "planning", "plants"},
-    "sim": {"errors", "registry", "model", "planning", "plants", "control"},
-    "io": {"errors", "registry", "model", "planning", "plants", "control", "sim"},
-    "plots": {"errors", "registry", "model", "planning", "plants", "control", "sim", "io"},
-    "studies": {"errors", "registry", "model", "planning", "plants", "control", "sim", "io", "plots"},
-    "cli": {"errors", "registry", "model", "planning", "plants", "control", "sim", "io", "plots", "studies"},
+    "model": {"errors", "compiled"},
+    "planning": {"errors", "compiled", "model"},
+    "plants": {"errors", "compiled", "registry", "model"},
+    "control": {"errors", "compiled", "registry", "model", "planning", "plants"},
+    "sim": {"errors", "compiled", "registry", "model", "planning", "plants", "control"},
+    "io": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "sim"},
+    "plots": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "sim", "io"},
+    "studies": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "sim", "io", "plots"},
+    "cli": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "sim", "io", "plots", "studies"},
 }
 
 

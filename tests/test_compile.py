@@ -54,3 +54,42 @@ def test_real_time_and_batch_share_the_control_step(paper_auv):
     assert len(after) - before <= 1                                # the two controllers: one version
     arg_types = [s[:3] for s in after]
     assert len(arg_types) == len(set(map(str, arg_types)))
+
+
+def test_fixed_types_calls_the_first_calls_entry_point_with_the_dispatchers_results():
+    from numba import njit
+
+    from auvtrack.compiled import FixedTypes
+
+    @njit
+    def axpy(a, x, y, out):  # out = a x + y, and a count of the elements
+        for i in range(x.shape[0]):
+            out[i] = a * x[i] + y[i]
+        return x.shape[0]
+
+    call = FixedTypes(axpy)
+    x, y = np.arange(4.0), np.ones(4)
+    out = np.zeros(4)
+    assert call(2.0, x, y, out) == 4
+    np.testing.assert_array_equal(out, 2.0 * x + y)   # the first call: through the dispatcher
+    entry = axpy.get_overload(axpy.signatures[0])
+    assert call._call is entry                          # then the compiled entry point of that signature
+    assert call(3, x, y, out) == 4                      # an int where the signature has a float: converted
+    np.testing.assert_array_equal(out, 3.0 * x + y)
+    assert len(axpy.signatures) == 1                    # and nothing compiled again
+
+
+def test_fixed_types_keeps_the_dispatcher_when_it_converted_the_first_call():
+    from numba import njit
+
+    from auvtrack.compiled import FixedTypes
+
+    @njit
+    def half(a):
+        return 0.5 * a
+
+    assert half(1.0) == 0.5                       # a float64 signature exists
+    half.disable_compile()
+    call = FixedTypes(half)
+    assert call(3) == 1.5                         # an int converted by the dispatcher to that signature
+    assert call._call is half                     # no int64 entry point exists: the dispatcher stays

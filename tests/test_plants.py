@@ -125,3 +125,30 @@ def test_plant_parameters_validated(paper_auv):
         make_plant("midpoint", paper_auv, 0.1)
     with pytest.raises(ValueError, match="finite"):
         make_plant("euler", paper_auv, 0.1).step(ETA0, NU0, [np.nan, 0, 0, 0, 0, 0])
+
+
+@pytest.mark.parametrize("plant", ["euler", "rk4"])
+@pytest.mark.parametrize("angle_noise", [0.0, 0.02])
+def test_the_simulated_vehicle_moves_by_its_true_state_whatever_the_measurement(plant, angle_noise, paper_auv):
+    # The loop shares the sines and cosines of the measured angles with the plant when the
+    # angles carry no noise.  Whatever the noise, the plant must move by the true state: its
+    # trajectory is the plant stepped on its own (Plant.step, which evaluates J(eta) and g(eta)
+    # of the true state) with the loop's tau + d, step by step.
+    from auvtrack.planning import paper_reference
+    from auvtrack.plants import make_plant
+    from auvtrack.sim.disturbances import paper_disturbance, sample
+    from auvtrack.sim.engine import simulate
+
+    ref = paper_reference()
+    n = 400
+    rng = np.random.default_rng(3)
+    noise = np.zeros((len(ref.t) - 1, 6))
+    noise[:, 3:] = angle_noise * rng.standard_normal((len(ref.t) - 1, 3))
+    noise[:, :3] = 0.05 * rng.standard_normal((len(ref.t) - 1, 3))   # position noise: never shared
+    res = simulate(ref, paper_auv, plant=plant, noise_eta=noise, disturbance=paper_disturbance(), tail=0.0)
+    d = sample(paper_disturbance(), res.t[:-1])
+    p = make_plant(plant, paper_auv, ref.T)
+    for k in range(n):
+        eta, nu = p.step(res.eta[k], res.nu[k], res.tau[k], d[k])
+        np.testing.assert_allclose(eta, res.eta[k + 1], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(nu, res.nu[k + 1], rtol=0, atol=1e-12)

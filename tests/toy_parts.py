@@ -83,7 +83,7 @@ class ToyEuler(NamedTuple):
 
 
 @njit(cache=True)
-def toy_step(plant, model, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
+def toy_step(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     # eq. (26)-(27): eta+ = eta + T J(eta) nu, nu+ = nu + T M^-1 (tau + d - C nu - D nu - g)
     T = plant.T
     acc = work[0]

@@ -247,7 +247,7 @@ def refine_torque_into(model, T, substeps, iterations, eta, nu, gamma, tau, work
     for _ in range(iterations):
         for i in range(6):
             r[i] = 0.0
-        rk4_step_into(model, T, substeps, eta, nu, tau, r, eta_p, nu_p, work)
+        rk4_step_into(model, T, substeps, trig(eta), eta, nu, tau, r, eta_p, nu_p, work)
         J_times_into(eta_p, nu_p, r)
         for i in range(6):
             r[i] = target[i] - r[i]

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from auvtrack.compiled import FixedTypes
 from auvtrack.control.observers import observer_state
 from auvtrack.control.settings import ObserverSettings, build_controller, default_law
 from auvtrack.control.step import compile_notice, control_start, control_step, control_work
@@ -86,6 +87,7 @@ class RealtimeController:
         self._no_disturbance = np.zeros(6)
         self._no_disturbance.setflags(write=False)
         self._tau, self._dhat = np.zeros(6), np.zeros(6)
+        self._control_step = FixedTypes(control_step)  # the same argument types at every step
         self.last_reference = None
 
     def add_waypoint(self, point, speed: float | None = None) -> None:
@@ -125,8 +127,8 @@ class RealtimeController:
             compile_notice(control_step, 50.0)
             control_start(self.ctrl.law, self.ctrl.observer, self._z, eta, nu, self._work)
             self._started = True
-        control_step(*self.ctrl, self.model, self._z, t - self._t_start, eta, nu, etas, rates, self._no_disturbance,
-                     self._tau, self._dhat, self._work)
+        self._control_step(*self.ctrl, self.model, self._z, float(t - self._t_start), eta, nu, etas, rates,
+                           self._no_disturbance, self._tau, self._dhat, self._work)
         self.reference.advance()
         return self._tau.copy()
 

@@ -60,13 +60,14 @@ def compile_notice(kernel, seconds: float) -> None:
 def control_work() -> tuple:
     """Scratch space for :func:`control_step`, allocated once by the caller.
 
-    Four 6-vectors (eta(k+1), v(k), gamma, the applied gamma) and the
+    Four 6-vectors (eta(k+1), v(k), gamma, the applied gamma), the
     (:data:`~auvtrack.control.computed_torque.TORQUE_WORK_ROWS`, 6) scratch of the
-    torque.  The compiled step takes only these leaves out of the tuple: taking a
+    torque, and the :func:`~auvtrack.model.kinematics.trig` values of the measured eta
+    (written by the step, for a loop that can share them with its plant).  The compiled step takes only these leaves out of the tuple: taking a
     sub-tuple of arrays out of a tuple in every step costs the reference counting
     of each array in it.
     """
-    return np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6), np.zeros((TORQUE_WORK_ROWS, 6))
+    return np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6), np.zeros((TORQUE_WORK_ROWS, 6)), np.zeros(6)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -109,6 +110,9 @@ def control_step(law, obs, tau_max, model, z, t, eta, nu, ref_eta, ref_rate, d, 
     eta1, v, gamma, gamma_a = work[0], work[1], work[2], work[3]
     tw = work[4]
     c0 = trig(eta)                                       # sin/cos of the measured angles, once
+    c_out = work[5]                                      # kept for the loop's plant (see control_work)
+    for i in range(6):
+        c_out[i] = c0[i]
     predict_eta_trig_into(T, c0, eta, nu, eta1)          # eq. (26)
     c1 = trig(eta1)
     J_times_trig_into(c0, nu, v)

@@ -27,16 +27,17 @@ def plant_work() -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def euler_step_into(model, T, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
+def euler_step_into(model, T, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     """One step of the paper's discrete model, eq. (26)-(27).
 
     eta(k+1) = eta(k) + T J(eta(k)) nu(k)
     nu(k+1)  = nu(k) - T M^-1 (C(nu(k)) + D(nu(k))) nu(k) - T M^-1 g(eta(k)) + T M^-1 (tau(k) + d(k))
 
-    ``tau_d`` is tau(k) + d(k).  ``eta_out``/``nu_out`` may not alias the inputs.
+    ``c`` is :func:`~auvtrack.model.kinematics.trig` of eta(k) (the caller has it: the
+    loop shares it with the control step), ``tau_d`` is tau(k) + d(k).
+    ``eta_out``/``nu_out`` may not alias the inputs.
     """
     acc = work[0]
-    c = trig(eta)                          # sin/cos of the angles, once for J and g
     acceleration_trig_into(model, c, nu, nu_c, tau_d, acc, work[1])
     J_times_trig_into(c, nu, eta_out)
     for i in range(6):
@@ -45,11 +46,12 @@ def euler_step_into(model, T, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def rk4_step_into(model, T, substeps, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
+def rk4_step_into(model, T, substeps, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     """Integrate eq. (1) over one sampling interval T with tau + d held (zero-order hold).
 
     Classic fourth-order Runge-Kutta in ``substeps`` equal sub-steps of h = T / substeps
-    on the state (eta, nu), with eta_dot = J(eta) nu and nu_dot from eq. (1).
+    on the state (eta, nu), with eta_dot = J(eta) nu and nu_dot from eq. (1); ``c`` is
+    :func:`~auvtrack.model.kinematics.trig` of eta (the first stage's).
     """
     h = T / substeps
     e, v, et, vt, f = work[0], work[1], work[2], work[3], work[4]
@@ -57,18 +59,20 @@ def rk4_step_into(model, T, substeps, eta, nu, tau_d, nu_c, eta_out, nu_out, wor
     for i in range(6):
         e[i] = eta[i]
         v[i] = nu[i]
-    for _ in range(substeps):
-        c = trig(e)
-        J_times_trig_into(c, v, ke[0])
-        acceleration_trig_into(model, c, v, nu_c, tau_d, kv[0], f)
+    cs = (c[0], c[1], c[2], c[3], c[4], c[5])
+    for sub in range(substeps):
+        if sub > 0:
+            cs = trig(e)
+        J_times_trig_into(cs, v, ke[0])
+        acceleration_trig_into(model, cs, v, nu_c, tau_d, kv[0], f)
         for stage in range(1, 4):
             w = 0.5 * h if stage < 3 else h
             for i in range(6):
                 et[i] = e[i] + w * ke[stage - 1][i]
                 vt[i] = v[i] + w * kv[stage - 1][i]
-            c = trig(et)
-            J_times_trig_into(c, vt, ke[stage])
-            acceleration_trig_into(model, c, vt, nu_c, tau_d, kv[stage], f)
+            cs = trig(et)
+            J_times_trig_into(cs, vt, ke[stage])
+            acceleration_trig_into(model, cs, vt, nu_c, tau_d, kv[stage], f)
         for i in range(6):
             e[i] += h / 6.0 * (ke[0][i] + 2.0 * ke[1][i] + 2.0 * ke[2][i] + ke[3][i])
             v[i] += h / 6.0 * (kv[0][i] + 2.0 * kv[1][i] + 2.0 * kv[2][i] + kv[3][i])

@@ -46,6 +46,14 @@ def trig(eta):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def trig_into(eta, out):
+    """out (6,) = :func:`trig` of eta, for a caller that keeps the values in an array."""
+    c = trig(eta)
+    for i in range(6):
+        out[i] = c[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def J_times_trig_into(c, v, out):
     """out = J(eta) v from the trigonometric values c of eta (:func:`trig`)."""
     cphi, sphi, cth, sth, cpsi, spsi = c[0], c[1], c[2], c[3], c[4], c[5]

@@ -253,14 +253,16 @@ class OnlinePlanner:
 
     def _add(self, point: NDArray[np.float64], theta_now: float | None) -> None:
         """One planner step for a validated way-point (the single code path)."""
-        self._n_seg, self._n_win = planner_step(*self._step_arguments(point, theta_now))
+        late = theta_now is not None and theta_now > self.provisional_from
+        self._n_seg, self._n_win = planner_step(*self._step_arguments(point, theta_now, late))
 
-    def _step_arguments(self, point: NDArray[np.float64], theta_now: float | None) -> tuple:
+    def _step_arguments(self, point: NDArray[np.float64], theta_now: float | None, late: bool) -> tuple:
         """Store the way-point and decide the step; the arguments of :func:`planner_step`.
 
-        The decisions on the window's few node Θs (commit, split, the new window's
-        segment lengths and their cached LU factors) are made here; the array work is
-        compiled.
+        ``late``: ``theta_now`` is beyond :attr:`provisional_from` (a replan, class
+        Notes).  The decisions on the window's few node Θs (commit, split, the new
+        window's segment lengths and their cached LU factors) are made here; the array
+        work is compiled.
         """
         k = self._n
         if k == self._points.shape[0]:
@@ -268,7 +270,7 @@ class OnlinePlanner:
         self._n = k + 1
         self._reserve(self._n_seg + MAX_WINDOW_POINTS + 2)
         n_seg, n_win = self._n_seg, self._n_win
-        if self._unit_window and (theta_now is None or theta_now <= self.provisional_from) and k > 0:
+        if self._unit_window and not late and k > 0:
             # the normal step on a window of unit segments (every step but the few after a late
             # way-point): commit the first segment of a full window; the new window's segments
             # are unit too
@@ -278,7 +280,7 @@ class OnlinePlanner:
                     lu, piv)
         theta = self._breaks[n_seg : n_seg + n_win].tolist()
         theta_r = -1.0  # no commit
-        if theta_now is not None and theta_now > self.provisional_from:
+        if late:
             theta_r = self._replan_theta(theta, theta_now)
         elif n_win == MAX_WINDOW_POINTS:
             theta_r = theta[1]

@@ -44,6 +44,7 @@ from bisect import bisect_right
 import numpy as np
 from numba import njit
 
+from auvtrack.compiled import FixedTypes
 from auvtrack.errors import ConfigurationError, PlanningError
 from auvtrack.planning.online import OnlinePlanner, planner_step
 from auvtrack.planning.path import QuinticPath
@@ -157,9 +158,6 @@ class _StretchName:
         return f"way-points {self.a + self.first} to {self.b + self.first}"
 
 
-_NO_ARRAY = np.zeros(0)
-
-
 class _PathTail:
     """Arc-length tables of the planner's provisional path, one row per segment (:func:`segment_tables_into`).
 
@@ -199,12 +197,11 @@ class _PathTail:
     def reserve(self) -> None:
         """As many rows as the planner has room for segments."""
         cap = self.planner._coeffs.shape[0]
-        if cap > self.tab.shape[0]:
-            tab = np.zeros((cap, SEGMENT_TABLE_WIDTH))
-            tab[: self.n] = self.tab[: self.n]
-            offset = np.zeros(cap + 1)
-            offset[: self.n + 1] = self.offset[: self.n + 1]
-            self.tab, self.offset = tab, offset
+        tab = np.zeros((cap, SEGMENT_TABLE_WIDTH))
+        tab[: self.n] = self.tab[: self.n]
+        offset = np.zeros(cap + 1)
+        offset[: self.n + 1] = self.offset[: self.n + 1]
+        self.tab, self.offset = tab, offset
 
     def drop_before(self, index: int) -> None:
         """Segments before ``index`` have been passed by the reference (searches start there)."""
@@ -233,14 +230,12 @@ class _PathTail:
 
 @njit(cache=True)
 def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv,
-              tab, offset, wp, first_changed, n_wp, speed, course, a, b, s_base, s_now):  # pragma: no cover - compiled
-    """A way-point on a 3D leg in one compiled call.
+              tab, offset, wp, first_changed, n_wp, speed):  # pragma: no cover - compiled
+    """A way-point on a 3D leg in one compiled call; (n_seg, n_win) after it.
 
     The planner step (:func:`~auvtrack.planning.online.planner_step`), the tables of the
     segments it changed, the way-points' arc lengths ``wp[0, j]`` from way-point
-    j = ⌈Θ of the first changed segment⌉ on and the new way-point's speed ``wp[1, n_wp − 1]``;
-    with ``course``, the course of the stretch from way-point a to b (:func:`_course_arrays`).
-    Returns (n_seg, n_win, lo, knots, targets, slopes, length).
+    j = ⌈Θ of the first changed segment⌉ on, and the new way-point's speed ``wp[1, n_wp − 1]``.
     """
     wp_s = wp[0]
     wp[1, n_wp - 1] = speed
@@ -253,11 +248,10 @@ def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, the
             j += 1
         wp_s[k] = offset[j]
     wp_s[n_wp - 1] = offset[end]
-    if course:
-        lo, sk, uk, slopes, length = _course_arrays(wp, a, b, s_base, s_now)
-    else:
-        lo, sk, uk, slopes, length = 0, _NO_ARRAY, _NO_ARRAY, _NO_ARRAY, 0.0
-    return n_seg, n_win, lo, sk, uk, slopes, length
+    return n_seg, n_win
+
+
+_PATH_ADD = FixedTypes(_path_add)
 
 
 @njit(cache=True)
@@ -366,11 +360,13 @@ class _PathStream:
         ``t_keep`` [s], which stay as they were (the time law is rewound there and recomputed on the new course).
 
         One compiled call (:func:`_path_add`) does the planner step, the tables of the
-        segments it changed, the way-points' arc lengths and the new course.
+        segments it changed and the way-points' arc lengths; the stretch's law gets its new
+        course when it is next extended (:meth:`_extend`), as when it passes a way-point.
         """
         planner, tail = self.planner, self.tail
-        first_changed = planner.n_committed
-        if (theta_now is None or theta_now <= planner.provisional_from) and planner._n_win == MAX_WINDOW_POINTS:
+        first_changed = planner._n_seg
+        late = theta_now is not None and theta_now > planner.provisional_from
+        if not late and planner._n_win == MAX_WINDOW_POINTS:
             # the normal step with a full window: its first segment is committed unchanged, so
             # its table is kept
             first_changed += 1
@@ -378,46 +374,38 @@ class _PathStream:
         n_wp = len(self.speeds)
         if speed == 0.0:
             self.stops.append(n_wp - 1)
-        entry = self._rewind(t_keep)
-        args = planner._step_arguments(point, theta_now)
-        tail.reserve()
+        self._rewind(t_keep)
+        args = planner._step_arguments(point, theta_now, late)
+        if planner._coeffs.shape[0] > tail.tab.shape[0]:
+            tail.reserve()
         if n_wp > self._wp.shape[1]:
             self._wp = np.concatenate([self._wp, np.zeros_like(self._wp)], axis=1)
             self.wp_s = self._wp[0]
-        if entry is None:
-            course = (False, 0, 1, 0.0, 0.0)
-        else:
-            course = (True, entry[1], entry[2], entry[3], entry[0].y[-1][0])
-        n_seg, n_win, lo, sk, uk, slopes, length = _path_add(*args, tail.tab, tail.offset, self._wp, first_changed,
-                                                             n_wp, speed, *course)
+        n_seg, n_win = _PATH_ADD(*args, tail.tab, tail.offset, self._wp, first_changed, n_wp, speed)
         planner._n_seg, planner._n_win = n_seg, n_win
         tail.n = n_seg + n_win - 1
         if tail._hint > first_changed:
             tail._hint = max(first_changed - 1, tail.lo)
-        if entry is not None:
-            entry[0].set_target_arrays(sk, uk, slopes, length)
-            entry[4] = lo
         self._ends.pop("end", None)
         if first_changed == 0:
             self._ends.pop("start", None)
 
-    def _rewind(self, t_keep: float):
-        """The course is about to change: keep the time law up to t_keep; the stretch entry whose course
-        must be recomputed, or None."""
+    def _rewind(self, t_keep: float) -> None:
+        """The course is about to change: keep the time law up to t_keep and mark its course for recomputation."""
         if not self.stretches:
-            return None
+            return
         self._resume_at = t_keep
         while len(self.stretches) > 1 and self.stretches[-1][0].t0 > t_keep:
             self.stretches.pop()
         entry = self.stretches[-1]
         law, a, b = entry[0], entry[1], entry[2]
         if law.complete and law.t[-1] <= t_keep and b < len(self.speeds) - 1 and self.speeds[b] == 0.0:
-            return None  # at rest at a stop: the next stretch starts from there (law_at)
+            return  # at rest at a stop: the next stretch starts from there (law_at)
         entry[2] = self._stretch_end(a)
         law.rewind(t_keep)
         law.label = _StretchName(self.first, a, entry[2])
+        entry[4] = -1  # the course: recomputed when the law is next extended
         self._generation += 1  # the pieces cached before depend on the old course and path length
-        return entry
 
     def start_direction(self) -> np.ndarray:
         return self._end_data("start")["tau"]
@@ -452,7 +440,7 @@ class _PathStream:
     def _extend(self, entry, t: float) -> None:
         law = entry[0]
         while law.t[-1] <= t and not law.complete:
-            if entry[4] < entry[2] - 1 and law.y[-1][0] + entry[3] >= self.wp_s[entry[4] + 1]:
+            if entry[4] < 0 or (entry[4] < entry[2] - 1 and law.y[-1][0] + entry[3] >= self.wp_s[entry[4] + 1]):
                 self._course(entry)
             law.extend()
 
@@ -830,17 +818,24 @@ class OnlineReference:
 
 def _three_finite(point) -> tuple[float, float, float] | None:
     """(x, y, z) as floats if ``point`` is 3 finite real numbers, else None."""
-    try:
-        if len(point) != 3:
+    if isinstance(point, np.ndarray):
+        if point.shape != (3,) or point.dtype.kind not in "biuf":
             return None
-        xyz = (float(point[0]), float(point[1]), float(point[2]))
-    except (TypeError, ValueError, IndexError, KeyError):
+        x, y, z = point.tolist()
+    elif isinstance(point, (str, bytes)):
         return None
-    if isinstance(point, np.ndarray) and (point.ndim != 1 or point.dtype.kind not in "biuf"):
+    else:
+        try:
+            x, y, z = point
+        except (TypeError, ValueError):
+            return None
+    try:
+        xyz = (float(x), float(y), float(z))
+    except (TypeError, ValueError):
         return None
-    if isinstance(point, (str, bytes)) or not all(map(math.isfinite, xyz)):
-        return None
-    return xyz
+    if math.isfinite(xyz[0]) and math.isfinite(xyz[1]) and math.isfinite(xyz[2]):
+        return xyz
+    return None
 
 
 def _never_moves(index: int) -> PlanningError:

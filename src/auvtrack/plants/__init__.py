@@ -9,8 +9,9 @@ small interface and is picked by its registered name:
     The continuous model (1), RK4 in fixed sub-steps under zero-order hold.
 
 A plant is one file: a record class (:class:`typing.NamedTuple`) holding its
-settings, a compiled ``step(plant, model, eta, nu, tau_d, nu_c, eta_out, nu_out,
-work)`` kernel, and one call to :func:`register_plant`.  The simulation loop calls
+settings, a compiled ``step(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out,
+work)`` kernel (``c``: :func:`~auvtrack.model.kinematics.trig` of eta, which the
+loop has at hand), and one call to :func:`register_plant`.  The simulation loop calls
 :func:`plant_step`, which numba resolves from the record's class at compile time.
 Each plant says whether it is continuous (a sampled physical vehicle) or the
 paper's own discrete model: that decides the default control law
@@ -32,7 +33,7 @@ from numba.extending import overload
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.dynamics import ModelArrays, model_arrays
 from auvtrack.model.integrators import WORK_ROWS, plant_work
-from auvtrack.model.kinematics import _as_eta
+from auvtrack.model.kinematics import _as_eta, trig
 from auvtrack.model.vehicle import VehicleParameters
 from auvtrack.registry import Registry
 
@@ -53,7 +54,7 @@ class PlantKind:
     build : callable
         ``build(T, substeps) -> record``: the record for sampling time T [s].
     step : numba dispatcher
-        ``step(plant, model, eta, nu, tau_d, nu_c, eta_out, nu_out, work)``.
+        ``step(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work)``, c = trig(eta).
     continuous : bool
         True for a sampled continuous vehicle, False for the paper's discrete model.
     description : str
@@ -78,17 +79,17 @@ def register_plant(name: str, record: type, build: Callable, step: Callable, *, 
     return PLANTS.register(name, PlantKind(name, record, build, step, bool(continuous), description), record)
 
 
-def plant_step(plant, model, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
+def plant_step(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     """One sampling interval of the plant ``plant`` (a registered record), compiled code only."""
     raise NotImplementedError("plant_step is called from compiled code")
 
 
 @overload(plant_step, jit_options={"cache": True, "error_model": "numpy"}, inline="always")
-def _plant_step(plant, model, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
+def _plant_step(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     step = PLANTS.for_record(plant.instance_class).step
 
-    def impl(plant, model, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
-        step(plant, model, eta, nu, tau_d, nu_c, eta_out, nu_out, work)
+    def impl(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
+        step(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work)
     return impl
 
 
@@ -142,7 +143,8 @@ class Plant:
                 raise ConfigurationError(f"{name} must be 6 finite numbers, got {arr.tolist()}")
         nu_c = np.zeros(6) if nu_c is None else np.asarray(nu_c, dtype=float)
         eta_out, nu_out = np.empty(6), np.empty(6)
-        self.kind.step(self.record, self.model, eta, nu, tau_d, nu_c, eta_out, nu_out, self._work)
+        c = np.array(trig(eta))
+        self.kind.step(self.record, self.model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, self._work)
         return eta_out, nu_out
 
 

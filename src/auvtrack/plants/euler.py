@@ -19,9 +19,9 @@ class EulerStep(NamedTuple):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def step(plant, model, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
+def step(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     """eta(k+1), nu(k+1) by eq. (26)-(27) with tau(k) + d(k) = ``tau_d``."""
-    euler_step_into(model, plant.T, eta, nu, tau_d, nu_c, eta_out, nu_out, work)
+    euler_step_into(model, plant.T, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work)
 
 
 register_plant("euler", EulerStep, lambda T, substeps: EulerStep(float(T)), step, continuous=False,

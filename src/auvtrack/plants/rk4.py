@@ -20,9 +20,9 @@ class RK4Step(NamedTuple):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def step(plant, model, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
+def step(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     """Eq. (1) over one interval with tau + d = ``tau_d`` held, ``plant.substeps`` RK4 sub-steps."""
-    rk4_step_into(model, plant.T, plant.substeps, eta, nu, tau_d, nu_c, eta_out, nu_out, work)
+    rk4_step_into(model, plant.T, plant.substeps, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work)
 
 
 register_plant("rk4", RK4Step, lambda T, substeps: RK4Step(float(T), int(substeps)), step, continuous=True,

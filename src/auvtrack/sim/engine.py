@@ -33,7 +33,7 @@ from auvtrack.control.step import compile_notice, control_start, control_step, c
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.integrators import plant_work
-from auvtrack.model.kinematics import J_inv_times_into, check_pitch, wrap_angle
+from auvtrack.model.kinematics import J_inv_times_into, check_pitch, trig_into, wrap_angle
 from auvtrack.model.vehicle import VehicleParameters
 from auvtrack.plants import PLANTS, plant_step
 from auvtrack.sim.disturbances import Disturbance, sample
@@ -55,11 +55,12 @@ VELOCITY_LIMIT = 1.0e3
 #: missions longer than this many steps run in chunks, with a progress bar on a terminal
 PROGRESS_CHUNK = 500_000
 #: rows of 6 of the loop's own scratch (state, measurement, plant input and output)
-LOOP_WORK_ROWS = 9
+LOOP_WORK_ROWS = 10
 #: compilation of a first ``auvtrack paper`` on a 2-core machine [s] (benchmarks/bench_compile.py)
 COMPILE_SECONDS = 30.0
 #: |cos(theta)| below which the Euler angles are treated as singular
 PITCH_COS_LIMIT = 1.0e-3
+_PITCH_ANGLE_LIMIT = math.acos(PITCH_COS_LIMIT)  # |theta - n pi| beyond which |cos theta| < PITCH_COS_LIMIT
 
 STATUS_TEXT = {
     0: "completed",
@@ -143,7 +144,8 @@ def state_status(eta, nu):
     for i in range(6):
         if abs(nu[i]) > VELOCITY_LIMIT:
             return 2
-    if abs(math.cos(eta[4])) < PITCH_COS_LIMIT:
+    theta = eta[4]                            # |cos theta| < PITCH_COS_LIMIT, without the cosine
+    if abs(theta - math.pi * np.rint(theta / math.pi)) > _PITCH_ANGLE_LIMIT:
         return 3
     return 0
 
@@ -192,7 +194,8 @@ def closed_loop_kernel(ctl, model_c, plant, model_p, reference, inputs, state0, 
     T = law.T
     c_work, p_work, buf = work
     eta, nu, eta_m, nu_m, tau_d, nu_c = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5]
-    vec, eta_next, nu_next = buf[6], buf[7], buf[8]
+    vec, eta_next, nu_next, c_true = buf[6], buf[7], buf[8], buf[9]
+    c_measured = c_work[5]                    # the control step's trig() of the measured eta
     for i in range(6):
         eta[i] = state0[0][i]
         nu[i] = state0[1][i]
@@ -226,7 +229,12 @@ def closed_loop_kernel(ctl, model_c, plant, model_p, reference, inputs, state0, 
         else:
             for i in range(6):
                 nu_c[i] = 0.0
-        plant_step(plant, model_p, eta, nu, tau_d, nu_c, eta_next, nu_next, p_work)
+        if noise_eta[k, 3] == 0.0 and noise_eta[k, 4] == 0.0 and noise_eta[k, 5] == 0.0:
+            c = c_measured                    # the measured angles are the true ones: their sines and cosines too
+        else:
+            trig_into(eta, c_true)
+            c = c_true
+        plant_step(plant, model_p, c, eta, nu, tau_d, nu_c, eta_next, nu_next, p_work)
         k += 1
         status = state_status(eta_next, nu_next)
         for i in range(6):
