@@ -5,7 +5,8 @@ allocation-free, single-function loop of the same equations
 (benchmarks/minimal_loop.py), timed in the same process; RK4 with 10 sub-steps
 no slower than before.  The first run compiles (numba caches the machine code);
 the figures are the best of several later runs of a long station-and-manoeuvre
-mission, timing only the compiled loop, and the paper's Table I mission end to
+mission, timing only the compiled loop (the engine and the minimal loop in turns, for
+their ratio), and the paper's Table I mission end to
 end (reference + three runs) for scale.
 
 Run: python benchmarks/bench_closed_loop.py
@@ -48,7 +49,7 @@ def _long_reference(T=0.1, duration=20_000.0):
 
 
 def _minimal(vehicle, ref, obs: ObserverSettings):
-    """Seconds of the minimal loop over the same mission (best of 5), and its final state."""
+    """(one timed run of the minimal loop over the same mission [s], its steps, its eta)."""
     from auvtrack.control.computed_torque import pd_gains
 
     T = ref.T
@@ -62,12 +63,13 @@ def _minimal(vehicle, ref, obs: ObserverSettings):
     args = (m, T, K_P, K_D, design.A_s, design.B_s,
             design.L_s, float(obs.clutch_q), float(obs.clutch_eps), eta_d, dist, ref.eta[0].copy(), eta_out, tau_out)
     minimal_loop(*args)
-    best = float("inf")
-    for _ in range(5):
+
+    def timed():
         t0 = time.perf_counter()
         minimal_loop(*args)
-        best = min(best, time.perf_counter() - t0)
-    return best, N, eta_out
+        return time.perf_counter() - t0
+
+    return timed, N, eta_out
 
 
 def main():
@@ -96,11 +98,18 @@ def main():
         engine[(plant, law, label)] = (best, first)
         print(f"{plant:5s} {law:7s} {label:30s} {first.steps / best:12,.0f} closed-loop steps/s  "
               f"({best / first.steps * 1e9:6.0f} ns/step)")
-    best_min, n_min, eta_min = _minimal(vehicle, ref, geso)
-    e_best, e_run = engine[("euler", "paper", "PD + GESO m=4")]
+    # the ratio: engine and minimal loop timed in turns, best of 9 each, so that a change of the
+    # machine's load during the benchmark affects both alike
+    timed_min, n_min, eta_min = _minimal(vehicle, ref, geso)
+    _, e_run = engine[("euler", "paper", "PD + GESO m=4")]
+    best_eng, best_min = float("inf"), float("inf")
+    for _ in range(9):
+        best_eng = min(best_eng, simulate(ref, vehicle, plant="euler", law="paper", observer=geso,
+                                          disturbance=paper_disturbance(), tail=0.0).wall_seconds)
+        best_min = min(best_min, timed_min())
     same = float(np.max(np.abs(eta_min - e_run.eta)))
     print(f"minimal single-function loop, Euler + PD + GESO m=4: {n_min / best_min:12,.0f} steps/s; "
-          f"engine / minimal speed ratio = {best_min / e_best:.2f} (target >= 0.9); "
+          f"engine / minimal speed ratio = {best_min / best_eng:.2f} (target >= 0.9, timed in turns); "
           f"max |eta_engine - eta_minimal| = {same:.1e} m")
 
     from auvtrack.studies.paper import PaperSettings, run_study

@@ -26,7 +26,7 @@ import sys
 import numpy as np
 from numba import njit
 
-from auvtrack.control.computed_torque import TORQUE_WORK_ROWS, applied_gamma_into, predict_eta_trig_into
+from auvtrack.control.computed_torque import TORQUE_WORK_ROWS, applied_gamma_into
 from auvtrack.control.laws import law_gamma, law_torque
 from auvtrack.control.observers import observer_correct, observer_start, observer_update
 from auvtrack.model.kinematics import J_times_into, J_times_trig_into, trig
@@ -113,9 +113,10 @@ def control_step(law, obs, tau_max, model, z, t, eta, nu, ref_eta, ref_rate, d, 
     c_out = work[5]                                      # kept for the loop's plant (see control_work)
     for i in range(6):
         c_out[i] = c0[i]
-    predict_eta_trig_into(T, c0, eta, nu, eta1)          # eq. (26)
+    J_times_trig_into(c0, nu, v)                         # v(k) = J(eta) nu
+    for i in range(6):
+        eta1[i] = eta[i] + T * v[i]                      # eq. (26)
     c1 = trig(eta1)
-    J_times_trig_into(c0, nu, v)
     law_gamma(law, eta, v, eta1, ref_eta, ref_rate, gamma)
     observer_correct(obs, z, t, model, c1, d, gamma, dhat)
     law_torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, tw)
