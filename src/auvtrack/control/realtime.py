@@ -21,6 +21,8 @@ and the paper's design diverges there within seconds.
 from __future__ import annotations
 
 import math
+import numbers
+import threading
 
 import numpy as np
 
@@ -28,7 +30,7 @@ from auvtrack.compiled import FixedTypes
 from auvtrack.control.observers import observer_state
 from auvtrack.control.settings import ObserverSettings, build_controller, default_law
 from auvtrack.control.step import compile_notice, control_start, control_step, control_work
-from auvtrack.errors import ConfigurationError
+from auvtrack.errors import ConfigurationError, SimulationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.kinematics import check_pitch
 from auvtrack.model.vehicle import VehicleParameters
@@ -88,6 +90,7 @@ class RealtimeController:
         self._no_disturbance.setflags(write=False)
         self._tau, self._dhat = np.zeros(6), np.zeros(6)
         self._control_step = FixedTypes(control_step)  # the same argument types at every step
+        self._lock = threading.Lock()  # add_waypoint from another thread never meets a step half done
         self.last_reference = None
 
     def add_waypoint(self, point, speed: float | None = None) -> None:
@@ -97,8 +100,10 @@ class RealtimeController:
         next one's; 0 makes the way-point a stop.
 
         A way-point below or above the previous one (same x, y) is a vertical leg (§III-A).
+        Safe to call from any thread: it waits for a step in progress to finish.
         """
-        self.reference.add_waypoint(point, speed)
+        with self._lock:
+            self.reference.add_waypoint(point, speed)
 
     def step(self, t: float, eta, nu) -> np.ndarray:
         """One control step: tau(k) [N, N m] for the measurement eta(k), nu(k) at time t [s].
@@ -106,8 +111,15 @@ class RealtimeController:
         Raises
         ------
         ConfigurationError
-            For a measurement that is not 6 finite numbers, or calls that do not keep the rate T.
+            For a time that is not a finite real number, a measurement that is not 6 finite
+            numbers, or calls that do not keep the rate T.
+        SimulationError
+            If the controller's output is not finite (it diverged on this measurement); the
+            controller's state is then as before the call.
         """
+        if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real) or not math.isfinite(float(t)):
+            raise ConfigurationError(f"step(t, eta, nu): t = {t!r}; allowed: a finite real number [s]")
+        t = float(t)
         eta = np.array(eta, dtype=float)  # a copy: made read-only below
         nu = np.array(nu, dtype=float)
         if eta.shape != (6,) or nu.shape != (6,) or not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
@@ -116,9 +128,12 @@ class RealtimeController:
         if self._t_last is not None and not math.isclose(t - self._t_last, self.T, rel_tol=0.05, abs_tol=1e-9):
             raise ConfigurationError(f"step at t = {t!r} s: {t - self._t_last:.6g} s after the last one; "
                                      f"the controller runs at T = {self.T} s")
+        with self._lock:
+            return self._step(t, eta, nu)
+
+    def _step(self, t: float, eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
         if self._t_start is None:
             self._t_start = t
-        self._t_last = t
         etas, rates = self.reference.window()
         self.last_reference = (etas[0].copy(), rates[0].copy())
         for a in (eta, nu, etas, rates):
@@ -127,8 +142,19 @@ class RealtimeController:
             compile_notice(control_step, 50.0)
             control_start(self.ctrl.law, self.ctrl.observer, self._z, eta, nu, self._work)
             self._started = True
-        self._control_step(*self.ctrl, self.model, self._z, float(t - self._t_start), eta, nu, etas, rates,
+        z_before = [a.copy() for a in self._z]
+        self._control_step(*self.ctrl, self.model, self._z, t - self._t_start, eta, nu, etas, rates,
                            self._no_disturbance, self._tau, self._dhat, self._work)
+        if not np.all(np.isfinite(self._tau)):
+            for a, b in zip(self._z, z_before):
+                a[...] = b
+            if self._t_last is None:  # the first step: the next one starts afresh
+                self._t_start = None
+                self._started = False
+            raise SimulationError(f"step at t = {t!r} s: the controller's output is not finite (tau = "
+                                  f"{self._tau.tolist()}) for eta = {eta.tolist()}, nu = {nu.tolist()}; the "
+                                  "measurement is far outside what the controller can track from its reference")
+        self._t_last = t
         self.reference.advance()
         return self._tau.copy()
 

@@ -39,6 +39,7 @@ start of that path, the turn on the spot at the bottom makes up the difference.
 from __future__ import annotations
 
 import math
+import numbers
 from bisect import bisect_right
 
 import numpy as np
@@ -651,8 +652,8 @@ class OnlineReference:
         xyz = _three_finite(point)
         if xyz is None:
             raise PlanningError(f"way-point {index} = {point!r}; allowed: 3 finite numbers (x, y, z) [m]")
-        v = self.default_speed if speed is None else speed
-        if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+        v = self.default_speed if speed is None else _speed_value(speed)
+        if v is None:
             raise PlanningError(f"speed of way-point {index} = {speed!r}; allowed: a finite number >= 0 [m/s]")
         last = self._last
         if xyz == last:
@@ -814,6 +815,14 @@ class OnlineReference:
             seg = bisect_right(tail.breaks, row[5], lo=tail.lo, hi=tail.n + 1) - 1
             tail.drop_before(min(seg - 1, leg.planner.n_committed))
             leg.forget_before(self.t)
+
+
+def _speed_value(speed) -> float | None:
+    """``speed`` as a float if it is a finite real number >= 0 (a Python or NumPy number, not a bool), else None."""
+    if isinstance(speed, (bool, np.bool_)) or not isinstance(speed, numbers.Real):
+        return None
+    v = float(speed)
+    return v if math.isfinite(v) and v >= 0.0 else None
 
 
 def _three_finite(point) -> tuple[float, float, float] | None:

@@ -1,0 +1,181 @@
+"""Hostile missions for the online reference and the real-time controller (issue: no backwards stop,
+no silent NaN, clear input errors, safe from any thread).
+
+The independent facts checked here are kinematic: on a straight leg the reference must move
+forwards only (x non-decreasing, speed >= 0), never faster than asked, and come to rest exactly
+at the way-point; the paper's time law keeps the speed within the request by construction.
+"""
+
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from auvtrack.control.realtime import RealtimeController
+from auvtrack.errors import ConfigurationError, PlanningError, SimulationError
+from auvtrack.planning.online_reference import OnlineReference
+
+
+def fly_to_rest(ref, max_samples=20_000):
+    """x and its rate of the reference until it rests at its last way-point, and two samples more."""
+    xs, us = [], []
+    after = 0
+    for _ in range(max_samples):
+        e, r = ref.window()
+        ref.advance()
+        xs.append(e[0, 0])
+        us.append(r[0, 0])
+        after += ref.at_rest
+        if after > 2:
+            break
+    return np.array(xs), np.array(us)
+
+
+@pytest.mark.parametrize("length, speed", [(10, 1.0), (20, 1.5), (50, 2.0), (100, 3.0), (4, 2.0), (1, 1.0)])
+def test_a_short_leg_stops_forwards_at_its_end_and_peaks_lower(length, speed):
+    # the cases that ran backwards before the online reference took the batch time law:
+    # legs <= 10 m at 1 m/s, <= 20 m at 1.5 m/s, 40-60 m at 2 m/s, up to 100 m at 3 m/s
+    ref = OnlineReference(0.1, (0.0, 0.0, 0.0))
+    ref.add_waypoint((float(length), 0.0, 0.0), speed)
+    x, u = fly_to_rest(ref)
+    assert ref.at_rest
+    assert np.all(np.diff(x) >= -1e-12)          # s never decreases
+    assert u.min() >= -1e-12                      # u >= 0
+    assert u.max() <= speed + 1e-9                # a leg too short for the speed peaks lower
+    assert x[-1] == pytest.approx(length, abs=1e-9) and u[-1] == 0.0   # at rest at the end (to round-off)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_missions_of_short_legs_move_forwards_only(seed):
+    rng = np.random.default_rng(seed)
+    ref = OnlineReference(0.1, (0.0, 0.0, 10.0))
+    p = np.array([0.0, 0.0, 10.0])
+    total = 0.0
+    for _ in range(4):
+        step = rng.uniform(10.0, 60.0)
+        angle = rng.uniform(-0.6, 0.6)
+        p = p + [step * math.cos(angle), step * math.sin(angle), 0.0]
+        total += step
+        ref.add_waypoint(p, rng.uniform(0.3, 2.0))
+    s, prev = 0.0, None
+    for _ in range(40_000):
+        e, r = ref.window()
+        ref.advance()
+        if prev is not None:
+            s += float(np.linalg.norm(e[0, :3] - prev))
+        prev = e[0, :3].copy()
+        if ref.at_rest:
+            break
+    assert ref.at_rest
+    np.testing.assert_allclose(prev, p, atol=1e-9)
+    assert s <= 1.5 * total        # no run back and forth (the defect reached 8-65 m of error)
+
+
+def test_speeds_accept_numpy_numbers_and_refuse_booleans_and_strings():
+    ref = OnlineReference(0.1, (0.0, 0.0, 0.0))
+    ref.add_waypoint((10.0, 0.0, 0.0), np.float32(1.0))
+    ref.add_waypoint((20.0, 0.0, 0.0), np.int64(2))
+    assert ref.n_waypoints == 3
+    for bad in (True, np.bool_(True), "1", -1.0, math.nan):
+        with pytest.raises(PlanningError, match=r"speed of way-point 3 = .*allowed: a finite number >= 0"):
+            ref.add_waypoint((30.0, 0.0, 0.0), bad)
+    with pytest.raises(PlanningError, match=r"^way-point 3 = 'abc'; allowed: 3 finite numbers"):
+        ref.add_waypoint("abc")
+    assert ref.n_waypoints == 3    # nothing was added by the refused calls
+
+
+@pytest.fixture
+def controller(paper_auv):
+    ctl = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), T=0.1)
+    ctl.add_waypoint((40.0, 0.0, 20.0))
+    return ctl
+
+
+@pytest.mark.parametrize("bad_t", [math.nan, math.inf, -math.inf, "0.0", 1j, True, None])
+def test_a_bad_time_is_a_clear_error_and_later_calls_still_work(controller, bad_t):
+    eta, nu = np.array([0.0, 0.0, 20.0, 0, 0, 0]), np.zeros(6)
+    with pytest.raises(ConfigurationError, match=r"step\(t, eta, nu\): t = .*allowed: a finite real number"):
+        controller.step(bad_t, eta, nu)
+    tau = controller.step(0.0, eta, nu)
+    assert np.all(np.isfinite(tau))
+    assert np.all(np.isfinite(controller.step(0.1, eta, nu)))
+
+
+def test_a_non_finite_torque_raises_on_the_first_step_and_the_next_one_starts_afresh(controller):
+    eta, nu = np.array([0.0, 0.0, 20.0, 0, 0, 0]), np.zeros(6)
+    far = np.array([1e300, 0.0, 20.0, 0, 0, 0])        # finite, absurd: the sampled law's tau overflows
+    with pytest.raises(SimulationError, match=r"step at t = 0.0 s: the controller's output is not finite"):
+        controller.step(0.0, far, nu)
+    assert np.all(np.isfinite(controller.step(0.0, eta, nu)))
+
+
+def test_the_failed_step_changes_nothing(paper_auv):
+    eta, nu = np.array([0.0, 0.0, 20.0, 0, 0, 0]), np.zeros(6)
+    a = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), T=0.1)
+    b = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), T=0.1)
+    for c in (a, b):
+        c.add_waypoint((40.0, 0.0, 20.0))
+    for k in range(5):
+        a.step(0.1 * k, eta, nu)
+        b.step(0.1 * k, eta, nu)
+    with pytest.raises(SimulationError):
+        a.step(0.5, np.array([1e300, 0.0, 20.0, 0, 0, 0]), nu)
+    for k in range(5, 10):    # the same tau as the controller that never saw the bad measurement
+        np.testing.assert_array_equal(a.step(0.1 * k, eta, nu), b.step(0.1 * k, eta, nu))
+
+
+def test_add_waypoint_from_another_thread_while_stepping(paper_auv):
+    # A step must never run while a way-point is half added.  The reference's add_waypoint is
+    # slowed down (a pause inside it) so that, without mutual exclusion, steps of the main
+    # thread would fall inside it; the events show whether any did.
+    from auvtrack.plants import make_plant
+
+    ctl = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), T=0.1)
+    points = [(20.0 * (i + 1), 5.0 * ((-1) ** i), 20.0) for i in range(40)]
+    ctl.add_waypoint(points[0])
+    events, errors = [], []
+    reference_add, reference_window = ctl.reference.add_waypoint, ctl.reference.window
+
+    def slow_add(point, speed=None):
+        events.append("add")
+        reference_add(point, speed)
+        time.sleep(0.003)
+        events.append("added")
+
+    def window():
+        events.append("window")
+        return reference_window()
+
+    ctl.reference.add_waypoint, ctl.reference.window = slow_add, window
+
+    def feeder():
+        try:
+            for p in points[1:]:
+                ctl.add_waypoint(p)
+                time.sleep(0.001)
+        except Exception as exc:  # pragma: no cover - a failure of the test
+            errors.append(exc)
+
+    plant = make_plant("rk4", paper_auv, 0.1, substeps=2)
+    worker = threading.Thread(target=feeder)
+    eta, nu = np.array([0.0, 0.0, 20.0, 0, 0, 0]), np.zeros(6)
+    rows = []
+    worker.start()
+    for k in range(1500):
+        tau = ctl.step(0.1 * k, eta, nu)
+        eta, nu = plant.step(eta, nu, tau)
+        rows.append(ctl.last_reference[0].copy())
+    worker.join()
+    assert not errors
+    assert ctl.reference.n_waypoints == len(points) + 1
+    inside, overlaps = False, 0
+    for e in events:
+        inside = True if e == "add" else (False if e == "added" else inside)
+        overlaps += inside and e == "window"
+    assert events.count("window") == 1500 and overlaps == 0
+    rows = np.array(rows)
+    moving = np.linalg.norm(np.diff(rows[:, :3], axis=0), axis=1)
+    started = np.argmax(moving > 1e-6)
+    assert np.all(moving[started:] > 1e-9)    # once under way, never the same sample twice
