@@ -179,3 +179,64 @@ def test_add_waypoint_from_another_thread_while_stepping(paper_auv):
     moving = np.linalg.norm(np.diff(rows[:, :3], axis=0), axis=1)
     started = np.argmax(moving > 1e-6)
     assert np.all(moving[started:] > 1e-9)    # once under way, never the same sample twice
+
+
+# ---------------------------------------------------------------------------------------------
+# Scenario files: bounded work for any input.  Each hostile file is refused by `auvtrack check`
+# (and so by `run`, which loads the same way) with one line naming the key, exit status 2.
+# ---------------------------------------------------------------------------------------------
+
+from importlib import resources  # noqa: E402
+
+from auvtrack.cli.main import main as cli_main  # noqa: E402
+
+
+@pytest.fixture
+def main():
+    """The ``auvtrack`` command line."""
+    return cli_main
+
+
+_BASE = (resources.files("auvtrack") / "data" / "scenarios" / "paper_nominal.toml").read_text(encoding="utf-8")
+
+
+def _hostile(name):
+    import re
+
+    base = _BASE
+    return {
+        "T = 1e300": ("controller.T", base.replace("T = 0.1 ", "T = 1e300 ")),
+        "T = 1e-300": ("controller.T", base.replace("T = 0.1 ", "T = 1e-300 ")),
+        "waypoints = []": ("mission.waypoints", re.sub(r"waypoints = \[.*?\n\]", "waypoints = []", base, flags=re.S)),
+        "order = 100000": ("controller.observer.order", base + "\n[controller.observer]\norder = 100000\n"),
+        "tail = 1e300": ("mission.tail", base.replace("tail = 30.0 ", "tail = 1e300 ")),
+        "duration = 1e9": ("mission.duration",
+                           base.replace("until_rest = true\n", "").replace("tail = 30.0 ", "duration = 1e9 ")),
+        "substeps = 1e9": ("plant.substeps", base.replace("substeps = 10", "substeps = 1000000000")),
+        "a way-point of 1e300": ("mission.waypoints[10]",
+                                 base.replace("[360.0, 80.0, 40.0, 0.0]", "[1e300, 80.0, 40.0, 0.0]")),
+        "vehicle file /dev/zero": ("vehicle.file", base.replace('name = "paper-auv"', 'file = "/dev/zero"')),
+    }[name]
+
+
+@pytest.mark.parametrize("case", ["T = 1e300", "T = 1e-300", "waypoints = []", "order = 100000", "tail = 1e300",
+                                  "duration = 1e9", "substeps = 1e9", "a way-point of 1e300",
+                                  "vehicle file /dev/zero"])
+def test_a_hostile_scenario_file_is_one_line_naming_its_key(main, tmp_path, capsys, case):
+    key, text = _hostile(case)
+    path = tmp_path / "hostile.toml"
+    path.write_text(text)
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{key} = " in err and "allowed:" in err
+
+
+def test_an_oversized_scenario_file_is_refused_before_it_is_read(main, tmp_path, capsys):
+    from auvtrack.io.scenario import MAX_FILE_BYTES
+
+    path = tmp_path / "huge.toml"
+    row = "    [1.0, 2.0, 3.0, 1.0],\n"
+    path.write_text(_BASE.replace("waypoints = [\n", "waypoints = [\n" + row * (MAX_FILE_BYTES // len(row) + 1)))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"at most {MAX_FILE_BYTES:,} bytes" in err

@@ -134,6 +134,22 @@ __all__ = [
 #: Time [s] simulated after the vehicle has come to rest (``until_rest``), unless ``tail`` says otherwise.
 DEFAULT_TAIL = 30.0
 
+# Limits that keep the work of any scenario bounded (``auvtrack check`` refuses what ``run``
+# could not do in reasonable time and memory; docs/cli.md lists them).
+#: sampling time [s]: from 0.1 ms (a 10 kHz loop) to 10 s
+T_MIN, T_MAX = 1e-4, 10.0
+#: simulated steps of one run (duration / T, or (time to rest + tail) / T): about 1 GB of results per 2 M
+MAX_STEPS = 10_000_000
+#: GESO order m, RK4 sub-steps of the plant and of the controller's prediction
+MAX_OBSERVER_ORDER = 12
+MAX_SUBSTEPS = 1000
+#: way-points of a mission, |x|, |y|, |z| of a way-point [m] (the simulator's divergence bound) and its speed [m/s]
+MAX_WAYPOINTS = 100_000
+MAX_COORDINATE = 1.0e6
+MAX_SPEED = 50.0
+#: size of a scenario or vehicle file [bytes]
+MAX_FILE_BYTES = 10_000_000
+
 #: The paper's study (section VI): run name -> scenario file shipped in ``auvtrack/data/scenarios``.
 PAPER_SCENARIOS = {
     "nominal": "paper_nominal.toml",
@@ -278,7 +294,12 @@ def _waypoint(value):
             raise ValueError(f"way-point table without key {missing[0]!r}")
         value = [value[k] for k in keys]
     if isinstance(value, list) and len(value) == 4 and all(map(_is_number, value)):
-        return [float(v) for v in value]
+        row = [float(v) for v in value]
+        if not all(abs(c) <= MAX_COORDINATE for c in row[:3]):
+            raise ValueError(f"a coordinate beyond {MAX_COORDINATE:g} m")
+        if not row[3] <= MAX_SPEED:
+            raise ValueError(f"a speed above {MAX_SPEED:g} m/s")
+        return row
     raise ValueError("not a way-point")
 
 
@@ -322,8 +343,10 @@ class MissionSection(_Section):
     """``[mission]``: way-points, heave speed, and how long to run."""
 
     waypoints: list[Annotated[list[float], BeforeValidator(_waypoint)]] = Field(
-        description="at least 2 way-points, each a row [x, y, z, u] or a table {x, y, z, u}: "
-                    "position [m] (NED, z down) and surge speed u >= 0 [m/s]")
+        max_length=MAX_WAYPOINTS,
+        description=f"2 to {MAX_WAYPOINTS} way-points, each a row [x, y, z, u] or a table {{x, y, z, u}}: "
+                    f"position [m] (NED, z down, |x|, |y|, |z| <= {MAX_COORDINATE:g}) and surge speed "
+                    f"0 <= u <= {MAX_SPEED:g} [m/s]")
     w_max: float = Field(_MISSION_DEFAULTS["w_max"], gt=0,
                          description="peak heave speed of a vertical leg [m/s], > 0")
     omega_f: float = Field(_MISSION_DEFAULTS["omega_f"], gt=0,
@@ -341,7 +364,8 @@ class ObserverSection(_Section):
     """``[controller.observer]``: the GESO of section V (see :class:`auvtrack.control.settings.ObserverSettings`)."""
 
     enabled: bool = Field(True, description="true or false")
-    order: int = Field(ObserverSettings.order, ge=1, description="the GESO order m, an integer >= 1 (the paper: 4)")
+    order: int = Field(ObserverSettings.order, ge=1, le=MAX_OBSERVER_ORDER,
+                       description=f"the GESO order m, an integer in 1..{MAX_OBSERVER_ORDER} (the paper: 4)")
     eigenvalues: Annotated[Any, BeforeValidator(_numbers(None, scalar=True))] | None = Field(
         None, description="one number or one per observer state (m + 2 for law 'paper', m + 1 for 'sampled'), "
                           "each |lambda| < 1 (omitted: the paper's, spread over 0.04 ... 0.09)")
@@ -360,7 +384,7 @@ class ObserverSection(_Section):
 class ControllerSection(_Section):
     """``[controller]``: sampling time, PD law, observer (see :func:`auvtrack.control.settings.build_controller`)."""
 
-    T: float = Field(gt=0, description="the sampling time [s], a number > 0")
+    T: float = Field(ge=T_MIN, le=T_MAX, description=f"the sampling time [s], a number in [{T_MIN:g}, {T_MAX:g}]")
     pd_eigenvalues: Annotated[Any, BeforeValidator(_pd_eigenvalues)] = Field(
         _default(build_controller, "pd_eigenvalues"),
         description="eigenvalues of the error dynamics, eq. (34): one number, a pair [l1, l2], or 6 of those "
@@ -375,8 +399,8 @@ class ControllerSection(_Section):
 
     prediction_iterations: int | None = Field(
         None, ge=0, description="an integer >= 0 (omitted: 0 for law 'paper', 3 for 'sampled')")
-    prediction_substeps: int = Field(_default(build_controller, "prediction_substeps"), ge=1,
-                                     description="an integer >= 1")
+    prediction_substeps: int = Field(_default(build_controller, "prediction_substeps"), ge=1, le=MAX_SUBSTEPS,
+                                     description=f"an integer in 1..{MAX_SUBSTEPS}")
     disturbance_feedforward: bool = Field(
         False, description="true or false (true: compensate the known disturbance by eq. (37); not with an observer)")
     observer: ObserverSection | None = Field(None, description="a table (omitted: PD alone)")
@@ -387,7 +411,8 @@ class PlantSection(_Section):
 
     kind: str = Field("euler", description="a registered plant, e.g. 'euler' (the paper's discrete model (26)-(27)) "
                                            "or 'rk4' (eq. (1) under zero-order hold)")
-    substeps: int = Field(10, ge=1, description="RK4 sub-steps per sampling interval, an integer >= 1")
+    substeps: int = Field(10, ge=1, le=MAX_SUBSTEPS,
+                          description=f"RK4 sub-steps per sampling interval, an integer in 1..{MAX_SUBSTEPS}")
 
     @field_validator("kind")
     @classmethod
@@ -605,9 +630,15 @@ def _check_mission(m: MissionSection, T: float | None, found: list[_Found]) -> N
         if T is not None and round(m.duration / T) < 1:
             found.append(_Found("mission.duration", m.duration, "shorter than one sampling interval",
                                 f">= T = {T:g} s", ("controller.T",)))
+        if T is not None and m.duration / T > MAX_STEPS:
+            found.append(_Found("mission.duration", m.duration, f"{m.duration / T:.3g} steps of T = {T:g} s",
+                                f"at most {MAX_STEPS:,} steps: duration <= {MAX_STEPS * T:g} s", ("controller.T",)))
     elif m.until_rest is False:
         found.append(_Found("mission.until_rest", False, "the mission needs an end",
                             "until_rest = true or a duration [s]", end))
+    elif m.tail is not None and T is not None and m.tail / T > MAX_STEPS:
+        found.append(_Found("mission.tail", m.tail, f"{m.tail / T:.3g} steps of T = {T:g} s",
+                            f"at most {MAX_STEPS:,} steps in a run: tail <= {MAX_STEPS * T:g} s", ("controller.T",)))
     W = m.waypoints
     if len(W) < 2:
         found.append(_Found("mission.waypoints", W, f"at least 2 way-points, got {len(W)}",
@@ -1194,6 +1225,12 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     path = Path(path)
     try:
+        if path.exists() and not path.is_file():
+            raise ScenarioError(f"{path}: not a regular file; allowed: a scenario TOML file", str(path))
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ScenarioError(f"{path}: {size:,} bytes; allowed: a scenario file of at most {MAX_FILE_BYTES:,} bytes",
+                                str(path))
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read the scenario file: {exc.strerror or exc}", str(path)) from None

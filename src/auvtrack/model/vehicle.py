@@ -44,6 +44,9 @@ __all__ = [
     "lamb_k_factors",
 ]
 
+#: largest vehicle TOML file read [bytes] (a vehicle file is a few kB)
+MAX_VEHICLE_FILE_BYTES = 1_000_000
+
 
 # name -> (unit, shape (None = scalar), rule, required)
 #   rule: "pos" > 0, "nonneg" >= 0, "any" finite
@@ -348,6 +351,12 @@ def load_vehicle(name_or_path: str | Path) -> VehicleParameters:
         text = resource.read_text(encoding="utf-8")
     else:
         try:
+            if path.exists() and not path.is_file():
+                raise VehicleFileError(f"vehicle file {text_origin}: not a regular file; allowed: a vehicle TOML file")
+            size = path.stat().st_size
+            if size > MAX_VEHICLE_FILE_BYTES:
+                raise VehicleFileError(f"vehicle file {text_origin}: {size:,} bytes; allowed: at most "
+                                       f"{MAX_VEHICLE_FILE_BYTES:,} bytes")
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise VehicleFileError(f"cannot read vehicle file {text_origin}: {exc.strerror}") from exc
