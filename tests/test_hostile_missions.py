@@ -240,3 +240,70 @@ def test_an_oversized_scenario_file_is_refused_before_it_is_read(main, tmp_path,
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"at most {MAX_FILE_BYTES:,} bytes" in err
+
+
+# ---------------------------------------------------------------------------------------------
+# The real-time loop's timing: jitter within a settable tolerance, missed steps taken up,
+# refused calls that change nothing, reset(), a float32 time too coarse for T.
+# ---------------------------------------------------------------------------------------------
+
+
+def _loop(paper_auv, **kw):
+    # the paper's law: linear in the error, so tau stays finite while the test holds the vehicle still
+    ctl = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), T=0.1, law="paper", **kw)
+    ctl.add_waypoint((40.0, 0.0, 20.0))
+    return ctl, np.array([0.0, 0.0, 20.0, 0, 0, 0]), np.zeros(6)
+
+
+def test_jitter_within_the_tolerance_is_accepted_and_beyond_it_refused_without_harm(paper_auv):
+    ctl, eta, nu = _loop(paper_auv, timing_tolerance=0.2)
+    rng = np.random.default_rng(0)
+    t, last = 0.0, None
+    for _ in range(300):                       # +-15 % jitter, every step
+        ctl.step(t, eta, nu)
+        last = t
+        t += 0.1 * (1.0 + rng.uniform(-0.15, 0.15))
+    for bad in (last + 0.075, last, last - 0.1):   # 25 % early, repeated, backwards
+        with pytest.raises(ConfigurationError, match=r"s after the last one; allowed: a multiple of T = 0.1 s"):
+            ctl.step(bad, eta, nu)
+    assert np.all(np.isfinite(ctl.step(last + 0.1, eta, nu)))      # on the rate again: accepted
+    assert ctl.missed_steps == 0
+
+
+def test_a_missed_step_is_taken_up_by_the_reference(paper_auv):
+    a, eta, nu = _loop(paper_auv)
+    b, _, _ = _loop(paper_auv)
+    for k in range(100):
+        a.step(0.1 * k, eta, nu)
+        if k not in (60, 61, 62):              # b misses three calls
+            b.step(0.1 * k, eta, nu)
+        if k > 62:                              # and then hands out the same reference as a
+            np.testing.assert_array_equal(b.last_reference[0], a.last_reference[0])
+    assert b.missed_steps == 3 and a.missed_steps == 0
+
+
+def test_a_pause_advances_the_reference_and_reset_starts_the_time_base_afresh(paper_auv):
+    ctl, eta, nu = _loop(paper_auv)
+    for k in range(20):
+        ctl.step(0.1 * k, eta, nu)
+    ctl.step(5.0, eta, nu)                     # 3.1 s after the last call: 30 missed steps taken up
+    assert ctl.missed_steps == 30 and ctl.reference.k == 51
+    with pytest.raises(ConfigurationError):
+        ctl.step(5.05, eta, nu)                # off the rate
+    ctl.reset()
+    assert np.all(np.isfinite(ctl.step(5.05, eta, nu)))   # after reset(): any t starts the time base
+    assert np.all(np.isfinite(ctl.step(5.15, eta, nu)))
+    assert ctl.reference.k == 53               # the reference kept its progress
+
+
+def test_a_float32_time_too_coarse_for_the_rate_is_named(paper_auv):
+    ctl, eta, nu = _loop(paper_auv)
+    with pytest.raises(ConfigurationError, match=r"is a float32, whose resolution there is 0.0625 s, too coarse"):
+        ctl.step(np.float32(1.0e6), eta, nu)   # float32 spacing at 1e6 s: 2**-4 s
+    assert np.all(np.isfinite(ctl.step(np.float32(1.5), eta, nu)))   # fine where float32 is fine
+
+
+@pytest.mark.parametrize("bad", [0.0, 0.5, -0.1, True, math.nan])
+def test_the_timing_tolerance_is_checked(paper_auv, bad):
+    with pytest.raises(ConfigurationError, match=r"timing_tolerance = .*allowed: a number in \(0, 0.5\)"):
+        RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), timing_tolerance=bad)

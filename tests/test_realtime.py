@@ -101,7 +101,7 @@ def test_bad_input(paper_auv):
     with pytest.raises(ConfigurationError, match="6 finite numbers"):
         ctl.step(0.0, [0, 0, 0], np.zeros(6))
     ctl.step(0.0, [*START, 0, 0, 0], np.zeros(6))
-    with pytest.raises(ConfigurationError, match="runs at T = 0.1 s"):
+    with pytest.raises(ConfigurationError, match="allowed: a multiple of T = 0.1 s"):
         ctl.step(0.35, [*START, 0, 0, 0], np.zeros(6))
 
 

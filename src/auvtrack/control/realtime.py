@@ -60,11 +60,22 @@ class RealtimeController:
         :func:`~auvtrack.planning.reference.mission_reference`: with all way-points known
         at the start, the reference is the batch mission reference).
 
+    timing_tolerance : float
+        How far a call may be from the rate, as a fraction of T (default 0.2: 20 ms at
+        T = 0.1 s, which an ordinary computer keeps).
+
     Notes
     -----
     :meth:`step` takes the measured eta (NED position [m], Euler angles [rad])
     and nu (body velocities [m/s, rad/s]) at time t [s] and returns tau [N, N m].
-    Call it every T seconds; ``t`` is used to check that the calls keep the rate.
+    Call it every T seconds.  A call n T after the last one (within the tolerance), n > 1,
+    takes up the n − 1 missed steps: the reference advances by the elapsed time, so the
+    vehicle is steered to where it should be now (:attr:`missed_steps` counts them); the
+    observer is not propagated over the gap and meets the jump as an innovation.  A
+    repeated t, t going backwards or off the rate is refused, and changes nothing: the
+    next call on the rate is accepted.  :meth:`reset` starts the time base and the
+    observer afresh (after a pause, say).  ``add_waypoint`` and ``step`` may be called
+    from different threads.
     """
 
     def __init__(self, vehicle: VehicleParameters, start, *, T: float = 0.1, law: str | None = None,
@@ -72,7 +83,14 @@ class RealtimeController:
                  prediction_iterations: int | None = None, start_heading: float = 0.0, start_pitch: float = 0.0,
                  speed: float = 1.0, omega_f: float = DEFAULT_OMEGA_F, decel: float = DEFAULT_DECEL,
                  filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
-                 turn_rate: float = 0.1):
+                 turn_rate: float = 0.1, timing_tolerance: float = 0.2):
+        if isinstance(timing_tolerance, bool) or not (isinstance(timing_tolerance, numbers.Real)
+                                                      and 0.0 < timing_tolerance < 0.5):
+            raise ConfigurationError(f"timing_tolerance = {timing_tolerance!r}; allowed: a number in (0, 0.5) "
+                                     "(a fraction of T)", field="timing_tolerance", value=timing_tolerance,
+                                     allowed="a number in (0, 0.5)")
+        self.timing_tolerance = float(timing_tolerance)
+        self.missed_steps = 0
         self.reference = OnlineReference(T, start, start_heading=start_heading, start_pitch=start_pitch, speed=speed,
                                          omega_f=omega_f, decel=decel, filter_order=filter_order, dt=dt,
                                          w_max=w_max, turn_rate=turn_rate)
@@ -119,21 +137,43 @@ class RealtimeController:
         """
         if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real) or not math.isfinite(float(t)):
             raise ConfigurationError(f"step(t, eta, nu): t = {t!r}; allowed: a finite real number [s]")
+        if isinstance(t, np.floating) and float(np.spacing(t)) > 0.1 * self.timing_tolerance * self.T:
+            raise ConfigurationError(f"step(t, eta, nu): t = {t!r} is a {np.dtype(type(t)).name}, whose resolution "
+                                     f"there is {float(np.spacing(t)):.3g} s, too coarse for T = {self.T} s; "
+                                     "allowed: a float64 time (Python float)")
         t = float(t)
         eta = np.array(eta, dtype=float)  # a copy: made read-only below
         nu = np.array(nu, dtype=float)
         if eta.shape != (6,) or nu.shape != (6,) or not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
             raise ConfigurationError(f"step(t, eta, nu): eta and nu must be 6 finite numbers each, got {eta!r}, {nu!r}")
         check_pitch(eta[4])  # J(eta) has no inverse at |theta| = 90 deg: no meaningful tau there
-        if self._t_last is not None and not math.isclose(t - self._t_last, self.T, rel_tol=0.05, abs_tol=1e-9):
-            raise ConfigurationError(f"step at t = {t!r} s: {t - self._t_last:.6g} s after the last one; "
-                                     f"the controller runs at T = {self.T} s")
         with self._lock:
-            return self._step(t, eta, nu)
+            missed = 0
+            if self._t_last is not None:
+                elapsed = t - self._t_last
+                n = round(elapsed / self.T)
+                if n < 1 or abs(elapsed - n * self.T) > self.timing_tolerance * self.T:
+                    raise ConfigurationError(
+                        f"step at t = {t!r} s: {elapsed:.6g} s after the last one; allowed: a multiple of T = "
+                        f"{self.T} s within +-{self.timing_tolerance:g} T (a missed step is taken up; a repeated or "
+                        "earlier t is refused and changes nothing)")
+                missed = n - 1
+            return self._step(t, eta, nu, missed)
 
-    def _step(self, t: float, eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    def reset(self) -> None:
+        """Start afresh: the next :meth:`step` is taken as a first one (any t; the observer starts from its
+        measurement, with its clutch).  The way-points and the reference's progress are kept."""
+        with self._lock:
+            self._started = False
+            self._t_start = None
+            self._t_last = None
+
+    def _step(self, t: float, eta: np.ndarray, nu: np.ndarray, missed: int) -> np.ndarray:
         if self._t_start is None:
             self._t_start = t
+        if missed:
+            for _ in range(missed):   # the reference advances by the elapsed time
+                self.reference.advance()
         etas, rates = self.reference.window()
         self.last_reference = (etas[0].copy(), rates[0].copy())
         for a in (eta, nu, etas, rates):
@@ -151,10 +191,13 @@ class RealtimeController:
             if self._t_last is None:  # the first step: the next one starts afresh
                 self._t_start = None
                 self._started = False
+            elif missed:  # the reference has taken up the missed steps: it stands at the sample of t
+                self._t_last = t - self.T
             raise SimulationError(f"step at t = {t!r} s: the controller's output is not finite (tau = "
                                   f"{self._tau.tolist()}) for eta = {eta.tolist()}, nu = {nu.tolist()}; the "
                                   "measurement is far outside what the controller can track from its reference")
         self._t_last = t
+        self.missed_steps += missed
         self.reference.advance()
         return self._tau.copy()
 
