@@ -307,3 +307,46 @@ def test_a_float32_time_too_coarse_for_the_rate_is_named(paper_auv):
 def test_the_timing_tolerance_is_checked(paper_auv, bad):
     with pytest.raises(ConfigurationError, match=r"timing_tolerance = .*allowed: a number in \(0, 0.5\)"):
         RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), timing_tolerance=bad)
+
+
+# ---------------------------------------------------------------------------------------------
+# Heading continuity when a way-point arrives at rest: a turn on the spot, not a step of psi_d.
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("new_point, turn", [((40.0, 40.0, 0.0), math.pi / 2),     # a 90 deg new leg
+                                             ((0.0, 5.0, 0.0), math.pi - math.atan2(5.0, 40.0)),  # a reversal
+                                             ((80.0, 0.0, 0.0), 0.0)])             # straight on: no turn
+def test_a_waypoint_arriving_at_rest_turns_on_the_spot(new_point, turn):
+    # psi_d stepped by 1.571 rad (90 deg) and 2.897 rad (reversal) in one sample before
+    ref = OnlineReference(0.1, (0.0, 0.0, 0.0), turn_rate=0.1)
+    ref.add_waypoint((40.0, 0.0, 0.0), 1.0)
+    rows = []
+    for _ in range(1500):                      # fly to rest at (40, 0, 0) and wait there
+        e, r = ref.window()
+        ref.advance()
+        rows.append((e[0].copy(), r[0].copy()))
+    assert ref.at_rest
+    ref.add_waypoint(new_point, 1.0)
+    after = 0
+    for _ in range(3000):
+        e, r = ref.window()
+        ref.advance()
+        rows.append((e[0].copy(), r[0].copy()))
+        after += ref.at_rest
+        if after > 2:
+            break
+    eta = np.array([a for a, _ in rows])
+    rate = np.array([b for _, b in rows])
+    assert ref.at_rest
+    np.testing.assert_allclose(eta[-1, :3], new_point, rtol=0, atol=1e-9)
+    assert np.abs(np.diff(eta[:, 5])).max() < 0.02        # <= turn_rate T (0.01 rad) and the path's own
+    assert np.abs(np.diff(rate[:, 5])).max() < 0.01       # the yaw rate continuous too
+    on_spot = np.all(np.abs(eta[1500:, :3] - (40.0, 0.0, 0.0)) < 1e-9, axis=1) & (np.abs(rate[1500:, 5]) > 0)
+    if turn:
+        assert np.abs(rate[1500:][on_spot, 5]).max() <= 0.1 * (1 + 1e-9)
+        # the heading turned on the spot by the angle between the two legs
+        k_go = 1500 + np.flatnonzero(on_spot)[-1] + 1
+        assert abs(abs(eta[k_go, 5] - eta[1499, 5]) - turn) < 1e-6
+    else:
+        assert not on_spot.any()

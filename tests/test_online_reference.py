@@ -254,22 +254,30 @@ def test_resumes_after_an_interior_stop_once_the_next_waypoints_arrive():
     # at rest exactly at the stop from when it arrived until the arrival, and a little after
     np.testing.assert_allclose(eta[k_rest:k + 1, :3], np.broadcast_to(PATH4[2], (k + 1 - k_rest, 3)), rtol=0, atol=1e-9)
     assert np.abs(rate[k_rest:k + 1]).max() == 0.0
-    # it resumes from rest smoothly: the speed grows from 0 with no step (the filter starts from rest)
+    # the path now leaves the stop in another direction (the late-way-point window starts there
+    # from p' = p'' = 0): the reference first turns on the spot, at most at turn_rate (0.1 rad/s),
+    # holding the position, then resumes from rest smoothly: the speed grows from 0 with no step
     speed = np.linalg.norm(rate[:, :3], axis=1)
-    assert speed[k + 1] < 1e-3 and speed[k + 100] > 0.05
-    assert_smooth_at(eta, rate, k + 2)
+    after = np.flatnonzero(speed[k + 1:] > 0) + k + 1
+    k_go = after[0]
+    turn = slice(k + 1, k_go)
+    np.testing.assert_allclose(eta[turn, :3], np.broadcast_to(PATH4[2], (k_go - k - 1, 3)), rtol=0, atol=1e-9)
+    assert 0.0 < np.abs(rate[turn, 5]).max() <= 0.1 * (1 + 1e-9)
+    assert speed[k_go] < 1e-3 and speed[k_go + 100] > 0.05
+    assert_smooth_at(eta, rate, k_go + 1)
     assert_moves_forward(eta, rate, progress)
     np.testing.assert_allclose(eta[-1, :3], (160.0, 10.0, 14.0), rtol=0, atol=1e-9)
     assert np.abs(rate[-1]).max() == 0.0
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: the path known at the stop ended there at rest, so the "
-                   "late-way-point window leaves the stop from p' = p'' = 0 in another direction than the one it "
-                   "arrived in; the reference resumes without a turn on the spot and psi_d jumps by 1.65 rad in "
-                   "one sample at the stop")
 def test_resumes_after_an_interior_stop_with_the_heading_continuous():
-    eta, _, _, _, _ = fly_interior_stop()
+    # the path known at the stop ended there at rest; the late-way-point window leaves it from
+    # p' = p'' = 0 in a direction 1.65 rad away from the one it arrived in (psi_d jumped by that
+    # in one sample before the turn on the spot at rest points)
+    eta, rate, _, _, _ = fly_interior_stop()
     assert np.abs(np.diff(eta[:, 5])).max() < 0.05   # yaw rate < 0.5 rad/s: far below any pi or 2 pi jump
+    assert np.abs(np.diff(eta[:, 4])).max() < 0.05   # and the pitch, which changes at the corner too
+    assert np.abs(np.diff(rate[:, 5])).max() < 0.05  # the yaw rate itself has no step
 
 
 def test_vertical_leg_whose_next_path_changes_turns_on_the_spot_at_the_bottom():

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from bisect import bisect_right
+from bisect import bisect_left, bisect_right
 
 import numpy as np
 from numba import njit
@@ -348,6 +348,8 @@ class _PathStream:
         self.t_start: float | None = None
         self.t_law: float | None = None     # when the time law starts (after a turn on the spot)
         self.turn: tuple[float, float, float, float] | None = None
+        self.rest_turns: list[tuple] = []   # turns on the spot at a corner where the path rests (see _rest_turn)
+        self._departures: dict = {}         # limit data leaving an interior rest point, by segment
         self.stretches: list[list] = []     # [StretchLaw, a, b, s_base]
         self._pieces: dict = {}             # Hermite pieces of the time law in use, by (generation, law, knots)
         self._generation = 0
@@ -375,7 +377,8 @@ class _PathStream:
         n_wp = len(self.speeds)
         if speed == 0.0:
             self.stops.append(n_wp - 1)
-        self._rewind(t_keep)
+        resume = self._rewind(t_keep)
+        theta_rest = planner.theta_end
         args = planner._step_arguments(point, theta_now, late)
         if planner._coeffs.shape[0] > tail.tab.shape[0]:
             tail.reserve()
@@ -387,26 +390,76 @@ class _PathStream:
         tail.n = n_seg + n_win - 1
         if tail._hint > first_changed:
             tail._hint = max(first_changed - 1, tail.lo)
+        self._departures.clear()
+        if resume is not None:  # at rest at the old end: turn on the spot if the path now leaves it at a corner
+            resume.rewind(self._rest_turn(theta_rest, t_keep))
         self._ends.pop("end", None)
         if first_changed == 0:
             self._ends.pop("start", None)
 
-    def _rewind(self, t_keep: float) -> None:
-        """The course is about to change: keep the time law up to t_keep and mark its course for recomputation."""
+    def _rewind(self, t_keep: float):
+        """The course is about to change: keep the time law up to t_keep and mark its course for recomputation.
+
+        Returns the law if it rests at its end by t_keep: it is rewound once the new path is
+        known (:meth:`add`), from when a turn on the spot there ends."""
         if not self.stretches:
-            return
+            return None
         self._resume_at = t_keep
         while len(self.stretches) > 1 and self.stretches[-1][0].t0 > t_keep:
             self.stretches.pop()
         entry = self.stretches[-1]
         law, a, b = entry[0], entry[1], entry[2]
         if law.complete and law.t[-1] <= t_keep and b < len(self.speeds) - 1 and self.speeds[b] == 0.0:
-            return  # at rest at a stop: the next stretch starts from there (law_at)
+            return None  # at rest at a stop: the next stretch starts from there (law_at)
         entry[2] = self._stretch_end(a)
-        law.rewind(t_keep)
+        at_rest = law.complete and law.t[-1] <= t_keep
+        if not at_rest:
+            law.rewind(t_keep)
         law.label = _StretchName(self.first, a, entry[2])
         entry[4] = -1  # the course: recomputed when the law is next extended
         self._generation += 1  # the pieces cached before depend on the old course and path length
+        return law if at_rest else None
+
+    def _rest_turn(self, theta: float, t0: float) -> float:
+        """A turn on the spot from t0 where the path rests at Θ = ``theta`` (p' = 0) with a corner; when it ends.
+
+        A way-point that arrives while the reference rests at the end of the path starts the
+        new window there from p' = p'' = 0 (the planner's late-way-point rule), so the path
+        may leave that point in another direction than it arrived.  The heading and pitch
+        then turn from the arrival direction to the departure direction with the
+        rest-to-rest quintic of §III-A (peak rate ``turn_rate``), the position held, before
+        the time law resumes.
+        """
+        tail = self.tail
+        j = bisect_left(tail.breaks, theta - 1e-12, tail.lo, tail.n + 1)
+        if not (0 < j < tail.n) or abs(float(tail.breaks[j]) - theta) > 1e-12:
+            return t0                         # not a break inside the path
+        span = tail.theta_end - float(tail.breaks[0])
+        if _path_speed(tail.coeffs[j], 0.0) > _REST_RTOL_END * tail.length / span:
+            return t0                         # the path passes through: no corner
+        arrival = self._segment_rest_data(j - 1, end=True)["tau"]
+        departure = self._departure(j)["tau"]
+        psi_a, psi_d = math.atan2(arrival[1], arrival[0]), math.atan2(departure[1], departure[0])
+        dpsi = (psi_d - psi_a + math.pi) % _TWO_PI - math.pi
+        th_a = math.atan2(-arrival[2], math.hypot(arrival[0], arrival[1]))
+        th_d = math.atan2(-departure[2], math.hypot(departure[0], departure[1]))
+        if abs(dpsi) <= 1e-9 and abs(th_d - th_a) <= 1e-9:
+            return t0
+        dur = max(15.0 * max(abs(dpsi), abs(th_d - th_a)) / (8.0 * self.ref.turn_rate), self.ref.T)
+        point = tail.coeffs[j][0].copy()      # p at the start of segment j (power basis: the constant term)
+        self.rest_turns.append((t0, dur, psi_a, dpsi, th_a, th_d - th_a, point, theta))
+        return t0 + dur
+
+    def _segment_rest_data(self, j: int, end: bool) -> dict:
+        b0, b1 = float(self.tail.breaks[j]), float(self.tail.breaks[j + 1])
+        path = QuinticPath([b0, b1], self.tail.coeffs[j : j + 1].copy(), np.zeros((0, 3)))
+        return rest_end_data(path, b1 if end else b0)
+
+    def _departure(self, j: int) -> dict:
+        """Limit data where segment j leaves an interior rest point (cached until the path changes)."""
+        if j not in self._departures:
+            self._departures[j] = self._segment_rest_data(j, end=False)
+        return self._departures[j]
 
     def start_direction(self) -> np.ndarray:
         return self._end_data("start")["tau"]
@@ -453,8 +506,9 @@ class _PathStream:
             self._extend(entry, t)
             if not law.complete or t < law.t[-1]:
                 break
-            if b < len(self.speeds) - 1:   # an interior stop: the next stretch starts there, at once
-                self._new_stretch(b, max(law.t[-1], self._resume_at))
+            if b < len(self.speeds) - 1:   # an interior stop: the next stretch starts there (after a turn)
+                t0 = max(law.t[-1], self._resume_at)
+                self._new_stretch(b, self._rest_turn(float(b), t0))
                 continue
             return None
         for entry in reversed(self.stretches):
@@ -486,7 +540,9 @@ class _PathStream:
             return self._turn_pose(t, eta, rate), 0.0
         tail = self.tail
         L = tail.length
-        where = self.law_at(t) if self.t_law is not None and t >= self.t_law else None
+        where = self.law_at(t) if self.t_law is not None and t >= self.t_law else None  # may start a rest turn
+        if self.rest_turns and self.rest_turns[-1][0] <= t < self.rest_turns[-1][0] + self.rest_turns[-1][1]:
+            return self._rest_turn_pose(t, psi_prev, eta, rate)
         if where is None:
             at_end = self.t_law is not None and t >= self.t_law
             s, r, sd, sdd, held = (L, 0.0, 0.0, 0.0, True) if at_end else (0.0, L, 0.0, 0.0, True)
@@ -520,11 +576,14 @@ class _PathStream:
         span = tail.theta_end - tail.breaks[0]
         n = _path_speed(c, sigma)
         near_start = th - tail.breaks[0] < tail.theta_end - th
-        rest = n <= (0.0 if near_start else _REST_RTOL_END * L / span)
+        tol = _REST_RTOL_END * L / span
+        rest = n <= (0.0 if near_start else tol)
+        interior = i > 0 and sigma <= 1e-12 * span and n <= tol  # leaving a rest point inside the path
+        rest = rest or interior
         tau_lim = tau_rate = np.zeros(3)
         th_dot_rest = 0.0
         if rest:
-            end = self._end_data("start" if near_start else "end")
+            end = self._departure(i) if interior else self._end_data("start" if near_start else "end")
             tau_lim, tau_rate = end["tau"], end["tau_rate"]
             m = self.ref.filter_order + 1
             if m == end["d"] and where is not None:
@@ -537,6 +596,21 @@ class _PathStream:
         if held:
             rate[:] = 0.0
         return psi, th
+
+    def _rest_turn_pose(self, t: float, psi_prev: float, eta: np.ndarray, rate: np.ndarray) -> tuple[float, float]:
+        t0, dur, psi_a, dpsi, th_a, dth, point, theta = self.rest_turns[-1]
+        q = RestToRestQuintic(t0, dur, 0.0, 1.0)
+        f, fd = float(q.evaluate(t)), float(q.evaluate(t, derivative=1))
+        eta[:3] = point
+        eta[3] = 0.0
+        eta[4] = th_a + dth * f
+        psi = psi_a + dpsi * f
+        psi += _TWO_PI * round((psi_prev - psi) / _TWO_PI)
+        eta[5] = psi
+        rate[:] = 0.0
+        rate[4] = dth * fd
+        rate[5] = dpsi * fd
+        return psi, theta
 
     def _turn_pose(self, t: float, eta: np.ndarray, rate: np.ndarray) -> float:
         t0, psi0, dpsi, dur = self.turn
