@@ -350,3 +350,22 @@ def test_a_waypoint_arriving_at_rest_turns_on_the_spot(new_point, turn):
         assert abs(abs(eta[k_go, 5] - eta[1499, 5]) - turn) < 1e-6
     else:
         assert not on_spot.any()
+
+
+# ---------------------------------------------------------------------------------------------
+# The offline speed profile never exceeds the requested speed (it peaked at 63 m/s for 30 m/s over
+# 10 km: the braking distance of the request exceeded the leg, and the stop began while the filter
+# still accelerated hard).
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("length, speed", [(10_000.0, 30.0), (10_000.0, 40.0), (10_000.0, 15.0), (2_000.0, 15.0),
+                                           (500.0, 50.0), (10_000.0, 11.0)])
+def test_the_speed_profile_never_exceeds_the_request(length, speed):
+    from auvtrack.planning.reference import mission_reference
+
+    ref = mission_reference(np.array([[0.0, 0.0, 0.0], [length, 0.0, 0.0]]), np.array([0.0, speed]), T=0.1)
+    v = ref.eta_dot[:, 0]
+    assert v.max() <= speed * (1 + 1e-9)
+    assert v.min() >= -1e-12
+    assert ref.eta[-1, 0] == pytest.approx(length, abs=1e-6) and v[-1] == 0.0

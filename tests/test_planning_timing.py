@@ -276,12 +276,13 @@ def test_profile_stops_at_an_interior_zero_speed_waypoint():
 
 
 def test_short_stretch_brakes_without_reversing():
-    # the filter is still accelerating when braking starts: t_b is rescaled until ṡ >= 0
+    # a 0.5 m stretch, far shorter than the braking distance of 1 m/s (18.75 m): the target is
+    # held below the braking curve, so the profile peaks low, never reverses and never exceeds 1 m/s
     path = plan_path([(0, 0, 0), (0.5, 0, 0), (30, 0, 0)])
     prof = SpeedProfile(path, [1.0, 0.0, 1.0])
-    assert prof.braking_scales[0] != 1.0
     tt = np.linspace(prof.t_start, prof.t_end, 200001)
     assert np.min(prof.speed(tt)) >= 0.0
+    assert np.max(prof.speed(tt)) <= 1.0
     t_stop = prof.stretch_times[0, 2]
     assert prof.time_law.evaluate(t_stop) == pytest.approx(prof.waypoint_s[1], abs=1e-12)
     assert prof.speed(t_stop) == 0.0
@@ -615,3 +616,17 @@ def test_user_speed_samples_and_t_end():
         time_law_from_speed(1000.0, (t, u), t_end=50.0)
     with pytest.raises(PlanningError, match="t0 is not used"):
         time_law_from_speed(1000.0, (t, u), t0=1.0)
+
+
+def test_a_stop_that_starts_while_accelerating_is_rescaled_until_it_never_reverses():
+    # rule 4: from (s, u, u', u'') = (0, 0.2, 0.5, 0) with 0.6 m to go, the stop of duration
+    # 2 d / u0 would reverse; t_b is scaled by the factor closest to 1 that keeps the speed >= 0
+    from auvtrack.planning.timing import HermitePiece, _stop_is_monotone, plan_stop
+
+    y0, length = np.array([0.0, 0.2, 0.5, 0.0]), 0.6
+    assert not _stop_is_monotone(y0, length, 2 * length / 0.2)
+    t_b, lam = plan_stop(y0, length, "test")
+    assert lam != 1.0 and t_b == pytest.approx(lam * 2 * length / 0.2)
+    piece = HermitePiece(0.0, y0, t_b, np.array([length, 0.0, 0.0, 0.0]))
+    speeds = [piece.value(t, 1) for t in np.linspace(0.0, t_b, 2001)]
+    assert min(speeds) >= -1e-9 and piece.value(t_b, 0) == pytest.approx(length, abs=1e-12)

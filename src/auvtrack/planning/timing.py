@@ -29,7 +29,11 @@ implemented by :class:`SpeedProfile`:
 3. **Filter.**  u_d(t) is u_tgt(s(t)) passed through a critically damped
    low-pass filter of order n, (d/dt + ω_f)ⁿ u_d = ω_fⁿ u_tgt, started at rest
    (u_d and its first n − 1 derivatives zero), integrated together with s by
-   RK4 on a fine grid (``dt``).
+   RK4 on a fine grid (``dt``).  The target is held below the braking-curve speed
+   √((L − s) / (c_n / (2 a_max))) from which the stop of rule 4 still fits in the distance
+   left (evaluated at the start of each fine step), so a stretch shorter than the braking
+   distance of its requested speed simply peaks lower; a profile that cruises at its
+   target when it brakes never meets that curve.
 4. **Braking.**  At the first fine step where the distance left to the end of
    the stretch, L − s, is at most the braking distance c_n u0² / (2 a_max) of
    a smooth stop from the current speed u0 with peak deceleration a_max
@@ -794,16 +798,20 @@ def braking_distance(
 
 
 @njit(cache=True, inline="always")
-def _rhs(y, j, s_knots, u_knots, slopes, gains, out):  # pragma: no cover - compiled
+def _rhs(y, j, s_knots, u_knots, slopes, gains, cap, out):  # pragma: no cover - compiled
     """(s, u, u̇, …)' for the filter (d/dt + ω)ⁿ u = ωⁿ u_tgt(s); gains[k] = C(n, k) ω^(n−k).
 
     u_tgt is linear on [s_knots[j], s_knots[j+1]] with slope slopes[j]; the hinge term
     continues it correctly past s_knots[j+1] (a knot crossed within one RK4 step).  The
     arrays carry one padding knot far beyond the end, with zero slopes after the last knot.
+    u_tgt is held below ``cap``, the speed from which the braking stop still fits in the
+    distance left at the start of the RK4 step (:func:`_rk4_until_brake`).
     """
     n = y.shape[0] - 1
     x = y[0]
     ut = u_knots[j] + slopes[j] * (x - s_knots[j]) + (slopes[j + 1] - slopes[j]) * max(x - s_knots[j + 1], 0.0)
+    if ut > cap:
+        ut = cap
     for i in range(n):
         out[i] = y[i + 1]
     acc = gains[0] * (ut - y[1])
@@ -829,18 +837,24 @@ def _rk4_until_brake(y0, dt, max_steps, s_knots, u_knots, slopes, gains, length,
     for k in range(max_steps):
         if length - y[0] <= kbrake * y[1] * y[1]:
             return Y, k + 1, True
+        # the braking-curve speed √((L − s) / kbrake): the target is held below it, so that on a
+        # stretch shorter than the braking distance of the requested speed the filter aims lower
+        # instead of braking while it still accelerates hard (the stop then rose far above the
+        # request: 63 m/s for 30 m/s over 10 km).  Evaluated at the step's start: a profile that
+        # cruises at its target when it brakes never meets it (the paper's mission is unchanged).
+        cap = math.sqrt((length - y[0]) / kbrake)
         while j < last and s_knots[j + 1] <= y[0]:
             j += 1
-        _rhs(y, j, s_knots, u_knots, slopes, gains, k1)
+        _rhs(y, j, s_knots, u_knots, slopes, gains, cap, k1)
         for i in range(m):
             tmp[i] = y[i] + 0.5 * dt * k1[i]
-        _rhs(tmp, j, s_knots, u_knots, slopes, gains, k2)
+        _rhs(tmp, j, s_knots, u_knots, slopes, gains, cap, k2)
         for i in range(m):
             tmp[i] = y[i] + 0.5 * dt * k2[i]
-        _rhs(tmp, j, s_knots, u_knots, slopes, gains, k3)
+        _rhs(tmp, j, s_knots, u_knots, slopes, gains, cap, k3)
         for i in range(m):
             tmp[i] = y[i] + dt * k3[i]
-        _rhs(tmp, j, s_knots, u_knots, slopes, gains, k4)
+        _rhs(tmp, j, s_knots, u_knots, slopes, gains, cap, k4)
         for i in range(m):
             tmp[i] = y[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         if tmp[0] >= length:  # would pass the end: brake from here
