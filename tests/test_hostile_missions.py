@@ -103,17 +103,32 @@ def test_a_bad_time_is_a_clear_error_and_later_calls_still_work(controller, bad_
     assert np.all(np.isfinite(controller.step(0.1, eta, nu)))
 
 
-def test_a_non_finite_torque_raises_on_the_first_step_and_the_next_one_starts_afresh(controller):
+@pytest.mark.parametrize("x", [1e4, 1e5, 1e300])
+def test_an_absurd_measurement_raises_instead_of_an_absurd_torque(controller, x):
+    # x = 1e4 m gave |tau| = 6.2e51 N with the sampling-consistent law, 1e5 m or 1e300 gave NaN
     eta, nu = np.array([0.0, 0.0, 20.0, 0, 0, 0]), np.zeros(6)
-    far = np.array([1e300, 0.0, 20.0, 0, 0, 0])        # finite, absurd: the sampled law's tau overflows
+    far = np.array([x, 0.0, 20.0, 0, 0, 0])
+    with pytest.raises(SimulationError, match=r"step at t = 0.0 s: the measured position .* m from the reference .*"
+                                              r"allowed: within max_tracking_error = 100 m"):
+        controller.step(0.0, far, nu)
+    assert np.all(np.isfinite(controller.step(0.0, eta, nu)))   # the next call starts afresh
+
+
+def test_a_non_finite_torque_raises_on_the_first_step_and_the_next_one_starts_afresh(paper_auv):
+    # with the tracking-error bound lifted, the sampled law's tau overflows for x = 1e300
+    controller = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), T=0.1, max_tracking_error=1e305)
+    controller.add_waypoint((40.0, 0.0, 20.0))
+    eta, nu = np.array([0.0, 0.0, 20.0, 0, 0, 0]), np.zeros(6)
+    far = np.array([1e300, 0.0, 20.0, 0, 0, 0])
     with pytest.raises(SimulationError, match=r"step at t = 0.0 s: the controller's output is not finite"):
         controller.step(0.0, far, nu)
     assert np.all(np.isfinite(controller.step(0.0, eta, nu)))
 
 
-def test_the_failed_step_changes_nothing(paper_auv):
+@pytest.mark.parametrize("bound", [100.0, 1e305])   # refused by the error bound, or by a non-finite tau
+def test_the_failed_step_changes_nothing(paper_auv, bound):
     eta, nu = np.array([0.0, 0.0, 20.0, 0, 0, 0]), np.zeros(6)
-    a = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), T=0.1)
+    a = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), T=0.1, max_tracking_error=bound)
     b = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), T=0.1)
     for c in (a, b):
         c.add_waypoint((40.0, 0.0, 20.0))

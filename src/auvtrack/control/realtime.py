@@ -63,6 +63,11 @@ class RealtimeController:
     timing_tolerance : float
         How far a call may be from the rate, as a fraction of T (default 0.2: 20 ms at
         T = 0.1 s, which an ordinary computer keeps).
+    max_tracking_error : float
+        Largest distance [m] of the measured position from the reference that :meth:`step`
+        computes a τ for (default 100 m).  Farther, the computed-torque law's τ grows with
+        the error without bound (6e51 N at 1e4 m with the sampling-consistent law): the
+        call raises instead, and changes nothing.
 
     Notes
     -----
@@ -83,13 +88,19 @@ class RealtimeController:
                  prediction_iterations: int | None = None, start_heading: float = 0.0, start_pitch: float = 0.0,
                  speed: float = 1.0, omega_f: float = DEFAULT_OMEGA_F, decel: float = DEFAULT_DECEL,
                  filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
-                 turn_rate: float = 0.1, timing_tolerance: float = 0.2):
+                 turn_rate: float = 0.1, timing_tolerance: float = 0.2, max_tracking_error: float = 100.0):
         if isinstance(timing_tolerance, bool) or not (isinstance(timing_tolerance, numbers.Real)
                                                       and 0.0 < timing_tolerance < 0.5):
             raise ConfigurationError(f"timing_tolerance = {timing_tolerance!r}; allowed: a number in (0, 0.5) "
                                      "(a fraction of T)", field="timing_tolerance", value=timing_tolerance,
                                      allowed="a number in (0, 0.5)")
         self.timing_tolerance = float(timing_tolerance)
+        if isinstance(max_tracking_error, bool) or not (isinstance(max_tracking_error, numbers.Real)
+                                                        and 0.0 < max_tracking_error < math.inf):
+            raise ConfigurationError(f"max_tracking_error = {max_tracking_error!r}; allowed: a finite number > 0 [m]",
+                                     field="max_tracking_error", value=max_tracking_error,
+                                     allowed="a finite number > 0 [m]")
+        self.max_tracking_error = float(max_tracking_error)
         self.missed_steps = 0
         self.reference = OnlineReference(T, start, start_heading=start_heading, start_pitch=start_pitch, speed=speed,
                                          omega_f=omega_f, decel=decel, filter_order=filter_order, dt=dt,
@@ -175,6 +186,15 @@ class RealtimeController:
             for _ in range(missed):   # the reference advances by the elapsed time
                 self.reference.advance()
         etas, rates = self.reference.window()
+        error = math.dist(eta[:3].tolist(), etas[0, :3].tolist())  # no overflow for huge positions
+        if error > self.max_tracking_error:
+            if self._t_last is None:
+                self._t_start = None
+            elif missed:
+                self._t_last = t - self.T
+            raise SimulationError(f"step at t = {t!r} s: the measured position {eta[:3].tolist()} is {error:.6g} m from "
+                                  f"the reference {etas[0, :3].tolist()}; allowed: within max_tracking_error = "
+                                  f"{self.max_tracking_error:g} m (farther, tau grows without bound)")
         self.last_reference = (etas[0].copy(), rates[0].copy())
         for a in (eta, nu, etas, rates):
             a.setflags(write=False)       # the simulator passes read-only inputs: one compiled step for both
