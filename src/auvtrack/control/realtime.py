@@ -188,10 +188,7 @@ class RealtimeController:
         etas, rates = self.reference.window()
         error = math.dist(eta[:3].tolist(), etas[0, :3].tolist())  # no overflow for huge positions
         if error > self.max_tracking_error:
-            if self._t_last is None:
-                self._t_start = None
-            elif missed:
-                self._t_last = t - self.T
+            self._refused(t, missed)
             raise SimulationError(f"step at t = {t!r} s: the measured position {eta[:3].tolist()} is {error:.6g} m from "
                                   f"the reference {etas[0, :3].tolist()}; allowed: within max_tracking_error = "
                                   f"{self.max_tracking_error:g} m (farther, tau grows without bound)")
@@ -208,11 +205,7 @@ class RealtimeController:
         if not np.all(np.isfinite(self._tau)):
             for a, b in zip(self._z, z_before):
                 a[...] = b
-            if self._t_last is None:  # the first step: the next one starts afresh
-                self._t_start = None
-                self._started = False
-            elif missed:  # the reference has taken up the missed steps: it stands at the sample of t
-                self._t_last = t - self.T
+            self._refused(t, missed)
             raise SimulationError(f"step at t = {t!r} s: the controller's output is not finite (tau = "
                                   f"{self._tau.tolist()}) for eta = {eta.tolist()}, nu = {nu.tolist()}; the "
                                   "measurement is far outside what the controller can track from its reference")
@@ -220,6 +213,14 @@ class RealtimeController:
         self.missed_steps += missed
         self.reference.advance()
         return self._tau.copy()
+
+    def _refused(self, t: float, missed: int) -> None:
+        """The step at t was refused after its checks: the time base as if it had not been called."""
+        if self._t_last is None:  # the first step: the next one starts afresh
+            self._t_start = None
+            self._started = False
+        elif missed:  # the reference has taken up the missed steps: it stands at the sample of t
+            self._t_last = t - self.T
 
     @property
     def disturbance_estimate(self) -> np.ndarray:

@@ -451,6 +451,7 @@ class _PathStream:
         return t0 + dur
 
     def _segment_rest_data(self, j: int, end: bool) -> dict:
+        """:func:`rest_end_data` of segment j alone, at its end or its start."""
         b0, b1 = float(self.tail.breaks[j]), float(self.tail.breaks[j + 1])
         path = QuinticPath([b0, b1], self.tail.coeffs[j : j + 1].copy(), np.zeros((0, 3)))
         return rest_end_data(path, b1 if end else b0)
@@ -466,10 +467,8 @@ class _PathStream:
 
     def _end_data(self, side: str) -> dict:
         if side not in self._ends:
-            i = 0 if side == "start" else self.tail.n - 1
-            b0, b1 = self.tail.breaks[i], self.tail.breaks[i + 1]
-            path = QuinticPath([b0, b1], self.tail.coeffs[i : i + 1].copy(), np.zeros((0, 3)))
-            self._ends[side] = rest_end_data(path, b0 if side == "start" else b1)
+            start = side == "start"
+            self._ends[side] = self._segment_rest_data(0 if start else self.tail.n - 1, end=not start)
         return self._ends[side]
 
     # -- time law --------------------------------------------------------------------------
