@@ -167,17 +167,21 @@ def fly_with_arrival(ref, n, trigger, arrivals):
     return eta, rate, progress, k_arrival
 
 
-def assert_smooth_at(eta, rate, k, half=3, around=100):
+def assert_smooth_at(eta, rate, k, half=3, around=100, jerk=0.01):
     """p, p' (the rate rows) and p'' (their one-sample differences) continuous at sample k: the largest
     one-sample differences within ``half`` samples of k are no larger than twice those in the ``around``
-    samples before (or than the filter's jerk scale, after a rest), far below the size of a jump (see above)."""
+    samples before (or than the jerk scale ``jerk`` [m/s^3]), far below the size of a jump (see above).
+
+    The jerk itself may step: the path is C2 (geometrically, at a late replan), not C3.  The
+    filter's jerk is ~0.01 m/s^3; a path that starts turning toward a new way-point adds the
+    rate of change of its centripetal acceleration."""
     win = slice(k - half, k + half)
     ref = slice(k - around, k - half)
     d1 = np.abs(np.diff(eta[:, :3], axis=0))
     d2v = np.abs(np.diff(rate[:, :3], 2, axis=0))  # one-sample change of the acceleration * T
     assert d1[win].max() <= 1.01 * 0.1          # |v| <= 1 m/s: at most 0.1 m a sample
     assert np.abs(np.diff(eta[:, :3], 2, axis=0))[win].max() < 2e-3
-    assert d2v[win].max() <= max(2.0 * d2v[ref].max(), 0.01 * T**2)  # jerk of the filter, ~0.01 m/s^3
+    assert d2v[win].max() <= max(2.0 * d2v[ref].max(), jerk * T**2)
 
 
 def assert_moves_forward(eta, rate, progress):
@@ -214,19 +218,21 @@ def test_waypoint_during_the_final_stop_cuts_it_without_a_jump(threshold):
     eta, rate, progress, k = fly_with_arrival(path4_reference(), 5000, braking(threshold), MORE)
     speed = np.linalg.norm(rate[:, :3], axis=1)
     assert 0.05 < speed[k] < threshold and np.linalg.norm(eta[k, :3] - PATH4[-1]) > 0.5  # the stop was cut
-    assert_smooth_at(eta, rate, k)
+    # the replanned path turns toward way-point 5 from the arrival: its centripetal acceleration
+    # starts to grow there, a jerk step of 0.02-0.04 m/s^3.  The bound 0.05 m/s^3 still shows an
+    # acceleration step larger than 5 mm/s^2 (a tenth of the braking deceleration).
+    assert_smooth_at(eta, rate, k, jerk=0.05)
     assert_moves_forward(eta, rate, progress)
     # exact stop, at rest, at the last way-point
     np.testing.assert_allclose(eta[-1, :3], MORE[-1][0], rtol=0, atol=1e-9)
     assert np.abs(rate[-1]).max() == 0.0
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: after a late way-point near a rest end, the planner's "
-                   "replanned segment from the reference to the old end way-point (a fraction of one unit of "
-                   "Theta, from nearly zero p') swings the path round: the heading jumps by 0.4-1.4 rad in one "
-                   "sample and the acceleration reaches ~4 m/s^2 near the old end")
-@pytest.mark.parametrize("threshold", [0.9, 0.5])
+@pytest.mark.parametrize("threshold", [0.95, 0.9, 0.7, 0.5, 0.3, 0.1])
 def test_waypoint_during_the_final_stop_keeps_the_heading_continuous(threshold):
+    # a late replan near the rest end starts its window at the old path's tangent and curvature
+    # with |p'| rescaled to the new first segment (OnlinePlanner, late way-points); from the
+    # old, nearly vanishing p' the path swung round (0.4-1.6 rad in one sample, ~4 m/s^2)
     eta, rate, _, _ = fly_with_arrival(path4_reference(), 5000, braking(threshold), MORE)
     assert np.abs(np.diff(eta[:, 5])).max() < 0.05   # yaw rate < 0.5 rad/s: far below any pi or 2 pi jump
     assert np.abs(np.diff(rate[:, :3], axis=0)).max() / T < 0.2

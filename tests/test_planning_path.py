@@ -571,6 +571,28 @@ def late_setup(n_known: int, seed: int = 9):
     return planner, pts
 
 
+def frenet(path: QuinticPath, theta: float, left: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Unit tangent t and curvature vector κ n = (p'' − (p''·t) t) / |p'|² at Θ (from the left with ``left``):
+    the geometry of the path there, whatever its parameterisation."""
+    i = int(np.searchsorted(path.breaks, theta, side="left" if left else "right")) - 1
+    i = min(max(i, 0), path.n_segments - 1)
+    sigma = theta - path.breaks[i]
+    d1, d2 = seg_eval(path, i, sigma, 1), seg_eval(path, i, sigma, 2)
+    n2 = d1 @ d1
+    t = d1 / math.sqrt(n2)
+    return t, (d2 - (d2 @ t) * t) / n2
+
+
+def replanned_start(old: QuinticPath, theta_r: float, next_point: np.ndarray, next_theta: float):
+    """The start state a late replan at Θ_r gives its new window (class Notes of OnlinePlanner):
+    the point, tangent and curvature of the old path, |p'| = chord / span of the first new
+    segment, no tangential p''."""
+    p = old.evaluate(theta_r)
+    t, curvature = frenet(old, theta_r, left=True)
+    speed = np.linalg.norm(next_point - p) / (next_theta - theta_r)
+    return p, speed * t, speed**2 * curvature
+
+
 @pytest.mark.parametrize(
     "n_known, theta_now",
     [
@@ -588,16 +610,25 @@ def test_late_waypoint_replan_is_continuous_and_interpolates(n_known, theta_now)
     assert theta_now > planner.provisional_from
     planner.add_waypoint(pts[n_known], theta_now=theta_now)
     new = planner.path()
-    # the path up to theta_now is kept: p, p', p'' continuous there (reference cannot jump)
+    # the path before theta_now is kept unchanged
     for d in range(3):
-        np.testing.assert_allclose(new.evaluate(theta_now, d), old.evaluate(theta_now, d), rtol=0, atol=1e-9)
-        left = np.linspace(0.0, theta_now, 17)
+        left = np.linspace(0.0, theta_now, 17)[:-1]
         np.testing.assert_allclose(new.evaluate(left, d), old.evaluate(left, d), rtol=0, atol=1e-9)
     i = int(np.searchsorted(new.breaks, theta_now, side="left"))
     if i < new.n_segments and new.breaks[i] != theta_now:  # theta_now inside a segment: the merge rule moved it
         assert new.breaks[i] - theta_now < MIN_REPLAN_SEGMENT
-    # the changed path: left/right limits agree at every break (C2), still interpolates
-    assert joint_jumps(new, 2).max() < 1e-9
+    theta_r = float(new.breaks[i])
+    # at the replanning point: the same point, tangent and curvature (G2: the reference, timed by
+    # arc length, keeps its position, velocity and acceleration); |p'| rescaled to the new segment
+    np.testing.assert_allclose(new.evaluate(theta_r), old.evaluate(theta_r), rtol=0, atol=1e-9)
+    if np.linalg.norm(old.evaluate(theta_r, 1)) > 1e-6:
+        for a, b in zip(frenet(new, theta_r), frenet(old, theta_r, left=True)):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * max(1.0, np.abs(b).max()))
+    else:  # at rest at the old end (theta_now = 5): the new window starts at rest
+        np.testing.assert_allclose(new.evaluate(theta_r, 1), 0.0, atol=1e-9)
+    # the rest of the changed path: C2 at every later break, still interpolates
+    later = new.breaks[1:-1] > theta_r
+    assert joint_jumps(new, 2)[later].max(initial=0.0) < 1e-9
     assert np.min(np.diff(new.breaks[new.breaks >= theta_now])) >= MIN_REPLAN_SEGMENT  # no tiny new segment
     for k in range(n_known + 1):
         np.testing.assert_allclose(new.evaluate(float(k)), pts[k], atol=1e-9)
@@ -605,7 +636,8 @@ def test_late_waypoint_replan_is_continuous_and_interpolates(n_known, theta_now)
     planner.add_waypoints(pts[n_known + 1 :])
     final = planner.path()
     np.testing.assert_allclose(final.evaluate(np.arange(pts.shape[0], dtype=float)), pts, atol=1e-9)
-    assert joint_jumps(final, 2).max() < 1e-9
+    after = final.breaks[1:-1] > theta_r
+    assert joint_jumps(final, 2)[after].max(initial=0.0) < 1e-9
     np.testing.assert_allclose(final.evaluate(final.theta_end, 1), 0.0, atol=1e-9)
 
 
@@ -617,11 +649,30 @@ def test_late_waypoint_new_window_matches_scipy_with_nonuniform_nodes():
     new = planner.path()
     np.testing.assert_array_equal(new.breaks, [0, 1, 2, 3, 3.3, 4, 5, 6])
     nodes = np.array([theta_now, 4.0, 5.0, 6.0])
-    start = old.evaluate(theta_now)
-    spline = oracle(nodes, np.vstack([start, pts[4:7]]), old.evaluate(theta_now, 1), old.evaluate(theta_now, 2))
+    start, v0, a0 = replanned_start(old, theta_now, pts[4], 4.0)
+    spline = oracle(nodes, np.vstack([start, pts[4:7]]), v0, a0)
     theta = np.linspace(theta_now, 6.0, 31)
     for d in range(3):
         np.testing.assert_allclose(new.evaluate(theta, d), spline(theta, nu=d), rtol=1e-9, atol=1e-8)
+
+
+def test_a_late_waypoint_near_the_rest_end_does_not_swing_the_path_round():
+    # Θ_now = 4.9 on a path ending at rest at Θ = 5: the old p' there is a few per cent of the
+    # legs' chord lengths.  Started from it, the new first segment (0.1 of Θ) had to pass
+    # way-point 5 at the window's p': the path doubled back near the old end.  Rescaled, the
+    # new path between Θ_now and way-point 5 stays within the chord's neighbourhood and turns
+    # through less than a right angle from its start tangent.
+    planner, pts = late_setup(6)
+    old = planner.path()
+    planner.add_waypoint(pts[6], theta_now=4.9)
+    new = planner.path()
+    theta = np.linspace(4.9, 5.0, 201)
+    tangents = new.evaluate(theta, 1)
+    t0 = frenet(old, 4.9, left=True)[0]
+    assert np.min(tangents @ t0 / np.linalg.norm(tangents, axis=1)) > 0.0
+    chord = np.linalg.norm(pts[5] - old.evaluate(4.9))
+    off = new.evaluate(theta) - old.evaluate(4.9)
+    assert np.linalg.norm(off, axis=1).max() <= 1.5 * chord
 
 
 def test_late_waypoint_close_to_a_node_keeps_the_segment():

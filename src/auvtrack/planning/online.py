@@ -88,13 +88,24 @@ class OnlinePlanner:
     2. The provisional path on [Θ_start of window, Θ_r] is committed as it is;
        the segment containing Θ_r is split there (its left piece keeps its
        polynomial and gets a break at Θ_r).
-    3. A new window starts at Θ_r with p, p', p'' of the provisional path
-       there (from the left at a break) and runs through the known way-points
-       with Θ > Θ_r, the new one included (at most three), keeping Θ = k at
-       way-point k.  Its first segment has length ⌈Θ_r⌉ − Θ_r (>= 0.05) or 1.
+    3. A new window starts at Θ_r with the point, tangent and curvature of
+       the provisional path there (from the left at a break) and runs through
+       the known way-points with Θ > Θ_r, the new one included (at most
+       three), keeping Θ = k at way-point k.  Its first segment has length
+       h = ⌈Θ_r⌉ − Θ_r (>= 0.05) or 1.  Its start state is the old one in a
+       new parameterisation of the same curve: p' ← λ p' with
+       λ = |p(Θ_r + h) − p(Θ_r)| / (h |p'|), and p'' ← λ² (p'' − (p''·t) t),
+       t = p'/|p'| (no tangential part).  A reference at rest there (p' = 0)
+       starts the window from rest.
 
-    So p, p' and p'' are continuous at Θ_r and the reference cannot jump.
-    The following way-points continue from this window by the normal rule.
+    So the path is G² at Θ_r (point, tangent and curvature continuous), C² at
+    every other break, and the reference, timed by arc length, cannot jump:
+    its position, velocity and acceleration stay continuous.  The rescaling
+    matters near a rest end, where p' of the old path vanishes: a window
+    started from that small p' had to reach the next way-point's p' within a
+    fraction of one unit of Θ, and the path swung round there (heading steps of
+    0.4–1.6 rad in one 0.1 s sample after a way-point arrived during the final
+    stop).  The following way-points continue from this window by the normal rule.
 
     Examples
     --------
@@ -254,7 +265,7 @@ class OnlinePlanner:
     def _add(self, point: NDArray[np.float64], theta_now: float | None) -> None:
         """One planner step for a validated way-point (the single code path)."""
         late = theta_now is not None and theta_now > self.provisional_from
-        self._n_seg, self._n_win = planner_step(*self._step_arguments(point, theta_now, late))
+        self._n_seg, self._n_win = planner_step(*self._step_arguments(point, theta_now, late), late)
 
     def _step_arguments(self, point: NDArray[np.float64], theta_now: float | None, late: bool) -> tuple:
         """Store the way-point and decide the step; the arguments of :func:`planner_step`.
@@ -387,7 +398,7 @@ _UNIT_ROWS = _state_rows(1.0)
 
 @njit(cache=True, nogil=True)
 def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu,
-                 piv):  # pragma: no cover - compiled
+                 piv, late):  # pragma: no cover - compiled
     """The array work of one planner step (:meth:`OnlinePlanner._step_arguments` decided it); (n_seg, n_win) after it.
 
     Way-point k, ``point``, is stored.  With q >= 0 the window's path is committed up
@@ -395,7 +406,9 @@ def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, 
     Θ_r, which then ends there.  The new window starts at Θ_r with p, p', p'' =
     ``rows`` @ (the segment that ends there) and keeps the later nodes; way-point k (at
     Θ = k) is appended and the window solved (eq. (21)) with the LU factors of its
-    lengths.  Allocates nothing but the 3 × 3 state.
+    lengths.  ``late``: the step replans from the reference, and the start state is
+    rescaled to the new first segment (:func:`_rescale_start`).  Allocates nothing
+    but the 3 × 3 state.
     """
     points[k] = point
     pts = win[:12].reshape((4, 3))
@@ -424,6 +437,8 @@ def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, 
     pts[n_win] = point
     breaks[n_seg + n_win] = float(k)
     n_win += 1
+    if late:
+        _rescale_start(pts[1] - pts[0], breaks[n_seg + 1] - breaks[n_seg], v0, a0)
     if n_win > 1:
         m = n_win - 1
         x = win[18 : 18 + 18 * m].reshape((6 * m, 3))
@@ -434,6 +449,25 @@ def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, 
                 for j in range(3):
                     coeffs[n_seg + i, r, j] = x[6 * i + r, j]
     return n_seg, n_win
+
+
+@njit(cache=True, nogil=True)
+def _rescale_start(chord, span, v0, a0):  # pragma: no cover - compiled
+    """Give a replanned window's start state the speed |p'| = |chord| / span of its first segment.
+
+    The same point, tangent and curvature in a new parameterisation Θ_old = φ(Θ) with
+    φ' = λ and no tangential acceleration: p' ← λ p', p'' ← λ² (p'' − (p''·t) t), t = p'/|p'|
+    (class Notes, late way-points).  At rest (p' = 0) the state is kept.
+    """
+    n2 = v0 @ v0
+    c2 = chord @ chord
+    if n2 * span * span <= 1e-18 * c2:
+        return
+    lam = math.sqrt(c2 / n2) / span
+    along = (a0 @ v0) / n2
+    for j in range(3):
+        a0[j] = lam * lam * (a0[j] - along * v0[j])
+        v0[j] = lam * v0[j]
 
 
 def _doubled(arr: NDArray[np.float64], used: int) -> NDArray[np.float64]:

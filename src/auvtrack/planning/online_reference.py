@@ -24,7 +24,8 @@ batch mission reference (to round-off: the arc-length tables are summed per segm
 
 **Way-points during the mission.**  A new way-point is passed to the planner with
 the path variable the reference has already handed out (two samples ahead), so the
-planner's late-way-point rule keeps p, p', p'' continuous there; the time law keeps
+planner's late-way-point rule keeps the path's point, tangent and curvature there
+(so the reference's position, velocity and acceleration are continuous); the time law keeps
 its knots up to the handed-out time and recomputes the rest on the new course.  A
 braking stop toward the old end is cut where it is (the filter resumes from its
 speed, acceleration and jerk), and a reference at rest resumes from rest.  Where the
@@ -230,7 +231,7 @@ class _PathTail:
 
 
 @njit(cache=True)
-def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv,
+def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv, late,
               tab, offset, wp, first_changed, n_wp, speed):  # pragma: no cover - compiled
     """A way-point on a 3D leg in one compiled call; (n_seg, n_win) after it.
 
@@ -240,7 +241,8 @@ def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, the
     """
     wp_s = wp[0]
     wp[1, n_wp - 1] = speed
-    n_seg, n_win = planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv)
+    n_seg, n_win = planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv,
+                                late)
     end = n_seg + n_win - 1
     segment_tables_into(breaks, coeffs, tab, offset, first_changed, end)
     j = first_changed
@@ -385,7 +387,7 @@ class _PathStream:
         if n_wp > self._wp.shape[1]:
             self._wp = np.concatenate([self._wp, np.zeros_like(self._wp)], axis=1)
             self.wp_s = self._wp[0]
-        n_seg, n_win = _PATH_ADD(*args, tail.tab, tail.offset, self._wp, first_changed, n_wp, speed)
+        n_seg, n_win = _PATH_ADD(*args, late, tail.tab, tail.offset, self._wp, first_changed, n_wp, speed)
         planner._n_seg, planner._n_win = n_seg, n_win
         tail.n = n_seg + n_win - 1
         if tail._hint > first_changed:
