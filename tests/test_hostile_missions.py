@@ -384,3 +384,117 @@ def test_the_speed_profile_never_exceeds_the_request(length, speed):
     assert v.max() <= speed * (1 + 1e-9)
     assert v.min() >= -1e-12
     assert ref.eta[-1, 0] == pytest.approx(length, abs=1e-6) and v[-1] == 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+# Sharp turns: a turn sharper than max_turn_angle (default 120 deg) is a stop, a turn on the spot and
+# a start from rest.  Through such a corner at speed the quintic path loops round in a tight curve:
+# 175-178 deg at 0.5-1.5 m/s asked 8-59 rad/s of yaw rate (tau = NaN in the loop), 180 deg stepped
+# psi_d by pi and flipped the velocity in one sample; offline, 170-180 deg gave one-sample psi_d steps
+# of 1.0-3.14 rad.  The independent facts: the turn on the spot holds the position and its rate is
+# the rest-to-rest quintic's peak 15 |dpsi| / (8 T_turn) = turn_rate; a path of straight legs with
+# turns of at most 120 deg between 50 m legs at <= 1.5 m/s asks at most ~0.5 rad/s.
+# ---------------------------------------------------------------------------------------------
+
+
+def corner_mission(angle_deg, speed, dz=2.0):
+    """50 m legs, turning by ``angle_deg`` at way-points 1 and 2."""
+    a = math.radians(angle_deg)
+    W = np.array([[0.0, 0.0, 10.0], [50.0, 0.0, 10.0], [50.0 + 50.0 * math.cos(a), 50.0 * math.sin(a), 10.0 + dz],
+                  [100.0 + 50.0 * math.cos(a), 50.0 * math.sin(a) + 10.0, 10.0]])
+    return W, np.array([0.0, speed, speed, 0.0])
+
+
+@pytest.mark.parametrize("angle", [170.0, 175.0, 178.0, 180.0])
+@pytest.mark.parametrize("speed", [0.5, 1.0, 1.5])
+def test_a_sharp_corner_is_a_stop_and_a_turn_on_the_spot_offline(angle, speed):
+    from auvtrack.planning.reference import mission_reference
+
+    W, u = corner_mission(angle, speed)
+    ref = mission_reference(W, u, T=0.1)
+    assert ref.leg_kinds == ("path", "turn", "path", "turn", "path")
+    # psi_d and theta_d never step: one sample moves them by at most turn_rate T on the spot, and
+    # the paths between the corners are straight-ish legs
+    assert np.abs(np.diff(ref.eta[:, 3:], axis=0)).max() <= 0.1 * 0.1 * (1 + 1e-9)
+    assert np.abs(ref.eta_dot[:, 5]).max() <= 0.1 * (1 + 1e-9)
+    for k in (1, 3):   # the turn legs: position held at the corner, no velocity, peak rate turn_rate
+        on = (ref.t >= ref.leg_times[k]) & (ref.t < ref.leg_times[k + 1])
+        corner = W[1] if k == 1 else W[2]
+        np.testing.assert_allclose(ref.eta[on, :3], np.broadcast_to(corner, (on.sum(), 3)), rtol=0, atol=1e-9)
+        assert np.abs(ref.eta_dot[on, :3]).max() == 0.0
+        assert np.abs(ref.eta_dot[on, 3:]).max() == pytest.approx(0.1, rel=1e-3)
+    np.testing.assert_allclose(ref.eta[-1, :3], W[-1], rtol=0, atol=1e-6)
+
+
+def test_turns_up_to_the_limit_are_flown_at_speed_and_the_limit_is_a_setting():
+    from auvtrack.planning.reference import mission_reference
+
+    W, u = corner_mission(119.0, 1.0)
+    assert mission_reference(W, u).leg_kinds == ("path",)
+    assert mission_reference(W, u, max_turn_angle=math.radians(100.0)).leg_kinds == ("path", "turn", "path",
+                                                                                    "turn", "path")
+    W, u = corner_mission(180.0, 1.0)
+    assert mission_reference(W, u, max_turn_angle=math.pi).leg_kinds == ("path",)   # pi: never a stop
+    for bad in (0.0, -1.0, 4.0, math.nan, "sharp"):
+        with pytest.raises(PlanningError, match=r"max_turn_angle must (lie in \(0, pi\]|be a finite number)"):
+            mission_reference(W, u, max_turn_angle=bad)
+        with pytest.raises(ConfigurationError, match="max_turn_angle"):
+            OnlineReference(0.1, W[0], max_turn_angle=bad)
+
+
+@pytest.mark.parametrize("angle, speed", [(135.0, 0.5), (175.0, 1.5), (180.0, 1.0)])
+def test_the_online_reference_turns_at_a_sharp_corner_as_the_batch_one(angle, speed):
+    import sys
+
+    sys.path.insert(0, __file__.rsplit("/", 1)[0])
+    from test_online_reference import assert_equal_to_batch, streamed
+
+    from auvtrack.planning.reference import mission_reference, plan_mission
+
+    W, u = corner_mission(angle, speed)
+    heading = plan_mission(W, u).legs[0].heading_start
+    batch = mission_reference(W, u, T=0.1, start_heading=heading)
+    ref = OnlineReference(0.1, W[0], start_heading=heading)
+    for p, v in zip(W[1:], u[1:]):
+        ref.add_waypoint(p, v)
+    eta, rate = streamed(ref, batch.n_samples)
+    assert_equal_to_batch(eta, rate, batch)
+
+
+def fly_online(vehicle, W, u, arrive_every=200, max_steps=6000):
+    """The real-time controller on the continuous plant; way-point i + 1 arrives at step
+    ``arrive_every`` * i (while the vehicle moves).  Returns (controller, worst position error
+    [m], largest |tau|, final eta)."""
+    from auvtrack.plants import RK4Plant
+
+    ctl = RealtimeController(vehicle, start=W[0], T=0.1, start_heading=0.0)
+    ctl.add_waypoint(W[1], u[1])
+    plant = RK4Plant(vehicle, 0.1)
+    eta, nu = np.array([*W[0], 0.0, 0.0, 0.0]), np.zeros(6)
+    worst, tau_max, nxt = 0.0, 0.0, 2
+    for k in range(max_steps):
+        if nxt < len(W) and k == arrive_every * (nxt - 1):
+            ctl.add_waypoint(W[nxt], u[nxt])
+            nxt += 1
+        tau = ctl.step(k * 0.1, eta, nu)
+        eta, nu = plant.step(eta, nu, tau)
+        worst = max(worst, float(np.linalg.norm(eta[:3] - ctl.last_reference[0][:3])))
+        tau_max = max(tau_max, float(np.abs(tau).max()))
+        if ctl.reference.at_rest and nxt == len(W):
+            break
+    return ctl, worst, tau_max, eta
+
+
+@pytest.mark.parametrize("angle", [175.0, 178.0, 180.0])
+@pytest.mark.parametrize("speed", [0.5, 1.5])
+def test_the_realtime_controller_takes_a_sharp_turn_on_a_continuous_vehicle(paper_auv, angle, speed):
+    # way-points arrive one by one while the vehicle moves; tau stays finite and bounded, and the
+    # corners add no tracking error to that of one straight leg at the same speed (the
+    # controller's own lag, 0.09 s x u here)
+    W, u = corner_mission(angle, speed)
+    ctl, worst, tau_max, eta = fly_online(paper_auv, W, u)
+    assert ctl.reference.at_rest
+    straight = np.array([W[0], W[0] + (50.0, 0.0, 0.0)])
+    _, baseline, tau_straight, _ = fly_online(paper_auv, straight, np.array([0.0, speed]))
+    assert worst <= 1.02 * baseline and tau_max < 5.0 * tau_straight
+    np.testing.assert_allclose(eta[:3], W[-1], atol=0.05)

@@ -279,6 +279,10 @@ BAD = [
      ["zero-length leg"]),
     ("w_max <= 0", "w_max = 0.4", "w_max = -0.4", "mission.w_max", ["mission.w_max = -0.4", "> 0"]),
     ("NaN", "w_max = 0.4", "w_max = nan", "mission.w_max", ["mission.w_max = nan", "not a finite number"]),
+    ("max_turn_angle > pi", "w_max = 0.4", "w_max = 0.4\nmax_turn_angle = 4.0", "mission.max_turn_angle",
+     ["mission.max_turn_angle = 4.0", "out of range", "in (0, pi]"]),
+    ("turn_rate <= 0", "w_max = 0.4", "w_max = 0.4\nturn_rate = 0.0", "mission.turn_rate",
+     ["mission.turn_rate = 0.0", "> 0"]),
     ("duration and until_rest", "tail = 5.0\n", "duration = 60.0\n", "mission.until_rest",
      ["exclude each other"]),
     ("unknown vehicle", '"paper-auv"', '"nautilus"', "vehicle.name",
@@ -547,3 +551,16 @@ def test_dataclass_defaults_are_the_schema_defaults(tmp_path):
     assert dataclasses.asdict(s.realism_options.current) .keys() == {"mean", "std", "time_constant"}
     np.testing.assert_array_equal(s.realism_options.current.mean, OceanCurrent().mean)
     np.testing.assert_array_equal(s.realism_options.noise.eta_std, MeasurementNoise().eta_std)
+
+
+def test_a_sharp_corner_in_a_scenario_is_a_turn_on_the_spot_and_its_limit_a_setting(tmp_path):
+    # way-point 3 turns the path by 180 deg (straight back): a stop and a turn on the spot
+    # (planning.reference module notes); max_turn_angle = pi flies the loop of the quintic path
+    reverse = SMALL.replace("[40.0, 10.0, 5.0, 0.0]]", "[40.0, 10.0, 5.0, 0.5], [20.0, 10.0, 5.0, 0.0]]")
+    ref = load_scenario(write(tmp_path, reverse, "reverse.toml")).reference()
+    assert ref.leg_kinds == ("vertical", "path", "turn", "path")
+    on = (ref.t >= ref.leg_times[2]) & (ref.t < ref.leg_times[3])
+    assert np.abs(ref.eta[on, :3] - (40.0, 10.0, 5.0)).max() < 1e-9 and np.abs(ref.eta_dot[on, 5]).max() > 0
+    looped = load_scenario(write(tmp_path, reverse.replace("w_max = 0.4", "w_max = 0.4\nmax_turn_angle = 3.141592653589793"),
+                                 "loop.toml")).reference()
+    assert looped.leg_kinds == ("vertical", "path")

@@ -69,6 +69,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import inspect
+import math
 import re
 import tomllib
 from collections.abc import Callable, Mapping
@@ -166,7 +167,8 @@ def _default(function, name: str):
 def _mission_defaults():
     from auvtrack.planning import mission_reference
 
-    return {name: _default(mission_reference, name) for name in ("w_max", "omega_f", "decel")}
+    return {name: _default(mission_reference, name)
+            for name in ("w_max", "omega_f", "decel", "turn_rate", "max_turn_angle")}
 
 
 _MISSION_DEFAULTS = _mission_defaults()
@@ -352,6 +354,12 @@ class MissionSection(_Section):
     omega_f: float = Field(_MISSION_DEFAULTS["omega_f"], gt=0,
                            description="natural frequency of the surge-speed filter [rad/s], > 0")
     decel: float = Field(_MISSION_DEFAULTS["decel"], gt=0, description="peak braking deceleration [m/s^2], > 0")
+    turn_rate: float = Field(_MISSION_DEFAULTS["turn_rate"], gt=0,
+                             description="peak yaw and pitch rate of a turn on the spot [rad/s], > 0")
+    max_turn_angle: float = Field(_MISSION_DEFAULTS["max_turn_angle"], gt=0, le=math.pi,
+                                  description="sharpest turn at a way-point taken at speed [rad], in (0, pi] "
+                                              "(default 2.094 = 120 deg); a sharper one is a stop and a turn on "
+                                              "the spot (pi: never)")
     duration: float | None = Field(None, gt=0, description="simulated time [s], a number > 0 "
                                                             "(instead of until_rest)")
     until_rest: bool | None = Field(None, description="true: run until the vehicle rests at the last way-point, "
@@ -535,14 +543,16 @@ class SimulationInputs:
 
 
 @functools.lru_cache(maxsize=16)
-def _reference(waypoints: tuple, T: float, w_max: float, omega_f: float, decel: float):
+def _reference(waypoints: tuple, T: float, w_max: float, omega_f: float, decel: float, turn_rate: float,
+               max_turn_angle: float):
     """Mission references are pure functions of their settings: plan each once per process."""
     import numpy as np
 
     from auvtrack.planning import mission_reference
 
     W = np.array(waypoints, dtype=float)
-    return mission_reference(W[:, :3], W[:, 3], T=T, w_max=w_max, omega_f=omega_f, decel=decel)
+    return mission_reference(W[:, :3], W[:, 3], T=T, w_max=w_max, omega_f=omega_f, decel=decel, turn_rate=turn_rate,
+                             max_turn_angle=max_turn_angle)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -895,7 +905,7 @@ class Scenario(_Section):
             m = self.mission
             try:
                 self._reference = _reference(tuple(map(tuple, m.waypoints)), self.controller.T, m.w_max,
-                                             m.omega_f, m.decel)
+                                             m.omega_f, m.decel, m.turn_rate, m.max_turn_angle)
             except PlanningError as exc:
                 raise ScenarioError(None, self.source, "mission.waypoints", value=m.waypoints,
                                     problem=f"no reference can be planned: {exc}") from None

@@ -51,7 +51,16 @@ from auvtrack.errors import ConfigurationError, PlanningError
 from auvtrack.planning.online import OnlinePlanner, planner_step
 from auvtrack.planning.path import QuinticPath
 from auvtrack.planning.quintic import RestToRestQuintic
-from auvtrack.planning.reference import VERTICAL_TOLERANCE, VerticalLeg, rest_end_data
+from auvtrack.planning.reference import (
+    DEFAULT_MAX_TURN_ANGLE,
+    DEFAULT_TURN_RATE,
+    VERTICAL_TOLERANCE,
+    VerticalLeg,
+    checked_turn_angle,
+    rest_end_data,
+    sharp_corner,
+    turn_duration,
+)
 from auvtrack.planning.timing import (
     DEFAULT_DECEL,
     DEFAULT_DT,
@@ -349,7 +358,7 @@ class _PathStream:
         self.closed = False                 # a vertical leg follows: no more way-points
         self.t_start: float | None = None
         self.t_law: float | None = None     # when the time law starts (after a turn on the spot)
-        self.turn: tuple[float, float, float, float] | None = None
+        self.turn: tuple[float, ...] | None = None  # (t0, ψ0, Δψ, θ0, Δθ, duration) of the turn before the law
         self.rest_turns: list[tuple] = []   # turns on the spot at a corner where the path rests (see _rest_turn)
         self._departures: dict = {}         # limit data leaving an interior rest point, by segment
         self.stretches: list[list] = []     # [StretchLaw, a, b, s_base]
@@ -447,7 +456,7 @@ class _PathStream:
         th_d = math.atan2(-departure[2], math.hypot(departure[0], departure[1]))
         if abs(dpsi) <= 1e-9 and abs(th_d - th_a) <= 1e-9:
             return t0
-        dur = max(15.0 * max(abs(dpsi), abs(th_d - th_a)) / (8.0 * self.ref.turn_rate), self.ref.T)
+        dur = max(turn_duration(dpsi, th_d - th_a, self.ref.turn_rate), self.ref.T)
         point = tail.coeffs[j][0].copy()      # p at the start of segment j (power basis: the constant term)
         self.rest_turns.append((t0, dur, psi_a, dpsi, th_a, th_d - th_a, point, theta))
         return t0 + dur
@@ -614,14 +623,16 @@ class _PathStream:
         return psi, theta
 
     def _turn_pose(self, t: float, eta: np.ndarray, rate: np.ndarray) -> float:
-        t0, psi0, dpsi, dur = self.turn
-        q = RestToRestQuintic(t0, dur, psi0, psi0 + dpsi)
+        t0, psi0, dpsi, th0, dth, dur = self.turn
+        q = RestToRestQuintic(t0, dur, 0.0, 1.0)
+        f, fd = float(q.evaluate(t)), float(q.evaluate(t, derivative=1))
         eta[:3] = self._start_point
         eta[3] = 0.0
-        eta[4] = 0.0
-        eta[5] = float(q.evaluate(t))
+        eta[4] = th0 + dth * f
+        eta[5] = psi0 + dpsi * f
         rate[:] = 0.0
-        rate[5] = float(q.evaluate(t, derivative=1))
+        rate[4] = dth * fd
+        rate[5] = dpsi * fd
         return float(eta[5])
 
 
@@ -652,7 +663,11 @@ class OnlineReference:
     w_max : float
         Peak heave speed of vertical legs [m/s].
     turn_rate : float
-        Peak yaw rate of a turn on the spot [rad/s].
+        Peak yaw (and pitch) rate of a turn on the spot [rad/s].
+    max_turn_angle : float
+        Sharpest turn [rad] at a way-point of a 3D path taken at speed, in (0, π]:
+        at a sharper one the path ends at rest, the reference turns on the spot and a
+        new path starts from rest (as :func:`~auvtrack.planning.reference.plan_mission`).
 
     Raises
     ------
@@ -663,7 +678,7 @@ class OnlineReference:
     def __init__(self, T: float, start, *, start_heading: float = 0.0, start_pitch: float = 0.0,
                  speed: float = 1.0, omega_f: float = DEFAULT_OMEGA_F, decel: float = DEFAULT_DECEL,
                  filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
-                 turn_rate: float = 0.1):
+                 turn_rate: float = DEFAULT_TURN_RATE, max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE):
         for name, value in (("T", T), ("speed", speed), ("omega_f", omega_f), ("decel", decel),
                             ("w_max", w_max), ("turn_rate", turn_rate)) + ((("dt", dt),) if dt is not None else ()):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -675,6 +690,10 @@ class OnlineReference:
             raise ConfigurationError(f"start_pitch = {start_pitch!r}; allowed: |start_pitch| < pi/2 rad")
         if isinstance(filter_order, bool) or not isinstance(filter_order, int) or not 2 <= filter_order <= 6:
             raise ConfigurationError(f"filter_order = {filter_order!r}; allowed: an integer in 2..6")
+        try:
+            self.max_turn_angle = checked_turn_angle(max_turn_angle)
+        except PlanningError as err:
+            raise ConfigurationError(f"max_turn_angle = {max_turn_angle!r}; allowed: a number in (0, pi] rad") from err
         p0 = np.asarray(start, dtype=float)
         if p0.shape != (3,) or not np.all(np.isfinite(p0)):
             raise ConfigurationError(f"start = {start!r}; allowed: 3 finite numbers (x, y, z) [m]")
@@ -742,7 +761,11 @@ class OnlineReference:
                 leg.closed = True
             self._legs.append(_VerticalStream(self, index - 1, last, p))
         else:
-            if leg is None or leg.kind == "vertical":
+            corner = (leg is not None and leg.kind == "path" and not leg.closed and len(leg.speeds) > 1
+                      and sharp_corner(self._points[-2], last, p, self.max_turn_angle))
+            if corner:  # the path ends at rest here; a new one starts after a turn on the spot
+                leg.closed = True
+            if leg is None or leg.kind == "vertical" or corner:
                 if v == 0.0 and self._speeds[-1] == 0.0:
                     raise _never_moves(index)
                 leg = _PathStream(self, index - 1, last, self._speeds[-1])
@@ -840,15 +863,23 @@ class OnlineReference:
             leg.begin(t0, heading, pitch, nxt)
             return
         leg.t_start = t0
-        if i > 0 and legs[i - 1].kind == "vertical":
-            psi_prev = legs[i - 1].end_state()[0]  # the heading the vertical leg ends with, not its last sample's
         tau = leg.start_direction()
         psi_f = math.atan2(tau[1], tau[0])
+        pitch_f = math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
+        pitch_prev = pitch_f  # a first leg starts at its path's pitch (as the batch reference)
+        if i > 0 and legs[i - 1].kind == "vertical":
+            psi_prev, pitch_prev = legs[i - 1].end_state()  # the vertical leg's end, not its last sample's
+        elif i > 0:  # after a sharp corner: from the previous path's arrival (limit) direction
+            arrival = legs[i - 1]._end_data("end")["tau"]
+            pitch_prev = math.atan2(-arrival[2], math.hypot(arrival[0], arrival[1]))
+            psi_a = math.atan2(arrival[1], arrival[0])
+            psi_prev = psi_a + _TWO_PI * round((psi_prev - psi_a) / _TWO_PI)
         psi_f += _TWO_PI * round((psi_prev - psi_f) / _TWO_PI)
         dpsi = psi_f - psi_prev if abs(psi_f - psi_prev) > 1e-9 else 0.0
-        if dpsi != 0.0:
-            dur = max(15.0 * abs(dpsi) / (8.0 * self.turn_rate), self.T)
-            leg.turn = (t0, psi_prev, dpsi, dur)
+        dth = pitch_f - pitch_prev if abs(pitch_f - pitch_prev) > 1e-9 else 0.0
+        if dpsi != 0.0 or dth != 0.0:
+            dur = max(turn_duration(dpsi, dth, self.turn_rate), self.T)
+            leg.turn = (t0, psi_prev, dpsi, pitch_prev, dth, dur)
             leg.t_law = t0 + dur
         else:
             leg.t_law = t0

@@ -21,6 +21,16 @@ previous one ends, at rest:
 
   with the limit direction of the path where p' = 0 (ψ_f of §VI is ψ_d at
   the start of the 3D path, 0.9405 rad for Table I).
+* **turns on the spot** at a sharp corner: where a 3D path turns by more
+  than ``max_turn_angle`` (default 120°) at a way-point, the path through it
+  would loop round in a tight curve at speed (a 150° turn between 50 m legs
+  at 1 m/s already asks 1.7 rad/s of yaw rate and 1.7 m/s² of acceleration,
+  a 175° turn 59 rad/s).  The path is split there into two 3D paths, the
+  first ending at rest at the corner, the second starting from rest; in
+  between the vehicle holds its position while ψ and θ turn from the
+  arrival to the departure direction with the rest-to-rest quintic of
+  §III-A, peak rate ``turn_rate`` (duration 15 |Δ| / (8 turn_rate), Δ the
+  larger of the two angle changes).
 
 Derivatives are analytic: ṗ = τ̂ ṡ, p̈ = τ̂ s̈ + Θ̇² (p'' − (τ̂·p'') τ̂) with the
 unit tangent τ̂ = p'/|p'| and Θ̇ = ṡ/|p'|, and the angle rates follow from
@@ -64,6 +74,11 @@ __all__ = [
     "Reference",
     "VerticalLeg",
     "PathLeg",
+    "TurnLeg",
+    "DEFAULT_MAX_TURN_ANGLE",
+    "DEFAULT_TURN_RATE",
+    "sharp_corner",
+    "turn_duration",
     "MissionPlan",
     "plan_mission",
     "mission_reference",
@@ -90,6 +105,12 @@ TABLE_I.setflags(write=False)
 
 VERTICAL_TOLERANCE = 1e-9
 """Horizontal distance [m] below which two way-points count as vertically aligned."""
+
+DEFAULT_MAX_TURN_ANGLE = 2.0 * math.pi / 3.0
+"""Sharpest turn [rad] (120°) between two legs of a 3D path that the reference takes at speed (see the module notes)."""
+
+DEFAULT_TURN_RATE = 0.1
+"""Peak yaw (and pitch) rate [rad/s] of a turn on the spot."""
 
 _TWO_PI = 2.0 * math.pi
 _HEADING_GRID = 64  # Θ samples per segment of the heading-branch table
@@ -301,16 +322,87 @@ class VerticalLeg:
     def evaluate(self, t: NDArray[np.float64], rest_step: float = 0.1):
         """η_d, η̇_d, η̈_d (each (N, 6)) and the path variable (NaN) at times ``t`` [s]."""
         del rest_step
-        n = t.shape[0]
-        out = [np.zeros((n, 6)) for _ in range(3)]
-        for d in range(3):
-            q = self._quintic.evaluate(t, derivative=d)  # (N, 3): z, θ, ψ
-            out[d][:, 2] = q[:, 0]
-            out[d][:, 4] = q[:, 1]
-            out[d][:, 5] = q[:, 2]
-        out[0][:, 0] = self.xy[0]
-        out[0][:, 1] = self.xy[1]
-        return out[0], out[1], out[2], np.full(n, np.nan)
+        eta, eta_dot, eta_ddot = _quintic_rows(self._quintic, t, [2, 4, 5], [0, 1], self.xy)  # z, θ, ψ
+        return eta, eta_dot, eta_ddot, np.full(t.shape[0], np.nan)
+
+
+def _quintic_rows(quintic: RestToRestQuintic, t: NDArray[np.float64], columns: list[int], held: list[int],
+                  values: NDArray[np.float64]):
+    """η_d, η̇_d, η̈_d (each (N, 6)) of a leg whose ``columns`` follow ``quintic`` and whose ``held``
+    columns stay at ``values`` (their rates zero); the other columns (φ) zero."""
+    out = [np.zeros((t.shape[0], 6)) for _ in range(3)]
+    for d in range(3):
+        out[d][:, columns] = quintic.evaluate(t, derivative=d)
+    out[0][:, held] = values
+    return out[0], out[1], out[2]
+
+
+def sharp_corner(before: ArrayLike, corner: ArrayLike, after: ArrayLike, max_turn_angle: float) -> bool:
+    """Whether the legs before → corner → after turn by more than ``max_turn_angle`` [rad] at the corner.
+
+    The turn is the angle between the two leg directions, atan2(|a × b|, a · b) in
+    [0, π] (π: the second leg goes straight back)."""
+    a = np.subtract(corner, before, dtype=float)
+    b = np.subtract(after, corner, dtype=float)
+    return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(a @ b)) > max_turn_angle
+
+
+def turn_duration(dpsi: float, dtheta: float, turn_rate: float) -> float:
+    """Duration [s] of a turn on the spot by dpsi, dtheta [rad]: the rest-to-rest quintic of §III-A
+    (peak rate 15 Δ / (8 T_turn)) reaches ``turn_rate`` [rad/s] in the larger angle."""
+    return 15.0 * max(abs(dpsi), abs(dtheta)) / (8.0 * turn_rate)
+
+
+class TurnLeg:
+    """Turn on the spot at a sharp corner of a 3D path (mission way-point ``index``), see the module notes.
+
+    Parameters
+    ----------
+    index : int
+        Mission index of the corner way-point.
+    point : array_like, shape (3,)
+        Its position [m], held.
+    t_start : float
+        Start time [s].
+    pitch, heading : (float, float)
+        θ and ψ at the start (the arrival direction) and at the end (the departure
+        direction) [rad].
+    turn_rate : float
+        Peak rate [rad/s] of the larger of the two angle changes.
+
+    Attributes
+    ----------
+    kind : str
+        ``"turn"``.
+    t_start, t_end, duration : float
+        [s].
+    first, last : int
+        Mission index of the corner (both).
+    pitch_end, heading_end : float
+        θ and ψ at the end [rad].
+    """
+
+    kind = "turn"
+
+    def __init__(self, index: int, point: ArrayLike, t_start: float, pitch: tuple[float, float],
+                 heading: tuple[float, float], turn_rate: float) -> None:
+        self.first = self.last = int(index)
+        self.point = np.array(point, dtype=float)
+        self.duration = turn_duration(heading[1] - heading[0], pitch[1] - pitch[0], turn_rate)
+        self.t_start = float(t_start)
+        self.t_end = self.t_start + self.duration
+        self.pitch_end = float(pitch[1])
+        self.heading_end = float(heading[1])
+        self._quintic = RestToRestQuintic(self.t_start, self.duration, [pitch[0], heading[0]], [pitch[1], heading[1]])
+
+    def __repr__(self) -> str:
+        return f"TurnLeg(way-point {self.first}, t=[{self.t_start:g}, {self.t_end:g}] s)"
+
+    def evaluate(self, t: NDArray[np.float64], rest_step: float = 0.1):
+        """η_d, η̇_d, η̈_d (each (N, 6)) and the path variable (the corner's index) at times ``t`` [s]."""
+        del rest_step
+        eta, eta_dot, eta_ddot = _quintic_rows(self._quintic, t, [4, 5], [0, 1, 2], self.point)  # θ, ψ
+        return eta, eta_dot, eta_ddot, np.full(t.shape[0], float(self.first))
 
 
 def rest_end_data(path: QuinticPath, theta: float) -> dict:
@@ -639,6 +731,8 @@ def plan_mission(
     start_pitch: float = 0.0,
     filter_order: int = DEFAULT_FILTER_ORDER,
     dt: float = DEFAULT_DT,
+    turn_rate: float = DEFAULT_TURN_RATE,
+    max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
 ) -> MissionPlan:
     """Split a mission into vertical legs and 3D paths and time them (see the module notes).
 
@@ -659,6 +753,11 @@ def plan_mission(
         (on the branch nearest ``start_heading``).
     start_pitch : float
         Pitch θ at the start [rad], |θ| < π/2 (used by a vertical first leg).
+    turn_rate : float
+        Peak rate of a turn on the spot at a sharp corner [rad/s], > 0.
+    max_turn_angle : float
+        Sharpest turn at a way-point of a 3D path taken at speed [rad], in (0, π];
+        a sharper one is a stop with a turn on the spot (π: never).
 
     Returns
     -------
@@ -673,6 +772,8 @@ def plan_mission(
     w = _positive(w_max, "w_max")
     heading0 = _finite(start_heading, "start_heading")
     pitch0 = _finite(start_pitch, "start_pitch")
+    rate = _positive(turn_rate, "turn_rate")
+    corner_angle = checked_turn_angle(max_turn_angle)
     if not abs(pitch0) < 0.5 * math.pi:
         raise PlanningError(f"start_pitch must lie in (-pi/2, pi/2) rad, got {start_pitch!r}")
     n = W.shape[0]
@@ -693,6 +794,8 @@ def plan_mission(
             j = i
             while j < n - 1 and not vertical[j]:
                 j += 1
+                if j < n - 1 and not vertical[j] and sharp_corner(W[j - 1], W[j], W[j + 1], corner_angle):
+                    break
             spec.append(("path", i, j))
             i = j
     paths = {k: plan_path(W[s[1] : s[2] + 1]) for k, s in enumerate(spec) if s[0] == "path"}
@@ -715,6 +818,17 @@ def plan_mission(
             heading, pitch = heading_end, pitch_end
         else:
             a, b = s[1], s[2]
+            if legs and legs[-1].kind == "path":  # a sharp corner at way-point a: turn on the spot
+                nxt_path = paths[k]
+                tau = nxt_path.tangent_direction(nxt_path.theta_start)
+                psi_f = math.atan2(tau[1], tau[0])
+                psi_f += _TWO_PI * round((heading - psi_f) / _TWO_PI)
+                pitch_f = math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
+                turn = TurnLeg(a, W[a], t_cur, (pitch, pitch_f), (heading, psi_f), rate)
+                if turn.duration > 0.0:
+                    legs.append(turn)
+                    t_cur = turn.t_end
+                    heading, pitch = psi_f, pitch_f
             profile = SpeedProfile(
                 paths[k],
                 u[a : b + 1],
@@ -745,6 +859,8 @@ def mission_reference(
     start_pitch: float = 0.0,
     filter_order: int = DEFAULT_FILTER_ORDER,
     dt: float | None = None,
+    turn_rate: float = DEFAULT_TURN_RATE,
+    max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
 ) -> Reference:
     """Reference η_d(t_k), t_k = k·T, of a mission of way-points and speeds (paper §III, §VI).
 
@@ -771,6 +887,8 @@ def mission_reference(
         :mod:`auvtrack.planning.timing`).
     dt : float, optional
         Fine RK4 step of the speed profile [s]; default min(T/10, 0.01 s).
+    turn_rate, max_turn_angle : float
+        Turns on the spot at sharp corners, see :func:`plan_mission`.
 
     Returns
     -------
@@ -803,6 +921,8 @@ def mission_reference(
         start_pitch=start_pitch,
         filter_order=filter_order,
         dt=step,
+        turn_rate=turn_rate,
+        max_turn_angle=max_turn_angle,
     )
     return plan.reference(period)
 
@@ -823,6 +943,14 @@ def paper_reference(T: float = 0.1, **kwargs) -> Reference:
 # ---------------------------------------------------------------------------------------------
 # validation
 # ---------------------------------------------------------------------------------------------
+
+
+def checked_turn_angle(value: object) -> float:
+    """``max_turn_angle`` as a float in (0, π] [rad], else a PlanningError naming it."""
+    a = _finite(value, "max_turn_angle")
+    if not 0.0 < a <= math.pi:
+        raise PlanningError(f"max_turn_angle must lie in (0, pi] rad (pi: never stop at a corner), got {value!r}")
+    return a
 
 
 def _checked_mission(waypoints: ArrayLike, speeds: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
