@@ -231,12 +231,15 @@ def _hostile(name):
         "a way-point of 1e300": ("mission.waypoints[10]",
                                  base.replace("[360.0, 80.0, 40.0, 0.0]", "[1e300, 80.0, 40.0, 0.0]")),
         "vehicle file /dev/zero": ("vehicle.file", base.replace('name = "paper-auv"', 'file = "/dev/zero"')),
+        "a 60 deg dive between level legs": ("mission.waypoints", base.replace(
+            "[80.0, 80.0, 20.0, 1.0]", "[65.0, 60.0, 63.3, 1.0]").replace("[120.0, 60.0, 20.0, 1.0]",
+                                                                        "[115.0, 60.0, 63.3, 1.0]")),
     }[name]
 
 
 @pytest.mark.parametrize("case", ["T = 1e300", "T = 1e-300", "waypoints = []", "order = 100000", "tail = 1e300",
                                   "duration = 1e9", "substeps = 1e9", "a way-point of 1e300",
-                                  "vehicle file /dev/zero"])
+                                  "vehicle file /dev/zero", "a 60 deg dive between level legs"])
 def test_a_hostile_scenario_file_is_one_line_naming_its_key(main, tmp_path, capsys, case):
     key, text = _hostile(case)
     path = tmp_path / "hostile.toml"
@@ -498,3 +501,134 @@ def test_the_realtime_controller_takes_a_sharp_turn_on_a_continuous_vehicle(pape
     _, baseline, tau_straight, _ = fly_online(paper_auv, straight, np.array([0.0, speed]))
     assert worst <= 1.02 * baseline and tau_max < 5.0 * tau_straight
     np.testing.assert_allclose(eta[:3], W[-1], atol=0.05)
+
+
+# ---------------------------------------------------------------------------------------------
+# Near-vertical legs and steep paths (max_pitch, default 60 deg).  A leg of dx = 1 mm over dz = 100 m
+# was a 3D path that met the Euler-angle singularity at 152 s; a 60 deg dive between level 50 m
+# legs gave a path pitch near 90 deg.  The facts: the pitch of a leg is atan2(|dz|, |dxy|); a
+# vertical maneuver moves x, y, z on one rest-to-rest quintic (peak rate 15 d / (8 T_z)).
+# ---------------------------------------------------------------------------------------------
+
+
+def dive_mission(angle_deg=60.0, leg=50.0):
+    a = math.radians(angle_deg)
+    W = np.array([[0.0, 0.0, 10.0], [leg, 0.0, 10.0], [leg + leg * math.cos(a), 5.0, 10.0 + leg * math.sin(a)],
+                  [2 * leg + leg * math.cos(a), 5.0, 10.0 + leg * math.sin(a)]])
+    return W, np.array([0.0, 1.0, 1.0, 0.0])
+
+
+@pytest.mark.parametrize("dx", [1e-3, 1.0, 20.0])
+def test_a_leg_steeper_than_max_pitch_is_a_vertical_maneuver(dx):
+    from auvtrack.planning.reference import mission_reference
+
+    W = np.array([[0.0, 0.0, 0.0], [50.0, 0.0, 0.0], [50.0 + dx, 0.0, 100.0], [100.0, 0.0, 100.0]])
+    ref = mission_reference(W, [0.0, 1.0, 1.0, 0.0], T=0.1)
+    assert ref.leg_kinds == ("path", "vertical", "path")
+    assert np.abs(ref.eta[:, 4]).max() < math.radians(60.0)        # never near the singularity
+    on = (ref.t >= ref.leg_times[1]) & (ref.t <= ref.leg_times[2])
+    T_z = 15.0 * 100.0 / (8.0 * 0.4)                                # eq. (9) with w_max = 0.4 m/s
+    assert ref.leg_times[2] - ref.leg_times[1] == pytest.approx(T_z, rel=1e-12)
+    # x on the same quintic as z: x - x1 = dx (z - z1) / dz, its peak rate 15 dx / (8 T_z)
+    np.testing.assert_allclose(ref.eta[on, 0] - 50.0, dx * ref.eta[on, 2] / 100.0, rtol=0, atol=1e-9)
+    assert np.abs(ref.eta_dot[on, 0]).max() == pytest.approx(15.0 * dx / (8.0 * T_z), rel=1e-3)
+    np.testing.assert_allclose(ref.eta[-1, :3], W[-1], atol=1e-6)
+
+
+def test_a_path_steeper_than_max_pitch_anywhere_is_refused_naming_its_waypoints():
+    from auvtrack.planning.reference import mission_reference
+
+    W, u = dive_mission()            # every leg at most 60 deg; the path between them much steeper
+    with pytest.raises(PlanningError, match=r"reaches a pitch of -\d+\.\d deg between way-points 1 and 2, steeper "
+                                            r"than max_pitch = 60\.0 deg"):
+        mission_reference(W, u)
+    ref = mission_reference(W, u, max_pitch=math.radians(85.0))        # a setting
+    assert math.radians(60.0) < np.abs(ref.eta[:, 4]).max() <= math.radians(85.0)
+    for bad in (0.0, math.pi / 2, -0.1, math.inf):
+        with pytest.raises(PlanningError, match="max_pitch must"):
+            mission_reference(W, u, max_pitch=bad)
+        with pytest.raises(ConfigurationError, match="max_pitch"):
+            OnlineReference(0.1, W[0], max_pitch=bad)
+
+
+@pytest.mark.parametrize("before", [50, 450])   # cruising, braking (a late replan)
+def test_the_online_reference_refuses_a_waypoint_that_makes_the_path_too_steep_and_changes_nothing(before):
+    W, u = dive_mission()
+    ref, twin = (OnlineReference(0.1, W[0], start_heading=0.0) for _ in range(2))
+    for r in (ref, twin):
+        r.add_waypoint(W[1], 1.0)
+        for _ in range(before):
+            r.window()
+            r.advance()
+    with pytest.raises(PlanningError, match="reaches a pitch of .* between way-points 1 and 2"):
+        ref.add_waypoint(W[2], 1.0)   # the 60 deg dive: the provisional path through it is too steep
+    assert ref.n_waypoints == 2
+    for _ in range(1000):      # the reference goes on exactly as one that never saw the way-point
+        a, b = ref.window(), twin.window()
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[1])
+        ref.advance()
+        twin.advance()
+    ref.add_waypoint(W[1] + (60.0, 0.0, 10.0), 1.0)      # a gentler continuation is taken
+    assert ref.n_waypoints == 3
+
+
+def test_at_rest_the_same_dive_is_a_straight_leg_after_a_turn_on_the_spot():
+    # from rest the late-way-point window starts with p' = p'' = 0: the path to the dive's end is
+    # the straight leg (59.5 deg), flown after pitching down on the spot; never steeper
+    W, _ = dive_mission()
+    ref = OnlineReference(0.1, W[0], start_heading=0.0)
+    ref.add_waypoint(W[1], 1.0)
+    for _ in range(900):
+        ref.window()
+        ref.advance()
+    assert ref.at_rest
+    ref.add_waypoint(W[2], 1.0)
+    pitch = []
+    for _ in range(3000):
+        e, _ = ref.window()
+        ref.advance()
+        pitch.append(e[0, 4])
+    leg = math.atan2(W[2, 2] - W[1, 2], math.hypot(*(W[2, :2] - W[1, :2])))
+    assert ref.at_rest and min(pitch) == pytest.approx(-leg, abs=1e-6)
+    assert np.abs(np.diff(pitch)).max() <= 0.1 * 0.1 * (1 + 1e-9)    # turned on the spot at turn_rate
+
+
+def test_the_online_reference_flies_a_steep_leg_as_the_batch_one():
+    import sys
+
+    sys.path.insert(0, __file__.rsplit("/", 1)[0])
+    from test_online_reference import assert_equal_to_batch, streamed
+
+    from auvtrack.planning.reference import mission_reference
+
+    W = np.array([[0.0, 0.0, 0.0], [50.0, 0.0, 0.0], [50.001, 0.0, 100.0], [100.0, 20.0, 100.0]])
+    u = np.array([0.0, 1.0, 1.0, 0.0])
+    batch = mission_reference(W, u, T=0.1)
+    ref = OnlineReference(0.1, W[0])
+    for p, v in zip(W[1:], u[1:]):
+        ref.add_waypoint(p, v)
+    eta, rate = streamed(ref, batch.n_samples)
+    assert_equal_to_batch(eta, rate, batch)
+
+
+def test_large_attitude_errors_are_reported_as_tracking_lost(paper_auv):
+    # an initial yaw error of 3 rad (the vehicle faces backwards): the run stays finite, the loop
+    # turns it round, and the run is not fine; 0.5 rad is an ordinary transient
+    sys_path = __file__.rsplit("/", 1)[0]
+    import sys
+
+    sys.path.insert(0, sys_path)
+    from conftest import hold_reference
+
+    from auvtrack.io.results import compare_metrics
+    from auvtrack.sim.engine import TRACKING_ANGLE_LIMIT, simulate
+
+    for yaw, lost in ((3.0, True), (0.5, False)):
+        res = simulate(hold_reference(duration=60.0), paper_auv, eta0=[0.0, 0.0, 10.0, 0.0, 0.0, yaw])
+        m = res.metrics()
+        assert not m["diverged"]
+        assert m["max_orientation_error_rad"][2] == pytest.approx(yaw, abs=1e-9)
+        assert m["tracking_lost"] is lost and res.tracking_lost is lost and (yaw > TRACKING_ANGLE_LIMIT) is lost
+        assert ("tracking lost" in compare_metrics({"run": res})) and (
+            compare_metrics({"run": res}).splitlines()[-1].split()[-1] == ("yes" if lost else "no"))

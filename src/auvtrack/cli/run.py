@@ -7,7 +7,8 @@
     (the run's metrics, the layout of one run of ``auvtrack paper``'s metrics.json)
     and the figures position, orientation, translational and angular velocity,
     control input and 3D path as PNGs; prints the metrics table at the end.  Exit
-    status 0, or 1 if the run diverged.
+    status 0, or 1 if the run diverged or lost track (an attitude error beyond
+    1 rad, :data:`auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`).
 ``auvtrack check SCENARIO.toml``
     Validates the scenario without running it: prints ``SCENARIO.toml: ok`` and a
     one-line summary (exit status 0), or every problem of the scenario, one line
@@ -102,6 +103,7 @@ def run_run(args: argparse.Namespace) -> int:
     from auvtrack.io.results import compare_metrics
     from auvtrack.io.scenario import load_scenario, run_scenario
     from auvtrack.io.writers import check_formats, write_outputs
+    from auvtrack.sim.engine import TRACKING_ANGLE_LIMIT
 
     path: Path = args.scenario
     check_formats(args.formats)             # a missing package is reported before the run, not after
@@ -124,4 +126,8 @@ def run_run(args: argparse.Namespace) -> int:
           f"law {result.settings['law']}")
     print(compare_metrics({label: result}))
     print(f"wrote {', '.join(written)} to {out} in {elapsed:.1f} s")
-    return 1 if result.diverged else 0
+    if result.tracking_lost and not result.diverged:
+        worst = max(result.metrics()["max_orientation_error_rad"])
+        print(f"{path}: tracking lost: an attitude error reached {worst:.3g} rad (> {TRACKING_ANGLE_LIMIT:g} rad)",
+              file=sys.stderr)
+    return 1 if result.diverged or result.tracking_lost else 0

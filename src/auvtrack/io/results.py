@@ -710,7 +710,8 @@ def compare_metrics(results: dict[str, SimulationResult]) -> str:
     """A text table of the error and effort figures of several runs, one column per run.
 
     Rows: max and RMS position error [m], max roll, pitch and yaw error [rad],
-    max |tau| per DOF [N, N m], steps, simulated time [s], diverged.
+    max |tau| per DOF [N, N m], steps, simulated time [s], diverged, tracking lost (an
+    attitude error beyond :data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`).
 
     Parameters
     ----------
@@ -744,6 +745,7 @@ def compare_metrics(results: dict[str, SimulationResult]) -> str:
     rows.append(("steps", [str(m["steps"]) for m in metrics.values()]))
     rows.append(("simulated [s]", [f"{m['simulation_seconds']:.1f}" for m in metrics.values()]))
     rows.append(("diverged", ["yes" if m["diverged"] else "no" for m in metrics.values()]))
+    rows.append(("tracking lost", ["yes" if m["tracking_lost"] else "no" for m in metrics.values()]))
     names = list(metrics)
     w0 = max(len("metric"), *(len(r[0]) for r in rows))
     widths = [max(len(name), *(len(r[1][j]) for r in rows)) for j, name in enumerate(names)]

@@ -52,13 +52,17 @@ from auvtrack.planning.online import OnlinePlanner, planner_step
 from auvtrack.planning.path import QuinticPath
 from auvtrack.planning.quintic import RestToRestQuintic
 from auvtrack.planning.reference import (
+    DEFAULT_MAX_PITCH,
     DEFAULT_MAX_TURN_ANGLE,
     DEFAULT_TURN_RATE,
     VERTICAL_TOLERANCE,
     VerticalLeg,
+    checked_max_pitch,
     checked_turn_angle,
     rest_end_data,
     sharp_corner,
+    steep_leg,
+    steep_path_message,
     turn_duration,
 )
 from auvtrack.planning.timing import (
@@ -265,6 +269,37 @@ def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, the
 
 _PATH_ADD = FixedTypes(_path_add)
 
+_PITCH_SAMPLES = 64  # samples of each segment where the path's pitch is checked (as PathLeg's grid)
+
+
+@njit(cache=True)
+def _steepest(coeffs, breaks, lo, hi, per):  # pragma: no cover - compiled
+    """(pitch [rad] of largest magnitude, its segment) of the path's tangent on segments lo … hi − 1,
+    ``per`` + 1 samples each; rest points (p' = 0 to round-off) have no direction and are skipped."""
+    worst, where = 0.0, lo
+    d = np.zeros(3)
+    for i in range(lo, hi):
+        h = breaks[i + 1] - breaks[i]
+        c = coeffs[i]
+        chord = 0.0  # |p(end) − p(start)| / h
+        for j in range(3):
+            chord += (c[1, j] + c[2, j] * h + c[3, j] * h**2 + c[4, j] * h**3 + c[5, j] * h**4) ** 2
+        chord = math.sqrt(chord)
+        for k in range(per + 1):
+            sg = h * k / per
+            for j in range(3):
+                acc = 0.0
+                for r in range(5, 0, -1):
+                    acc = acc * sg + r * c[r, j]
+                d[j] = acc
+            level = math.hypot(d[0], d[1])
+            if math.hypot(level, d[2]) <= 1e-9 * chord:
+                continue
+            pitch = math.atan2(-d[2], level)
+            if abs(pitch) > abs(worst):
+                worst, where = pitch, i
+    return worst, where
+
 
 @njit(cache=True)
 def _course_arrays(wp, a, b, s_base, s_now):  # pragma: no cover - compiled
@@ -384,12 +419,9 @@ class _PathStream:
             # the normal step with a full window: its first segment is committed unchanged, so
             # its table is kept
             first_changed += 1
-        self.speeds.append(speed)
-        n_wp = len(self.speeds)
-        if speed == 0.0:
-            self.stops.append(n_wp - 1)
-        resume = self._rewind(t_keep)
+        n_wp = len(self.speeds) + 1
         theta_rest = planner.theta_end
+        saved = self._saved(first_changed)
         args = planner._step_arguments(point, theta_now, late)
         if planner._coeffs.shape[0] > tail.tab.shape[0]:
             tail.reserve()
@@ -399,6 +431,15 @@ class _PathStream:
         n_seg, n_win = _PATH_ADD(*args, late, tail.tab, tail.offset, self._wp, first_changed, n_wp, speed)
         planner._n_seg, planner._n_win = n_seg, n_win
         tail.n = n_seg + n_win - 1
+        pitch, seg = _steepest(planner._coeffs, planner._breaks, first_changed, tail.n, _PITCH_SAMPLES)
+        if abs(pitch) > self.ref.max_pitch:
+            self._restore(saved, first_changed)
+            i = self.first + min(int(planner._breaks[seg]), n_wp - 2)
+            raise PlanningError(steep_path_message(self.first, i, pitch, self.ref.max_pitch))
+        self.speeds.append(speed)
+        if speed == 0.0:
+            self.stops.append(n_wp - 1)
+        resume = self._rewind(t_keep)
         if tail._hint > first_changed:
             tail._hint = max(first_changed - 1, tail.lo)
         self._departures.clear()
@@ -407,6 +448,27 @@ class _PathStream:
         self._ends.pop("end", None)
         if first_changed == 0:
             self._ends.pop("start", None)
+
+    def _saved(self, first_changed: int) -> tuple:
+        """What a planner step may overwrite (O(1): the window's few segments), for :meth:`_restore`."""
+        pl, tail = self.planner, self.tail
+        n_seg, end = pl._n_seg, pl._n_seg + max(pl._n_win - 1, 0)
+        j0 = max(math.ceil(float(pl._breaks[first_changed])), 1) if first_changed <= end else len(self.speeds)
+        return (pl._n, n_seg, pl._n_win, pl._unit_window, pl._win.copy(), pl._breaks[n_seg : end + 1].copy(),
+                pl._coeffs[n_seg:end].copy(), tail.n, tail.tab[first_changed:end].copy(),
+                tail.offset[first_changed : end + 1].copy(), j0, self._wp[:, j0 : len(self.speeds)].copy())
+
+    def _restore(self, saved: tuple, first_changed: int) -> None:
+        """Undo a planner step (a refused way-point): the path is as it was."""
+        pl, tail = self.planner, self.tail
+        (pl._n, n_seg, pl._n_win, pl._unit_window, win, breaks, coeffs, tail.n, tab, offset, j0, wp) = saved
+        pl._n_seg = n_seg
+        pl._win[:] = win
+        pl._breaks[n_seg : n_seg + breaks.shape[0]] = breaks
+        pl._coeffs[n_seg : n_seg + coeffs.shape[0]] = coeffs
+        tail.tab[first_changed : first_changed + tab.shape[0]] = tab
+        tail.offset[first_changed : first_changed + offset.shape[0]] = offset
+        self._wp[:, j0 : j0 + wp.shape[1]] = wp
 
     def _rewind(self, t_keep: float):
         """The course is about to change: keep the time law up to t_keep and mark its course for recomputation.
@@ -678,7 +740,8 @@ class OnlineReference:
     def __init__(self, T: float, start, *, start_heading: float = 0.0, start_pitch: float = 0.0,
                  speed: float = 1.0, omega_f: float = DEFAULT_OMEGA_F, decel: float = DEFAULT_DECEL,
                  filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
-                 turn_rate: float = DEFAULT_TURN_RATE, max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE):
+                 turn_rate: float = DEFAULT_TURN_RATE, max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
+                 max_pitch: float = DEFAULT_MAX_PITCH):
         for name, value in (("T", T), ("speed", speed), ("omega_f", omega_f), ("decel", decel),
                             ("w_max", w_max), ("turn_rate", turn_rate)) + ((("dt", dt),) if dt is not None else ()):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -694,6 +757,10 @@ class OnlineReference:
             self.max_turn_angle = checked_turn_angle(max_turn_angle)
         except PlanningError as err:
             raise ConfigurationError(f"max_turn_angle = {max_turn_angle!r}; allowed: a number in (0, pi] rad") from err
+        try:
+            self.max_pitch = checked_max_pitch(max_pitch)
+        except PlanningError as err:
+            raise ConfigurationError(f"max_pitch = {max_pitch!r}; allowed: a number in (0, pi/2) rad") from err
         p0 = np.asarray(start, dtype=float)
         if p0.shape != (3,) or not np.all(np.isfinite(p0)):
             raise ConfigurationError(f"start = {start!r}; allowed: 3 finite numbers (x, y, z) [m]")
@@ -753,7 +820,8 @@ class OnlineReference:
         if xyz == last:
             raise PlanningError(f"way-point {index} equals the previous way-point (zero-length leg): {list(xyz)!r}")
         p = np.array(xyz)
-        vertical = abs(xyz[0] - last[0]) < VERTICAL_TOLERANCE and abs(xyz[1] - last[1]) < VERTICAL_TOLERANCE
+        vertical = ((abs(xyz[0] - last[0]) < VERTICAL_TOLERANCE and abs(xyz[1] - last[1]) < VERTICAL_TOLERANCE)
+                    or steep_leg(last, xyz, self.max_pitch))
         last = self._points[-1]
         leg = self._legs[-1] if self._legs else None
         if vertical:
@@ -763,21 +831,24 @@ class OnlineReference:
         else:
             corner = (leg is not None and leg.kind == "path" and not leg.closed and len(leg.speeds) > 1
                       and sharp_corner(self._points[-2], last, p, self.max_turn_angle))
-            if corner:  # the path ends at rest here; a new one starts after a turn on the spot
-                leg.closed = True
+            previous = leg if corner else None
             if leg is None or leg.kind == "vertical" or corner:
                 if v == 0.0 and self._speeds[-1] == 0.0:
                     raise _never_moves(index)
                 leg = _PathStream(self, index - 1, last, self._speeds[-1])
-                self._legs.append(leg)
             else:
                 if v == 0.0 and leg.stops[-1] == len(leg.speeds) - 1 and leg.speeds[-1] == 0.0:
                     raise _never_moves(index)
-            on_leg = len(self._legs) - 1 == self._leg_handed
+            new_leg = not self._legs or leg is not self._legs[-1]
+            on_leg = not new_leg and len(self._legs) - 1 == self._leg_handed
             theta_now = None
             if on_leg and leg.tail.n and not math.isnan(self._theta_handed):
                 theta_now = min(self._theta_handed, leg.planner.theta_end)
-            leg.add(p, float(v), theta_now, self._t_handed)
+            leg.add(p, float(v), theta_now, self._t_handed)  # may refuse the way-point, changing nothing
+            if previous is not None:  # the path ends at rest here; the new one starts after a turn on the spot
+                previous.closed = True
+            if new_leg:
+                self._legs.append(leg)
         self._points.append(p)
         self._last = xyz
         self._speeds.append(float(v))

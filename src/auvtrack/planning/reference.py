@@ -5,12 +5,16 @@ split into legs, flown one after the other, each starting where and when the
 previous one ends, at rest:
 
 * **vertical legs** (§III-A): two consecutive way-points that differ only in
-  depth (|Δx|, |Δy| < 1e-9 m, Δz ≠ 0).  z follows the rest-to-rest quintic of
-  eq. (8)–(9) in T_z = 15|Δz| / (8 w_max); in the same time ψ turns from the
-  current heading to the start heading ψ_f of the following 3D path
-  (eq. (10)–(11)) and θ from the current pitch to that path's start pitch;
-  x, y are held and φ = 0.  The way-point speeds of a vertical leg are not
-  used.
+  depth (|Δx|, |Δy| < 1e-9 m, Δz ≠ 0), or whose leg is steeper than
+  ``max_pitch`` (default 60°: atan2(|Δz|, √(Δx² + Δy²)) > max_pitch).  z
+  follows the rest-to-rest quintic of eq. (8)–(9) in T_z = 15|Δz| / (8 w_max),
+  and x, y with it (held on a vertical leg; on a steep one they move at most
+  w_max cot(max_pitch) fast); in the same time ψ turns from the current
+  heading to the start heading ψ_f of the following 3D path (eq. (10)–(11))
+  and θ from the current pitch to that path's start pitch; φ = 0.  The
+  way-point speeds of a vertical leg are not used.  A 3D path along a leg of
+  nearly 90° would meet the Euler-angle singularity θ = ±90°, where the
+  heading of eq. (25) is undefined.
 * **3D paths** (§III-B): every maximal run of the other way-points.  The
   online planner gives p(Θ) (:func:`~auvtrack.planning.online.plan_path`,
   starting and ending at rest), the speed profile of :mod:`.timing` gives
@@ -20,7 +24,11 @@ previous one ends, at rest:
       ψ_d = atan2(y', x') (eq. 25),
 
   with the limit direction of the path where p' = 0 (ψ_f of §VI is ψ_d at
-  the start of the 3D path, 0.9405 rad for Table I).
+  the start of the 3D path, 0.9405 rad for Table I).  The path's pitch is
+  checked over the whole path (64 samples of each segment): a path steeper
+  than ``max_pitch`` anywhere (the quintic between two legs can be much
+  steeper than either: a 60° dive between level 50 m legs reaches 89.8°) is
+  refused, naming its way-points.
 * **turns on the spot** at a sharp corner: where a 3D path turns by more
   than ``max_turn_angle`` (default 120°) at a way-point, the path through it
   would loop round in a tight curve at speed (a 150° turn between 50 m legs
@@ -76,6 +84,8 @@ __all__ = [
     "PathLeg",
     "TurnLeg",
     "DEFAULT_MAX_TURN_ANGLE",
+    "DEFAULT_MAX_PITCH",
+    "steep_leg",
     "DEFAULT_TURN_RATE",
     "sharp_corner",
     "turn_duration",
@@ -108,6 +118,9 @@ VERTICAL_TOLERANCE = 1e-9
 
 DEFAULT_MAX_TURN_ANGLE = 2.0 * math.pi / 3.0
 """Sharpest turn [rad] (120°) between two legs of a 3D path that the reference takes at speed (see the module notes)."""
+
+DEFAULT_MAX_PITCH = math.pi / 3.0
+"""Steepest path pitch [rad] (60°): a steeper leg is a vertical maneuver, a 3D path steeper anywhere is refused."""
 
 DEFAULT_TURN_RATE = 0.1
 """Peak yaw (and pitch) rate [rad/s] of a turn on the spot."""
@@ -306,14 +319,13 @@ class VerticalLeg:
         b = np.asarray(end, dtype=float)
         self.first = int(index)
         self.last = int(index) + 1
-        self.xy = a[:2].copy()
         self.duration = vertical_duration(b[2] - a[2], w_max)
         self.t_start = float(t_start)
         self.t_end = self.t_start + self.duration
         self.pitch_end = float(pitch[1])
         self.heading_end = float(heading[1])
         self._quintic = RestToRestQuintic(
-            self.t_start, self.duration, [a[2], pitch[0], heading[0]], [b[2], pitch[1], heading[1]]
+            self.t_start, self.duration, [a[0], a[1], a[2], pitch[0], heading[0]], [b[0], b[1], b[2], pitch[1], heading[1]]
         )
 
     def __repr__(self) -> str:
@@ -322,18 +334,19 @@ class VerticalLeg:
     def evaluate(self, t: NDArray[np.float64], rest_step: float = 0.1):
         """η_d, η̇_d, η̈_d (each (N, 6)) and the path variable (NaN) at times ``t`` [s]."""
         del rest_step
-        eta, eta_dot, eta_ddot = _quintic_rows(self._quintic, t, [2, 4, 5], [0, 1], self.xy)  # z, θ, ψ
+        eta, eta_dot, eta_ddot = _quintic_rows(self._quintic, t, [0, 1, 2, 4, 5])  # x, y, z, θ, ψ
         return eta, eta_dot, eta_ddot, np.full(t.shape[0], np.nan)
 
 
-def _quintic_rows(quintic: RestToRestQuintic, t: NDArray[np.float64], columns: list[int], held: list[int],
-                  values: NDArray[np.float64]):
-    """η_d, η̇_d, η̈_d (each (N, 6)) of a leg whose ``columns`` follow ``quintic`` and whose ``held``
-    columns stay at ``values`` (their rates zero); the other columns (φ) zero."""
+def _quintic_rows(quintic: RestToRestQuintic, t: NDArray[np.float64], columns: list[int],
+                  position: NDArray[np.float64] | None = None):
+    """η_d, η̇_d, η̈_d (each (N, 6)) of a leg whose ``columns`` follow ``quintic``; the position held
+    at ``position`` if given (its rates zero), the other columns (φ) zero."""
     out = [np.zeros((t.shape[0], 6)) for _ in range(3)]
     for d in range(3):
         out[d][:, columns] = quintic.evaluate(t, derivative=d)
-    out[0][:, held] = values
+    if position is not None:
+        out[0][:, :3] = position
     return out[0], out[1], out[2]
 
 
@@ -345,6 +358,28 @@ def sharp_corner(before: ArrayLike, corner: ArrayLike, after: ArrayLike, max_tur
     a = np.subtract(corner, before, dtype=float)
     b = np.subtract(after, corner, dtype=float)
     return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(a @ b)) > max_turn_angle
+
+
+def steep_leg(start: ArrayLike, end: ArrayLike, max_pitch: float) -> bool:
+    """Whether the leg start → end is steeper than ``max_pitch`` [rad]: a vertical maneuver, not a 3D path."""
+    d = np.subtract(end, start, dtype=float)
+    return math.atan2(abs(float(d[2])), math.hypot(float(d[0]), float(d[1]))) > max_pitch
+
+
+def steep_path_message(first: int, i: int, pitch: float, max_pitch: float) -> str:
+    """The refusal of a 3D path whose pitch reaches ``pitch`` [rad] between mission way-points i and i + 1."""
+    return (f"the 3D path from way-point {first} reaches a pitch of {math.degrees(pitch):.1f} deg between way-points "
+            f"{i} and {i + 1}, steeper than max_pitch = {math.degrees(max_pitch):.1f} deg (near 90 deg the heading "
+            "is undefined); allowed: add way-points that ease the dive, make the steep leg vertical (same x, y), "
+            "or raise max_pitch")
+
+
+def checked_max_pitch(value: object) -> float:
+    """``max_pitch`` as a float in (0, π/2) [rad], else a PlanningError naming it."""
+    a = _finite(value, "max_pitch")
+    if not 0.0 < a < 0.5 * math.pi:
+        raise PlanningError(f"max_pitch must lie in (0, pi/2) rad (the Euler-angle singularity is at pi/2), got {value!r}")
+    return a
 
 
 def turn_duration(dpsi: float, dtheta: float, turn_rate: float) -> float:
@@ -401,7 +436,7 @@ class TurnLeg:
     def evaluate(self, t: NDArray[np.float64], rest_step: float = 0.1):
         """η_d, η̇_d, η̈_d (each (N, 6)) and the path variable (the corner's index) at times ``t`` [s]."""
         del rest_step
-        eta, eta_dot, eta_ddot = _quintic_rows(self._quintic, t, [4, 5], [0, 1, 2], self.point)  # θ, ψ
+        eta, eta_dot, eta_ddot = _quintic_rows(self._quintic, t, [4, 5], self.point)  # θ, ψ; position held
         return eta, eta_dot, eta_ddot, np.full(t.shape[0], float(self.first))
 
 
@@ -454,16 +489,21 @@ class PathLeg:
     pitch_start, heading_start, pitch_end, heading_end : float
         θ_d and ψ_d at the ends [rad] (ψ_d continuous, on the chosen branch).
 
+    max_pitch : float
+        Steepest pitch [rad] allowed anywhere on the path.
+
     Raises
     ------
     PlanningError
-        If the path's tangent is vertical somewhere (the heading of eq. (25)
-        is undefined there, the Euler-angle singularity θ = ±90°).
+        If the path is steeper than ``max_pitch`` somewhere (naming the
+        way-points around it): near θ = ±90° the heading of eq. (25) is
+        undefined (the Euler-angle singularity).
     """
 
     kind = "path"
 
-    def __init__(self, path: QuinticPath, profile: SpeedProfile, first: int, heading_hint: float) -> None:
+    def __init__(self, path: QuinticPath, profile: SpeedProfile, first: int, heading_hint: float,
+                 max_pitch: float = DEFAULT_MAX_PITCH) -> None:
         self.path = path
         self.profile = profile
         self.arc: ArcLength = profile.arc
@@ -479,12 +519,11 @@ class PathLeg:
         grid = np.linspace(path.theta_start, path.theta_end, _HEADING_GRID * path.n_segments + 1)
         tau = path.tangent_direction(grid)
         level = np.hypot(tau[:, 0], tau[:, 1])
-        if np.min(level) < _LEVEL_MIN:
-            k = int(np.argmin(level))
-            raise PlanningError(
-                f"the 3D path over way-points {self.first} to {self.last} is vertical near Θ = {grid[k]:.4g}: "
-                "heading (eq. 25) undefined; give vertically aligned way-points their own vertical leg"
-            )
+        pitch = np.arctan2(-tau[:, 2], level)
+        k = int(np.argmax(np.abs(pitch)))
+        if abs(pitch[k]) > max_pitch or level[k] < _LEVEL_MIN:
+            raise PlanningError(steep_path_message(self.first, self.first + int(grid[k] - path.theta_start),
+                                                   float(pitch[k]), max_pitch))
         psi = np.unwrap(np.arctan2(tau[:, 1], tau[:, 0]))
         psi += _TWO_PI * round((heading_hint - psi[0]) / _TWO_PI)
         self._grid = grid
@@ -733,6 +772,7 @@ def plan_mission(
     dt: float = DEFAULT_DT,
     turn_rate: float = DEFAULT_TURN_RATE,
     max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
+    max_pitch: float = DEFAULT_MAX_PITCH,
 ) -> MissionPlan:
     """Split a mission into vertical legs and 3D paths and time them (see the module notes).
 
@@ -758,6 +798,9 @@ def plan_mission(
     max_turn_angle : float
         Sharpest turn at a way-point of a 3D path taken at speed [rad], in (0, π];
         a sharper one is a stop with a turn on the spot (π: never).
+    max_pitch : float
+        Steepest pitch of a 3D path [rad], in (0, π/2): a steeper leg is a
+        vertical maneuver, a path steeper anywhere is refused.
 
     Returns
     -------
@@ -774,6 +817,7 @@ def plan_mission(
     pitch0 = _finite(start_pitch, "start_pitch")
     rate = _positive(turn_rate, "turn_rate")
     corner_angle = checked_turn_angle(max_turn_angle)
+    steepest = checked_max_pitch(max_pitch)
     if not abs(pitch0) < 0.5 * math.pi:
         raise PlanningError(f"start_pitch must lie in (-pi/2, pi/2) rad, got {start_pitch!r}")
     n = W.shape[0]
@@ -783,6 +827,7 @@ def plan_mission(
         raise PlanningError(
             f"way-point {i + 1} is within {VERTICAL_TOLERANCE} m of way-point {i} (same depth): zero-length leg"
         )
+    vertical |= np.arctan2(np.abs(diff[:, 2]), np.hypot(diff[:, 0], diff[:, 1])) > steepest
     # leg descriptions: ("vertical", i) or ("path", a, b)
     spec: list[tuple] = []
     i = 0
@@ -840,7 +885,7 @@ def plan_mission(
                 arc=arcs[k],
                 first_index=a,
             )
-            leg = PathLeg(paths[k], profile, a, heading)
+            leg = PathLeg(paths[k], profile, a, heading, steepest)
             heading, pitch = leg.heading_end, leg.pitch_end
         legs.append(leg)
         t_cur = leg.t_end
@@ -861,6 +906,7 @@ def mission_reference(
     dt: float | None = None,
     turn_rate: float = DEFAULT_TURN_RATE,
     max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
+    max_pitch: float = DEFAULT_MAX_PITCH,
 ) -> Reference:
     """Reference η_d(t_k), t_k = k·T, of a mission of way-points and speeds (paper §III, §VI).
 
@@ -889,6 +935,8 @@ def mission_reference(
         Fine RK4 step of the speed profile [s]; default min(T/10, 0.01 s).
     turn_rate, max_turn_angle : float
         Turns on the spot at sharp corners, see :func:`plan_mission`.
+    max_pitch : float
+        Steepest pitch of a 3D path [rad], see :func:`plan_mission`.
 
     Returns
     -------
@@ -923,6 +971,7 @@ def mission_reference(
         dt=step,
         turn_rate=turn_rate,
         max_turn_angle=max_turn_angle,
+        max_pitch=max_pitch,
     )
     return plan.reference(period)
 

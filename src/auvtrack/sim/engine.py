@@ -47,6 +47,7 @@ __all__ = [
     "STATUS_TEXT",
     "POSITION_LIMIT",
     "VELOCITY_LIMIT",
+    "TRACKING_ANGLE_LIMIT",
 ]
 
 #: |position| [m] and |nu| [m/s, rad/s] beyond which a run counts as diverged
@@ -58,6 +59,9 @@ PROGRESS_CHUNK = 500_000
 LOOP_WORK_ROWS = 10
 #: compilation of a first ``auvtrack paper`` on a 2-core machine [s] (benchmarks/bench_compile.py)
 COMPILE_SECONDS = 30.0
+#: largest attitude error [rad] of a run that still tracks its reference: beyond it (57 deg) the run
+#: has lost track, even if its state stayed finite (a path too steep for the vehicle gave 3 rad)
+TRACKING_ANGLE_LIMIT = 1.0
 #: |cos(theta)| below which the Euler angles are treated as singular
 PITCH_COS_LIMIT = 1.0e-3
 _PITCH_ANGLE_LIMIT = math.acos(PITCH_COS_LIMIT)  # |theta - n pi| beyond which |cos theta| < PITCH_COS_LIMIT
@@ -295,7 +299,8 @@ class SimulationResult:
     def metrics(self) -> dict:
         """Error and effort figures over the whole run (errors are |eta - eta_d|).
 
-        For a diverged run, over the samples up to the last sound state.
+        For a diverged run, over the samples up to the last sound state.  ``tracking_lost``:
+        an attitude error beyond :data:`TRACKING_ANGLE_LIMIT`.
         """
         stats = np.zeros(6)
         _error_statistics(self.eta, self.eta_d, stats)
@@ -307,7 +312,13 @@ class SimulationResult:
             "steps": int(self.steps),
             "simulation_seconds": float(self.steps * self.T),
             "diverged": bool(self.diverged),
+            "tracking_lost": bool(max(stats[2:5]) > TRACKING_ANGLE_LIMIT),
         }
+
+    @property
+    def tracking_lost(self) -> bool:
+        """Whether an attitude error exceeded :data:`TRACKING_ANGLE_LIMIT` (the run is not fine, diverged or not)."""
+        return self.metrics()["tracking_lost"]
 
 
 def _read_only(*arrays) -> tuple:
