@@ -632,3 +632,131 @@ def test_large_attitude_errors_are_reported_as_tracking_lost(paper_auv):
         assert m["tracking_lost"] is lost and res.tracking_lost is lost and (yaw > TRACKING_ANGLE_LIMIT) is lost
         assert ("tracking lost" in compare_metrics({"run": res})) and (
             compare_metrics({"run": res}).splitlines()[-1].split()[-1] == ("yes" if lost else "no"))
+
+
+# ---------------------------------------------------------------------------------------------
+# Uneven legs (Theta = k gives every leg the same parameter span).  The numbers: 1000 m then a
+# final 0.01 m leg goes 132 m past the last way-point; a 0.01 m leg at a 90 deg corner of 1000 m legs
+# leaves the polyline by 221-293 m.  Independent references: the distance from the polyline
+# (computed here), SciPy's quintic interpolating spline over the same knots.
+# ---------------------------------------------------------------------------------------------
+
+UNEVEN_END = np.array([[0.0, 0.0, 0.0], [1000.0, 0.0, 0.0], [1000.0, 0.01, 0.0]])
+UNEVEN_CORNER = np.array([[0.0, 0.0, 0.0], [1000.0, 0.0, 0.0], [1000.01, 0.0, 0.0], [1000.01, 1000.0, 0.0]])
+
+
+def distance_from_polyline(path, W, per=400):
+    theta = np.linspace(0.0, path.theta_end, per * (len(W) - 1) + 1)
+    x = path.evaluate(theta)
+    d = np.full(len(x), np.inf)
+    for a, b in zip(W[:-1], W[1:]):
+        t = np.clip(((x - a) @ (b - a)) / ((b - a) @ (b - a)), 0.0, 1.0)
+        d = np.minimum(d, np.linalg.norm(x - (a + t[:, None] * (b - a)), axis=1))
+    return d.max()
+
+
+@pytest.mark.parametrize("W, strays, names", [(UNEVEN_END, 132.0, "1 and 2"), (UNEVEN_CORNER, 293.0, "1 and 2")])
+def test_a_path_that_strays_from_uneven_legs_warns_naming_the_waypoints(W, strays, names):
+    from auvtrack.errors import PlanningWarning
+    from auvtrack.planning.online import plan_path
+    from auvtrack.planning.reference import mission_reference
+
+    assert distance_from_polyline(plan_path(W), W) == pytest.approx(strays, rel=0.01)   # the figures
+    with pytest.warns(PlanningWarning, match=rf"between way-points {names} strays {strays:.0f} m"):
+        mission_reference(W, np.r_[0.0, np.ones(len(W) - 2), 0.0], max_turn_angle=math.pi)
+    ref = OnlineReference(0.1, W[0], max_turn_angle=math.pi)
+    with pytest.warns(PlanningWarning, match="strays"):
+        for p in W[1:]:
+            ref.add_waypoint(p, 1.0)
+
+
+def test_even_missions_do_not_warn():
+    import warnings
+
+    from auvtrack.planning.reference import TABLE_I, mission_reference
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        mission_reference(TABLE_I[:, :3], TABLE_I[:, 3])
+        rng = np.random.default_rng(3)
+        for _ in range(20):   # legs of 30-50 m, turns up to about 70 deg
+            steps = np.column_stack([rng.uniform(30, 50, 9), rng.uniform(-20, 20, 9), rng.uniform(-8, 8, 9)])
+            W = np.vstack([[0.0, 0.0, 10.0], np.cumsum(steps, axis=0) + [0.0, 0.0, 10.0]])
+            mission_reference(W, np.r_[0.0, np.ones(8), 0.0])
+
+
+@pytest.mark.parametrize("parameterisation, alpha", [("centripetal", 0.5), ("chord", 1.0)])
+@pytest.mark.parametrize("W", [np.array([[0.0, 0.0, 0.0], [40.0, 0.0, 0.0], [50.0, 30.0, 5.0], [55.0, 31.0, 5.0]]),
+                               UNEVEN_END])
+def test_a_window_spaced_by_chord_length_is_scipys_quintic_spline_over_those_knots(W, parameterisation, alpha):
+    from scipy.interpolate import make_interp_spline
+
+    from auvtrack.planning.online import plan_path
+
+    path = plan_path(W, parameterisation=parameterisation)
+    c = np.linalg.norm(np.diff(W, axis=0), axis=1) ** alpha
+    knots = np.r_[0.0, np.cumsum(c)]
+    zero = np.zeros(3)
+    spline = make_interp_spline(knots, W, k=5, bc_type=([(1, zero), (2, zero)], [(1, zero), (2, zero)]))
+    theta = np.linspace(0.0, path.theta_end, 301)
+    seg = np.minimum(theta.astype(int), len(c) - 1)
+    lam = knots[seg] + (theta - seg) * c[seg]          # way-point k at Theta = k, each leg mapped linearly
+    scale = np.abs(spline(lam)).max()
+    np.testing.assert_allclose(path.evaluate(theta), spline(lam), rtol=0, atol=1e-9 * max(scale, 1.0))
+
+
+def test_centripetal_paths_are_geometrically_c2_and_stray_less_on_uneven_missions():
+    from auvtrack.planning.online import plan_path
+
+    rng = np.random.default_rng(1)
+    ratios = {"uniform": [], "centripetal": []}
+    for _ in range(30):
+        n = 8
+        L = 10 ** rng.uniform(-1, 3, n)
+        ang = rng.uniform(-2.0, 2.0, n).cumsum()
+        W = np.vstack([[0.0, 0.0, 0.0], np.cumsum(np.column_stack([L * np.cos(ang), L * np.sin(ang),
+                                                                   rng.uniform(-0.1, 0.1, n) * L]), axis=0)])
+        for name in ratios:
+            path = plan_path(W, parameterisation=name)
+            ratios[name].append(distance_from_polyline(path, W, per=100) / L.max())
+            if name == "centripetal":   # point, tangent and curvature continuous at every break, at rest at the end
+                np.testing.assert_allclose(path.evaluate(np.arange(n + 1.0)), W, rtol=0, atol=1e-9 * L.max())
+                for k in range(1, n):
+                    d1l, d1r = path.evaluate(k - 1e-12, 1), path.evaluate(float(k), 1)
+                    d2l, d2r = path.evaluate(k - 1e-12, 2), path.evaluate(float(k), 2)
+                    tl, tr = d1l / np.linalg.norm(d1l), d1r / np.linalg.norm(d1r)
+                    np.testing.assert_allclose(tl, tr, atol=1e-7)
+                    kl = (d2l - (d2l @ tl) * tl) / (d1l @ d1l)
+                    kr = (d2r - (d2r @ tr) * tr) / (d1r @ d1r)
+                    np.testing.assert_allclose(kl, kr, rtol=1e-5, atol=1e-7 * np.abs(kl).max())
+                np.testing.assert_allclose(path.evaluate(path.theta_end, 1), 0.0, atol=1e-9 * L.max())
+    assert np.median(ratios["centripetal"]) < 0.6 * np.median(ratios["uniform"])
+
+
+def test_the_online_reference_with_centripetal_spacing_equals_the_batch_one():
+    import sys
+
+    sys.path.insert(0, __file__.rsplit("/", 1)[0])
+    from test_online_reference import assert_equal_to_batch, random_mission, streamed
+
+    from auvtrack.planning.reference import mission_reference, plan_mission
+
+    W, u = random_mission(4)
+    kw = dict(parameterisation="centripetal")
+    heading = plan_mission(W, u, **kw).legs[0].heading_start
+    batch = mission_reference(W, u, T=0.1, start_heading=heading, **kw)
+    ref = OnlineReference(0.1, W[0], start_heading=heading, **kw)
+    for p, v in zip(W[1:], u[1:]):
+        ref.add_waypoint(p, v)
+    eta, rate = streamed(ref, batch.n_samples)
+    assert_equal_to_batch(eta, rate, batch)
+
+
+def test_the_path_command_warns_and_takes_the_parameterisation(main, tmp_path, capsys):
+    src = tmp_path / "w.csv"
+    src.write_text("x,y,z\n0,0,0\n1000,0,0\n1000,0.01,0\n")
+    assert main(["path", str(src), "--out", str(tmp_path / "p.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "auvtrack path: warning: the path between way-points 1 and 2 strays 132 m" in err
+    assert main(["path", str(src), "--out", str(tmp_path / "p.csv"), "--parameterisation", "centripetal"]) == 0
+    assert "strays 58.3 m" in capsys.readouterr().err

@@ -27,6 +27,7 @@ __all__ = [
     "VehicleFileError",
     "SingularityError",
     "PlanningError",
+    "PlanningWarning",
     "ControllerDesignError",
     "ObserverDesignError",
     "SimulationError",
@@ -150,6 +151,10 @@ class SingularityError(AuvtrackError, ValueError):
 
 class PlanningError(AuvtrackError, ValueError):
     """Way-points, speeds or planner settings that no valid path can be built from."""
+
+
+class PlanningWarning(UserWarning):
+    """A path that was planned but may not be what the way-points meant (it strays far from their polyline)."""
 
 
 class ControllerDesignError(AuvtrackError, ValueError):

@@ -11,8 +11,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
-from auvtrack.errors import AuvtrackError
+from auvtrack.errors import AuvtrackError, PlanningWarning
 
 __all__ = ["main", "build_parser"]
 
@@ -45,6 +46,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_planning_warning(command: str):
+    """A warning shown as one line ``auvtrack COMMAND: warning: ...`` on stderr (other warnings as usual)."""
+    default = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, PlanningWarning):
+            print(f"auvtrack {command}: warning: {message}", file=sys.stderr)
+        else:
+            default(message, category, filename, lineno, file, line)
+    return show
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``auvtrack`` with ``argv`` (default: the process's arguments); returns the exit status.
 
@@ -56,7 +69,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_planning_warning(args.command)
+            return int(args.func(args) or 0)
     except AuvtrackError as exc:
         print(f"auvtrack {args.command}: error: {exc}", file=sys.stderr)
         return 2

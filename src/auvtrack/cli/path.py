@@ -3,6 +3,7 @@
 Usage::
 
     auvtrack path WAYPOINTS.csv --out PATH.csv [--samples-per-segment N] [--plot PATH.png]
+                  [--parameterisation {uniform,centripetal,chord}]
 
 ``WAYPOINTS.csv`` has a header row with the columns ``x``, ``y``, ``z`` [m]
 (NED, z down) and optionally ``u`` (the surge speed [m/s] wanted at each
@@ -11,7 +12,10 @@ columns are ignored.  The path starts and ends at rest, way-point k at Θ = k.
 ``PATH.csv`` gets the columns ``theta,x,y,z,dx,dy,dz`` (derivatives with
 respect to Θ), ``N`` samples per segment, every way-point among them.  Each
 output file is written to a temporary file in its directory and then
-renamed, so no half-written file is ever left behind.
+renamed, so no half-written file is ever left behind.  A path that strays from the
+way-points' polyline by more than the shortest leg around it is written with a warning
+naming the way-points (legs of very different lengths; ``--parameterisation centripetal``
+strays less).
 """
 
 from __future__ import annotations
@@ -20,15 +24,16 @@ import argparse
 import csv
 import io
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from auvtrack.errors import ConfigurationError, PlanningError
+from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning
 from auvtrack.io.files import atomic_write
-from auvtrack.planning.online import plan_path
+from auvtrack.planning.online import PARAMETERISATIONS, plan_path, polyline_excursion
 from auvtrack.planning.path import PathSamples, QuinticPath
 
 __all__ = ["add_parser", "run", "read_waypoints_csv", "format_path_csv", "render_path_plot"]
@@ -72,6 +77,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="samples per path segment, >= 1 (default: 20)",
     )
     parser.add_argument("--plot", type=Path, default=None, metavar="PATH.png", help="also draw a 3D plot")
+    parser.add_argument(
+        "--parameterisation",
+        choices=tuple(PARAMETERISATIONS),
+        default="uniform",
+        help="node spacing of the planner's windows: uniform (the paper's theta = k, default), centripetal "
+        "(chord length^0.5: strays less on legs of uneven length) or chord",
+    )
     parser.set_defaults(func=run)
     return parser
 
@@ -103,7 +115,10 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 1:
         raise ConfigurationError(f"--samples-per-segment must be an integer >= 1, got {n_samples!r}")
     points, _speeds = read_waypoints_csv(args.waypoints)
-    path = plan_path(points)
+    path = plan_path(points, parameterisation=getattr(args, "parameterisation", "uniform"))
+    strays = polyline_excursion(path)
+    if strays is not None:
+        warnings.warn(strays, PlanningWarning, stacklevel=1)
     samples = path.sample(n_samples)
     # Produce every output in memory first, then write each atomically.
     outputs: list[tuple[Path, bytes, str]] = [

@@ -168,7 +168,7 @@ def _mission_defaults():
     from auvtrack.planning import mission_reference
 
     return {name: _default(mission_reference, name)
-            for name in ("w_max", "omega_f", "decel", "turn_rate", "max_turn_angle", "max_pitch")}
+            for name in ("w_max", "omega_f", "decel", "turn_rate", "max_turn_angle", "max_pitch", "parameterisation")}
 
 
 _MISSION_DEFAULTS = _mission_defaults()
@@ -363,6 +363,10 @@ class MissionSection(_Section):
     max_pitch: float = Field(_MISSION_DEFAULTS["max_pitch"], gt=0, lt=math.pi / 2,
                              description="steepest pitch of a 3D path [rad], in (0, pi/2) (default 1.047 = 60 deg); "
                                          "a steeper leg is a vertical maneuver, a path steeper anywhere is refused")
+    parameterisation: Literal["uniform", "centripetal", "chord"] = Field(
+        _MISSION_DEFAULTS["parameterisation"],
+        description="node spacing of the path planner's windows: 'uniform' (the paper's theta = k), "
+                    "'centripetal' (chord length^0.5: strays less on uneven legs) or 'chord'")
     duration: float | None = Field(None, gt=0, description="simulated time [s], a number > 0 "
                                                             "(instead of until_rest)")
     until_rest: bool | None = Field(None, description="true: run until the vehicle rests at the last way-point, "
@@ -547,7 +551,7 @@ class SimulationInputs:
 
 @functools.lru_cache(maxsize=16)
 def _reference(waypoints: tuple, T: float, w_max: float, omega_f: float, decel: float, turn_rate: float,
-               max_turn_angle: float, max_pitch: float):
+               max_turn_angle: float, max_pitch: float, parameterisation: str):
     """Mission references are pure functions of their settings: plan each once per process."""
     import numpy as np
 
@@ -555,7 +559,7 @@ def _reference(waypoints: tuple, T: float, w_max: float, omega_f: float, decel: 
 
     W = np.array(waypoints, dtype=float)
     return mission_reference(W[:, :3], W[:, 3], T=T, w_max=w_max, omega_f=omega_f, decel=decel, turn_rate=turn_rate,
-                             max_turn_angle=max_turn_angle, max_pitch=max_pitch)
+                             max_turn_angle=max_turn_angle, max_pitch=max_pitch, parameterisation=parameterisation)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -908,7 +912,8 @@ class Scenario(_Section):
             m = self.mission
             try:
                 self._reference = _reference(tuple(map(tuple, m.waypoints)), self.controller.T, m.w_max,
-                                             m.omega_f, m.decel, m.turn_rate, m.max_turn_angle, m.max_pitch)
+                                             m.omega_f, m.decel, m.turn_rate, m.max_turn_angle, m.max_pitch,
+                                             m.parameterisation)
             except PlanningError as exc:
                 raise ScenarioError(None, self.source, "mission.waypoints", value=m.waypoints,
                                     problem=f"no reference can be planned: {exc}") from None

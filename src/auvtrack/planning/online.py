@@ -22,7 +22,11 @@ from auvtrack.errors import PlanningError
 from auvtrack.planning.path import N_COEFFS, QuinticPath, power_basis_row
 from auvtrack.planning.window import MAX_WINDOW_POINTS, factor_window, lu_solve_inplace, rhs_into
 
-__all__ = ["OnlinePlanner", "plan_path", "MIN_REPLAN_SEGMENT"]
+__all__ = ["OnlinePlanner", "plan_path", "polyline_excursion", "MIN_REPLAN_SEGMENT", "PARAMETERISATIONS"]
+
+PARAMETERISATIONS = {"uniform": 0.0, "centripetal": 0.5, "chord": 1.0}
+"""How a window's nodes are spaced in its solve, by the exponent α of the chord length: node spacing
+|x_{i+1} − x_i|^α.  α = 0 is the paper's Θ = k (the default)."""
 
 MIN_REPLAN_SEGMENT = 0.05
 """Shortest first segment (in Θ) that a late-way-point replan may create."""
@@ -46,6 +50,11 @@ class OnlinePlanner:
         [m per unit Θ].  Zero (the default) starts the mission at rest.
     start_acceleration : array_like, shape (3,)
         p''(0) [m per unit Θ²].
+    parameterisation : {"uniform", "centripetal", "chord"}
+        How each window spaces its nodes when it is solved (see Notes): ``"uniform"``
+        (the paper's Θ = k, the default), or by chord length |x_{i+1} − x_i|^α with
+        α = 1/2 (``"centripetal"``) or 1 (``"chord"``).  With either of those the start
+        derivatives are with respect to that parameter.
 
     Raises
     ------
@@ -65,7 +74,26 @@ class OnlinePlanner:
       last window (way-points n−4 … n−1) contributes all three polynomials.
 
     The path is C² everywhere (C⁴ inside a window) and ends with
-    p' = p'' = 0.  Adding a way-point is O(1): one 18 × 18 solve with cached
+    p' = p'' = 0.
+
+    **Uneven legs.**  With Θ = k every leg gets the same parameter span, so a
+    window over legs of very different lengths overshoots: 1000 m then a final
+    0.01 m leg goes 132 m past the last way-point, a 0.01 m leg at a corner of
+    1000 m legs leaves the polyline by 293 m.  ``parameterisation`` solves each
+    window with its nodes spaced by chord length^α instead, and stores every
+    segment mapped back linearly onto its unit span in Θ (way-point k stays at
+    Θ = k): the path is then C² in the node parameter λ, and geometrically C²
+    (point, tangent and curvature continuous) in Θ, which is all the
+    reference needs, since it is timed by arc length.  Measured on 60 random
+    missions of 8 legs of 0.1–1000 m (``tests/test_hostile_missions.py``),
+    the largest distance from the polyline, as a fraction of the longest leg:
+    uniform median 0.15, worst 0.23; centripetal median 0.064, worst 0.28;
+    chord median 13, worst 214.  Chord length, the usual choice for cubic
+    splines, makes the C⁴ quintic windows unstable on uneven legs (5.8e6 m off
+    the polyline for 1000 m then 0.01 m, as SciPy's quintic spline over the
+    same knots); centripetal spacing halves the typical overshoot (58 m in
+    both cases above).  No spacing bounds it for every mission: the reference
+    warns where the path strays (:func:`polyline_excursion`).  Adding a way-point is O(1): one 18 × 18 solve with cached
     LU factors; committed coefficients live in a preallocated array that
     doubles when full.  :meth:`add_waypoints` runs exactly the steps of
     repeated :meth:`add_waypoint`, so both give the same path bit for bit.
@@ -120,7 +148,14 @@ class OnlinePlanner:
         self,
         start_velocity: ArrayLike = (0.0, 0.0, 0.0),
         start_acceleration: ArrayLike = (0.0, 0.0, 0.0),
+        *,
+        parameterisation: str = "uniform",
     ) -> None:
+        if parameterisation not in PARAMETERISATIONS:
+            raise PlanningError(f"parameterisation = {parameterisation!r}; allowed: {', '.join(PARAMETERISATIONS)}")
+        self.parameterisation = parameterisation
+        self._alpha = PARAMETERISATIONS[parameterisation]
+        self._chord = self._alpha != 0.0
         self._start_velocity = _checked_vector(start_velocity, "start_velocity")
         self._start_acceleration = _checked_vector(start_acceleration, "start_acceleration")
         # All way-points, way-point k at Θ = k.
@@ -130,6 +165,8 @@ class OnlinePlanner:
         # the current (last) window; breaks[n_seg … n_seg + n_win − 1] are the window's node Θs.
         self._breaks = np.zeros(_INITIAL_CAPACITY + 1)
         self._coeffs = np.zeros((_INITIAL_CAPACITY, N_COEFFS, 3))
+        # chord parameterisation: metres of the chord-length parameter per unit Θ, per segment
+        self._dchord = np.ones(_INITIAL_CAPACITY)
         self._n_seg = 0
         self._n_win = 0
         self._unit_window = True  # every segment of the window has length 1 in Θ
@@ -281,14 +318,14 @@ class OnlinePlanner:
         self._n = k + 1
         self._reserve(self._n_seg + MAX_WINDOW_POINTS + 2)
         n_seg, n_win = self._n_seg, self._n_win
-        if self._unit_window and not late and k > 0:
+        if self._unit_window and not late and k > 0 and not self._chord:
             # the normal step on a window of unit segments (every step but the few after a late
             # way-point): commit the first segment of a full window; the new window's segments
             # are unit too
             lu, piv = _UNIT_FACTORS[min(n_win, MAX_WINDOW_POINTS - 1)]
             q, rows = (1, _UNIT_ROWS) if n_win == MAX_WINDOW_POINTS else (-1, _NO_ROWS)
             return (self._points, point, k, self._breaks, self._coeffs, self._win, n_seg, n_win, q, False, -1.0, rows,
-                    lu, piv)
+                    lu, piv, _UNIFORM, self._dchord)
         theta = self._breaks[n_seg : n_seg + n_win].tolist()
         theta_r = -1.0  # no commit
         if late:
@@ -307,12 +344,40 @@ class OnlinePlanner:
                 theta = theta[q:]
         theta.append(float(k))
         self._unit_window = theta[0] == math.floor(theta[0])  # way-point nodes only: Θ = k at way-point k
-        if len(theta) > 1:
-            lu, piv = factor_window(tuple(theta[i + 1] - theta[i] for i in range(len(theta) - 1)))
+        spans = [theta[i + 1] - theta[i] for i in range(len(theta) - 1)]
+        cp = _UNIFORM
+        if self._chord and spans:
+            spans, cp = self._chord_window(point, q, split, rows, spans)
+        if spans:
+            lu, piv = factor_window(tuple(spans))
         else:
             lu, piv = _NO_FACTORS
         return (self._points, point, k, self._breaks, self._coeffs, self._win, n_seg, n_win, q, split, theta_r, rows,
-                lu, piv)
+                lu, piv, cp, self._dchord)
+
+    def _chord_window(self, point, q: int, split: bool, rows, spans: list[float]) -> tuple[list[float], NDArray]:
+        """The new window's segment lengths in its node parameter λ, and the factors that map it to Θ.
+
+        The nodes are those :func:`planner_step` will use, spaced by chord length^α; λ is
+        scaled by the longest spacing c_ref of the window, so its lengths lie in (0, 1].
+        Returns the lengths and [c_ref, f_0, f_1, f_2] with f_i = (spacing i / c_ref) / (Θ span i).
+        """
+        n_seg, n_win = self._n_seg, self._n_win
+        pts = self._win[: 3 * MAX_WINDOW_POINTS].reshape((MAX_WINDOW_POINTS, 3))
+        if q < 0:
+            nodes = [pts[i] for i in range(n_win)]
+        elif split:
+            nodes = [(rows @ self._coeffs[n_seg + q])[0]] + [pts[i] for i in range(q + 1, n_win)]
+        else:
+            nodes = [pts[i] for i in range(q, n_win)]
+        nodes.append(point)
+        chords = [math.dist(nodes[i], nodes[i + 1]) ** self._alpha for i in range(len(nodes) - 1)]
+        c_ref = max(chords)
+        h = [c / c_ref for c in chords]
+        cp = np.zeros(1 + MAX_WINDOW_POINTS - 1)
+        cp[0] = c_ref
+        cp[1 : 1 + len(h)] = [hi / ui for hi, ui in zip(h, spans)]
+        return h, cp
 
     def _replan_theta(self, theta: list[float], theta_now: float) -> float:
         """Replanning point Θ_r for a late way-point (class Notes, step 1)."""
@@ -328,6 +393,7 @@ class OnlinePlanner:
             used = self._n_seg + self._n_win
             self._coeffs = _doubled(self._coeffs, used)
             self._breaks = _doubled(self._breaks, used + 1)
+            self._dchord = _doubled(self._dchord, used)
 
     def _last_point(self) -> NDArray[np.float64] | None:
         return self._points[self._n - 1] if self._n else None
@@ -346,6 +412,8 @@ def plan_path(
     waypoints: ArrayLike,
     start_velocity: ArrayLike = (0.0, 0.0, 0.0),
     start_acceleration: ArrayLike = (0.0, 0.0, 0.0),
+    *,
+    parameterisation: str = "uniform",
 ) -> QuinticPath:
     """Path through all way-points of a mission known in advance.
 
@@ -357,7 +425,10 @@ def plan_path(
     waypoints : array_like, shape (n, 3)
         Way-points [m], n >= 2, no two consecutive ones equal.
     start_velocity, start_acceleration : array_like, shape (3,)
-        p'(0) and p''(0) with respect to Θ.
+        p'(0) and p''(0) with respect to Θ (to the chord-length parameter [m] with
+        ``parameterisation="chord"``).
+    parameterisation : str
+        ``"uniform"`` (the paper's Θ = k) or ``"chord"``, see :class:`OnlinePlanner`.
 
     Returns
     -------
@@ -368,9 +439,72 @@ def plan_path(
     PlanningError
         On invalid way-points or start values.
     """
-    planner = OnlinePlanner(start_velocity, start_acceleration)
+    planner = OnlinePlanner(start_velocity, start_acceleration, parameterisation=parameterisation)
     planner.add_waypoints(waypoints)
     return planner.path()
+
+
+def polyline_excursion(path: QuinticPath, first: int = 0) -> str | None:
+    """A warning text if the path strays from its way-points' polyline by more than the legs around it, else None.
+
+    On each segment (between way-points k and k + 1) the distance of the path from the
+    polyline (its nearest point on legs k − 1, k, k + 1) is compared with the shortest of
+    those legs, on 64 samples; the worst segment beyond it is named (way-points counted
+    from ``first``).  The usual cause is legs of very different lengths (class Notes of
+    :class:`OnlinePlanner`).
+    """
+    ratio, seg, dist, bound = excursion_kernel(path.breaks, path.coeffs, path.waypoints, 0, path.n_segments, 64)
+    return None if ratio <= 1.0 else excursion_message(first, int(path.breaks[seg]), dist, bound)
+
+
+def excursion_message(first: int, k: int, dist: float, bound: float) -> str:
+    """The warning of :func:`polyline_excursion` for the segment after mission way-point ``first + k``."""
+    return (f"the path between way-points {first + k} and {first + k + 1} strays {dist:.3g} m from the polyline "
+            f"of the way-points, more than the shortest leg around it ({bound:.3g} m): legs of very different "
+            "lengths (way-points spaced more evenly, or parameterisation = 'centripetal', stray less)")
+
+
+@njit(cache=True, nogil=True)
+def excursion_kernel(breaks, coeffs, points, lo, hi, per):  # pragma: no cover - compiled
+    """(worst distance / bound, its segment, the distance [m], the bound [m]) over segments lo … hi − 1.
+
+    Segment i lies between way-points k = ⌊breaks[i]⌋ and k + 1; the distance of each of
+    its ``per`` + 1 samples from the polyline is the least over legs k − 1 … k + 1, the
+    bound the shortest of those legs.
+    """
+    n = points.shape[0]
+    worst, where, w_dist, w_bound = 0.0, lo, 0.0, 0.0
+    for i in range(lo, hi):
+        k = min(int(math.floor(breaks[i])), n - 2)
+        a, b = max(k - 1, 0), min(k + 1, n - 2)
+        bound = math.inf
+        for j in range(a, b + 1):
+            bound = min(bound, math.sqrt(_dot3(points[j + 1] - points[j], points[j + 1] - points[j])))
+        h = breaks[i + 1] - breaks[i]
+        c = coeffs[i]
+        far2 = 0.0
+        for s in range(per + 1):
+            sg = h * s / per
+            p0, p1, p2 = c[5, 0], c[5, 1], c[5, 2]
+            for r in range(4, -1, -1):
+                p0, p1, p2 = p0 * sg + c[r, 0], p1 * sg + c[r, 1], p2 * sg + c[r, 2]
+            near2 = math.inf
+            for j in range(a, b + 1):
+                q = points[j]
+                d0, d1, d2 = points[j + 1, 0] - q[0], points[j + 1, 1] - q[1], points[j + 1, 2] - q[2]
+                e0, e1, e2 = p0 - q[0], p1 - q[1], p2 - q[2]
+                t = min(max((e0 * d0 + e1 * d1 + e2 * d2) / (d0 * d0 + d1 * d1 + d2 * d2), 0.0), 1.0)
+                near2 = min(near2, (e0 - t * d0) ** 2 + (e1 - t * d1) ** 2 + (e2 - t * d2) ** 2)
+            far2 = max(far2, near2)
+        far = math.sqrt(far2)
+        if far / bound > worst:
+            worst, where, w_dist, w_bound = far / bound, i, far, bound
+    return worst, where, w_dist, w_bound
+
+
+@njit(cache=True, nogil=True)
+def _dot3(u, v):  # pragma: no cover - compiled
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
 
 
 @lru_cache(maxsize=256)
@@ -394,11 +528,12 @@ _NO_FACTORS = (_read_only(np.zeros((1, 1))), _read_only(np.zeros(1, dtype=np.int
 # the factors and end rows of unit segments, used by every normal step
 _UNIT_FACTORS = (_NO_FACTORS,) + tuple(factor_window((1.0,) * m) for m in range(1, MAX_WINDOW_POINTS))
 _UNIT_ROWS = _state_rows(1.0)
+_UNIFORM = np.zeros(0)  # the chord-parameter factors of a step in Θ: none (writable, as a chord step's)
 
 
 @njit(cache=True, nogil=True)
 def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu,
-                 piv, late):  # pragma: no cover - compiled
+                 piv, cp, dchord, late):  # pragma: no cover - compiled
     """The array work of one planner step (:meth:`OnlinePlanner._step_arguments` decided it); (n_seg, n_win) after it.
 
     Way-point k, ``point``, is stored.  With q >= 0 the window's path is committed up
@@ -407,16 +542,25 @@ def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, 
     ``rows`` @ (the segment that ends there) and keeps the later nodes; way-point k (at
     Θ = k) is appended and the window solved (eq. (21)) with the LU factors of its
     lengths.  ``late``: the step replans from the reference, and the start state is
-    rescaled to the new first segment (:func:`_rescale_start`).  Allocates nothing
-    but the 3 × 3 state.
+    rescaled to the new first segment (:func:`_rescale_start`).  ``cp`` empty: the
+    window is solved in Θ; else in the chord-length parameter (:meth:`OnlinePlanner._chord_window`,
+    class Notes): the start state is taken to it with ``dchord`` of its segment (metres of
+    chord parameter per unit Θ), the solution mapped back to Θ and the new segments'
+    ``dchord`` stored.  Allocates nothing but the 3 × 3 state (and, by chord length, the
+    scaled start state).
     """
     points[k] = point
     pts = win[:12].reshape((4, 3))
     v0 = win[12:15]
     a0 = win[15:18]
+    chord = cp.shape[0] > 0
     if q >= 0:
         seg = n_seg + q if split else n_seg + q - 1
         state = rows @ coeffs[seg]
+        if chord:  # d/dΘ -> d/d(chord parameter [m])
+            g = dchord[seg]
+            state[1] /= g
+            state[2] /= g * g
         if split:
             keep = n_win - q - 1
             for i in range(keep, 0, -1):  # nodes q+1 … move one place right of Θ_r
@@ -438,16 +582,31 @@ def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, 
     breaks[n_seg + n_win] = float(k)
     n_win += 1
     if late:
-        _rescale_start(pts[1] - pts[0], breaks[n_seg + 1] - breaks[n_seg], v0, a0)
+        d = pts[1] - pts[0]
+        _rescale_start(d, cp[0] * cp[1] * (breaks[n_seg + 1] - breaks[n_seg]) if chord
+                       else breaks[n_seg + 1] - breaks[n_seg], v0, a0)
     if n_win > 1:
         m = n_win - 1
         x = win[18 : 18 + 18 * m].reshape((6 * m, 3))
-        rhs_into(pts[:n_win], v0, a0, x)
-        lu_solve_inplace(lu, piv, x)
-        for i in range(m):
-            for r in range(6):
-                for j in range(3):
-                    coeffs[n_seg + i, r, j] = x[6 * i + r, j]
+        if chord:
+            c_ref = cp[0]
+            rhs_into(pts[:n_win], v0 * c_ref, a0 * (c_ref * c_ref), x)
+            lu_solve_inplace(lu, piv, x)
+            for i in range(m):
+                f = cp[1 + i]
+                dchord[n_seg + i] = f * c_ref
+                fr = 1.0
+                for r in range(6):
+                    for j in range(3):
+                        coeffs[n_seg + i, r, j] = x[6 * i + r, j] * fr
+                    fr *= f
+        else:
+            rhs_into(pts[:n_win], v0, a0, x)
+            lu_solve_inplace(lu, piv, x)
+            for i in range(m):
+                for r in range(6):
+                    for j in range(3):
+                        coeffs[n_seg + i, r, j] = x[6 * i + r, j]
     return n_seg, n_win
 
 

@@ -41,14 +41,21 @@ from __future__ import annotations
 
 import math
 import numbers
+import warnings
 from bisect import bisect_left, bisect_right
 
 import numpy as np
 from numba import njit
 
 from auvtrack.compiled import FixedTypes
-from auvtrack.errors import ConfigurationError, PlanningError
-from auvtrack.planning.online import OnlinePlanner, planner_step
+from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning
+from auvtrack.planning.online import (
+    PARAMETERISATIONS,
+    OnlinePlanner,
+    excursion_kernel,
+    excursion_message,
+    planner_step,
+)
 from auvtrack.planning.path import QuinticPath
 from auvtrack.planning.quintic import RestToRestQuintic
 from auvtrack.planning.reference import (
@@ -244,18 +251,21 @@ class _PathTail:
 
 
 @njit(cache=True)
-def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv, late,
-              tab, offset, wp, first_changed, n_wp, speed):  # pragma: no cover - compiled
+def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv, cp, dchord,
+              late, tab, offset, wp, first_changed, n_wp, speed, checks):  # pragma: no cover - compiled
     """A way-point on a 3D leg in one compiled call; (n_seg, n_win) after it.
 
     The planner step (:func:`~auvtrack.planning.online.planner_step`), the tables of the
     segments it changed, the way-points' arc lengths ``wp[0, j]`` from way-point
-    j = ⌈Θ of the first changed segment⌉ on, and the new way-point's speed ``wp[1, n_wp − 1]``.
+    j = ⌈Θ of the first changed segment⌉ on, and the new way-point's speed ``wp[1, n_wp − 1]``;
+    ``checks`` gets the changed segments' steepest pitch and its segment (:func:`_steepest`)
+    and their excursion from the polyline (ratio, segment, distance, bound:
+    :func:`~auvtrack.planning.online.excursion_kernel`).
     """
     wp_s = wp[0]
     wp[1, n_wp - 1] = speed
     n_seg, n_win = planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv,
-                                late)
+                                cp, dchord, late)
     end = n_seg + n_win - 1
     segment_tables_into(breaks, coeffs, tab, offset, first_changed, end)
     j = first_changed
@@ -264,6 +274,9 @@ def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, the
             j += 1
         wp_s[k] = offset[j]
     wp_s[n_wp - 1] = offset[end]
+    checks[0], checks[1] = _steepest(coeffs, breaks, first_changed, end, _PITCH_SAMPLES)
+    checks[2], checks[3], checks[4], checks[5] = excursion_kernel(breaks, coeffs, points[:n_wp], first_changed, end,
+                                                                  _PITCH_SAMPLES)
     return n_seg, n_win
 
 
@@ -275,30 +288,35 @@ _PITCH_SAMPLES = 64  # samples of each segment where the path's pitch is checked
 @njit(cache=True)
 def _steepest(coeffs, breaks, lo, hi, per):  # pragma: no cover - compiled
     """(pitch [rad] of largest magnitude, its segment) of the path's tangent on segments lo … hi − 1,
-    ``per`` + 1 samples each; rest points (p' = 0 to round-off) have no direction and are skipped."""
-    worst, where = 0.0, lo
-    d = np.zeros(3)
+    ``per`` + 1 samples each; rest points (p' = 0 to round-off) have no direction and are skipped.
+    Compared as z'² / (x'² + y'²), with one atan2 at the end."""
+    worst, where = -1.0, lo
+    level_w, z_w = 1.0, 0.0
     for i in range(lo, hi):
         h = breaks[i + 1] - breaks[i]
         c = coeffs[i]
-        chord = 0.0  # |p(end) − p(start)| / h
+        chord2 = 0.0  # (|p(end) − p(start)| / h)²
         for j in range(3):
-            chord += (c[1, j] + c[2, j] * h + c[3, j] * h**2 + c[4, j] * h**3 + c[5, j] * h**4) ** 2
-        chord = math.sqrt(chord)
+            chord2 += (c[1, j] + c[2, j] * h + c[3, j] * h**2 + c[4, j] * h**3 + c[5, j] * h**4) ** 2
         for k in range(per + 1):
             sg = h * k / per
-            for j in range(3):
-                acc = 0.0
-                for r in range(5, 0, -1):
-                    acc = acc * sg + r * c[r, j]
-                d[j] = acc
-            level = math.hypot(d[0], d[1])
-            if math.hypot(level, d[2]) <= 1e-9 * chord:
+            d0 = 5.0 * c[5, 0]
+            d1 = 5.0 * c[5, 1]
+            d2 = 5.0 * c[5, 2]
+            for r in range(4, 0, -1):
+                d0 = d0 * sg + r * c[r, 0]
+                d1 = d1 * sg + r * c[r, 1]
+                d2 = d2 * sg + r * c[r, 2]
+            level2 = d0 * d0 + d1 * d1
+            if level2 + d2 * d2 <= 1e-18 * chord2:
                 continue
-            pitch = math.atan2(-d[2], level)
-            if abs(pitch) > abs(worst):
-                worst, where = pitch, i
-    return worst, where
+            # z'^2 / level^2 > worst, without dividing by a vanishing level
+            if d2 * d2 > worst * level2:
+                worst = d2 * d2 / level2 if level2 > 0.0 else math.inf
+                where, level_w, z_w = i, level2, d2
+    if worst < 0.0:
+        return 0.0, lo
+    return math.atan2(-z_w, math.sqrt(level_w)), where
 
 
 @njit(cache=True)
@@ -382,7 +400,7 @@ class _PathStream:
     def __init__(self, ref: OnlineReference, first: int, start, speed: float) -> None:
         self.ref = ref
         self.first = first
-        self.planner = OnlinePlanner()
+        self.planner = OnlinePlanner(parameterisation=ref.parameterisation)
         self.planner.add_waypoint(start)
         self.tail = _PathTail(self.planner)
         self.speeds = [float(speed)]
@@ -390,6 +408,7 @@ class _PathStream:
         self._wp = np.zeros((2, 64))        # way-point k of the leg: arc length from its start [m], speed [m/s]
         self._wp[1, 0] = speed
         self.wp_s = self._wp[0]
+        self._checks = np.zeros(6)          # what _path_add found on the changed segments (pitch, excursion)
         self.closed = False                 # a vertical leg follows: no more way-points
         self.t_start: float | None = None
         self.t_law: float | None = None     # when the time law starts (after a turn on the spot)
@@ -428,14 +447,19 @@ class _PathStream:
         if n_wp > self._wp.shape[1]:
             self._wp = np.concatenate([self._wp, np.zeros_like(self._wp)], axis=1)
             self.wp_s = self._wp[0]
-        n_seg, n_win = _PATH_ADD(*args, late, tail.tab, tail.offset, self._wp, first_changed, n_wp, speed)
+        checks = self._checks
+        n_seg, n_win = _PATH_ADD(*args, late, tail.tab, tail.offset, self._wp, first_changed, n_wp, speed, checks)
         planner._n_seg, planner._n_win = n_seg, n_win
         tail.n = n_seg + n_win - 1
-        pitch, seg = _steepest(planner._coeffs, planner._breaks, first_changed, tail.n, _PITCH_SAMPLES)
+        pitch, seg = checks[0], int(checks[1])
         if abs(pitch) > self.ref.max_pitch:
             self._restore(saved, first_changed)
             i = self.first + min(int(planner._breaks[seg]), n_wp - 2)
             raise PlanningError(steep_path_message(self.first, i, pitch, self.ref.max_pitch))
+        ratio, seg, dist, bound = checks[2], int(checks[3]), checks[4], checks[5]
+        if ratio > 1.0:
+            warnings.warn(excursion_message(self.first, int(planner._breaks[seg]), dist, bound), PlanningWarning,
+                          stacklevel=3)
         self.speeds.append(speed)
         if speed == 0.0:
             self.stops.append(n_wp - 1)
@@ -741,7 +765,7 @@ class OnlineReference:
                  speed: float = 1.0, omega_f: float = DEFAULT_OMEGA_F, decel: float = DEFAULT_DECEL,
                  filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
                  turn_rate: float = DEFAULT_TURN_RATE, max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
-                 max_pitch: float = DEFAULT_MAX_PITCH):
+                 max_pitch: float = DEFAULT_MAX_PITCH, parameterisation: str = "uniform"):
         for name, value in (("T", T), ("speed", speed), ("omega_f", omega_f), ("decel", decel),
                             ("w_max", w_max), ("turn_rate", turn_rate)) + ((("dt", dt),) if dt is not None else ()):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -757,6 +781,10 @@ class OnlineReference:
             self.max_turn_angle = checked_turn_angle(max_turn_angle)
         except PlanningError as err:
             raise ConfigurationError(f"max_turn_angle = {max_turn_angle!r}; allowed: a number in (0, pi] rad") from err
+        if parameterisation not in PARAMETERISATIONS:
+            raise ConfigurationError(f"parameterisation = {parameterisation!r}; allowed: "
+                                     f"{', '.join(PARAMETERISATIONS)}")
+        self.parameterisation = parameterisation
         try:
             self.max_pitch = checked_max_pitch(max_pitch)
         except PlanningError as err:
@@ -830,7 +858,7 @@ class OnlineReference:
             self._legs.append(_VerticalStream(self, index - 1, last, p))
         else:
             corner = (leg is not None and leg.kind == "path" and not leg.closed and len(leg.speeds) > 1
-                      and sharp_corner(self._points[-2], last, p, self.max_turn_angle))
+                      and sharp_corner(self._points[-2].tolist(), self._last, xyz, self.max_turn_angle))
             previous = leg if corner else None
             if leg is None or leg.kind == "vertical" or corner:
                 if v == 0.0 and self._speeds[-1] == 0.0:

@@ -56,15 +56,16 @@ start value the true atan2 (in (−π, π] plus the multiple of 2π nearest
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from auvtrack.errors import PlanningError
+from auvtrack.errors import PlanningError, PlanningWarning
 from auvtrack.planning._checks import finite_float as _finite
 from auvtrack.planning._checks import positive_float as _positive
-from auvtrack.planning.online import plan_path
+from auvtrack.planning.online import plan_path, polyline_excursion
 from auvtrack.planning.path import QuinticPath
 from auvtrack.planning.quintic import RestToRestQuintic, vertical_duration
 from auvtrack.planning.timing import (
@@ -355,15 +356,16 @@ def sharp_corner(before: ArrayLike, corner: ArrayLike, after: ArrayLike, max_tur
 
     The turn is the angle between the two leg directions, atan2(|a × b|, a · b) in
     [0, π] (π: the second leg goes straight back)."""
-    a = np.subtract(corner, before, dtype=float)
-    b = np.subtract(after, corner, dtype=float)
-    return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(a @ b)) > max_turn_angle
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = (map(float, before), map(float, corner), map(float, after))
+    ax, ay, az, bx, by, bz = x1 - x0, y1 - y0, z1 - z0, x2 - x1, y2 - y1, z2 - z1
+    cross = math.sqrt((ay * bz - az * by) ** 2 + (az * bx - ax * bz) ** 2 + (ax * by - ay * bx) ** 2)
+    return math.atan2(cross, ax * bx + ay * by + az * bz) > max_turn_angle
 
 
 def steep_leg(start: ArrayLike, end: ArrayLike, max_pitch: float) -> bool:
     """Whether the leg start → end is steeper than ``max_pitch`` [rad]: a vertical maneuver, not a 3D path."""
-    d = np.subtract(end, start, dtype=float)
-    return math.atan2(abs(float(d[2])), math.hypot(float(d[0]), float(d[1]))) > max_pitch
+    (x0, y0, z0), (x1, y1, z1) = map(float, start), map(float, end)
+    return math.atan2(abs(z1 - z0), math.hypot(x1 - x0, y1 - y0)) > max_pitch
 
 
 def steep_path_message(first: int, i: int, pitch: float, max_pitch: float) -> str:
@@ -371,7 +373,7 @@ def steep_path_message(first: int, i: int, pitch: float, max_pitch: float) -> st
     return (f"the 3D path from way-point {first} reaches a pitch of {math.degrees(pitch):.1f} deg between way-points "
             f"{i} and {i + 1}, steeper than max_pitch = {math.degrees(max_pitch):.1f} deg (near 90 deg the heading "
             "is undefined); allowed: add way-points that ease the dive, make the steep leg vertical (same x, y), "
-            "or raise max_pitch")
+            "parameterisation = 'centripetal' (where uneven legs make the path kink), or raise max_pitch")
 
 
 def checked_max_pitch(value: object) -> float:
@@ -773,6 +775,7 @@ def plan_mission(
     turn_rate: float = DEFAULT_TURN_RATE,
     max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
     max_pitch: float = DEFAULT_MAX_PITCH,
+    parameterisation: str = "uniform",
 ) -> MissionPlan:
     """Split a mission into vertical legs and 3D paths and time them (see the module notes).
 
@@ -801,10 +804,19 @@ def plan_mission(
     max_pitch : float
         Steepest pitch of a 3D path [rad], in (0, π/2): a steeper leg is a
         vertical maneuver, a path steeper anywhere is refused.
+    parameterisation : str
+        Node spacing of the planner's windows, ``"uniform"`` (the paper's),
+        ``"centripetal"`` or ``"chord"`` (:class:`~auvtrack.planning.online.OnlinePlanner`).
 
     Returns
     -------
     MissionPlan
+
+    Warns
+    -----
+    PlanningWarning
+        Where a 3D path strays from the way-points' polyline by more than the
+        shortest leg around it (:func:`~auvtrack.planning.online.polyline_excursion`).
 
     Raises
     ------
@@ -843,7 +855,12 @@ def plan_mission(
                     break
             spec.append(("path", i, j))
             i = j
-    paths = {k: plan_path(W[s[1] : s[2] + 1]) for k, s in enumerate(spec) if s[0] == "path"}
+    paths = {k: plan_path(W[s[1] : s[2] + 1], parameterisation=parameterisation)
+             for k, s in enumerate(spec) if s[0] == "path"}
+    for k, path in paths.items():
+        strays = polyline_excursion(path, first=spec[k][1])
+        if strays is not None:
+            warnings.warn(strays, PlanningWarning, stacklevel=2)
     arcs = {k: ArcLength(p) for k, p in paths.items()}
 
     legs: list = []
@@ -907,6 +924,7 @@ def mission_reference(
     turn_rate: float = DEFAULT_TURN_RATE,
     max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
     max_pitch: float = DEFAULT_MAX_PITCH,
+    parameterisation: str = "uniform",
 ) -> Reference:
     """Reference η_d(t_k), t_k = k·T, of a mission of way-points and speeds (paper §III, §VI).
 
@@ -937,6 +955,9 @@ def mission_reference(
         Turns on the spot at sharp corners, see :func:`plan_mission`.
     max_pitch : float
         Steepest pitch of a 3D path [rad], see :func:`plan_mission`.
+    parameterisation : str
+        Node spacing of the planner, see :func:`plan_mission` (which warns of a path that
+        strays from the way-points).
 
     Returns
     -------
@@ -972,6 +993,7 @@ def mission_reference(
         turn_rate=turn_rate,
         max_turn_angle=max_turn_angle,
         max_pitch=max_pitch,
+        parameterisation=parameterisation,
     )
     return plan.reference(period)
 
