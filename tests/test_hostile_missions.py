@@ -760,3 +760,107 @@ def test_the_path_command_warns_and_takes_the_parameterisation(main, tmp_path, c
     assert "auvtrack path: warning: the path between way-points 1 and 2 strays 132 m" in err
     assert main(["path", str(src), "--out", str(tmp_path / "p.csv"), "--parameterisation", "centripetal"]) == 0
     assert "strays 58.3 m" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------
+# Property tests over random online missions: way-points of random legs, turns (sharp ones
+# included) and speeds (stops included), some known at the start, the others arriving at random
+# samples while the reference cruises, brakes or rests.  Whatever the mission: the time law never
+# runs backwards, psi_d and its rate never step, the controller's tau is finite, and the
+# reference ends at rest exactly at the last way-point taken.
+# ---------------------------------------------------------------------------------------------
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@st.composite
+def online_missions(draw):
+    n = draw(st.integers(2, 5))
+    # adjacent legs within a factor 2 (docs/planning.md, limits: on more uneven legs the uniform
+    # path may kink, 0.7 rad of heading in one sample for legs of 40, 20 and 70 m)
+    legs = draw(st.lists(st.tuples(st.floats(30.0, 60.0), st.floats(-math.pi, math.pi), st.floats(-4.0, 4.0)),
+                         min_size=n, max_size=n))
+    speeds = draw(st.lists(st.sampled_from([0.0, 0.4, 0.8, 1.2, 1.5]), min_size=n, max_size=n))
+    known = draw(st.integers(1, n))
+    arrivals = sorted(draw(st.lists(st.integers(0, 1500), min_size=n - known, max_size=n - known)))
+    points, p, heading = [], np.array([0.0, 0.0, 20.0]), 0.0
+    for length, turn, dz in legs:
+        heading += turn
+        p = p + [length * math.cos(heading), length * math.sin(heading), dz]
+        points.append(p)
+    speeds[-1] = speeds[-1] or 1.0
+    return points, speeds, known, arrivals
+
+
+def fly_online_mission(vehicle, points, speeds, known, arrivals, steps=8000):
+    """The real-time controller on the Euler plant; returns rows of (eta_d, eta_d rate, progress), the
+    taus, the way-points taken and whether it came to rest."""
+    import warnings
+
+    from auvtrack.errors import PlanningWarning
+    from auvtrack.plants import EulerPlant
+
+    ctl = RealtimeController(vehicle, start=(0.0, 0.0, 20.0), T=0.1, law="paper")
+    plant = EulerPlant(vehicle, 0.1)
+    eta, nu = np.array([0.0, 0.0, 20.0, 0.0, 0.0, 0.0]), np.zeros(6)
+    taken, queue = [], list(zip(points, speeds))
+    due = [0] * known + list(arrivals)
+    rows, taus = [], []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PlanningWarning)
+        for k in range(steps):
+            while queue and due[len(points) - len(queue)] <= k:
+                p, v = queue.pop(0)
+                try:
+                    ctl.add_waypoint(p, v)
+                    taken.append(p)
+                except PlanningError:
+                    pass   # refused (too steep a path, or never moving): the reference is unchanged
+            tau = ctl.step(k * 0.1, eta, nu)
+            taus.append(tau)
+            e, r = ctl.last_reference[0], ctl.last_reference[1]
+            rows.append((e.copy(), r.copy(), ctl.reference.progress))
+            eta, nu = plant.step(eta, nu, tau)
+            if not queue and ctl.reference.at_rest:
+                break
+    return rows, np.array(taus), taken, ctl.reference.at_rest
+
+
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(online_missions())
+def test_random_online_missions_keep_the_reference_continuous_and_end_at_rest(paper_auv, mission):
+    points, speeds, known, arrivals = mission
+    rows, taus, taken, at_rest = fly_online_mission(paper_auv, points, speeds, known, arrivals)
+    eta = np.array([r[0] for r in rows])
+    rate = np.array([r[1] for r in rows])
+    progress = np.array([r[2] for r in rows])
+    assert np.all(np.isfinite(taus))
+    assert np.all(np.diff(progress) >= 0.0)                       # the time law never runs backwards
+    dpsi = np.abs(np.diff(eta[:, 5]))
+    assert dpsi.max() < 0.3                                        # psi_d never steps (pi or 2 pi jumps)
+    assert np.abs(np.diff(rate[:, 5])).max() < 0.3                 # nor does its rate
+    assert np.abs(np.diff(eta[:, :3], axis=0)).max() <= 1.5 * 0.1 * (1 + 1e-9)   # |v| <= 1.5 m/s
+    if taken:
+        assert at_rest
+        np.testing.assert_allclose(eta[-1, :3], taken[-1], rtol=0, atol=1e-6)
+
+
+def test_a_waypoint_arriving_during_the_start_turn_turns_on_to_the_new_path_direction():
+    # found by the property test above: the second way-point arrived 0.5 s into the turn on the
+    # spot toward the first leg; the window through both changed the path's start direction by
+    # 0.4 rad, and psi_d stepped by that at the end of the turn.  Now a second turn on the spot
+    # follows the first, from rest to rest, and the law starts after it.
+    ref = OnlineReference(0.1, (0.0, 0.0, 20.0))
+    ref.add_waypoint((18.83514514, -23.35031708, 24.0), 1.5)
+    psi, rate = [], []
+    for k in range(2000):
+        if k == 5:
+            ref.add_waypoint((48.00993069, -32.01540595, 20.10483323), 1.0)
+        e, r = ref.window()
+        ref.advance()
+        psi.append(e[0, 5])
+        rate.append(r[0, 5])
+    assert ref.at_rest
+    assert np.abs(np.diff(psi)).max() <= 0.1 * 0.1 * (1 + 1e-9)      # at most turn_rate T a sample
+    assert np.abs(np.diff(rate)).max() < 0.01

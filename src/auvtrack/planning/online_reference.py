@@ -412,7 +412,8 @@ class _PathStream:
         self.closed = False                 # a vertical leg follows: no more way-points
         self.t_start: float | None = None
         self.t_law: float | None = None     # when the time law starts (after a turn on the spot)
-        self.turn: tuple[float, ...] | None = None  # (t0, ψ0, Δψ, θ0, Δθ, duration) of the turn before the law
+        self.turn: tuple[float, ...] | None = None  # (t0, ψ0, Δψ, θ0, Δθ, duration) of a turn before the law
+        self._turns: list[tuple] = []       # all of them: a way-point arriving during one may add another
         self.rest_turns: list[tuple] = []   # turns on the spot at a corner where the path rests (see _rest_turn)
         self._departures: dict = {}         # limit data leaving an interior rest point, by segment
         self.stretches: list[list] = []     # [StretchLaw, a, b, s_base]
@@ -472,6 +473,7 @@ class _PathStream:
         self._ends.pop("end", None)
         if first_changed == 0:
             self._ends.pop("start", None)
+            self._turn_again(t_keep)
 
     def _saved(self, first_changed: int) -> tuple:
         """What a planner step may overwrite (O(1): the window's few segments), for :meth:`_restore`."""
@@ -632,7 +634,7 @@ class _PathStream:
     # -- pose --------------------------------------------------------------------------------
     def pose(self, t: float, psi_prev: float, eta: np.ndarray, rate: np.ndarray) -> tuple[float, float]:
         """η_d and η̇_d at time t; returns (ψ_d, Θ)."""
-        if self.turn is not None and t < self.t_law:
+        if self._turns and t < self.t_law:
             return self._turn_pose(t, eta, rate), 0.0
         tail = self.tail
         L = tail.length
@@ -708,8 +710,39 @@ class _PathStream:
         rate[5] = dpsi * fd
         return psi, theta
 
+    def start_turn(self, t0: float, psi0: float, dpsi: float, th0: float, dth: float, dur: float) -> None:
+        """Turn on the spot from t0 by Δψ, Δθ in ``dur`` s before the time law starts (after the turns so far)."""
+        self.turn = (t0, psi0, dpsi, th0, dth, dur)
+        self._turns.append(self.turn)
+        self.t_law = t0 + dur
+
+    def _turn_again(self, t_keep: float) -> None:
+        """A way-point arrived before the time law started (during the turn on the spot toward the
+        path): if the path now leaves in another direction, turn on from where the turn ends."""
+        if not self._turns or self.t_law is None or t_keep >= self.t_law:
+            return
+        t0, psi0, dpsi, th0, dth, dur = self._turns[-1]
+        tau = self.start_direction()
+        psi_f = math.atan2(tau[1], tau[0])
+        psi_a = psi0 + dpsi
+        psi_f += _TWO_PI * round((psi_a - psi_f) / _TWO_PI)
+        pitch_f = math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
+        d_psi = psi_f - psi_a if abs(psi_f - psi_a) > 1e-9 else 0.0
+        d_th = pitch_f - (th0 + dth) if abs(pitch_f - (th0 + dth)) > 1e-9 else 0.0
+        if d_psi == 0.0 and d_th == 0.0:
+            return
+        self.start_turn(self.t_law, psi_a, d_psi, th0 + dth, d_th, max(turn_duration(d_psi, d_th, self.ref.turn_rate),
+                                                                        self.ref.T))
+        self.stretches.clear()   # the law has not started: it starts after the new turn
+        self._pieces.clear()
+        self._new_stretch(0, self.t_law)
+
     def _turn_pose(self, t: float, eta: np.ndarray, rate: np.ndarray) -> float:
-        t0, psi0, dpsi, th0, dth, dur = self.turn
+        turn = self._turns[-1]
+        for turn in self._turns:
+            if t < turn[0] + turn[5]:
+                break
+        t0, psi0, dpsi, th0, dth, dur = turn
         q = RestToRestQuintic(t0, dur, 0.0, 1.0)
         f, fd = float(q.evaluate(t)), float(q.evaluate(t, derivative=1))
         eta[:3] = self._start_point
@@ -978,8 +1011,7 @@ class OnlineReference:
         dth = pitch_f - pitch_prev if abs(pitch_f - pitch_prev) > 1e-9 else 0.0
         if dpsi != 0.0 or dth != 0.0:
             dur = max(turn_duration(dpsi, dth, self.turn_rate), self.T)
-            leg.turn = (t0, psi_prev, dpsi, pitch_prev, dth, dur)
-            leg.t_law = t0 + dur
+            leg.start_turn(t0, psi_prev, dpsi, pitch_prev, dth, dur)
         else:
             leg.t_law = t0
         leg._new_stretch(0, leg.t_law)
