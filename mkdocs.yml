@@ -16,6 +16,7 @@ nav:
   - Architecture: architecture.md
   - Paper equations → code: equations.md
   - The design on a continuous plant: continuous-plant.md
+  - 'Planning: limits and options': planning.md
   - Command line: cli.md
   - API reference:
       - Model and plants: api/model.md
