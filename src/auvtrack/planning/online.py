@@ -38,6 +38,8 @@ _WIN_POINTS = slice(0, 3 * MAX_WINDOW_POINTS)
 _WIN_V0 = slice(3 * MAX_WINDOW_POINTS, 3 * MAX_WINDOW_POINTS + 3)
 _WIN_A0 = slice(3 * MAX_WINDOW_POINTS + 3, 3 * MAX_WINDOW_POINTS + 6)
 _WIN_SIZE = 3 * MAX_WINDOW_POINTS + 6 + 18 * (MAX_WINDOW_POINTS - 1)  # and scratch for the solve
+WINDOW_BUFFER_SIZE = _WIN_SIZE
+"""Length of the planner's window buffer (node positions, start state, scratch)."""
 
 
 class OnlinePlanner:
@@ -453,8 +455,9 @@ def polyline_excursion(path: QuinticPath, first: int = 0) -> str | None:
     from ``first``).  The usual cause is legs of very different lengths (class Notes of
     :class:`OnlinePlanner`).
     """
-    ratio, seg, dist, bound = excursion_kernel(path.breaks, path.coeffs, path.waypoints, 0, path.n_segments, 64)
-    return None if ratio <= 1.0 else excursion_message(first, int(path.breaks[seg]), dist, bound)
+    out = np.zeros(6)
+    path_checks(path.breaks, path.coeffs, path.waypoints, 0, path.n_segments, 64, out)
+    return None if out[2] <= 1.0 else excursion_message(first, int(path.breaks[int(out[3])]), out[4], out[5])
 
 
 def excursion_message(first: int, k: int, dist: float, bound: float) -> str:
@@ -465,14 +468,19 @@ def excursion_message(first: int, k: int, dist: float, bound: float) -> str:
 
 
 @njit(cache=True, nogil=True)
-def excursion_kernel(breaks, coeffs, points, lo, hi, per):  # pragma: no cover - compiled
-    """(worst distance / bound, its segment, the distance [m], the bound [m]) over segments lo … hi − 1.
+def path_checks(breaks, coeffs, points, lo, hi, per, out):  # pragma: no cover - compiled
+    """The pitch and the excursion from the polyline of segments lo … hi − 1, ``per`` + 1 samples each.
 
-    Segment i lies between way-points k = ⌊breaks[i]⌋ and k + 1; the distance of each of
-    its ``per`` + 1 samples from the polyline is the least over legs k − 1 … k + 1, the
-    bound the shortest of those legs.
+    ``out`` gets: [0] the pitch [rad] of largest magnitude of the tangent, [1] its
+    segment (rest points, p' = 0 to round-off, have no direction and are skipped);
+    [2] the worst ratio of the distance from the polyline to its bound, [3] its segment,
+    [4] the distance [m], [5] the bound [m].  Segment i lies between way-points
+    k = ⌊breaks[i]⌋ and k + 1; the distance of a sample from the polyline is the least
+    over legs k − 1 … k + 1, the bound the shortest of those legs.  Pitches are compared
+    as z'² / (x'² + y'²) and distances squared: one atan2 and one square root per segment.
     """
     n = points.shape[0]
+    worst_z2, pitch_seg, level_w, z_w = -1.0, lo, 1.0, 0.0
     worst, where, w_dist, w_bound = 0.0, lo, 0.0, 0.0
     for i in range(lo, hi):
         k = min(int(math.floor(breaks[i])), n - 2)
@@ -482,24 +490,36 @@ def excursion_kernel(breaks, coeffs, points, lo, hi, per):  # pragma: no cover -
             bound = min(bound, math.sqrt(_dot3(points[j + 1] - points[j], points[j + 1] - points[j])))
         h = breaks[i + 1] - breaks[i]
         c = coeffs[i]
+        chord2 = 0.0  # (|p(end) − p(start)| / h)²
+        for j in range(3):
+            chord2 += (c[1, j] + c[2, j] * h + c[3, j] * h**2 + c[4, j] * h**3 + c[5, j] * h**4) ** 2
         far2 = 0.0
         for s in range(per + 1):
             sg = h * s / per
             p0, p1, p2 = c[5, 0], c[5, 1], c[5, 2]
+            d0, d1, d2 = 5.0 * c[5, 0], 5.0 * c[5, 1], 5.0 * c[5, 2]
             for r in range(4, -1, -1):
                 p0, p1, p2 = p0 * sg + c[r, 0], p1 * sg + c[r, 1], p2 * sg + c[r, 2]
+                if r > 0:
+                    d0, d1, d2 = d0 * sg + r * c[r, 0], d1 * sg + r * c[r, 1], d2 * sg + r * c[r, 2]
+            level2 = d0 * d0 + d1 * d1
+            if level2 + d2 * d2 > 1e-18 * chord2 and d2 * d2 > worst_z2 * level2:
+                worst_z2 = d2 * d2 / level2 if level2 > 0.0 else math.inf
+                pitch_seg, level_w, z_w = i, level2, d2
             near2 = math.inf
             for j in range(a, b + 1):
                 q = points[j]
-                d0, d1, d2 = points[j + 1, 0] - q[0], points[j + 1, 1] - q[1], points[j + 1, 2] - q[2]
-                e0, e1, e2 = p0 - q[0], p1 - q[1], p2 - q[2]
-                t = min(max((e0 * d0 + e1 * d1 + e2 * d2) / (d0 * d0 + d1 * d1 + d2 * d2), 0.0), 1.0)
-                near2 = min(near2, (e0 - t * d0) ** 2 + (e1 - t * d1) ** 2 + (e2 - t * d2) ** 2)
+                e0, e1, e2 = points[j + 1, 0] - q[0], points[j + 1, 1] - q[1], points[j + 1, 2] - q[2]
+                f0, f1, f2 = p0 - q[0], p1 - q[1], p2 - q[2]
+                t = min(max((f0 * e0 + f1 * e1 + f2 * e2) / (e0 * e0 + e1 * e1 + e2 * e2), 0.0), 1.0)
+                near2 = min(near2, (f0 - t * e0) ** 2 + (f1 - t * e1) ** 2 + (f2 - t * e2) ** 2)
             far2 = max(far2, near2)
         far = math.sqrt(far2)
         if far / bound > worst:
             worst, where, w_dist, w_bound = far / bound, i, far, bound
-    return worst, where, w_dist, w_bound
+    out[0] = math.atan2(-z_w, math.sqrt(level_w)) if worst_z2 >= 0.0 else 0.0
+    out[1] = pitch_seg
+    out[2], out[3], out[4], out[5] = worst, where, w_dist, w_bound
 
 
 @njit(cache=True, nogil=True)

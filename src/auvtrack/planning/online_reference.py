@@ -51,9 +51,10 @@ from auvtrack.compiled import FixedTypes
 from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning
 from auvtrack.planning.online import (
     PARAMETERISATIONS,
+    WINDOW_BUFFER_SIZE,
     OnlinePlanner,
-    excursion_kernel,
     excursion_message,
+    path_checks,
     planner_step,
 )
 from auvtrack.planning.path import QuinticPath
@@ -252,21 +253,56 @@ class _PathTail:
 
 @njit(cache=True)
 def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv, cp, dchord,
-              late, tab, offset, wp, first_changed, n_wp, speed, checks):  # pragma: no cover - compiled
+              late, tab, offset, wp, first_changed, n_wp, speed, checks, backup):  # pragma: no cover - compiled
     """A way-point on a 3D leg in one compiled call; (n_seg, n_win) after it.
 
     The planner step (:func:`~auvtrack.planning.online.planner_step`), the tables of the
     segments it changed, the way-points' arc lengths ``wp[0, j]`` from way-point
     j = ⌈Θ of the first changed segment⌉ on, and the new way-point's speed ``wp[1, n_wp − 1]``;
-    ``checks`` gets the changed segments' steepest pitch and its segment (:func:`_steepest`)
-    and their excursion from the polyline (ratio, segment, distance, bound:
-    :func:`~auvtrack.planning.online.excursion_kernel`).
+    ``checks`` gets the changed segments' steepest pitch and their excursion from the
+    polyline (:func:`~auvtrack.planning.online.path_checks`); ``backup`` what the planner step
+    overwrites (:func:`_backup_into`), for a refused way-point.
     """
-    wp_s = wp[0]
+    end0 = n_seg + max(n_win - 1, 0)
+    _backup_into(backup, win, breaks, coeffs, dchord, n_seg, end0)
     wp[1, n_wp - 1] = speed
     n_seg, n_win = planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv,
                                 cp, dchord, late)
     end = n_seg + n_win - 1
+    _tables_into(breaks, coeffs, tab, offset, wp, first_changed, end, n_wp)
+    path_checks(breaks, coeffs, points[:n_wp], first_changed, end, _CHECK_SAMPLES, checks)
+    return n_seg, n_win
+
+
+_PATH_ADD = FixedTypes(_path_add)
+
+# backup layout: the window buffer, then up to 8 breaks, 6 segments' coefficients and their dchord
+_BACKUP_BREAKS = WINDOW_BUFFER_SIZE
+_BACKUP_COEFFS = _BACKUP_BREAKS + 8
+_BACKUP_DCHORD = _BACKUP_COEFFS + 6 * 18
+_BACKUP_SIZE = _BACKUP_DCHORD + 6
+
+
+@njit(cache=True)
+def _backup_into(backup, win, breaks, coeffs, dchord, n_seg, end):  # pragma: no cover - compiled
+    """Copy the planner's window (buffer, breaks n_seg … end, segments n_seg … end − 1) into ``backup``."""
+    for i in range(win.shape[0]):
+        backup[i] = win[i]
+    for i in range(end + 1 - n_seg):
+        backup[_BACKUP_BREAKS + i] = breaks[n_seg + i]
+    for i in range(end - n_seg):
+        dchord_i = dchord[n_seg + i]
+        backup[_BACKUP_DCHORD + i] = dchord_i
+        for r in range(6):
+            for j in range(3):
+                backup[_BACKUP_COEFFS + 18 * i + 3 * r + j] = coeffs[n_seg + i, r, j]
+
+
+@njit(cache=True)
+def _tables_into(breaks, coeffs, tab, offset, wp, first_changed, end, n_wp):  # pragma: no cover - compiled
+    """The tables of segments first_changed … end − 1 and the arc lengths ``wp[0, k]`` of the way-points
+    from ⌈Θ of segment first_changed⌉ to n_wp − 1."""
+    wp_s = wp[0]
     segment_tables_into(breaks, coeffs, tab, offset, first_changed, end)
     j = first_changed
     for k in range(max(int(math.ceil(breaks[first_changed])), 1), n_wp):
@@ -274,49 +310,8 @@ def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, the
             j += 1
         wp_s[k] = offset[j]
     wp_s[n_wp - 1] = offset[end]
-    checks[0], checks[1] = _steepest(coeffs, breaks, first_changed, end, _PITCH_SAMPLES)
-    checks[2], checks[3], checks[4], checks[5] = excursion_kernel(breaks, coeffs, points[:n_wp], first_changed, end,
-                                                                  _PITCH_SAMPLES)
-    return n_seg, n_win
 
-
-_PATH_ADD = FixedTypes(_path_add)
-
-_PITCH_SAMPLES = 64  # samples of each segment where the path's pitch is checked (as PathLeg's grid)
-
-
-@njit(cache=True)
-def _steepest(coeffs, breaks, lo, hi, per):  # pragma: no cover - compiled
-    """(pitch [rad] of largest magnitude, its segment) of the path's tangent on segments lo … hi − 1,
-    ``per`` + 1 samples each; rest points (p' = 0 to round-off) have no direction and are skipped.
-    Compared as z'² / (x'² + y'²), with one atan2 at the end."""
-    worst, where = -1.0, lo
-    level_w, z_w = 1.0, 0.0
-    for i in range(lo, hi):
-        h = breaks[i + 1] - breaks[i]
-        c = coeffs[i]
-        chord2 = 0.0  # (|p(end) − p(start)| / h)²
-        for j in range(3):
-            chord2 += (c[1, j] + c[2, j] * h + c[3, j] * h**2 + c[4, j] * h**3 + c[5, j] * h**4) ** 2
-        for k in range(per + 1):
-            sg = h * k / per
-            d0 = 5.0 * c[5, 0]
-            d1 = 5.0 * c[5, 1]
-            d2 = 5.0 * c[5, 2]
-            for r in range(4, 0, -1):
-                d0 = d0 * sg + r * c[r, 0]
-                d1 = d1 * sg + r * c[r, 1]
-                d2 = d2 * sg + r * c[r, 2]
-            level2 = d0 * d0 + d1 * d1
-            if level2 + d2 * d2 <= 1e-18 * chord2:
-                continue
-            # z'^2 / level^2 > worst, without dividing by a vanishing level
-            if d2 * d2 > worst * level2:
-                worst = d2 * d2 / level2 if level2 > 0.0 else math.inf
-                where, level_w, z_w = i, level2, d2
-    if worst < 0.0:
-        return 0.0, lo
-    return math.atan2(-z_w, math.sqrt(level_w)), where
+_CHECK_SAMPLES = 32  # samples of each changed segment where the path's pitch and excursion are checked
 
 
 @njit(cache=True)
@@ -409,6 +404,7 @@ class _PathStream:
         self._wp[1, 0] = speed
         self.wp_s = self._wp[0]
         self._checks = np.zeros(6)          # what _path_add found on the changed segments (pitch, excursion)
+        self._backup = np.zeros(_BACKUP_SIZE)  # the planner's window before the last step (_path_add)
         self.closed = False                 # a vertical leg follows: no more way-points
         self.t_start: float | None = None
         self.t_law: float | None = None     # when the time law starts (after a turn on the spot)
@@ -441,7 +437,7 @@ class _PathStream:
             first_changed += 1
         n_wp = len(self.speeds) + 1
         theta_rest = planner.theta_end
-        saved = self._saved(first_changed)
+        saved = self._saved()
         args = planner._step_arguments(point, theta_now, late)
         if planner._coeffs.shape[0] > tail.tab.shape[0]:
             tail.reserve()
@@ -449,7 +445,8 @@ class _PathStream:
             self._wp = np.concatenate([self._wp, np.zeros_like(self._wp)], axis=1)
             self.wp_s = self._wp[0]
         checks = self._checks
-        n_seg, n_win = _PATH_ADD(*args, late, tail.tab, tail.offset, self._wp, first_changed, n_wp, speed, checks)
+        n_seg, n_win = _PATH_ADD(*args, late, tail.tab, tail.offset, self._wp, first_changed, n_wp, speed, checks,
+                                 self._backup)
         planner._n_seg, planner._n_win = n_seg, n_win
         tail.n = n_seg + n_win - 1
         pitch, seg = checks[0], int(checks[1])
@@ -475,26 +472,25 @@ class _PathStream:
             self._ends.pop("start", None)
             self._turn_again(t_keep)
 
-    def _saved(self, first_changed: int) -> tuple:
-        """What a planner step may overwrite (O(1): the window's few segments), for :meth:`_restore`."""
-        pl, tail = self.planner, self.tail
-        n_seg, end = pl._n_seg, pl._n_seg + max(pl._n_win - 1, 0)
-        j0 = max(math.ceil(float(pl._breaks[first_changed])), 1) if first_changed <= end else len(self.speeds)
-        return (pl._n, n_seg, pl._n_win, pl._unit_window, pl._win.copy(), pl._breaks[n_seg : end + 1].copy(),
-                pl._coeffs[n_seg:end].copy(), tail.n, tail.tab[first_changed:end].copy(),
-                tail.offset[first_changed : end + 1].copy(), j0, self._wp[:, j0 : len(self.speeds)].copy())
+    def _saved(self) -> tuple:
+        """The planner's counters before a step; its arrays are backed up by :func:`_path_add`."""
+        pl = self.planner
+        return pl._n, pl._n_seg, pl._n_win, pl._unit_window, self.tail.n
 
     def _restore(self, saved: tuple, first_changed: int) -> None:
-        """Undo a planner step (a refused way-point): the path is as it was."""
+        """Undo a planner step (a refused way-point): the path, its tables and arc lengths as they were."""
         pl, tail = self.planner, self.tail
-        (pl._n, n_seg, pl._n_win, pl._unit_window, win, breaks, coeffs, tail.n, tab, offset, j0, wp) = saved
+        pl._n, n_seg, pl._n_win, pl._unit_window, tail.n = saved
         pl._n_seg = n_seg
-        pl._win[:] = win
-        pl._breaks[n_seg : n_seg + breaks.shape[0]] = breaks
-        pl._coeffs[n_seg : n_seg + coeffs.shape[0]] = coeffs
-        tail.tab[first_changed : first_changed + tab.shape[0]] = tab
-        tail.offset[first_changed : first_changed + offset.shape[0]] = offset
-        self._wp[:, j0 : j0 + wp.shape[1]] = wp
+        end = n_seg + max(pl._n_win - 1, 0)
+        b = self._backup
+        pl._win[:] = b[: pl._win.shape[0]]
+        pl._breaks[n_seg : end + 1] = b[_BACKUP_BREAKS : _BACKUP_BREAKS + end + 1 - n_seg]
+        pl._coeffs[n_seg:end] = b[_BACKUP_COEFFS : _BACKUP_COEFFS + 18 * (end - n_seg)].reshape((end - n_seg, 6, 3))
+        pl._dchord[n_seg:end] = b[_BACKUP_DCHORD : _BACKUP_DCHORD + end - n_seg]
+        if first_changed < tail.n:
+            _tables_into(pl._breaks, pl._coeffs, tail.tab, tail.offset, self._wp, first_changed, tail.n,
+                         len(self.speeds))
 
     def _rewind(self, t_keep: float):
         """The course is about to change: keep the time law up to t_keep and mark its course for recomputation.
