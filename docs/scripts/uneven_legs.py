@@ -1,5 +1,6 @@
 """Draw docs/images/uneven_legs.png and print the table of docs/planning.md ("Uneven legs"):
-the same uneven missions planned with Θ = k (the paper's) and with centripetal node spacing.
+the same uneven missions planned with Θ = k (the paper's), centripetal and chord-length node
+spacing, and the excursion statistics over 60 random missions of 8 legs of 0.1-1000 m.
 
 Run: python docs/scripts/uneven_legs.py
 """
@@ -51,6 +52,20 @@ def main():
         ax.set_aspect("equal", adjustable="datalim")
         ax.legend(fontsize=8)
         print(f"| {name} | " + " | ".join(cells) + " |")
+    rng = np.random.default_rng(1)
+    ratios = {spacing: [] for spacing in SPACINGS}
+    for _ in range(60):
+        n = 8
+        legs = 10 ** rng.uniform(-1, 3, n)
+        heading = rng.uniform(-2.0, 2.0, n).cumsum()
+        steps = np.column_stack([legs * np.cos(heading), legs * np.sin(heading), rng.uniform(-0.1, 0.1, n) * legs])
+        W = np.vstack([[0.0, 0.0, 0.0], np.cumsum(steps, axis=0)])
+        for spacing in SPACINGS:
+            path = plan_path(W, parameterisation=spacing)
+            x = path.evaluate(np.linspace(0.0, path.theta_end, 400 * n + 1))
+            ratios[spacing].append(distance_from_polyline(x, W).max() / legs.max())
+    print("| 60 random missions: farthest from the polyline / longest leg, median (worst) | "
+          + " | ".join(f"{np.median(r):.2g} ({max(r):.2g})" for r in ratios.values()) + " |")
     fig.tight_layout()
     out = Path(__file__).resolve().parents[1] / "images" / "uneven_legs.png"
     fig.savefig(out, dpi=110)

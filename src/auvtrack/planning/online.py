@@ -87,8 +87,8 @@ class OnlinePlanner:
     Θ = k): the path is then C² in the node parameter λ, and geometrically C²
     (point, tangent and curvature continuous) in Θ, which is all the
     reference needs, since it is timed by arc length.  Measured on 60 random
-    missions of 8 legs of 0.1–1000 m (``tests/test_hostile_missions.py``),
-    the largest distance from the polyline, as a fraction of the longest leg:
+    missions of 8 legs of 0.1–1000 m (``docs/scripts/uneven_legs.py``), the
+    largest distance from the polyline, as a fraction of the longest leg:
     uniform median 0.15, worst 0.23; centripetal median 0.064, worst 0.28;
     chord median 13, worst 214.  Chord length, the usual choice for cubic
     splines, makes the C⁴ quintic windows unstable on uneven legs (5.8e6 m off
