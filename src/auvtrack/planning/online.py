@@ -95,7 +95,9 @@ class OnlinePlanner:
     the polyline for 1000 m then 0.01 m, as SciPy's quintic spline over the
     same knots); centripetal spacing halves the typical overshoot (58 m in
     both cases above).  No spacing bounds it for every mission: the reference
-    warns where the path strays (:func:`polyline_excursion`).  Adding a way-point is O(1): one 18 × 18 solve with cached
+    warns where the path strays (:func:`polyline_excursion`).
+
+    Adding a way-point is O(1): one 18 × 18 solve with cached
     LU factors; committed coefficients live in a preallocated array that
     doubles when full.  :meth:`add_waypoints` runs exactly the steps of
     repeated :meth:`add_waypoint`, so both give the same path bit for bit.
@@ -427,10 +429,11 @@ def plan_path(
     waypoints : array_like, shape (n, 3)
         Way-points [m], n >= 2, no two consecutive ones equal.
     start_velocity, start_acceleration : array_like, shape (3,)
-        p'(0) and p''(0) with respect to Θ (to the chord-length parameter [m] with
-        ``parameterisation="chord"``).
+        p'(0) and p''(0) with respect to Θ (to the node parameter with
+        ``parameterisation="centripetal"`` or ``"chord"``).
     parameterisation : str
-        ``"uniform"`` (the paper's Θ = k) or ``"chord"``, see :class:`OnlinePlanner`.
+        ``"uniform"`` (the paper's Θ = k), ``"centripetal"`` or ``"chord"``, see
+        :class:`OnlinePlanner`.
 
     Returns
     -------
@@ -608,25 +611,21 @@ def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, 
     if n_win > 1:
         m = n_win - 1
         x = win[18 : 18 + 18 * m].reshape((6 * m, 3))
+        c_ref = cp[0] if chord else 1.0
         if chord:
-            c_ref = cp[0]
             rhs_into(pts[:n_win], v0 * c_ref, a0 * (c_ref * c_ref), x)
-            lu_solve_inplace(lu, piv, x)
-            for i in range(m):
-                f = cp[1 + i]
-                dchord[n_seg + i] = f * c_ref
-                fr = 1.0
-                for r in range(6):
-                    for j in range(3):
-                        coeffs[n_seg + i, r, j] = x[6 * i + r, j] * fr
-                    fr *= f
         else:
             rhs_into(pts[:n_win], v0, a0, x)
-            lu_solve_inplace(lu, piv, x)
-            for i in range(m):
-                for r in range(6):
-                    for j in range(3):
-                        coeffs[n_seg + i, r, j] = x[6 * i + r, j]
+        lu_solve_inplace(lu, piv, x)
+        for i in range(m):
+            f = cp[1 + i] if chord else 1.0  # maps the node parameter onto the segment's span in Θ
+            if chord:
+                dchord[n_seg + i] = f * c_ref
+            fr = 1.0
+            for r in range(6):
+                for j in range(3):
+                    coeffs[n_seg + i, r, j] = x[6 * i + r, j] * fr
+                fr *= f
     return n_seg, n_win
 
 

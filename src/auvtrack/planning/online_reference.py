@@ -67,6 +67,7 @@ from auvtrack.planning.reference import (
     VerticalLeg,
     checked_max_pitch,
     checked_turn_angle,
+    direction_angles,
     rest_end_data,
     sharp_corner,
     steep_leg,
@@ -369,10 +370,7 @@ class _VerticalStream:
     def begin(self, t_start: float, heading: float, pitch: float, nxt) -> None:
         heading_end, pitch_end = heading, pitch
         if nxt is not None and nxt.planner.n_waypoints >= 2:
-            tau = nxt.start_direction()
-            psi_f = math.atan2(tau[1], tau[0])
-            heading_end = psi_f + _TWO_PI * round((heading - psi_f) / _TWO_PI)
-            pitch_end = math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
+            heading_end, pitch_end = direction_angles(nxt.start_direction(), heading)
         self.t_start = t_start
         self.leg = VerticalLeg(self.first, self.start, self.end, t_start, self.ref.w_max,
                                (pitch, pitch_end), (heading, heading_end))
@@ -408,8 +406,8 @@ class _PathStream:
         self.closed = False                 # a vertical leg follows: no more way-points
         self.t_start: float | None = None
         self.t_law: float | None = None     # when the time law starts (after a turn on the spot)
-        self.turn: tuple[float, ...] | None = None  # (t0, ψ0, Δψ, θ0, Δθ, duration) of a turn before the law
-        self._turns: list[tuple] = []       # all of them: a way-point arriving during one may add another
+        self._turns: list[tuple] = []       # (t0, ψ0, Δψ, θ0, Δθ, duration) of the turns before the law (a
+                                            # way-point arriving during one may add another)
         self.rest_turns: list[tuple] = []   # turns on the spot at a corner where the path rests (see _rest_turn)
         self._departures: dict = {}         # limit data leaving an interior rest point, by segment
         self.stretches: list[list] = []     # [StretchLaw, a, b, s_base]
@@ -534,10 +532,8 @@ class _PathStream:
             return t0                         # the path passes through: no corner
         arrival = self._segment_rest_data(j - 1, end=True)["tau"]
         departure = self._departure(j)["tau"]
-        psi_a, psi_d = math.atan2(arrival[1], arrival[0]), math.atan2(departure[1], departure[0])
+        (psi_a, th_a), (psi_d, th_d) = direction_angles(arrival), direction_angles(departure)
         dpsi = (psi_d - psi_a + math.pi) % _TWO_PI - math.pi
-        th_a = math.atan2(-arrival[2], math.hypot(arrival[0], arrival[1]))
-        th_d = math.atan2(-departure[2], math.hypot(departure[0], departure[1]))
         if abs(dpsi) <= 1e-9 and abs(th_d - th_a) <= 1e-9:
             return t0
         dur = max(turn_duration(dpsi, th_d - th_a, self.ref.turn_rate), self.ref.T)
@@ -693,23 +689,14 @@ class _PathStream:
 
     def _rest_turn_pose(self, t: float, psi_prev: float, eta: np.ndarray, rate: np.ndarray) -> tuple[float, float]:
         t0, dur, psi_a, dpsi, th_a, dth, point, theta = self.rest_turns[-1]
-        q = RestToRestQuintic(t0, dur, 0.0, 1.0)
-        f, fd = float(q.evaluate(t)), float(q.evaluate(t, derivative=1))
-        eta[:3] = point
-        eta[3] = 0.0
-        eta[4] = th_a + dth * f
-        psi = psi_a + dpsi * f
+        psi = _spot_turn_pose(t, t0, dur, psi_a, dpsi, th_a, dth, point, eta, rate)
         psi += _TWO_PI * round((psi_prev - psi) / _TWO_PI)
         eta[5] = psi
-        rate[:] = 0.0
-        rate[4] = dth * fd
-        rate[5] = dpsi * fd
         return psi, theta
 
     def start_turn(self, t0: float, psi0: float, dpsi: float, th0: float, dth: float, dur: float) -> None:
         """Turn on the spot from t0 by Δψ, Δθ in ``dur`` s before the time law starts (after the turns so far)."""
-        self.turn = (t0, psi0, dpsi, th0, dth, dur)
-        self._turns.append(self.turn)
+        self._turns.append((t0, psi0, dpsi, th0, dth, dur))
         self.t_law = t0 + dur
 
     def _turn_again(self, t_keep: float) -> None:
@@ -718,11 +705,8 @@ class _PathStream:
         if not self._turns or self.t_law is None or t_keep >= self.t_law:
             return
         t0, psi0, dpsi, th0, dth, dur = self._turns[-1]
-        tau = self.start_direction()
-        psi_f = math.atan2(tau[1], tau[0])
         psi_a = psi0 + dpsi
-        psi_f += _TWO_PI * round((psi_a - psi_f) / _TWO_PI)
-        pitch_f = math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
+        psi_f, pitch_f = direction_angles(self.start_direction(), psi_a)
         d_psi = psi_f - psi_a if abs(psi_f - psi_a) > 1e-9 else 0.0
         d_th = pitch_f - (th0 + dth) if abs(pitch_f - (th0 + dth)) > 1e-9 else 0.0
         if d_psi == 0.0 and d_th == 0.0:
@@ -739,16 +723,23 @@ class _PathStream:
             if t < turn[0] + turn[5]:
                 break
         t0, psi0, dpsi, th0, dth, dur = turn
-        q = RestToRestQuintic(t0, dur, 0.0, 1.0)
-        f, fd = float(q.evaluate(t)), float(q.evaluate(t, derivative=1))
-        eta[:3] = self._start_point
-        eta[3] = 0.0
-        eta[4] = th0 + dth * f
-        eta[5] = psi0 + dpsi * f
-        rate[:] = 0.0
-        rate[4] = dth * fd
-        rate[5] = dpsi * fd
-        return float(eta[5])
+        return _spot_turn_pose(t, t0, dur, psi0, dpsi, th0, dth, self._start_point, eta, rate)
+
+
+def _spot_turn_pose(t: float, t0: float, dur: float, psi0: float, dpsi: float, th0: float, dth: float, point,
+                    eta: np.ndarray, rate: np.ndarray) -> float:
+    """η_d, η̇_d of a turn on the spot at ``point``: ψ, θ from (ψ0, θ0) by (Δψ, Δθ) on the rest-to-rest
+    quintic of §III-A over [t0, t0 + dur]; returns ψ_d."""
+    q = RestToRestQuintic(t0, dur, 0.0, 1.0)
+    f, fd = float(q.evaluate(t)), float(q.evaluate(t, derivative=1))
+    eta[:3] = point
+    eta[3] = 0.0
+    eta[4] = th0 + dth * f
+    eta[5] = psi0 + dpsi * f
+    rate[:] = 0.0
+    rate[4] = dth * fd
+    rate[5] = dpsi * fd
+    return float(eta[5])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -983,26 +974,19 @@ class OnlineReference:
             if i > 0 and legs[i - 1].kind == "vertical":
                 heading, pitch = legs[i - 1].end_state()
             elif i > 0:  # the heading and pitch the path ends with (its limit direction), not its last sample's
-                tau = legs[i - 1]._end_data("end")["tau"]
-                pitch = math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
-                heading = math.atan2(tau[1], tau[0])
-                heading += _TWO_PI * round((psi_prev - heading) / _TWO_PI)
+                heading, pitch = direction_angles(legs[i - 1]._end_data("end")["tau"], psi_prev)
             nxt = legs[i + 1] if i + 1 < len(legs) and legs[i + 1].kind == "path" else None
             leg.begin(t0, heading, pitch, nxt)
             return
         leg.t_start = t0
-        tau = leg.start_direction()
-        psi_f = math.atan2(tau[1], tau[0])
-        pitch_f = math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
-        pitch_prev = pitch_f  # a first leg starts at its path's pitch (as the batch reference)
+        pitch_prev = None  # a first leg starts at its path's pitch (as the batch reference)
         if i > 0 and legs[i - 1].kind == "vertical":
             psi_prev, pitch_prev = legs[i - 1].end_state()  # the vertical leg's end, not its last sample's
         elif i > 0:  # after a sharp corner: from the previous path's arrival (limit) direction
-            arrival = legs[i - 1]._end_data("end")["tau"]
-            pitch_prev = math.atan2(-arrival[2], math.hypot(arrival[0], arrival[1]))
-            psi_a = math.atan2(arrival[1], arrival[0])
-            psi_prev = psi_a + _TWO_PI * round((psi_prev - psi_a) / _TWO_PI)
-        psi_f += _TWO_PI * round((psi_prev - psi_f) / _TWO_PI)
+            psi_prev, pitch_prev = direction_angles(legs[i - 1]._end_data("end")["tau"], psi_prev)
+        psi_f, pitch_f = direction_angles(leg.start_direction(), psi_prev)
+        if pitch_prev is None:
+            pitch_prev = pitch_f
         dpsi = psi_f - psi_prev if abs(psi_f - psi_prev) > 1e-9 else 0.0
         dth = pitch_f - pitch_prev if abs(pitch_f - pitch_prev) > 1e-9 else 0.0
         if dpsi != 0.0 or dth != 0.0:

@@ -89,6 +89,7 @@ __all__ = [
     "steep_leg",
     "DEFAULT_TURN_RATE",
     "sharp_corner",
+    "direction_angles",
     "turn_duration",
     "MissionPlan",
     "plan_mission",
@@ -349,6 +350,15 @@ def _quintic_rows(quintic: RestToRestQuintic, t: NDArray[np.float64], columns: l
     if position is not None:
         out[0][:, :3] = position
     return out[0], out[1], out[2]
+
+
+def direction_angles(tau, near: float | None = None) -> tuple[float, float]:
+    """(ψ, θ) [rad] of the direction ``tau`` (eq. (25), (24)): ψ = atan2(τ_y, τ_x), on the branch
+    (multiple of 2π) nearest ``near`` if given, and θ = atan2(−τ_z, √(τ_x² + τ_y²))."""
+    psi = math.atan2(tau[1], tau[0])
+    if near is not None:
+        psi += _TWO_PI * round((near - psi) / _TWO_PI)
+    return psi, math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
 
 
 def sharp_corner(before: ArrayLike, corner: ArrayLike, after: ArrayLike, max_turn_angle: float) -> bool:
@@ -839,7 +849,7 @@ def plan_mission(
         raise PlanningError(
             f"way-point {i + 1} is within {VERTICAL_TOLERANCE} m of way-point {i} (same depth): zero-length leg"
         )
-    vertical |= np.arctan2(np.abs(diff[:, 2]), np.hypot(diff[:, 0], diff[:, 1])) > steepest
+    vertical |= [steep_leg(W[i], W[i + 1], steepest) for i in range(n - 1)]  # as the online reference decides
     # leg descriptions: ("vertical", i) or ("path", a, b)
     spec: list[tuple] = []
     i = 0
@@ -872,20 +882,14 @@ def plan_mission(
             if nxt is None:
                 heading_end, pitch_end = heading, pitch
             else:
-                tau = paths[nxt].tangent_direction(paths[nxt].theta_start)
-                psi_f = math.atan2(tau[1], tau[0])
-                heading_end = psi_f + _TWO_PI * round((heading - psi_f) / _TWO_PI)
-                pitch_end = math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
+                heading_end, pitch_end = direction_angles(paths[nxt].tangent_direction(paths[nxt].theta_start),
+                                                          heading)
             leg = VerticalLeg(s[1], W[s[1]], W[s[1] + 1], t_cur, w, (pitch, pitch_end), (heading, heading_end))
             heading, pitch = heading_end, pitch_end
         else:
             a, b = s[1], s[2]
             if legs and legs[-1].kind == "path":  # a sharp corner at way-point a: turn on the spot
-                nxt_path = paths[k]
-                tau = nxt_path.tangent_direction(nxt_path.theta_start)
-                psi_f = math.atan2(tau[1], tau[0])
-                psi_f += _TWO_PI * round((heading - psi_f) / _TWO_PI)
-                pitch_f = math.atan2(-tau[2], math.hypot(tau[0], tau[1]))
+                psi_f, pitch_f = direction_angles(paths[k].tangent_direction(paths[k].theta_start), heading)
                 turn = TurnLeg(a, W[a], t_cur, (pitch, pitch_f), (heading, psi_f), rate)
                 if turn.duration > 0.0:
                     legs.append(turn)
