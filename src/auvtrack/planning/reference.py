@@ -534,8 +534,8 @@ class PathLeg:
         pitch = np.arctan2(-tau[:, 2], level)
         k = int(np.argmax(np.abs(pitch)))
         if abs(pitch[k]) > max_pitch or level[k] < _LEVEL_MIN:
-            raise PlanningError(steep_path_message(self.first, self.first + int(grid[k] - path.theta_start),
-                                                   float(pitch[k]), max_pitch))
+            segment = min(int(grid[k] - path.theta_start), path.n_segments - 1)  # the end sample: the last one
+            raise PlanningError(steep_path_message(self.first, self.first + segment, float(pitch[k]), max_pitch))
         psi = np.unwrap(np.arctan2(tau[:, 1], tau[:, 0]))
         psi += _TWO_PI * round((heading_hint - psi[0]) / _TWO_PI)
         self._grid = grid
