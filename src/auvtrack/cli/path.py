@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning
 from auvtrack.io.files import atomic_write
-from auvtrack.planning.online import PARAMETERISATIONS, plan_path, polyline_excursion
+from auvtrack.planning.online import DEFAULT_PARAMETERISATION, PARAMETERISATIONS, plan_path, polyline_excursion
 from auvtrack.planning.path import PathSamples, QuinticPath
 
 __all__ = ["add_parser", "run", "read_waypoints_csv", "format_path_csv", "render_path_plot"]
@@ -80,7 +80,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument(
         "--parameterisation",
         choices=tuple(PARAMETERISATIONS),
-        default="uniform",
+        default=DEFAULT_PARAMETERISATION,
         help="node spacing of the planner's windows: uniform (the paper's theta = k, default), centripetal "
         "(chord length^0.5: strays less on legs of uneven length) or chord",
     )
@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 1:
         raise ConfigurationError(f"--samples-per-segment must be an integer >= 1, got {n_samples!r}")
     points, _speeds = read_waypoints_csv(args.waypoints)
-    path = plan_path(points, parameterisation=getattr(args, "parameterisation", "uniform"))
+    path = plan_path(points, parameterisation=getattr(args, "parameterisation", DEFAULT_PARAMETERISATION))
     strays = polyline_excursion(path)
     if strays is not None:
         warnings.warn(strays, PlanningWarning, stacklevel=1)

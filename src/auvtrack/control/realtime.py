@@ -34,6 +34,7 @@ from auvtrack.errors import ConfigurationError, SimulationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.kinematics import check_pitch
 from auvtrack.model.vehicle import VehicleParameters
+from auvtrack.planning.online import DEFAULT_PARAMETERISATION
 from auvtrack.planning.online_reference import OnlineReference
 from auvtrack.planning.reference import DEFAULT_MAX_PITCH, DEFAULT_MAX_TURN_ANGLE, DEFAULT_TURN_RATE
 from auvtrack.planning.timing import DEFAULT_DECEL, DEFAULT_FILTER_ORDER, DEFAULT_OMEGA_F
@@ -91,7 +92,8 @@ class RealtimeController:
                  speed: float = 1.0, omega_f: float = DEFAULT_OMEGA_F, decel: float = DEFAULT_DECEL,
                  filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
                  turn_rate: float = DEFAULT_TURN_RATE, max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
-                 max_pitch: float = DEFAULT_MAX_PITCH, parameterisation: str = "uniform",
+                 max_pitch: float = DEFAULT_MAX_PITCH,
+                 parameterisation: str = DEFAULT_PARAMETERISATION,
                  timing_tolerance: float = 0.2, max_tracking_error: float = 100.0):
         if isinstance(timing_tolerance, bool) or not (isinstance(timing_tolerance, numbers.Real)
                                                       and 0.0 < timing_tolerance < 0.5):

@@ -22,11 +22,15 @@ from auvtrack.errors import PlanningError
 from auvtrack.planning.path import N_COEFFS, QuinticPath, power_basis_row
 from auvtrack.planning.window import MAX_WINDOW_POINTS, factor_window, lu_solve_inplace, rhs_into
 
-__all__ = ["OnlinePlanner", "plan_path", "polyline_excursion", "MIN_REPLAN_SEGMENT", "PARAMETERISATIONS"]
+__all__ = ["OnlinePlanner", "plan_path", "polyline_excursion", "MIN_REPLAN_SEGMENT", "PARAMETERISATIONS",
+           "DEFAULT_PARAMETERISATION"]
 
 PARAMETERISATIONS = {"uniform": 0.0, "centripetal": 0.5, "chord": 1.0}
 """How a window's nodes are spaced in its solve, by the exponent α of the chord length: node spacing
 |x_{i+1} − x_i|^α.  α = 0 is the paper's Θ = k (the default)."""
+
+DEFAULT_PARAMETERISATION = "uniform"
+"""The node spacing of :data:`PARAMETERISATIONS` used unless another is asked for: the paper's."""
 
 MIN_REPLAN_SEGMENT = 0.05
 """Shortest first segment (in Θ) that a late-way-point replan may create."""
@@ -153,7 +157,7 @@ class OnlinePlanner:
         start_velocity: ArrayLike = (0.0, 0.0, 0.0),
         start_acceleration: ArrayLike = (0.0, 0.0, 0.0),
         *,
-        parameterisation: str = "uniform",
+        parameterisation: str = DEFAULT_PARAMETERISATION,
     ) -> None:
         if parameterisation not in PARAMETERISATIONS:
             raise PlanningError(f"parameterisation = {parameterisation!r}; allowed: {', '.join(PARAMETERISATIONS)}")
@@ -417,7 +421,7 @@ def plan_path(
     start_velocity: ArrayLike = (0.0, 0.0, 0.0),
     start_acceleration: ArrayLike = (0.0, 0.0, 0.0),
     *,
-    parameterisation: str = "uniform",
+    parameterisation: str = DEFAULT_PARAMETERISATION,
 ) -> QuinticPath:
     """Path through all way-points of a mission known in advance.
 

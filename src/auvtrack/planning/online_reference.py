@@ -50,6 +50,7 @@ from numba import njit
 from auvtrack.compiled import FixedTypes
 from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning
 from auvtrack.planning.online import (
+    DEFAULT_PARAMETERISATION,
     PARAMETERISATIONS,
     WINDOW_BUFFER_SIZE,
     OnlinePlanner,
@@ -785,7 +786,8 @@ class OnlineReference:
                  speed: float = 1.0, omega_f: float = DEFAULT_OMEGA_F, decel: float = DEFAULT_DECEL,
                  filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
                  turn_rate: float = DEFAULT_TURN_RATE, max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
-                 max_pitch: float = DEFAULT_MAX_PITCH, parameterisation: str = "uniform"):
+                 max_pitch: float = DEFAULT_MAX_PITCH,
+                 parameterisation: str = DEFAULT_PARAMETERISATION):
         for name, value in (("T", T), ("speed", speed), ("omega_f", omega_f), ("decel", decel),
                             ("w_max", w_max), ("turn_rate", turn_rate)) + ((("dt", dt),) if dt is not None else ()):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):

@@ -65,7 +65,7 @@ from numpy.typing import ArrayLike, NDArray
 from auvtrack.errors import PlanningError, PlanningWarning
 from auvtrack.planning._checks import finite_float as _finite
 from auvtrack.planning._checks import positive_float as _positive
-from auvtrack.planning.online import plan_path, polyline_excursion
+from auvtrack.planning.online import DEFAULT_PARAMETERISATION, plan_path, polyline_excursion
 from auvtrack.planning.path import QuinticPath
 from auvtrack.planning.quintic import RestToRestQuintic, vertical_duration
 from auvtrack.planning.timing import (
@@ -785,7 +785,7 @@ def plan_mission(
     turn_rate: float = DEFAULT_TURN_RATE,
     max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
     max_pitch: float = DEFAULT_MAX_PITCH,
-    parameterisation: str = "uniform",
+    parameterisation: str = DEFAULT_PARAMETERISATION,
 ) -> MissionPlan:
     """Split a mission into vertical legs and 3D paths and time them (see the module notes).
 
@@ -928,7 +928,7 @@ def mission_reference(
     turn_rate: float = DEFAULT_TURN_RATE,
     max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
     max_pitch: float = DEFAULT_MAX_PITCH,
-    parameterisation: str = "uniform",
+    parameterisation: str = DEFAULT_PARAMETERISATION,
 ) -> Reference:
     """Reference η_d(t_k), t_k = k·T, of a mission of way-points and speeds (paper §III, §VI).
 
