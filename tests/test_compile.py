@@ -93,3 +93,69 @@ def test_fixed_types_keeps_the_dispatcher_when_it_converted_the_first_call():
     call = FixedTypes(half)
     assert call(3) == 1.5                         # an int converted by the dispatcher to that signature
     assert call._call is half                     # no int64 entry point exists: the dispatcher stays
+
+
+def test_the_planner_step_compiles_once_for_every_window(paper_auv):
+    # the first way-point (a window of one node, no factors), full windows of unit segments, a
+    # split replan, a chord-length window: LAPACK's column-major LU factors once gave a second,
+    # column-major version of the step (and of the LU solver) for the windows of non-unit lengths
+    from auvtrack.planning import paper_reference, plan_path
+    from auvtrack.planning.online import OnlinePlanner, planner_step
+    from auvtrack.planning.window import solve_kernel
+
+    paper_reference()
+    pts = [(0.0, 0.0, 0.0), (40.0, 0.0, 0.0), (40.0, 30.0, 5.0), (80.0, 30.0, 5.0), (90.0, 70.0, 0.0)]
+    plan_path(np.array(pts), parameterisation="centripetal")
+    for parameterisation in ("uniform", "chord"):
+        planner = OnlinePlanner(parameterisation=parameterisation)
+        for k, p in enumerate(pts):
+            planner.add_waypoint(p, theta_now=None if k < 3 else 0.5 * planner.theta_end)
+    assert len(planner_step.signatures) == 1, planner_step.signatures
+    lu_types = {str(sig[0]) for sig in solve_kernel.signatures} | {str(planner_step.signatures[0][12])}
+    assert len(lu_types) == 1, lu_types       # batch and online windows: one LU factor type, one solver
+
+
+def test_compile_ahead_keys_the_variants_by_the_parts_not_by_their_numbers():
+    from auvtrack.sim.ahead import _variant_key
+
+    pd = _variant_key(0.1, dict(plant="euler"))
+    assert _variant_key(0.1, dict(plant="euler", pd_eigenvalues=0.9)) == pd      # other gains, one kernel
+    geso = _variant_key(0.1, dict(plant="euler", observer=ObserverSettings()))
+    assert geso != pd
+    assert _variant_key(0.1, dict(plant="euler", observer=ObserverSettings(order=3))) == geso
+    assert _variant_key(0.1, dict(plant="rk4", law="paper")) != pd                 # another plant
+    assert _variant_key(0.1, dict(plant="euler", law="sampled", observer=ObserverSettings())) != geso  # another law
+
+
+_AHEAD_SCRIPT = """
+import sys
+from auvtrack.control.settings import ObserverSettings
+from auvtrack.model.vehicle import load_vehicle
+from auvtrack.sim.ahead import CompileAhead, compile_variant
+from auvtrack.sim.engine import closed_loop_kernel
+
+vehicle = load_vehicle("paper-auv")
+jobs = [(0.1, vehicle, dict(plant="euler")), (0.1, vehicle, dict(plant="euler", observer=ObserverSettings()))]
+ahead = CompileAhead(jobs)
+assert ahead.started
+ahead.finish()                      # compiles the PD loop here, the helper the GESO one
+assert len(closed_loop_kernel.signatures) == 1
+compile_variant(*jobs[1])           # the helper's: loaded from the cache, not compiled
+assert len(closed_loop_kernel.signatures) == 2
+stats = closed_loop_kernel.stats
+print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))
+"""
+
+
+def test_compile_ahead_compiles_a_variant_in_a_helper_process_into_the_shared_cache(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    proc = subprocess.run([sys.executable, "-c", _AHEAD_SCRIPT], env=env, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    hits, misses = map(int, proc.stdout.split())
+    assert (hits, misses) == (1, 1)              # the GESO loop from the helper's cache entry; the PD one compiled
+    assert proc.stderr.count("compiling the kernels") == 1                     # one notice, the helper is quiet

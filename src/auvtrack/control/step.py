@@ -31,10 +31,17 @@ from auvtrack.control.laws import law_gamma, law_torque
 from auvtrack.control.observers import observer_correct, observer_start, observer_update
 from auvtrack.model.kinematics import J_times_into, J_times_trig_into, trig
 
-__all__ = ["control_work", "control_start", "control_step", "compile_notice"]
+__all__ = ["control_work", "control_start", "control_step", "compile_notice", "cache_is_cold", "quiet_notice"]
 
 _NOTICE_GIVEN = False
 _CHECKED: set = set()      # kernels whose cache was looked at: once per kernel and process
+
+
+def cache_is_cold(kernel) -> bool:
+    """Whether numba's cache holds no machine code of ``kernel`` yet (its index file is missing)."""
+    cache = getattr(kernel, "_cache", None)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    return index is not None and not os.path.exists(index)
 
 
 def compile_notice(kernel, seconds: float) -> None:
@@ -48,13 +55,16 @@ def compile_notice(kernel, seconds: float) -> None:
     if _NOTICE_GIVEN or kernel in _CHECKED:
         return
     _CHECKED.add(kernel)
-    cache = getattr(kernel, "_cache", None)
-    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
-    if index is None or os.path.exists(index):
+    if not cache_is_cold(kernel):
         return
     _NOTICE_GIVEN = True
     print(f"auvtrack: compiling the kernels, first run only, about {seconds:.0f} s", file=sys.stderr, flush=True)
 
+
+def quiet_notice() -> None:
+    """No compile notice from this process (a helper compiling for another one, :mod:`auvtrack.sim.ahead`)."""
+    global _NOTICE_GIVEN
+    _NOTICE_GIVEN = True
 
 
 def control_work() -> tuple:

@@ -938,12 +938,15 @@ class Scenario(_Section):
 
     def build(self) -> SimulationInputs:
         """The reference, the vehicle and the keyword arguments of :func:`~auvtrack.sim.engine.simulate`."""
+        return SimulationInputs(self.reference(), self._vehicle, self.simulate_kwargs())
+
+    def simulate_kwargs(self) -> dict:
+        """The keyword arguments of :func:`~auvtrack.sim.engine.simulate` (everything but the reference and vehicle)."""
         c, p = self.controller, self.plant
-        kwargs = dict(plant=p.kind, substeps=p.substeps, law=self.control_law,
-                      prediction_iterations=c.prediction_iterations, prediction_substeps=c.prediction_substeps,
-                      pd_eigenvalues=c.pd_eigenvalues, observer=self._observer, disturbance=self._disturbance,
-                      disturbance_feedforward=c.disturbance_feedforward, tail=self.tail, realism=self._realism)
-        return SimulationInputs(self.reference(), self._vehicle, kwargs)
+        return dict(plant=p.kind, substeps=p.substeps, law=self.control_law,
+                    prediction_iterations=c.prediction_iterations, prediction_substeps=c.prediction_substeps,
+                    pd_eigenvalues=c.pd_eigenvalues, observer=self._observer, disturbance=self._disturbance,
+                    disturbance_feedforward=c.disturbance_feedforward, tail=self.tail, realism=self._realism)
 
     def to_dict(self) -> dict:
         """The validated scenario as a plain dict (str, numbers, bool, lists, dicts), without unset optional keys.

@@ -576,7 +576,7 @@ def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, 
     ``dchord`` stored.  Allocates nothing but the 3 × 3 state (and, by chord length, the
     scaled start state).
     """
-    points[k] = point
+    _put(points[k], point)  # row copies by _put: a row assignment compiles a broadcast check
     pts = win[:12].reshape((4, 3))
     v0 = win[12:15]
     a0 = win[15:18]
@@ -586,26 +586,27 @@ def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, 
         state = rows @ coeffs[seg]
         if chord:  # d/dΘ -> d/d(chord parameter [m])
             g = dchord[seg]
-            state[1] /= g
-            state[2] /= g * g
+            for j in range(3):
+                state[1, j] /= g
+                state[2, j] /= g * g
         if split:
             keep = n_win - q - 1
             for i in range(keep, 0, -1):  # nodes q+1 … move one place right of Θ_r
                 breaks[n_seg + q + 1 + i] = breaks[n_seg + q + i]
             breaks[n_seg + q + 1] = theta_r
             for i in range(keep):
-                pts[1 + i] = pts[q + 1 + i]
-            pts[0] = state[0]
+                _put(pts[1 + i], pts[q + 1 + i])
+            _put(pts[0], state[0])
             n_seg += q + 1
             n_win = keep + 1
         else:
             for i in range(n_win - q):
-                pts[i] = pts[q + i]
+                _put(pts[i], pts[q + i])
             n_seg += q
             n_win -= q
-        v0[:] = state[1]
-        a0[:] = state[2]
-    pts[n_win] = point
+        _put(v0, state[1])
+        _put(a0, state[2])
+    _put(pts[n_win], point)
     breaks[n_seg + n_win] = float(k)
     n_win += 1
     if late:
@@ -631,6 +632,13 @@ def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, 
                     coeffs[n_seg + i, r, j] = x[6 * i + r, j] * fr
                 fr *= f
     return n_seg, n_win
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _put(dst, src):  # pragma: no cover - compiled
+    """dst[:] = src for two vectors of the same length."""
+    for i in range(dst.shape[0]):
+        dst[i] = src[i]
 
 
 @njit(cache=True, nogil=True)

@@ -826,7 +826,8 @@ def _rk4_until_brake(y0, dt, max_steps, s_knots, u_knots, slopes, gains, length,
     m = y0.shape[0]
     Y = np.empty((max_steps + 1, m))
     y = y0.copy()
-    Y[0] = y
+    for i in range(m):  # element loops here and below: a row assignment compiles a broadcast check
+        Y[0, i] = y[i]
     k1 = np.empty(m)
     k2 = np.empty(m)
     k3 = np.empty(m)
@@ -861,7 +862,7 @@ def _rk4_until_brake(y0, dt, max_steps, s_knots, u_knots, slopes, gains, length,
             return Y, k + 1, True
         for i in range(m):
             y[i] = tmp[i]
-        Y[k + 1] = y
+            Y[k + 1, i] = tmp[i]
     return Y, max_steps + 1, False
 
 

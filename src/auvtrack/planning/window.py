@@ -176,6 +176,7 @@ def solve_window_unchecked(
 def factor_window(lengths: tuple[float, ...]) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
     """LU factors of P for one tuple of segment lengths (cached)."""
     lu, piv = scipy.linalg.lu_factor(window_matrix(lengths), check_finite=False)
+    lu = np.ascontiguousarray(lu)  # LAPACK's are column-major: one layout for every window, one compiled solver
     lu.setflags(write=False)
     piv.setflags(write=False)
     return lu, piv
@@ -192,14 +193,16 @@ def rhs_into(points, v0, a0, rhs):  # pragma: no cover - compiled
     """X_way of eq. (21) for the window's nodes and start state, into ``rhs`` (6m, dim)."""
     n_pts = points.shape[0]
     m = n_pts - 1
-    rhs[:, :] = 0.0
-    rhs[0, :] = a0
-    rhs[1, :] = v0
-    rhs[2, :] = points[0]
-    for i in range(1, m):  # p from the left and from the right at inner node i
-        rhs[6 * i - 3, :] = points[i]
-        rhs[6 * i - 2, :] = points[i]
-    rhs[6 * m - 1, :] = points[m]
+    for c in range(rhs.shape[1]):  # element loops: slice assignment compiles a broadcast check per line
+        for r in range(rhs.shape[0]):
+            rhs[r, c] = 0.0
+        rhs[0, c] = a0[c]
+        rhs[1, c] = v0[c]
+        rhs[2, c] = points[0, c]
+        for i in range(1, m):  # p from the left and from the right at inner node i
+            rhs[6 * i - 3, c] = points[i, c]
+            rhs[6 * i - 2, c] = points[i, c]
+        rhs[6 * m - 1, c] = points[m, c]
 
 
 @numba.njit(cache=True, nogil=True)

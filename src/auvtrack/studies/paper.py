@@ -123,11 +123,18 @@ def paper_scenarios(settings: PaperSettings = PaperSettings()) -> dict:
 
 
 def run_study(settings: PaperSettings = PaperSettings()):
-    """Run the three scenarios of :func:`paper_scenarios`; returns (reference, runs)."""
-    from auvtrack.io.scenario import run_scenario
+    """Run the three scenarios of :func:`paper_scenarios`; returns (reference, runs).
+
+    On a first run (empty numba cache) the closed loop of the last controller variant (the GESO's)
+    compiles in a helper process while this one plans the reference and compiles the
+    other (:class:`~auvtrack.sim.ahead.CompileAhead`).
+    """
+    from auvtrack.sim.ahead import CompileAhead
 
     scenarios = paper_scenarios(settings)
-    runs = {name: run_scenario(scenario) for name, scenario in scenarios.items()}
+    with CompileAhead([(s.controller.T, s.vehicle_parameters, s.simulate_kwargs()) for s in scenarios.values()]):
+        inputs = {name: scenario.build() for name, scenario in scenarios.items()}
+    runs = {name: run.run() for name, run in inputs.items()}
     return scenarios["nominal"].reference(), runs
 
 

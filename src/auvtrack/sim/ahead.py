@@ -1,0 +1,154 @@
+"""Compiling a study's closed-loop kernels ahead, in a second process, on a first run.
+
+A study that flies several controller variants (the paper's: the PD law alone and
+the PD law with the GESO) needs one compiled closed loop per variant (the loop is
+specialised per law, observer and plant, :mod:`auvtrack.sim.engine`), and on an empty
+numba cache each takes 13-16 s to compile on a 2-core machine, one after the other.
+:class:`CompileAhead` hands the last variant to a helper process as soon as the study
+knows its settings; the study's own process goes on planning its reference and compiles
+the other variants; before the first run it waits for the helper, whose machine code it
+then loads from the shared cache.  With a warm cache, a single variant or a single
+processor nothing is started and nothing changes.
+
+The helper flies each variant for two steps on a reference at rest: the kernel's
+argument types, not its numbers, decide the compiled code.  Should the helper fail, the
+study compiles that variant itself, as without it; results never depend on the helper.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import subprocess
+import sys
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+__all__ = ["CompileAhead", "compile_variant"]
+
+
+@dataclass(frozen=True)
+class _RestReference:
+    """Three samples at rest at the origin, sampled at T: enough to fly two steps."""
+
+    T: float
+    t: np.ndarray
+    eta: np.ndarray
+    eta_dot: np.ndarray
+    eta_ddot: np.ndarray
+
+
+def _rest_reference(T: float) -> _RestReference:
+    zeros = np.zeros((3, 6))
+    return _RestReference(float(T), np.arange(3) * float(T), zeros, zeros.copy(), zeros.copy())
+
+
+def compile_variant(T: float, vehicle, kwargs: dict) -> None:
+    """Compile (or load from the cache) the closed loop that ``simulate(..., vehicle, **kwargs)`` at period T runs."""
+    from auvtrack.sim.engine import simulate
+
+    simulate(_rest_reference(T), vehicle, **{**kwargs, "tail": 0.0, "progress": False})
+
+
+def _variant_key(T: float, kwargs: dict) -> tuple:
+    """What selects the compiled loop: the plant and the numba type of the packed controller."""
+    from auvtrack.control.settings import build_controller, default_law
+
+    plant = kwargs.get("plant", "euler")
+    law = kwargs.get("law") or default_law(plant)
+    ctrl, _ = build_controller(T, law=law, pd_eigenvalues=kwargs.get("pd_eigenvalues", 0.95),
+                               observer=kwargs.get("observer"),
+                               disturbance_feedforward=kwargs.get("disturbance_feedforward", False),
+                               prediction_iterations=kwargs.get("prediction_iterations"),
+                               prediction_substeps=kwargs.get("prediction_substeps", 4))
+    return plant, str(numba.typeof(ctrl))
+
+
+def _cache_is_cold() -> bool:
+    from auvtrack.control.step import cache_is_cold
+    from auvtrack.sim.engine import closed_loop_kernel
+
+    return cache_is_cold(closed_loop_kernel)
+
+
+class CompileAhead:
+    """Compile the last of a study's loop variants in a helper process while the study plans.
+
+    Parameters
+    ----------
+    jobs : list of (T, vehicle, kwargs)
+        The runs of the study, as :func:`~auvtrack.sim.engine.simulate` will get them
+        (without their references).
+
+    Notes
+    -----
+    Start it before the study plans its references; call :meth:`finish` after, before
+    the first run (or use it as a context manager around the planning).  ``started``
+    says whether a helper was started.
+    """
+
+    def __init__(self, jobs) -> None:
+        self._rest: list = []
+        self._proc: subprocess.Popen | None = None
+        variants: dict = {}
+        for T, vehicle, kwargs in jobs:
+            try:
+                key = _variant_key(T, kwargs)
+            except Exception:   # an invalid run: simulate() will say what is wrong, in its place
+                continue
+            variants.setdefault(key, (T, vehicle, kwargs))
+        if len(variants) < 2 or (os.cpu_count() or 1) < 2 or not _cache_is_cold():
+            return
+        *self._rest, last = variants.values()
+        try:
+            payload = pickle.dumps(last)
+        except Exception:      # a setting that cannot cross to another process: compile here
+            self._rest.append(last)
+            return
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        self._proc = subprocess.Popen(
+            [sys.executable, "-c", "from auvtrack.sim.ahead import _helper; _helper()"],
+            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        try:
+            self._proc.stdin.write(payload)
+            self._proc.stdin.close()
+        except OSError:          # the helper did not start: compile here
+            self._proc.wait()
+            self._proc = None
+            self._rest.append(last)
+
+    @property
+    def started(self) -> bool:
+        return self._proc is not None
+
+    def finish(self) -> None:
+        """Compile the other variants here, then wait for the helper (its code is in the cache after)."""
+        rest, self._rest = self._rest, []
+        if self._proc is None:
+            return
+        for T, vehicle, kwargs in rest:
+            compile_variant(T, vehicle, kwargs)
+        self._proc.wait()
+        self._proc = None
+
+    def __enter__(self) -> CompileAhead:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if exc[0] is None:
+            self.finish()
+        elif self._proc is not None:
+            self._proc.kill()
+            self._proc.wait()
+            self._proc = None
+
+
+def _helper() -> None:
+    """The helper process: compile the variant read (pickled) from standard input."""
+    from auvtrack.control.step import quiet_notice
+
+    quiet_notice()
+    T, vehicle, kwargs = pickle.loads(sys.stdin.buffer.read())
+    compile_variant(T, vehicle, kwargs)
