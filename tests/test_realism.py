@@ -102,3 +102,19 @@ def test_model_uncertainty_changes_the_run_and_is_reported(paper_auv):
 def test_bad_realism_options(make, message):
     with pytest.raises(ConfigurationError, match=message):
         make()
+
+
+def test_noise_on_a_single_step_is_measured_there_and_only_there(paper_auv):
+    # the loop skips the noise addition for a run without noise: one noisy sample late in the
+    # run must still reach the controller at its step, and change nothing before it
+    ref = hold_reference(duration=5.0)
+    n = len(ref.eta) - 1 + 10
+    noise = np.zeros((n, 6))
+    noise[30, 0] = 0.01                              # 1 cm in x, at step 30 only
+    clean = simulate(ref, paper_auv, tail=1.0)
+    noisy = simulate(ref, paper_auv, tail=1.0, noise_eta=noise)
+    np.testing.assert_array_equal(noisy.eta[:31], clean.eta[:31])
+    np.testing.assert_array_equal(noisy.tau[:30], clean.tau[:30])
+    # at step 30 the PD law sees the vehicle 1 cm ahead of its station in x: it pushes back
+    assert noisy.tau[30, 0] < clean.tau[30, 0]
+    assert not np.array_equal(noisy.eta[32], clean.eta[32])

@@ -139,6 +139,13 @@ def progress_bar(total: int, enabled: bool | None, unit: str = "step", desc: str
 @njit(cache=True, error_model="numpy", inline="always")
 def state_status(eta, nu):
     """0 if the state is sound, else the code of :data:`STATUS_TEXT`."""
+    sound = abs(eta[4]) <= _PITCH_ANGLE_LIMIT  # the common case in few comparisons (NaN fails each one)
+    for i in range(3):
+        sound = sound and abs(eta[i]) <= POSITION_LIMIT and abs(eta[i + 3]) < math.inf
+    for i in range(6):
+        sound = sound and abs(nu[i]) <= VELOCITY_LIMIT
+    if sound:
+        return 0
     for i in range(6):
         if not (math.isfinite(eta[i]) and math.isfinite(nu[i])):
             return 1
@@ -194,6 +201,11 @@ def closed_loop_kernel(ctl, model_c, plant, model_p, reference, inputs, state0, 
     dist, noise_eta, noise_nu, current_ned = inputs
     eta_out, nu_out, tau_out, dhat_out = outputs
     N = dist.shape[0]
+    noisy = False                             # any measurement noise in this run (else it is skipped)
+    for k in range(N):
+        for i in range(6):
+            if noise_eta[k, i] != 0.0 or noise_nu[k, i] != 0.0:
+                noisy = True
     law, obs, tau_max = ctl                   # taken out once: see control_work
     T = law.T
     c_work, p_work, buf = work
@@ -214,12 +226,16 @@ def closed_loop_kernel(ctl, model_c, plant, model_p, reference, inputs, state0, 
     status = 0
     k = 0
     while k < N:
-        for i in range(6):
-            eta_m[i] = eta[i] + noise_eta[k, i]
-            nu_m[i] = nu[i] + noise_nu[k, i]
+        if noisy:
+            for i in range(6):
+                eta_m[i] = eta[i] + noise_eta[k, i]
+                nu_m[i] = nu[i] + noise_nu[k, i]
+            measured_eta, measured_nu = eta_m, nu_m
+        else:                                 # no noise in this run: the state is the measurement
+            measured_eta, measured_nu = eta, nu
         tau = tau_out[k]
-        control_step(law, obs, tau_max, model_c, z, t0 + k * T, eta_m, nu_m, eta_d[k:k + 3], eta_d_dot[k:k + 3], dist[k],
-                     tau, dhat_out[k], c_work)
+        control_step(law, obs, tau_max, model_c, z, t0 + k * T, measured_eta, measured_nu, eta_d[k:k + 3],
+                     eta_d_dot[k:k + 3], dist[k], tau, dhat_out[k], c_work)
         for i in range(6):
             tau_d[i] = tau[i] + dist[k, i]
         # ocean current: NED velocity -> body frame, nu_c = J^-1 (v_c, 0)
@@ -233,7 +249,7 @@ def closed_loop_kernel(ctl, model_c, plant, model_p, reference, inputs, state0, 
         else:
             for i in range(6):
                 nu_c[i] = 0.0
-        if noise_eta[k, 3] == 0.0 and noise_eta[k, 4] == 0.0 and noise_eta[k, 5] == 0.0:
+        if not noisy or (noise_eta[k, 3] == 0.0 and noise_eta[k, 4] == 0.0 and noise_eta[k, 5] == 0.0):
             c = c_measured                    # the measured angles are the true ones: their sines and cosines too
         else:
             trig_into(eta, c_true)
@@ -244,8 +260,8 @@ def closed_loop_kernel(ctl, model_c, plant, model_p, reference, inputs, state0, 
         for i in range(6):
             eta_out[k, i] = eta_next[i]
             nu_out[k, i] = nu_next[i]
-            eta[i] = eta_next[i]
-            nu[i] = nu_next[i]
+        eta, eta_next = eta_next, eta         # the new state is eta(k+1); the old buffer takes the next
+        nu, nu_next = nu_next, nu
         if status != 0:
             break
     return k, status
