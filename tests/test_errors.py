@@ -193,3 +193,12 @@ def test_a_missing_key_has_no_value(tmp_path):
     exc = info.value
     assert (exc.field, exc.value, exc.source) == ("controller.T", MISSING, str(path))
     assert str(exc).startswith(f"{path}: controller.T is missing; allowed: ")
+
+
+def test_a_command_module_refuses_an_unknown_sub_command_by_name():
+    import argparse
+
+    from auvtrack.cli import results
+
+    with pytest.raises(AuvtrackError, match=r"command 'draw' is unknown; allowed: 'plot', 'compare'"):
+        results.run(argparse.Namespace(results_command="draw"))

@@ -65,14 +65,9 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``plot`` or ``compare``, whichever parsed ``args`` (see :func:`add_parser`)."""
-    command = getattr(args, "results_command", None)
-    if command == "plot":
-        return run_plot(args)
-    if command == "compare":
-        return run_compare(args)
-    from auvtrack.errors import ConfigurationError
+    from auvtrack.cli import dispatch
 
-    raise ConfigurationError(f"results command {command!r} is unknown; allowed: 'plot', 'compare'")
+    return dispatch(args, "results_command", {"plot": run_plot, "compare": run_compare})
 
 
 def _run_name(path: Path, scenario) -> str:

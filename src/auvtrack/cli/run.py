@@ -55,14 +55,9 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``run`` or ``check``, whichever parsed ``args`` (see :func:`add_parser`)."""
-    command = getattr(args, "scenario_command", None)
-    if command == "run":
-        return run_run(args)
-    if command == "check":
-        return run_check(args)
-    from auvtrack.errors import ConfigurationError
+    from auvtrack.cli import dispatch
 
-    raise ConfigurationError(f"scenario command {command!r} is unknown; allowed: 'run', 'check'")
+    return dispatch(args, "scenario_command", {"run": run_run, "check": run_check})
 
 
 def run_check(args: argparse.Namespace) -> int:

@@ -310,11 +310,13 @@ class OnlinePlanner:
     def _add(self, point: NDArray[np.float64], theta_now: float | None) -> None:
         """One planner step for a validated way-point (the single code path)."""
         late = theta_now is not None and theta_now > self.provisional_from
-        self._n_seg, self._n_win = planner_step(*self._step_arguments(point, theta_now, late), late)
+        self._n_seg, self._n_win = planner_step(*self.prepare_step(point, theta_now, late), late)
 
-    def _step_arguments(self, point: NDArray[np.float64], theta_now: float | None, late: bool) -> tuple:
+    def prepare_step(self, point: NDArray[np.float64], theta_now: float | None, late: bool) -> tuple:
         """Store the way-point and decide the step; the arguments of :func:`planner_step`.
 
+        For :meth:`add_waypoint` and for a caller that runs the compiled step itself, with
+        more work in the same compiled call (the online reference: its tables and checks).
         ``late``: ``theta_now`` is beyond :attr:`provisional_from` (a replan, class
         Notes).  The decisions on the window's few node Θs (commit, split, the new
         window's segment lengths and their cached LU factors) are made here; the array
@@ -561,7 +563,7 @@ _UNIFORM = np.zeros(0)  # the chord-parameter factors of a step in Θ: none (wri
 @njit(cache=True, nogil=True)
 def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu,
                  piv, cp, dchord, late):  # pragma: no cover - compiled
-    """The array work of one planner step (:meth:`OnlinePlanner._step_arguments` decided it); (n_seg, n_win) after it.
+    """The array work of one planner step (:meth:`OnlinePlanner.prepare_step` decided it); (n_seg, n_win) after it.
 
     Way-point k, ``point``, is stored.  With q >= 0 the window's path is committed up
     to Θ_r: its first q segments whole, and with ``split`` the part of segment q before

@@ -437,7 +437,7 @@ class _PathStream:
         n_wp = len(self.speeds) + 1
         theta_rest = planner.theta_end
         saved = self._saved()
-        args = planner._step_arguments(point, theta_now, late)
+        args = planner.prepare_step(point, theta_now, late)
         if planner._coeffs.shape[0] > tail.tab.shape[0]:
             tail.reserve()
         if n_wp > self._wp.shape[1]:
