@@ -99,3 +99,24 @@ def test_paper_zero_row_rejects_one_degree_less(paper_auv, order, rejects):
     res = _station_keeping(paper_auv, CONSTANT, order, last_row="paper")
     err = np.abs(res.error[-50:]).max()
     assert (err < 1e-8) == rejects, err
+
+
+@pytest.mark.parametrize("law", ["paper", "sampled"])       # the GESO on eta and on the velocity
+def test_a_missed_step_advances_the_observer_model_without_innovation(law):
+    # control_predict over n steps is z(k+n) = A_s^n z + sum_i A_s^i B_s gamma per channel: the
+    # observer's own model (41) with no measurement, driven by the gamma last applied
+    from auvtrack.control.observers import observer_state
+    from auvtrack.control.settings import build_controller
+    from auvtrack.control.step import control_predict, control_work
+
+    ctrl, design = build_controller(0.1, law=law, observer=ObserverSettings())
+    z = observer_state(ctrl.observer)
+    rng = np.random.default_rng(3)
+    z[0][:] = rng.normal(size=z[0].shape)
+    work = control_work()
+    work[3][:] = rng.normal(size=6)                          # the gamma of the last step
+    expected = z[0].copy()
+    for _ in range(4):
+        expected = design.A_s @ expected + np.outer(design.B_s, work[3])
+    control_predict(ctrl.observer, z, work, 4)
+    np.testing.assert_allclose(z[0], expected, rtol=1e-12, atol=1e-12)

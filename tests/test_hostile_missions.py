@@ -300,6 +300,35 @@ def test_a_missed_step_is_taken_up_by_the_reference(paper_auv):
     assert b.missed_steps == 3 and a.missed_steps == 0
 
 
+def test_the_observer_is_told_of_missed_steps_and_keeps_its_disturbance_estimate(paper_auv):
+    # a disturbed cruise on the continuous plant; controller b misses five calls (the plant holds
+    # its last tau).  Told of the gap, b's observer advances its model over it: its estimate of the
+    # 20 N surge disturbance stays within 5 N of the uninterrupted controller's (1.7 N measured);
+    # an observer that met the gap as an innovation swung it by 20.6 N (100 % of d_X)
+    from auvtrack.plants import RK4Plant
+
+    d = np.array([20.0, -15.0, 10.0, 0.0, 0.0, 5.0])
+
+    def cruise(gap):
+        ctl = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), T=0.1)
+        ctl.add_waypoint((200.0, 0.0, 20.0), 1.0)
+        plant = RK4Plant(paper_auv, 0.1)
+        eta, nu, tau = np.array([0.0, 0.0, 20.0, 0, 0, 0]), np.zeros(6), np.zeros(6)
+        estimates = []
+        for k in range(800):
+            if k not in gap:
+                tau = ctl.step(0.1 * k, eta, nu)
+            eta, nu = plant.step(eta, nu, tau, d)
+            estimates.append(ctl.disturbance_estimate)
+        return ctl, np.array(estimates)
+
+    a, dhat_a = cruise(())
+    b, dhat_b = cruise(range(400, 405))
+    assert b.missed_steps == 5
+    assert abs(dhat_a[-1, 0] - d[0]) < 1.0                       # the estimate had converged to d_X
+    assert np.abs(dhat_b[405:, 0] - dhat_a[405:, 0]).max() < 5.0
+
+
 def test_a_pause_advances_the_reference_and_reset_starts_the_time_base_afresh(paper_auv):
     ctl, eta, nu = _loop(paper_auv)
     for k in range(20):

@@ -29,7 +29,7 @@ import numpy as np
 from auvtrack.compiled import FixedTypes
 from auvtrack.control.observers import observer_state
 from auvtrack.control.settings import ObserverSettings, build_controller, default_law
-from auvtrack.control.step import compile_notice, control_start, control_step, control_work
+from auvtrack.control.step import compile_notice, control_predict, control_start, control_step, control_work
 from auvtrack.errors import ConfigurationError, SimulationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.kinematics import check_pitch
@@ -79,7 +79,8 @@ class RealtimeController:
     Call it every T seconds.  A call n T after the last one (within the tolerance), n > 1,
     takes up the n − 1 missed steps: the reference advances by the elapsed time, so the
     vehicle is steered to where it should be now (:attr:`missed_steps` counts them); the
-    observer is not propagated over the gap and meets the jump as an innovation.  A
+    observer is told: its model is advanced over the gap with the command the actuators held
+    (:func:`~auvtrack.control.step.control_predict`), its disturbance estimate kept.  A
     repeated t, t going backwards or off the rate is refused, and changes nothing: the
     next call on the rate is accepted.  :meth:`reset` starts the time base and the
     observer afresh (after a pause, say).  ``add_waypoint`` and ``step`` may be called
@@ -207,6 +208,8 @@ class RealtimeController:
             compile_notice(control_step, 50.0)
             control_start(self.ctrl.law, self.ctrl.observer, self._z, eta, nu, self._work)
             self._started = True
+        if missed:  # kept if the step is refused below: the reference, too, has taken up the gap
+            control_predict(self.ctrl.observer, self._z, self._work, missed)
         z_before = [a.copy() for a in self._z]
         self._control_step(*self.ctrl, self.model, self._z, t - self._t_start, eta, nu, etas, rates,
                            self._no_disturbance, self._tau, self._dhat, self._work)

@@ -28,10 +28,11 @@ from numba import njit
 
 from auvtrack.control.computed_torque import TORQUE_WORK_ROWS, applied_gamma_into
 from auvtrack.control.laws import law_gamma, law_torque
-from auvtrack.control.observers import observer_correct, observer_start, observer_update
+from auvtrack.control.observers import observer_correct, observer_predict, observer_start, observer_update
 from auvtrack.model.kinematics import J_times_into, J_times_trig_into, trig
 
-__all__ = ["control_work", "control_start", "control_step", "compile_notice", "cache_is_cold", "quiet_notice"]
+__all__ = ["control_work", "control_start", "control_step", "control_predict", "compile_notice", "cache_is_cold",
+           "quiet_notice"]
 
 _NOTICE_GIVEN = False
 _CHECKED: set = set()      # kernels whose cache was looked at: once per kernel and process
@@ -147,3 +148,17 @@ def control_step(law, obs, tau_max, model, z, t, eta, nu, ref_eta, ref_rate, d, 
         for i in range(6):
             gamma_a[i] = gamma[i]
     observer_update(obs, z, eta, v, gamma_a)
+
+
+@njit(cache=True, error_model="numpy")
+def control_predict(obs, z, work, n):
+    """Advance the observer ``obs`` over n missed steps, with the gamma the last :func:`control_step` applied.
+
+    For a real-time loop that missed a call: the actuators held their command over the
+    gap, so the observer's model is advanced with the gamma that command realised
+    (``work[3]``) and its disturbance estimate held, instead of meeting the whole gap as
+    an innovation at the next measurement.
+    """
+    gamma_a = work[3]
+    for _ in range(n):
+        observer_predict(obs, z, gamma_a)

@@ -2,8 +2,8 @@
 
 An observer is registered by name and is one file: a record class
 (:class:`typing.NamedTuple`, its placed matrices and settings), a ``build`` that
-designs it for a control law's extended model, three compiled kernels and one
-call to :func:`register_observer`:
+designs it for a control law's extended model, three or four compiled kernels
+and one call to :func:`register_observer`:
 
 ``start(obs, z, eta, nu, v)``
     Initialise the state z from the first measurement (v = J(eta) nu).
@@ -14,6 +14,11 @@ call to :func:`register_observer`:
     disturbance (used only by ``"measured"``, eq. (37)).
 ``update(obs, z, eta, v, gamma)``
     Advance the state with the gamma that the applied torque realises.
+``predict(obs, z, gamma)`` (optional)
+    Advance the state one sampling interval without a measurement (a step the
+    real-time controller missed), with the gamma last applied: the actuators
+    held their command.  Without it the state stays, and the observer meets the
+    gap at its next measurement as an innovation.
 
 The state z is a tuple of arrays (the observer's state and its scratch space),
 made by :func:`observer_state`.  Shipped observers:
@@ -36,12 +41,13 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from numba import njit
 from numba.extending import overload
 
 from auvtrack.registry import Registry
 
 __all__ = ["ObserverKind", "OBSERVERS", "register_observer", "observer_state", "observer_start",
-           "observer_correct", "observer_update"]
+           "observer_correct", "observer_update", "observer_predict", "no_predict"]
 
 
 @dataclass(frozen=True)
@@ -57,7 +63,8 @@ class ObserverKind:
         the control law's extended model (``"position"`` or ``"velocity"``);
         ``design`` is what results report (or None).
     kernels : dict
-        Record class -> (start, correct, update) compiled kernels.
+        Record class -> (start, correct, update, predict) compiled kernels (``predict``
+        :func:`no_predict` where the registration gave three).
     state : callable
         ``state(record) -> tuple of arrays``: a zero state z (and scratch space) for the kernels.
     description : str
@@ -78,7 +85,8 @@ OBSERVERS: Registry[ObserverKind] = Registry("observer", "observer")
 def register_observer(name: str, build: Callable, kernels: dict, state: Callable, *,
                       description: str) -> ObserverKind:
     """Register an observer (see the module notes); returns its :class:`ObserverKind`."""
-    kind = ObserverKind(name, build, dict(kernels), state, description)
+    kernels = {cls: tuple(k) + (no_predict,) * (4 - len(k)) for cls, k in kernels.items()}
+    kind = ObserverKind(name, build, kernels, state, description)
     return OBSERVERS.register(name, kind, tuple(kernels))
 
 
@@ -104,6 +112,16 @@ def observer_correct(obs, z, t, model, c1, d, gamma, dhat):
 def observer_update(obs, z, eta, v, gamma):
     """Advance the observer state; compiled code only."""
     raise NotImplementedError("observer_update is called from compiled code")
+
+
+def observer_predict(obs, z, gamma):
+    """Advance the observer state over a step without a measurement; compiled code only."""
+    raise NotImplementedError("observer_predict is called from compiled code")
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def no_predict(obs, z, gamma):
+    """The state stays (the ``predict`` kernel of an observer that registered none)."""
 
 
 _JIT = {"cache": True, "error_model": "numpy"}
@@ -133,6 +151,15 @@ def _observer_update(obs, z, eta, v, gamma):
 
     def impl(obs, z, eta, v, gamma):
         kernel(obs, z, eta, v, gamma)
+    return impl
+
+
+@overload(observer_predict, jit_options=_JIT, inline="always")
+def _observer_predict(obs, z, gamma):
+    kernel = _kernel(obs, 3)
+
+    def impl(obs, z, gamma):
+        kernel(obs, z, gamma)
     return impl
 
 

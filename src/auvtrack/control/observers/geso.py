@@ -295,6 +295,21 @@ def observer_update_into(A_s, B_s, L_s, z, y, gamma, znew, wrap):
             z[i, c] = znew[i, c]
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def observer_predict_into(A_s, B_s, z, gamma, znew):
+    """Eq. (41) without its innovation, all six channels: z(k+1) = A_s z(k) + B_s gamma (no measurement)."""
+    n = z.shape[0]
+    for c in range(6):
+        for i in range(n):
+            s = B_s[i] * gamma[c]
+            for j in range(n):
+                s += A_s[i, j] * z[j, c]
+            znew[i, c] = s
+    for i in range(n):
+        for c in range(6):
+            z[i, c] = znew[i, c]
+
+
 # ---------------------------------------------------------------------------------------------
 # The compiled observer: records and kernels (registered as "geso")
 # ---------------------------------------------------------------------------------------------
@@ -376,6 +391,12 @@ def _update_velocity(obs, state, eta, v, gamma):
     observer_update_into(obs.A_s, obs.B_s, obs.L_s, state[0], v, gamma, state[1], False)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _predict(obs, state, gamma):
+    """A missed step: the observer's model advanced with the gamma last applied, no innovation."""
+    observer_predict_into(obs.A_s, obs.B_s, state[0], gamma, state[1])
+
+
 def _state(record) -> tuple:
     """(z, z_next, two scratch 6-vectors): z holds the scaled observer state, one column per DOF."""
     n = record.A_s.shape[0]
@@ -391,8 +412,8 @@ def _build(settings, T: float, model: str):
     return record, design
 
 
-register_observer("geso", _build, {GesoOnPosition: (_start_position, _correct, _update_position),
-                                   GesoOnVelocity: (_start_velocity, _correct, _update_velocity)},
+register_observer("geso", _build, {GesoOnPosition: (_start_position, _correct, _update_position, _predict),
+                                   GesoOnVelocity: (_start_velocity, _correct, _update_velocity, _predict)},
                   _state,
                   description="the generalized extended state observer of section V (m + 2 states on eta, "
                               "m + 1 on the velocity)")
