@@ -295,21 +295,6 @@ def observer_update_into(A_s, B_s, L_s, z, y, gamma, znew, wrap):
             z[i, c] = znew[i, c]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def observer_predict_into(A_s, B_s, z, gamma, znew):
-    """Eq. (41) without its innovation, all six channels: z(k+1) = A_s z(k) + B_s gamma (no measurement)."""
-    n = z.shape[0]
-    for c in range(6):
-        for i in range(n):
-            s = B_s[i] * gamma[c]
-            for j in range(n):
-                s += A_s[i, j] * z[j, c]
-            znew[i, c] = s
-    for i in range(n):
-        for c in range(6):
-            z[i, c] = znew[i, c]
-
-
 # ---------------------------------------------------------------------------------------------
 # The compiled observer: records and kernels (registered as "geso")
 # ---------------------------------------------------------------------------------------------
@@ -393,8 +378,12 @@ def _update_velocity(obs, state, eta, v, gamma):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _predict(obs, state, gamma):
-    """A missed step: the observer's model advanced with the gamma last applied, no innovation."""
-    observer_predict_into(obs.A_s, obs.B_s, state[0], gamma, state[1])
+    """A missed step: the observer's model advanced with the gamma last applied, no innovation.
+
+    Eq. (41) with the measurement taken equal to the estimate z_0, whose innovation is zero.
+    """
+    z = state[0]
+    observer_update_into(obs.A_s, obs.B_s, obs.L_s, z, z[0], gamma, state[1], False)
 
 
 def _state(record) -> tuple:
