@@ -437,6 +437,93 @@ def corner_mission(angle_deg, speed, dz=2.0):
     return W, np.array([0.0, speed, speed, 0.0])
 
 
+def short_leg_turn(leg, angle_deg):
+    """A leg of ``leg`` m, a turn of ``angle_deg`` at way-point 1, then two legs straight on."""
+    d = np.array([math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg)), 0.0])
+    corner = np.array([leg, 0.0, 20.0])
+    return np.array([[0.0, 0.0, 20.0], corner, corner + leg * d, corner + 2.0 * leg * d])
+
+
+@pytest.mark.parametrize("leg, angle, speed", [(10.0, 119.0, 2.0), (10.0, 90.0, 1.5), (50.0, 119.0, 2.0),
+                                               (20.0, 60.0, 3.0)])
+@pytest.mark.parametrize("cap", [1.0, 0.5, 0.25])
+def test_the_reference_slows_down_for_turns_it_would_take_too_fast(leg, angle, speed, cap):
+    # without a cap the yaw rate of psi_d is speed x curvature (1.66 rad/s for 119 deg between
+    # 10 m legs at 2 m/s); with max_cruise_turn_rate the speed drops at the corner until the
+    # path's direction turns at the cap (the speed filter's lag: within 5 %), and the path is
+    # the same
+    from auvtrack.planning.reference import mission_reference
+
+    W = short_leg_turn(leg, angle)
+    u = [0.0, speed, speed, 0.0]
+    free = mission_reference(W, u, T=0.1)
+    capped = mission_reference(W, u, T=0.1, max_cruise_turn_rate=cap)
+    free_rate = np.abs(free.eta_dot[:, 3:]).max()
+    capped_rate = np.abs(capped.eta_dot[:, 3:]).max()
+    assert capped_rate <= 1.05 * cap
+    assert capped_rate <= free_rate + 1e-12
+    if free_rate > 1.1 * cap:                       # it had to slow down: it takes longer
+        assert capped.duration > free.duration
+    np.testing.assert_allclose(capped.eta[-1, :3], W[-1], atol=1e-9)   # and ends at rest where it should
+    assert np.all(np.linalg.norm(capped.eta_dot[:, :3], axis=1) <= speed + 1e-9)
+
+
+def test_without_a_cruise_cap_the_reference_is_the_same_bit_for_bit():
+    from auvtrack.planning.reference import TABLE_I, mission_reference
+
+    a = mission_reference(TABLE_I[:, :3], TABLE_I[:, 3])
+    b = mission_reference(TABLE_I[:, :3], TABLE_I[:, 3], max_cruise_turn_rate=None)
+    for name in ("t", "eta", "eta_dot", "eta_ddot"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_the_online_reference_caps_the_corners_as_the_batch_one():
+    # all way-points known at the start: the same reference (1e-9); way-points arriving while the
+    # vehicle moves: caps recomputed as the path changes, the reference still continuous and capped
+    from auvtrack.planning.reference import mission_reference
+
+    W = np.vstack([short_leg_turn(10.0, 119.0), [[35.0, 22.0, 20.0]]])
+    u = [0.0, 2.0, 2.0, 1.5, 0.0]
+    batch = mission_reference(W, u, T=0.1, max_cruise_turn_rate=0.5)
+    ref = OnlineReference(0.1, W[0], start_heading=float(batch.eta[0, 5]), max_cruise_turn_rate=0.5)
+    for p, v in zip(W[1:], u[1:]):
+        ref.add_waypoint(p, v)
+    eta, rate = np.empty((batch.n_samples, 6)), np.empty((batch.n_samples, 6))
+    for k in range(batch.n_samples):
+        e, r = ref.window()
+        eta[k], rate[k] = e[0], r[0]
+        ref.advance()
+    np.testing.assert_allclose(eta, batch.eta, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rate, batch.eta_dot, rtol=0, atol=1e-9)
+
+    late = OnlineReference(0.1, W[0], start_heading=float(batch.eta[0, 5]), max_cruise_turn_rate=0.5)
+    late.add_waypoint(W[1], u[1])
+    rows, nxt = [], 2
+    for k in range(3000):
+        if nxt < len(W) and k == 60 * (nxt - 1):
+            late.add_waypoint(W[nxt], u[nxt])
+            nxt += 1
+        e, r = late.window()
+        rows.append(np.concatenate([e[0], r[0]]))
+        late.advance()
+        if late.at_rest and nxt == len(W):
+            break
+    rows = np.array(rows)
+    assert late.at_rest
+    assert np.abs(rows[:, 9:]).max() <= 0.5 * 1.05           # angle rates within the cap
+    assert np.abs(np.diff(rows[:, 5])).max() < 0.5 * 0.1 * 1.05 + 1e-9   # psi_d never steps
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, True, "fast"])
+def test_the_cruise_cap_is_checked(bad):
+    from auvtrack.planning.reference import mission_reference
+
+    with pytest.raises(PlanningError, match=r"max_cruise_turn_rate must be a number > 0 \[rad/s\]"):
+        mission_reference(short_leg_turn(10.0, 90.0), [0.0, 1.0, 1.0, 0.0], max_cruise_turn_rate=bad)
+    with pytest.raises(ConfigurationError, match=r"max_cruise_turn_rate = .*allowed: a number > 0"):
+        OnlineReference(0.1, (0.0, 0.0, 0.0), max_cruise_turn_rate=bad)
+
+
 @pytest.mark.parametrize("angle", [170.0, 175.0, 178.0, 180.0])
 @pytest.mark.parametrize("speed", [0.5, 1.0, 1.5])
 def test_a_sharp_corner_is_a_stop_and_a_turn_on_the_spot_offline(angle, speed):

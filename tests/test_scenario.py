@@ -287,6 +287,8 @@ BAD = [
      ["mission.max_pitch = 1.6", "out of range"]),
     ("turn_rate <= 0", "w_max = 0.4", "w_max = 0.4\nturn_rate = 0.0", "mission.turn_rate",
      ["mission.turn_rate = 0.0", "> 0"]),
+    ("max_cruise_turn_rate <= 0", "w_max = 0.4", "w_max = 0.4\nmax_cruise_turn_rate = -0.5",
+     "mission.max_cruise_turn_rate", ["mission.max_cruise_turn_rate = -0.5", "> 0"]),
     ("duration and until_rest", "tail = 5.0\n", "duration = 60.0\n", "mission.until_rest",
      ["exclude each other"]),
     ("unknown vehicle", '"paper-auv"', '"nautilus"', "vehicle.name",
@@ -568,3 +570,16 @@ def test_a_sharp_corner_in_a_scenario_is_a_turn_on_the_spot_and_its_limit_a_sett
     looped = load_scenario(write(tmp_path, reverse.replace("w_max = 0.4", "w_max = 0.4\nmax_turn_angle = 3.141592653589793"),
                                  "loop.toml")).reference()
     assert looped.leg_kinds == ("vertical", "path")
+
+
+def test_the_cruise_turn_cap_of_a_scenario_reaches_the_reference(tmp_path):
+    # [mission] max_cruise_turn_rate is mission_reference's: the same reference, slower at the corner
+    from auvtrack.planning import mission_reference
+
+    capped = load_scenario(write(tmp_path, SMALL.replace("w_max = 0.4", "w_max = 0.4\nmax_cruise_turn_rate = 0.01"),
+                                 "capped.toml"))
+    free = load_scenario(write(tmp_path, SMALL, "free.toml"))
+    W = np.array(capped.mission.waypoints)
+    direct = mission_reference(W[:, :3], W[:, 3], T=capped.controller.T, max_cruise_turn_rate=0.01)
+    np.testing.assert_array_equal(capped.reference().eta, direct.eta)
+    assert capped.reference().duration > free.reference().duration               # it slows down at the corner

@@ -58,7 +58,7 @@ class RealtimeController:
         ``"sampled"``, the law for a real (continuous) vehicle, with its GESO
         (``law="paper"`` runs the design as printed).
     start_heading, start_pitch, speed, omega_f, decel, filter_order, dt, w_max, turn_rate, max_turn_angle,
-    max_pitch, parameterisation
+    max_pitch, parameterisation, max_cruise_turn_rate
         As :class:`~auvtrack.planning.online_reference.OnlineReference` (the settings of
         :func:`~auvtrack.planning.reference.mission_reference`: with all way-points known
         at the start, the reference is the batch mission reference).
@@ -94,7 +94,7 @@ class RealtimeController:
                  filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
                  turn_rate: float = DEFAULT_TURN_RATE, max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
                  max_pitch: float = DEFAULT_MAX_PITCH,
-                 parameterisation: str = DEFAULT_PARAMETERISATION,
+                 parameterisation: str = DEFAULT_PARAMETERISATION, max_cruise_turn_rate: float | None = None,
                  timing_tolerance: float = 0.2, max_tracking_error: float = 100.0):
         if isinstance(timing_tolerance, bool) or not (isinstance(timing_tolerance, numbers.Real)
                                                       and 0.0 < timing_tolerance < 0.5):
@@ -113,7 +113,7 @@ class RealtimeController:
                                          omega_f=omega_f, decel=decel, filter_order=filter_order, dt=dt,
                                          w_max=w_max, turn_rate=turn_rate,
                                          max_turn_angle=max_turn_angle, max_pitch=max_pitch,
-                                         parameterisation=parameterisation)
+                                         parameterisation=parameterisation, max_cruise_turn_rate=max_cruise_turn_rate)
         self.law = default_law(None) if law is None else law
         self.ctrl, self.design = build_controller(T, law=self.law, pd_eigenvalues=pd_eigenvalues, observer=observer,
                                                   tau_max=tau_max, prediction_iterations=prediction_iterations)

@@ -363,6 +363,9 @@ class MissionSection(_Section):
     max_pitch: float = Field(_MISSION_DEFAULTS["max_pitch"], gt=0, lt=math.pi / 2,
                              description="steepest pitch of a 3D path [rad], in (0, pi/2) (default 1.047 = 60 deg); "
                                          "a steeper leg is a vertical maneuver, a path steeper anywhere is refused")
+    max_cruise_turn_rate: float | None = Field(
+        None, gt=0, description="fastest turn of the path's direction at speed [rad/s], > 0: the target speed at a "
+                                "way-point is capped at this rate over the path's curvature there (default: no cap)")
     parameterisation: Literal["uniform", "centripetal", "chord"] = Field(
         _MISSION_DEFAULTS["parameterisation"],
         description="node spacing of the path planner's windows: 'uniform' (the paper's theta = k), "
@@ -551,7 +554,7 @@ class SimulationInputs:
 
 @functools.lru_cache(maxsize=16)
 def _reference(waypoints: tuple, T: float, w_max: float, omega_f: float, decel: float, turn_rate: float,
-               max_turn_angle: float, max_pitch: float, parameterisation: str):
+               max_turn_angle: float, max_pitch: float, parameterisation: str, max_cruise_turn_rate: float | None):
     """Mission references are pure functions of their settings: plan each once per process."""
     import numpy as np
 
@@ -559,7 +562,8 @@ def _reference(waypoints: tuple, T: float, w_max: float, omega_f: float, decel: 
 
     W = np.array(waypoints, dtype=float)
     return mission_reference(W[:, :3], W[:, 3], T=T, w_max=w_max, omega_f=omega_f, decel=decel, turn_rate=turn_rate,
-                             max_turn_angle=max_turn_angle, max_pitch=max_pitch, parameterisation=parameterisation)
+                             max_turn_angle=max_turn_angle, max_pitch=max_pitch, parameterisation=parameterisation,
+                             max_cruise_turn_rate=max_cruise_turn_rate)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -913,7 +917,7 @@ class Scenario(_Section):
             try:
                 self._reference = _reference(tuple(map(tuple, m.waypoints)), self.controller.T, m.w_max,
                                              m.omega_f, m.decel, m.turn_rate, m.max_turn_angle, m.max_pitch,
-                                             m.parameterisation)
+                                             m.parameterisation, m.max_cruise_turn_rate)
             except PlanningError as exc:
                 raise ScenarioError(None, self.source, "mission.waypoints", value=m.waypoints,
                                     problem=f"no reference can be planned: {exc}") from None

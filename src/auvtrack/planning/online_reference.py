@@ -61,11 +61,13 @@ from auvtrack.planning.online import (
 from auvtrack.planning.path import QuinticPath
 from auvtrack.planning.quintic import RestToRestQuintic
 from auvtrack.planning.reference import (
+    CRUISE_CAP_SAMPLES,
     DEFAULT_MAX_PITCH,
     DEFAULT_MAX_TURN_ANGLE,
     DEFAULT_TURN_RATE,
     VERTICAL_TOLERANCE,
     VerticalLeg,
+    checked_cruise_turn_rate,
     checked_max_pitch,
     checked_turn_angle,
     direction_angles,
@@ -102,6 +104,28 @@ _KNOT_WINDOW = 5  # way-points of the course handed to the RK4 kernel: the one p
 # ---------------------------------------------------------------------------------------------
 
 
+@njit(cache=True, inline="always")
+def _horner_component(c, j, sigma, derivative):  # pragma: no cover - compiled
+    """Component j of the ``derivative``-th derivative of a segment's quintic at local σ, as QuinticPath.evaluate."""
+    f5 = 1.0
+    for q in range(5 - derivative + 1, 6):
+        f5 *= q
+    acc = c[5, j] * f5
+    for i in range(4, derivative - 1, -1):
+        f = 1.0
+        for q in range(i - derivative + 1, i + 1):
+            f *= q
+        acc = acc * sigma + c[i, j] * f
+    return acc
+
+
+@njit(cache=True, inline="always")
+def _horner_derivative(c, sigma, derivative):  # pragma: no cover - compiled
+    """The ``derivative``-th derivative (x, y, z) of a segment's quintic at local σ."""
+    return (_horner_component(c, 0, sigma, derivative), _horner_component(c, 1, sigma, derivative),
+            _horner_component(c, 2, sigma, derivative))
+
+
 @njit(cache=True)
 def _pose_kernel(c, sigma, sd, sdd, rest, tau_lim, tau_rate, th_dot_rest, eta, rate):  # pragma: no cover
     """η_d (without ψ) and η̇_d at local σ on a segment with coefficients c (6, 3); returns the raw atan2 ψ.
@@ -113,17 +137,7 @@ def _pose_kernel(c, sigma, sd, sdd, rest, tau_lim, tau_rate, th_dot_rest, eta, r
     """
     d = np.zeros((4, 3))
     for k in range(4):
-        for j in range(3):
-            f5 = 1.0
-            for q in range(5 - k + 1, 6):
-                f5 *= q
-            acc = c[5, j] * f5
-            for i in range(4, k - 1, -1):
-                f = 1.0
-                for q in range(i - k + 1, i + 1):
-                    f *= q
-                acc = acc * sigma + c[i, j] * f
-            d[k, j] = acc
+        d[k, 0], d[k, 1], d[k, 2] = _horner_derivative(c, sigma, k)
     n = math.sqrt(d[1, 0] * d[1, 0] + d[1, 1] * d[1, 1] + d[1, 2] * d[1, 2])
     tau = np.empty(3)
     tau_t = np.empty(3)
@@ -255,12 +269,13 @@ class _PathTail:
 
 @njit(cache=True)
 def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv, cp, dchord,
-              late, tab, offset, wp, first_changed, n_wp, speed, checks, backup):  # pragma: no cover - compiled
+              late, tab, offset, wp, first_changed, n_wp, speed, checks, backup, cruise_rate):  # pragma: no cover
     """A way-point on a 3D leg in one compiled call; (n_seg, n_win) after it.
 
     The planner step (:func:`~auvtrack.planning.online.planner_step`), the tables of the
     segments it changed, the way-points' arc lengths ``wp[0, j]`` from way-point
-    j = ⌈Θ of the first changed segment⌉ on, and the new way-point's speed ``wp[1, n_wp − 1]``;
+    j = ⌈Θ of the first changed segment⌉ on, the new way-point's speed ``wp[2, n_wp − 1]`` and
+    the target speeds ``wp[1]`` capped by ``cruise_rate`` (:func:`_cruise_caps_into`);
     ``checks`` gets the changed segments' steepest pitch and their excursion from the
     polyline (:func:`~auvtrack.planning.online.path_checks`); ``backup`` what the planner step
     overwrites (:func:`_backup_into`), for a refused way-point.
@@ -268,10 +283,11 @@ def _path_add(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, the
     end0 = n_seg + max(n_win - 1, 0)
     _backup_into(backup, win, breaks, coeffs, dchord, n_seg, end0)
     wp[1, n_wp - 1] = speed
+    wp[2, n_wp - 1] = speed
     n_seg, n_win = planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, theta_r, rows, lu, piv,
                                 cp, dchord, late)
     end = n_seg + n_win - 1
-    _tables_into(breaks, coeffs, tab, offset, wp, first_changed, end, n_wp)
+    _tables_into(breaks, coeffs, tab, offset, wp, first_changed, end, n_wp, cruise_rate)
     path_checks(breaks, coeffs, points[:n_wp], first_changed, end, _CHECK_SAMPLES, checks)
     return n_seg, n_win
 
@@ -301,9 +317,10 @@ def _backup_into(backup, win, breaks, coeffs, dchord, n_seg, end):  # pragma: no
 
 
 @njit(cache=True)
-def _tables_into(breaks, coeffs, tab, offset, wp, first_changed, end, n_wp):  # pragma: no cover - compiled
-    """The tables of segments first_changed … end − 1 and the arc lengths ``wp[0, k]`` of the way-points
-    from ⌈Θ of segment first_changed⌉ to n_wp − 1."""
+def _tables_into(breaks, coeffs, tab, offset, wp, first_changed, end, n_wp, cruise_rate):  # pragma: no cover
+    """The tables of segments first_changed … end − 1, the arc lengths ``wp[0, k]`` of the way-points
+    from ⌈Θ of segment first_changed⌉ to n_wp − 1, and the target speeds ``wp[1]`` of those within
+    a segment of it (:func:`_cruise_caps_into`)."""
     wp_s = wp[0]
     segment_tables_into(breaks, coeffs, tab, offset, first_changed, end)
     j = first_changed
@@ -312,6 +329,46 @@ def _tables_into(breaks, coeffs, tab, offset, wp, first_changed, end, n_wp):  # 
             j += 1
         wp_s[k] = offset[j]
     wp_s[n_wp - 1] = offset[end]
+    _cruise_caps_into(breaks, coeffs, wp, int(math.ceil(breaks[first_changed] - 1.0)), n_wp, end, cruise_rate)
+
+
+@njit(cache=True)
+def _cruise_caps_into(breaks, coeffs, wp, k_from, n_wp, end, max_rate):  # pragma: no cover - compiled
+    """wp[1, k] = min(wp[2, k], max_rate / κ_k) for the way-points k_from … n_wp − 1 of a leg's path.
+
+    As :func:`~auvtrack.planning.reference.cruise_speed_caps`: κ_k the largest curvature
+    |p' × p''| / |p'|³ at Θ = k + i / CRUISE_CAP_SAMPLES, |i| <= CRUISE_CAP_SAMPLES, within
+    [½, Θ_end − ½] (way-point k at Θ = k), p' and p'' by Horner's rule as
+    QuinticPath.evaluate; the first and the last way-point get their requested speed.
+    """
+    theta_end = float(n_wp - 1)
+    for k in range(max(k_from, 0), n_wp):
+        wp[1, k] = wp[2, k]
+        if k == 0 or k == n_wp - 1 or math.isinf(max_rate):
+            continue
+        kappa = 0.0
+        seg = 0
+        for i in range(-CRUISE_CAP_SAMPLES, CRUISE_CAP_SAMPLES + 1):
+            th = k + i / CRUISE_CAP_SAMPLES
+            if th < 0.5 or th > theta_end - 0.5:
+                continue
+            while seg < end - 1 and breaks[seg + 1] <= th:
+                seg += 1
+            while seg > 0 and breaks[seg] > th:
+                seg -= 1
+            sigma = th - breaks[seg]
+            c = coeffs[seg]
+            d1x, d1y, d1z = _horner_derivative(c, sigma, 1)
+            d2x, d2y, d2z = _horner_derivative(c, sigma, 2)
+            cx, cy, cz = d1y * d2z - d1z * d2y, d1z * d2x - d1x * d2z, d1x * d2y - d1y * d2x
+            n1 = math.sqrt(d1x * d1x + d1y * d1y + d1z * d1z)
+            kap = math.sqrt(cx * cx + cy * cy + cz * cz) / (n1 * n1 * n1)
+            if kap > kappa:
+                kappa = kap
+        if kappa > 0.0:
+            wp[1, k] = min(wp[2, k], max_rate / kappa)
+
+
 
 _CHECK_SAMPLES = 32  # samples of each changed segment where the path's pitch and excursion are checked
 
@@ -399,8 +456,10 @@ class _PathStream:
         self.tail = _PathTail(self.planner)
         self.speeds = [float(speed)]
         self.stops = [0]                    # way-points with speed 0 (the first one always starts from rest)
-        self._wp = np.zeros((2, 64))        # way-point k of the leg: arc length from its start [m], speed [m/s]
-        self._wp[1, 0] = speed
+        # way-point k of the leg: arc length from its start [m], target speed (capped at the corners,
+        # :func:`_cruise_caps_into`) and requested speed [m/s]
+        self._wp = np.zeros((3, 64))
+        self._wp[1, 0] = self._wp[2, 0] = speed
         self.wp_s = self._wp[0]
         self._checks = np.zeros(6)          # what _path_add found on the changed segments (pitch, excursion)
         self._backup = np.zeros(_BACKUP_SIZE)  # the planner's window before the last step (_path_add)
@@ -445,7 +504,7 @@ class _PathStream:
             self.wp_s = self._wp[0]
         checks = self._checks
         n_seg, n_win = _PATH_ADD(*args, late, tail.tab, tail.offset, self._wp, first_changed, n_wp, speed, checks,
-                                 self._backup)
+                                 self._backup, self.ref.max_cruise_turn_rate)
         planner._n_seg, planner._n_win = n_seg, n_win
         tail.n = n_seg + n_win - 1
         pitch, seg = checks[0], int(checks[1])
@@ -489,7 +548,9 @@ class _PathStream:
         pl._dchord[n_seg:end] = b[_BACKUP_DCHORD : _BACKUP_DCHORD + end - n_seg]
         if first_changed < tail.n:
             _tables_into(pl._breaks, pl._coeffs, tail.tab, tail.offset, self._wp, first_changed, tail.n,
-                         len(self.speeds))
+                         len(self.speeds), self.ref.max_cruise_turn_rate)
+        last = len(self.speeds) - 1
+        self._wp[1, last] = self._wp[2, last]  # the last way-point again: its requested speed, uncapped
 
     def _rewind(self, t_keep: float):
         """The course is about to change: keep the time law up to t_keep and mark its course for recomputation.
@@ -775,6 +836,11 @@ class OnlineReference:
         Sharpest turn [rad] at a way-point of a 3D path taken at speed, in (0, π]:
         at a sharper one the path ends at rest, the reference turns on the spot and a
         new path starts from rest (as :func:`~auvtrack.planning.reference.plan_mission`).
+    max_cruise_turn_rate : float or None
+        Fastest turn of the path's direction at speed [rad/s]: the target speed at a
+        way-point is capped at max_cruise_turn_rate / κ, κ the path's largest curvature
+        on the two segments that meet there (as :func:`~auvtrack.planning.reference.plan_mission`;
+        recomputed as the path changes).  None (the default): no cap.
 
     Raises
     ------
@@ -787,7 +853,7 @@ class OnlineReference:
                  filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
                  turn_rate: float = DEFAULT_TURN_RATE, max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
                  max_pitch: float = DEFAULT_MAX_PITCH,
-                 parameterisation: str = DEFAULT_PARAMETERISATION):
+                 parameterisation: str = DEFAULT_PARAMETERISATION, max_cruise_turn_rate: float | None = None):
         for name, value in (("T", T), ("speed", speed), ("omega_f", omega_f), ("decel", decel),
                             ("w_max", w_max), ("turn_rate", turn_rate)) + ((("dt", dt),) if dt is not None else ()):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -811,6 +877,11 @@ class OnlineReference:
             self.max_pitch = checked_max_pitch(max_pitch)
         except PlanningError as err:
             raise ConfigurationError(f"max_pitch = {max_pitch!r}; allowed: a number in (0, pi/2) rad") from err
+        try:
+            self.max_cruise_turn_rate = checked_cruise_turn_rate(max_cruise_turn_rate)
+        except PlanningError as err:
+            raise ConfigurationError(f"max_cruise_turn_rate = {max_cruise_turn_rate!r}; allowed: a number > 0 "
+                                     "[rad/s], or None (no cap)") from err
         p0 = np.asarray(start, dtype=float)
         if p0.shape != (3,) or not np.all(np.isfinite(p0)):
             raise ConfigurationError(f"start = {start!r}; allowed: 3 finite numbers (x, y, z) [m]")

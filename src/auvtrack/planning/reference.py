@@ -89,6 +89,8 @@ __all__ = [
     "steep_leg",
     "DEFAULT_TURN_RATE",
     "sharp_corner",
+    "cruise_speed_caps",
+    "checked_cruise_turn_rate",
     "direction_angles",
     "turn_duration",
     "MissionPlan",
@@ -123,6 +125,9 @@ DEFAULT_MAX_TURN_ANGLE = 2.0 * math.pi / 3.0
 
 DEFAULT_MAX_PITCH = math.pi / 3.0
 """Steepest path pitch [rad] (60°): a steeper leg is a vertical maneuver, a 3D path steeper anywhere is refused."""
+
+CRUISE_CAP_SAMPLES = 32
+"""Samples per segment of the curvature for the speed cap of :func:`cruise_speed_caps`."""
 
 DEFAULT_TURN_RATE = 0.1
 """Peak yaw (and pitch) rate [rad/s] of a turn on the spot."""
@@ -392,6 +397,47 @@ def checked_max_pitch(value: object) -> float:
     if not 0.0 < a < 0.5 * math.pi:
         raise PlanningError(f"max_pitch must lie in (0, pi/2) rad (the Euler-angle singularity is at pi/2), got {value!r}")
     return a
+
+
+def checked_cruise_turn_rate(value: object) -> float:
+    """``max_cruise_turn_rate`` as a float > 0 [rad/s] (None: no cap, inf), else a PlanningError naming it."""
+    if value is None:
+        return math.inf
+    try:
+        a = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        a = math.nan
+    if isinstance(value, bool) or not a > 0.0:  # NaN fails too
+        raise PlanningError(f"max_cruise_turn_rate must be a number > 0 [rad/s] (or None: no cap), got {value!r}")
+    return a
+
+
+def cruise_speed_caps(path, speeds: NDArray[np.float64], max_rate: float) -> NDArray[np.float64]:
+    """The way-points' target speeds with the cap ``max_rate`` / κ_k: min(u_k, max_rate / κ_k) [m/s].
+
+    κ_k is the path's largest curvature |p' × p''| / |p'|³ on the two segments that meet
+    at way-point k (Θ in [k − 1, k + 1], every 1/:data:`CRUISE_CAP_SAMPLES` of a segment):
+    the target speed is linear in arc length between way-points, so with both ends of a
+    segment capped by its curvature it stays below max_rate / κ all along it, and a
+    quintic through a corner bends hardest near, not at, the way-point.  The half segments
+    at the path's rest ends are left out (there |p'| → 0 makes κ grow without bound while
+    the speed vanishes).  The path's first and last way-points are stops and get no cap;
+    with ``max_rate`` = inf the speeds are returned as they are.
+    """
+    if math.isinf(max_rate):
+        return speeds
+    n = len(path.waypoint_theta)
+    out = np.array(speeds, dtype=float)
+    offsets = np.arange(-CRUISE_CAP_SAMPLES, CRUISE_CAP_SAMPLES + 1) / CRUISE_CAP_SAMPLES
+    for k in range(1, n - 1):
+        grid = k + offsets
+        grid = grid[(grid >= 0.5) & (grid <= n - 1.5)]
+        d1 = path.evaluate(grid, 1)
+        d2 = path.evaluate(grid, 2)
+        kappa = np.max(np.linalg.norm(np.cross(d1, d2), axis=1) / np.linalg.norm(d1, axis=1) ** 3)
+        if kappa > 0.0:
+            out[k] = min(out[k], max_rate / kappa)
+    return out
 
 
 def turn_duration(dpsi: float, dtheta: float, turn_rate: float) -> float:
@@ -786,6 +832,7 @@ def plan_mission(
     max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
     max_pitch: float = DEFAULT_MAX_PITCH,
     parameterisation: str = DEFAULT_PARAMETERISATION,
+    max_cruise_turn_rate: float | None = None,
 ) -> MissionPlan:
     """Split a mission into vertical legs and 3D paths and time them (see the module notes).
 
@@ -817,6 +864,12 @@ def plan_mission(
     parameterisation : str
         Node spacing of the planner's windows, ``"uniform"`` (the paper's),
         ``"centripetal"`` or ``"chord"`` (:class:`~auvtrack.planning.online.OnlinePlanner`).
+    max_cruise_turn_rate : float or None
+        Fastest turn of the path's direction at speed [rad/s], > 0: the target speed at a
+        way-point of a 3D path is capped at max_cruise_turn_rate / κ, κ the path's largest
+        curvature on the two segments that meet there (:func:`cruise_speed_caps`), so that
+        the reference slows down for a turn it would otherwise take too fast.  None (the
+        default): no cap.
 
     Returns
     -------
@@ -840,6 +893,7 @@ def plan_mission(
     rate = _positive(turn_rate, "turn_rate")
     corner_angle = checked_turn_angle(max_turn_angle)
     steepest = checked_max_pitch(max_pitch)
+    cruise_rate = checked_cruise_turn_rate(max_cruise_turn_rate)
     if not abs(pitch0) < 0.5 * math.pi:
         raise PlanningError(f"start_pitch must lie in (-pi/2, pi/2) rad, got {start_pitch!r}")
     n = W.shape[0]
@@ -897,7 +951,7 @@ def plan_mission(
                     heading, pitch = psi_f, pitch_f
             profile = SpeedProfile(
                 paths[k],
-                u[a : b + 1],
+                cruise_speed_caps(paths[k], u[a : b + 1], cruise_rate),
                 t0=t_cur,
                 omega_f=omega_f,
                 decel=decel,
@@ -929,6 +983,7 @@ def mission_reference(
     max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
     max_pitch: float = DEFAULT_MAX_PITCH,
     parameterisation: str = DEFAULT_PARAMETERISATION,
+    max_cruise_turn_rate: float | None = None,
 ) -> Reference:
     """Reference η_d(t_k), t_k = k·T, of a mission of way-points and speeds (paper §III, §VI).
 
@@ -962,6 +1017,8 @@ def mission_reference(
     parameterisation : str
         Node spacing of the planner, see :func:`plan_mission` (which warns of a path that
         strays from the way-points).
+    max_cruise_turn_rate : float or None
+        Speed cap at the corners of 3D paths [rad/s], see :func:`plan_mission`.
 
     Returns
     -------
@@ -998,6 +1055,7 @@ def mission_reference(
         max_turn_angle=max_turn_angle,
         max_pitch=max_pitch,
         parameterisation=parameterisation,
+        max_cruise_turn_rate=max_cruise_turn_rate,
     )
     return plan.reference(period)
 
