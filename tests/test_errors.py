@@ -202,3 +202,49 @@ def test_a_command_module_refuses_an_unknown_sub_command_by_name():
 
     with pytest.raises(AuvtrackError, match=r"command 'draw' is unknown; allowed: 'plot', 'compare'"):
         results.run(argparse.Namespace(results_command="draw"))
+
+
+def test_library_messages_show_plain_numbers_not_numpy_reprs(paper_auv):
+    # a numpy element in a message read "got np.float64(-1.0)"; messages show what the user wrote
+    from auvtrack.control.realtime import RealtimeController
+    from auvtrack.planning import mission_reference
+
+    with pytest.raises(PlanningError) as err:
+        mission_reference(np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), np.array([0.0, -1.0]))
+    assert str(err.value).endswith("got -1.0") and "np." not in str(err.value)
+    ctl = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0))
+    with pytest.raises(ConfigurationError) as err:
+        ctl.step(np.float32(1.0e6), np.array([0.0, 0.0, 20.0, 0, 0, 0]), np.zeros(6))
+    assert "t = 1000000.0 is a float32" in str(err.value) and "np." not in str(err.value)
+
+
+def test_model_functions_refuse_a_bad_vector_as_an_auvtrack_error_naming_it(paper_auv):
+    # they raised a plain ValueError, which the CLI's handler and a caller catching AuvtrackError miss
+    from auvtrack.model.dynamics import VehicleModel
+    from auvtrack.model.kinematics import J
+
+    with pytest.raises(ConfigurationError, match=r"eta must have shape \(6,\)") as err:
+        J([1.0, 2.0, 3.0])
+    assert err.value.field == "eta"
+    model = VehicleModel(paper_auv)
+    with pytest.raises(ConfigurationError, match=r"nu must be finite") as err:
+        model.coriolis([0.0, 0.0, 0.0, 0.0, 0.0, math.nan])
+    assert err.value.field == "nu"
+
+
+def test_library_errors_carry_the_field_they_concern(paper_auv):
+    # the scenario files name their keys; the Python API names its arguments the same way
+    from auvtrack.planning import mission_reference
+    from auvtrack.planning.online_reference import OnlineReference
+    from auvtrack.sim.engine import simulate
+
+    with pytest.raises(PlanningError) as err:
+        mission_reference([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]], [0.0, 1.0], w_max=np.float64(-1.0))
+    assert err.value.field == "w_max" and str(err.value) == "w_max must be > 0, got -1.0"
+    with pytest.raises(ConfigurationError) as err:
+        OnlineReference(0.1, (0.0, 0.0, 0.0), speed=-1.0)
+    assert err.value.field == "speed"
+    ref = mission_reference([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]], [0.0, 1.0])
+    with pytest.raises(ConfigurationError) as err:
+        simulate(ref, paper_auv, noise_eta=np.zeros((3, 6)))
+    assert err.value.field == "noise_eta"

@@ -83,7 +83,11 @@ def test_speeds_accept_numpy_numbers_and_refuse_booleans_and_strings():
             ref.add_waypoint((30.0, 0.0, 0.0), bad)
     with pytest.raises(PlanningError, match=r"^way-point 3 = 'abc'; allowed: 3 finite numbers"):
         ref.add_waypoint("abc")
-    assert ref.n_waypoints == 3    # nothing was added by the refused calls
+    for bad in (("1", 2.0, 3.0), (True, 2.0, 3.0), (1.0, 2.0, 3.0j)):   # a string or a bool is not a coordinate
+        with pytest.raises(PlanningError, match=r"^way-point 3 = .*; allowed: 3 finite numbers"):
+            ref.add_waypoint(bad)
+    ref.add_waypoint((np.float32(30.0), np.int64(1), 0))                 # numpy and int coordinates are
+    assert ref.n_waypoints == 4    # nothing was added by the refused calls
 
 
 @pytest.fixture
@@ -112,6 +116,20 @@ def test_an_absurd_measurement_raises_instead_of_an_absurd_torque(controller, x)
                                               r"allowed: within max_tracking_error = 100 m"):
         controller.step(0.0, far, nu)
     assert np.all(np.isfinite(controller.step(0.0, eta, nu)))   # the next call starts afresh
+
+
+@pytest.mark.parametrize("law", ["paper", "sampled"])
+@pytest.mark.parametrize("u", [1e6, 1e150])
+def test_an_absurd_velocity_raises_instead_of_an_absurd_torque(paper_auv, law, u):
+    # nu = 1e6 m/s gave |tau| = 4e14 N with the paper's law (1e150: 4e302 N), no error: the law
+    # compensates damping and Coriolis terms that grow with nu squared
+    controller = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), T=0.1, law=law)
+    controller.add_waypoint((40.0, 0.0, 20.0))
+    eta = np.array([0.0, 0.0, 20.0, 0, 0, 0])
+    with pytest.raises(SimulationError, match=r"the measured velocity nu = .* allowed: within max_velocity = 50 "):
+        controller.step(0.0, eta, np.array([u, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    tau = controller.step(0.0, eta, np.zeros(6))                  # the next call starts afresh
+    assert np.all(np.isfinite(tau)) and np.abs(tau).max() < 1e3
 
 
 def test_a_non_finite_torque_raises_on_the_first_step_and_the_next_one_starts_afresh(paper_auv):
@@ -231,6 +249,10 @@ def _hostile(name):
         "a way-point of 1e300": ("mission.waypoints[10]",
                                  base.replace("[360.0, 80.0, 40.0, 0.0]", "[1e300, 80.0, 40.0, 0.0]")),
         "vehicle file /dev/zero": ("vehicle.file", base.replace('name = "paper-auv"', 'file = "/dev/zero"')),
+        "a 1e6 m leg": ("mission.waypoints", base.replace(
+            "[360.0, 80.0, 40.0, 0.0]", "[360.0, 80.0, 40.0, 1.0], [1000000.0, 80.0, 40.0, 0.0]")),
+        "a 1e6 m vertical leg": ("mission.waypoints", base.replace(
+            "[360.0, 80.0, 40.0, 0.0]", "[360.0, 80.0, 40.0, 1.0], [360.0, 80.0, 1000000.0, 0.0]")),
         "a 60 deg dive between level legs": ("mission.waypoints", base.replace(
             "[80.0, 80.0, 20.0, 1.0]", "[65.0, 60.0, 63.3, 1.0]").replace("[120.0, 60.0, 20.0, 1.0]",
                                                                         "[115.0, 60.0, 63.3, 1.0]")),
@@ -239,7 +261,8 @@ def _hostile(name):
 
 @pytest.mark.parametrize("case", ["T = 1e300", "T = 1e-300", "waypoints = []", "order = 100000", "tail = 1e300",
                                   "duration = 1e9", "substeps = 1e9", "a way-point of 1e300",
-                                  "vehicle file /dev/zero", "a 60 deg dive between level legs"])
+                                  "vehicle file /dev/zero", "a 60 deg dive between level legs", "a 1e6 m leg",
+                                  "a 1e6 m vertical leg"])
 def test_a_hostile_scenario_file_is_one_line_naming_its_key(main, tmp_path, capsys, case):
     key, text = _hostile(case)
     path = tmp_path / "hostile.toml"
@@ -910,15 +933,16 @@ def online_missions(draw):
 
 
 def fly_online_mission(vehicle, points, speeds, known, arrivals, steps=8000):
-    """The real-time controller on the Euler plant; returns rows of (eta_d, eta_d rate, progress), the
-    taus, the way-points taken and whether it came to rest."""
+    """The real-time controller with its defaults (the sampling-consistent law, PD + GESO) on the
+    continuous (RK4) plant, the case where tau went NaN; returns rows of (eta_d, eta_d rate, progress,
+    position error), the taus, the way-points taken and whether it came to rest."""
     import warnings
 
     from auvtrack.errors import PlanningWarning
-    from auvtrack.plants import EulerPlant
+    from auvtrack.plants import RK4Plant
 
-    ctl = RealtimeController(vehicle, start=(0.0, 0.0, 20.0), T=0.1, law="paper")
-    plant = EulerPlant(vehicle, 0.1)
+    ctl = RealtimeController(vehicle, start=(0.0, 0.0, 20.0), T=0.1)
+    plant = RK4Plant(vehicle, 0.1)
     eta, nu = np.array([0.0, 0.0, 20.0, 0.0, 0.0, 0.0]), np.zeros(6)
     taken, queue = [], list(zip(points, speeds))
     due = [0] * known + list(arrivals)
@@ -936,7 +960,7 @@ def fly_online_mission(vehicle, points, speeds, known, arrivals, steps=8000):
             tau = ctl.step(k * 0.1, eta, nu)
             taus.append(tau)
             e, r = ctl.last_reference[0], ctl.last_reference[1]
-            rows.append((e.copy(), r.copy(), ctl.reference.progress))
+            rows.append((e.copy(), r.copy(), ctl.reference.progress, float(np.linalg.norm(eta[:3] - e[:3]))))
             eta, nu = plant.step(eta, nu, tau)
             if not queue and ctl.reference.at_rest:
                 break
@@ -952,6 +976,7 @@ def test_random_online_missions_keep_the_reference_continuous_and_end_at_rest(pa
     rate = np.array([r[1] for r in rows])
     progress = np.array([r[2] for r in rows])
     assert np.all(np.isfinite(taus))
+    assert max(r[3] for r in rows) < 0.5                           # and the vehicle follows it
     assert np.all(np.diff(progress) >= 0.0)                       # the time law never runs backwards
     dpsi = np.abs(np.diff(eta[:, 5]))
     assert dpsi.max() < 0.3                                        # psi_d never steps (pi or 2 pi jumps)

@@ -238,6 +238,38 @@ def test_waypoint_during_the_final_stop_keeps_the_heading_continuous(threshold):
     assert np.abs(np.diff(rate[:, :3], axis=0)).max() / T < 0.2
 
 
+@pytest.mark.parametrize("angle", [90.0, 119.0])
+@pytest.mark.parametrize("fraction", [0.999, 0.9995, 0.9999])
+def test_a_waypoint_in_the_last_centimetres_of_the_stop_is_joined_after_a_turn_on_the_spot(angle, fraction):
+    # arriving while the reference still moves (0.005-0.026 m/s) but within MIN_REPLAN_SEGMENT of
+    # the end: the replan starts at the end, where the new path rests (p' = 0) and leaves at
+    # `angle` to the arrival; passing through that rest point at speed stepped psi_d by the whole
+    # angle (1.571 rad at 90 deg).  Now the reference finishes its stop, turns on the spot at
+    # turn_rate and goes on
+    a = math.radians(angle)
+    ref = OnlineReference(T, (0.0, 0.0, 0.0))
+    ref.add_waypoint((40.0, 0.0, 0.0), 1.0)
+    new = (40.0 + 40.0 * math.cos(a), 40.0 * math.sin(a), 0.0)
+    rows, arrived = [], None
+    for k in range(3000):
+        e, r = ref.window()
+        rows.append(np.concatenate([e[0], r[0]]))
+        ref.advance()
+        if arrived is None and e[0, 0] > fraction * 40.0:
+            arrived = k
+            assert 0.0 < np.linalg.norm(r[0, :3]) < 0.03          # still moving
+            ref.add_waypoint(new, 1.0)
+        if arrived is not None and ref.at_rest:
+            break
+    R = np.array(rows)
+    assert np.abs(np.diff(R[:, 5])).max() <= ref.turn_rate * T * (1 + 1e-9)   # psi_d never steps
+    assert np.abs(R[:, 11]).max() <= ref.turn_rate * (1 + 1e-9)
+    turning = (np.abs(R[:, 11]) > 0.0) & (np.abs(R[:, 6:9]).max(axis=1) == 0.0)   # turning, not moving
+    assert turning.sum() * T > 0.9 * 15.0 * a / (8.0 * ref.turn_rate)   # the turn on the spot, 15 |d psi| / (8 rate)
+    np.testing.assert_allclose(R[turning, :3], np.broadcast_to((40.0, 0.0, 0.0), (turning.sum(), 3)), atol=1e-9)
+    np.testing.assert_allclose(R[-1, :3], new, atol=1e-9)   # and it gets there, at rest
+
+
 def fly_interior_stop():
     """Way-point 2 has speed 0: the reference stops there, at rest, and waits; way-points 3 and 4
     arrive 20 s after it came to rest.  Returns the flight and the first sample at rest."""

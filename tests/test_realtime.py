@@ -5,7 +5,7 @@ import pytest
 from conftest import ArrayReference
 
 from auvtrack.control.realtime import RealtimeController
-from auvtrack.errors import ConfigurationError, PlanningError
+from auvtrack.errors import ConfigurationError, PlanningError, SimulationError
 from auvtrack.planning import plan_path
 from auvtrack.plants import EulerPlant
 from auvtrack.sim.engine import simulate
@@ -138,10 +138,13 @@ def test_onboard_default_holds_a_continuous_vehicle(paper_auv):
         for k in range(300):
             if not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))) or np.abs(eta[:3]).max() > 1e4:
                 return np.inf
-            tau = ctl.step(k * 0.1, eta, nu)
+            try:
+                tau = ctl.step(k * 0.1, eta, nu)
+            except SimulationError:              # the measurement left what the controller computes a tau for
+                return np.inf
             eta, nu = plant.step(eta, nu, tau)
             worst = max(worst, float(np.linalg.norm(eta[:3] - ctl.last_reference[0][:3])))
         return worst
 
     assert run() < 0.2                       # tracks (0.09 m here, at the turn onto the leg)
-    assert run(law="paper") == np.inf        # diverges
+    assert run(law="paper") == np.inf        # diverges (its yaw rate passes max_velocity, 50 rad/s, at 7.4 s)

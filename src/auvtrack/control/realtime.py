@@ -71,6 +71,11 @@ class RealtimeController:
         computes a τ for (default 100 m).  Farther, the computed-torque law's τ grows with
         the error without bound (6e51 N at 1e4 m with the sampling-consistent law): the
         call raises instead, and changes nothing.
+    max_velocity : float
+        Largest |ν_i| of a measurement [m/s, rad/s] that :meth:`step` computes a τ for
+        (default 50).  The law's damping and Coriolis compensation grow with ν squared
+        (4e14 N for ν = 1e6 m/s with the paper's law): a larger value is a failed sensor,
+        and the call raises instead, changing nothing.
 
     Notes
     -----
@@ -95,7 +100,7 @@ class RealtimeController:
                  turn_rate: float = DEFAULT_TURN_RATE, max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
                  max_pitch: float = DEFAULT_MAX_PITCH,
                  parameterisation: str = DEFAULT_PARAMETERISATION, max_cruise_turn_rate: float | None = None,
-                 timing_tolerance: float = 0.2, max_tracking_error: float = 100.0):
+                 timing_tolerance: float = 0.2, max_tracking_error: float = 100.0, max_velocity: float = 50.0):
         if isinstance(timing_tolerance, bool) or not (isinstance(timing_tolerance, numbers.Real)
                                                       and 0.0 < timing_tolerance < 0.5):
             raise ConfigurationError(f"timing_tolerance = {timing_tolerance!r}; allowed: a number in (0, 0.5) "
@@ -108,6 +113,11 @@ class RealtimeController:
                                      field="max_tracking_error", value=max_tracking_error,
                                      allowed="a finite number > 0 [m]")
         self.max_tracking_error = float(max_tracking_error)
+        if isinstance(max_velocity, bool) or not (isinstance(max_velocity, numbers.Real)
+                                                  and 0.0 < max_velocity < math.inf):
+            raise ConfigurationError(f"max_velocity = {max_velocity!r}; allowed: a finite number > 0 [m/s, rad/s]",
+                                     field="max_velocity", value=max_velocity, allowed="a finite number > 0")
+        self.max_velocity = float(max_velocity)
         self.missed_steps = 0
         self.reference = OnlineReference(T, start, start_heading=start_heading, start_pitch=start_pitch, speed=speed,
                                          omega_f=omega_f, decel=decel, filter_order=filter_order, dt=dt,
@@ -158,7 +168,7 @@ class RealtimeController:
         if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real) or not math.isfinite(float(t)):
             raise ConfigurationError(f"step(t, eta, nu): t = {t!r}; allowed: a finite real number [s]")
         if isinstance(t, np.floating) and float(np.spacing(t)) > 0.1 * self.timing_tolerance * self.T:
-            raise ConfigurationError(f"step(t, eta, nu): t = {t!r} is a {np.dtype(type(t)).name}, whose resolution "
+            raise ConfigurationError(f"step(t, eta, nu): t = {float(t)!r} is a {np.dtype(type(t)).name}, whose resolution "
                                      f"there is {float(np.spacing(t)):.3g} s, too coarse for T = {self.T} s; "
                                      "allowed: a float64 time (Python float)")
         t = float(t)
@@ -201,6 +211,12 @@ class RealtimeController:
             raise SimulationError(f"step at t = {t!r} s: the measured position {eta[:3].tolist()} is {error:.6g} m from "
                                   f"the reference {etas[0, :3].tolist()}; allowed: within max_tracking_error = "
                                   f"{self.max_tracking_error:g} m (farther, tau grows without bound)")
+        fastest = float(np.abs(nu).max())
+        if fastest > self.max_velocity:
+            self._refused(t, missed)
+            raise SimulationError(f"step at t = {t!r} s: the measured velocity nu = {nu.tolist()} has a component of "
+                                  f"{fastest:.6g}; allowed: within max_velocity = {self.max_velocity:g} m/s, rad/s "
+                                  "(a faster one is a failed sensor: tau grows with nu squared)")
         self.last_reference = (etas[0].copy(), rates[0].copy())
         for a in (eta, nu, etas, rates):
             a.setflags(write=False)       # the simulator passes read-only inputs: one compiled step for both

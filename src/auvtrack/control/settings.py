@@ -96,9 +96,9 @@ class ObserverSettings:
             For clutch settings or eigenvalues out of range.
         """
         if not (math.isfinite(self.clutch_q) and self.clutch_q > 0):
-            raise ConfigurationError(f"clutch_q = {self.clutch_q!r}; allowed: a finite number > 0")
+            raise ConfigurationError(f"clutch_q = {self.clutch_q!r}; allowed: a finite number > 0", field="clutch_q")
         if not (math.isfinite(self.clutch_eps) and self.clutch_eps >= 0):
-            raise ConfigurationError(f"clutch_eps = {self.clutch_eps!r} s; allowed: a finite number >= 0")
+            raise ConfigurationError(f"clutch_eps = {self.clutch_eps!r} s; allowed: a finite number >= 0", field="clutch_eps")
         eig = self.eigenvalues
         if eig is None:
             eig = np.linspace(0.04, 0.09, self.order + (2 if model == "position" else 1))
@@ -137,9 +137,9 @@ def _dof_limits(values) -> np.ndarray:
     try:
         arr = np.broadcast_to(np.asarray(values, dtype=float), (6,)).copy()
     except (TypeError, ValueError):
-        raise ConfigurationError(f"tau_max = {values!r}; allowed: one number or 6 numbers > 0") from None
+        raise ConfigurationError(f"tau_max = {values!r}; allowed: one number or 6 numbers > 0", field="tau_max") from None
     if np.any(np.isnan(arr)) or np.any(~(arr > 0)):
-        raise ConfigurationError(f"tau_max = {np.asarray(values).tolist()}; allowed: numbers > 0 (inf for no limit)")
+        raise ConfigurationError(f"tau_max = {np.asarray(values).tolist()}; allowed: numbers > 0 (inf for no limit)", field="tau_max")
     return arr
 
 

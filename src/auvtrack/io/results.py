@@ -361,7 +361,7 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None):
     }
     if scenario is not None:
         if not isinstance(scenario, dict):
-            raise ConfigurationError(f"scenario must be a dict or None, got {type(scenario).__name__}")
+            raise ConfigurationError(f"scenario must be a dict or None, got {type(scenario).__name__}", field="scenario")
         attrs["scenario"] = _to_json(scenario, "the scenario")
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 

@@ -139,13 +139,14 @@ DEFAULT_TAIL = 30.0
 # could not do in reasonable time and memory; docs/cli.md lists them).
 #: sampling time [s]: from 0.1 ms (a 10 kHz loop) to 10 s
 T_MIN, T_MAX = 1e-4, 10.0
-#: simulated steps of one run (duration / T, or (time to rest + tail) / T): about 1 GB of results per 2 M
-MAX_STEPS = 10_000_000
+#: simulated steps of one run (duration / T, tail / T, or the shortest time the way-points take / T):
+#: about 1 GB of results and reference at the limit (55.6 h at T = 0.1 s)
+MAX_STEPS = 2_000_000
 #: GESO order m, RK4 sub-steps of the plant and of the controller's prediction
 MAX_OBSERVER_ORDER = 12
 MAX_SUBSTEPS = 1000
 #: way-points of a mission, |x|, |y|, |z| of a way-point [m] (the simulator's divergence bound) and its speed [m/s]
-MAX_WAYPOINTS = 100_000
+MAX_WAYPOINTS = 10_000  # check (which plans) in 6 s and 0.7 GB at the limit; 100,000 took 35 s and 4 GB
 MAX_COORDINATE = 1.0e6
 MAX_SPEED = 50.0
 #: size of a scenario or vehicle file [bytes]
@@ -679,6 +680,32 @@ def _check_mission(m: MissionSection, T: float | None, found: list[_Found]) -> N
             found.append(_Found(key, W[i], f"the 3D leg from way-point {i - 1} has speed 0 at both ends: "
                                            "the vehicle could never move along it",
                                 "a speed u > 0 at one end of a leg that is not vertical"))
+    if T is not None and len(W) >= 2 and m.duration is None:
+        shortest = _shortest_mission_time(W, m.w_max)
+        if shortest / T > MAX_STEPS:
+            found.append(_Found("mission.waypoints", W, f"the mission takes at least {shortest:.3g} s (its legs at "
+                                                        "the highest speed of their way-points, vertical legs at "
+                                                        f"w_max): more than {MAX_STEPS:,} steps of T = {T:g} s",
+                                f"a mission of at most {MAX_STEPS * T:g} s, or a duration", ("controller.T",)))
+
+
+def _shortest_mission_time(W, w_max: float) -> float:
+    """A lower bound on a mission's duration [s] (inf where a 3D leg has no positive speed), without planning.
+
+    A 3D leg is at least its straight length long and flown at most at the higher speed of its
+    way-points (the speed profile never exceeds the request); a vertical leg takes 15 |dz| / (8 w_max),
+    the rest-to-rest quintic of §III-A.  A run of the mission is at least this many seconds long.
+    """
+    from auvtrack.planning.reference import VERTICAL_TOLERANCE
+
+    total = 0.0
+    for (x0, y0, z0, u0), (x, y, z, u) in zip(W[:-1], W[1:]):
+        if abs(x - x0) < VERTICAL_TOLERANCE and abs(y - y0) < VERTICAL_TOLERANCE:
+            total += 15.0 * abs(z - z0) / (8.0 * w_max) if w_max and w_max > 0 else 0.0
+        else:
+            fastest = max(u0, u)
+            total += math.dist((x0, y0, z0), (x, y, z)) / fastest if fastest > 0 else 0.0
+    return total
 
 
 def _check_controller(c: ControllerSection, law: str | None, found: list[_Found]) -> ObserverSettings | None:

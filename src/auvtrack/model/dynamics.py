@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from auvtrack.errors import ConfigurationError
 from auvtrack.model.kinematics import J_times_into, _as_eta, rotation_matrix, trig
 from auvtrack.model.vehicle import VehicleParameters, skew
 
@@ -210,9 +211,9 @@ class VehicleModel:
     def _vec(x, name: str) -> np.ndarray:
         arr = np.asarray(x, dtype=float)
         if arr.shape != (6,):
-            raise ValueError(f"{name} must have shape (6,), got {arr.shape}")
+            raise ConfigurationError(f"{name} must have shape (6,), got {arr.shape}", field=name)
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+            raise ConfigurationError(f"{name} must be finite, got {arr.tolist()}", field=name)
         return arr
 
     def coriolis(self, nu, nu_c=None) -> np.ndarray:

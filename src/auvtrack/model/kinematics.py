@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from auvtrack.errors import SingularityError
+from auvtrack.errors import ConfigurationError, SingularityError
 
 __all__ = [
     "PITCH_COS_MIN",
@@ -107,9 +107,10 @@ def wrap_angle(a):
 def _as_eta(eta) -> np.ndarray:
     arr = np.asarray(eta, dtype=float)
     if arr.shape != (6,):
-        raise ValueError(f"eta must have shape (6,) = (x, y, z, phi, theta, psi), got shape {arr.shape}")
+        raise ConfigurationError(f"eta must have shape (6,) = (x, y, z, phi, theta, psi), got shape {arr.shape}",
+                                 field="eta")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"eta must be finite, got {arr.tolist()}")
+        raise ConfigurationError(f"eta must be finite, got {arr.tolist()}", field="eta")
     return arr
 
 

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from auvtrack.errors import PlanningError
+from auvtrack.errors import PlanningError, format_value
 from auvtrack.planning.path import N_COEFFS, QuinticPath, power_basis_row
 from auvtrack.planning.window import MAX_WINDOW_POINTS, factor_window, lu_solve_inplace, rhs_into
 
@@ -160,7 +160,7 @@ class OnlinePlanner:
         parameterisation: str = DEFAULT_PARAMETERISATION,
     ) -> None:
         if parameterisation not in PARAMETERISATIONS:
-            raise PlanningError(f"parameterisation = {parameterisation!r}; allowed: {', '.join(PARAMETERISATIONS)}")
+            raise PlanningError(f"parameterisation = {parameterisation!r}; allowed: {', '.join(PARAMETERISATIONS)}", field="parameterisation")
         self.parameterisation = parameterisation
         self._alpha = PARAMETERISATIONS[parameterisation]
         self._chord = self._alpha != 0.0
@@ -283,7 +283,7 @@ class OnlinePlanner:
         if self._n < 2:
             raise PlanningError(f"a path needs at least 2 way-points, {self._n} known")
         if not 0 <= index <= self._n_seg:
-            raise PlanningError(f"index must lie in [0, {self._n_seg}] (the committed segments), got {index!r}")
+            raise PlanningError(f"index must lie in [0, {self._n_seg}] (the committed segments), got {index!r}", field="index")
         end = self._n_seg + self._n_win - 1
         return self._breaks[index : end + 1].copy(), self._coeffs[index:end].copy()
 
@@ -412,9 +412,9 @@ class OnlinePlanner:
         try:
             t = float(theta_now)  # type: ignore[arg-type]
         except (TypeError, ValueError):
-            raise PlanningError(f"theta_now must be a number, got {theta_now!r}") from None
+            raise PlanningError(f"theta_now must be a number, got {theta_now!r}", field="theta_now") from None
         if not 0.0 <= t <= self.theta_end:  # False for NaN
-            raise PlanningError(f"theta_now must lie in [0, {self.theta_end!r}] (the current path), got {theta_now!r}")
+            raise PlanningError(f"theta_now must lie in [0, {self.theta_end!r}] (the current path), got {theta_now!r}", field="theta_now")
         return t
 
 
@@ -672,11 +672,11 @@ def _checked_vector(value: ArrayLike, name: str) -> NDArray[np.float64]:
     try:
         v = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise PlanningError(f"{name} must be 3 numbers, got {value!r}") from None
+        raise PlanningError(f"{name} must be 3 numbers, got {format_value(value)}", field=name) from None
     if v.shape != (3,):
-        raise PlanningError(f"{name} must have shape (3,), got shape {v.shape}: {value!r}")
+        raise PlanningError(f"{name} must have shape (3,), got shape {v.shape}: {format_value(value)}", field=name)
     if not np.all(np.isfinite(v)):
-        raise PlanningError(f"{name} must be finite, got {v.tolist()!r}")
+        raise PlanningError(f"{name} must be finite, got {v.tolist()!r}", field=name)
     return v
 
 
@@ -685,9 +685,9 @@ def _checked_point(point: ArrayLike, index: int, previous: NDArray[np.float64] |
     try:
         arr = np.array(point, dtype=float)
     except (TypeError, ValueError):
-        raise PlanningError(f"way-point {index}: not numeric: {point!r}") from None
+        raise PlanningError(f"way-point {index}: not numeric: {point!r}", field=f"waypoints[{index}]") from None
     if arr.shape != (3,):
-        raise PlanningError(f"way-point {index}: expected shape (3,), got {arr.shape}")
+        raise PlanningError(f"way-point {index}: expected shape (3,), got {arr.shape}", field=f"waypoints[{index}]")
     values = arr.tolist()
     if not all(map(math.isfinite, values)):
         raise _not_finite(index, values)

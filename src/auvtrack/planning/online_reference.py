@@ -42,13 +42,13 @@ from __future__ import annotations
 import math
 import numbers
 import warnings
-from bisect import bisect_left, bisect_right
+from bisect import bisect_left, bisect_right, insort
 
 import numpy as np
 from numba import njit
 
 from auvtrack.compiled import FixedTypes
-from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning
+from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning, format_value
 from auvtrack.planning.online import (
     DEFAULT_PARAMETERISATION,
     PARAMETERISATIONS,
@@ -519,6 +519,15 @@ class _PathStream:
         self.speeds.append(speed)
         if speed == 0.0:
             self.stops.append(n_wp - 1)
+        old_end = n_wp - 2
+        if (late and old_end > 0 and self.speeds[old_end] != 0.0 and not self._at_rest_by(t_keep)
+                and self._rest_node(theta_rest) is not None):
+            # the reference was in its last metres before the old end, so the replan started at that
+            # end, where the new path rests (p' = 0) and may leave in another direction: the
+            # reference finishes its stop there and turns on the spot (law_at), as if the way-point
+            # had arrived at rest, instead of passing through the rest point at speed
+            self.speeds[old_end] = 0.0         # a stop (its target speed stays, as a last way-point's)
+            insort(self.stops, old_end)
         resume = self._rewind(t_keep)
         if tail._hint > first_changed:
             tail._hint = max(first_changed - 1, tail.lo)
@@ -586,12 +595,9 @@ class _PathStream:
         the time law resumes.
         """
         tail = self.tail
-        j = bisect_left(tail.breaks, theta - 1e-12, tail.lo, tail.n + 1)
-        if not (0 < j < tail.n) or abs(float(tail.breaks[j]) - theta) > 1e-12:
-            return t0                         # not a break inside the path
-        span = tail.theta_end - float(tail.breaks[0])
-        if _path_speed(tail.coeffs[j], 0.0) > _REST_RTOL_END * tail.length / span:
-            return t0                         # the path passes through: no corner
+        j = self._rest_node(theta)
+        if j is None:
+            return t0                         # not a break inside the path, or the path passes through it
         arrival = self._segment_rest_data(j - 1, end=True)["tau"]
         departure = self._departure(j)["tau"]
         (psi_a, th_a), (psi_d, th_d) = direction_angles(arrival), direction_angles(departure)
@@ -602,6 +608,25 @@ class _PathStream:
         point = tail.coeffs[j][0].copy()      # p at the start of segment j (power basis: the constant term)
         self.rest_turns.append((t0, dur, psi_a, dpsi, th_a, th_d - th_a, point, theta))
         return t0 + dur
+
+    def _rest_node(self, theta: float) -> int | None:
+        """The segment j that starts at the break Θ = ``theta`` inside the path where the path rests (p' = 0), or None."""
+        tail = self.tail
+        j = bisect_left(tail.breaks, theta - 1e-12, tail.lo, tail.n + 1)
+        if not (0 < j < tail.n) or abs(float(tail.breaks[j]) - theta) > 1e-12:
+            return None
+        span = tail.theta_end - float(tail.breaks[0])
+        if _path_speed(tail.coeffs[j], 0.0) > _REST_RTOL_END * tail.length / span:
+            return None
+        return j
+
+    def _at_rest_by(self, t: float) -> bool:
+        """Whether the time law has come to rest at the end of its last stretch by t [s]."""
+        for entry in reversed(self.stretches):
+            if entry[0].t0 <= t:
+                law = entry[0]
+                return law.complete and law.t[-1] <= t
+        return False
 
     def _segment_rest_data(self, j: int, end: bool) -> dict:
         """:func:`rest_end_data` of segment j alone, at its end or its start."""
@@ -857,18 +882,18 @@ class OnlineReference:
         for name, value in (("T", T), ("speed", speed), ("omega_f", omega_f), ("decel", decel),
                             ("w_max", w_max), ("turn_rate", turn_rate)) + ((("dt", dt),) if dt is not None else ()):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigurationError(f"{name} = {value!r}; allowed: a finite number > 0")
+                raise ConfigurationError(f"{name} = {format_value(value)}; allowed: a finite number > 0", field=name)
         for name, value in (("start_heading", start_heading), ("start_pitch", start_pitch)):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ConfigurationError(f"{name} = {value!r}; allowed: a finite number [rad]")
+                raise ConfigurationError(f"{name} = {format_value(value)}; allowed: a finite number [rad]", field=name)
         if not abs(start_pitch) < 0.5 * math.pi:
-            raise ConfigurationError(f"start_pitch = {start_pitch!r}; allowed: |start_pitch| < pi/2 rad")
+            raise ConfigurationError(f"start_pitch = {start_pitch!r}; allowed: |start_pitch| < pi/2 rad", field="start_pitch")
         if isinstance(filter_order, bool) or not isinstance(filter_order, int) or not 2 <= filter_order <= 6:
-            raise ConfigurationError(f"filter_order = {filter_order!r}; allowed: an integer in 2..6")
+            raise ConfigurationError(f"filter_order = {filter_order!r}; allowed: an integer in 2..6", field="filter_order")
         try:
             self.max_turn_angle = checked_turn_angle(max_turn_angle)
         except PlanningError as err:
-            raise ConfigurationError(f"max_turn_angle = {max_turn_angle!r}; allowed: a number in (0, pi] rad") from err
+            raise ConfigurationError(f"max_turn_angle = {max_turn_angle!r}; allowed: a number in (0, pi] rad", field="max_turn_angle") from err
         if parameterisation not in PARAMETERISATIONS:
             raise ConfigurationError(f"parameterisation = {parameterisation!r}; allowed: "
                                      f"{', '.join(PARAMETERISATIONS)}")
@@ -876,7 +901,7 @@ class OnlineReference:
         try:
             self.max_pitch = checked_max_pitch(max_pitch)
         except PlanningError as err:
-            raise ConfigurationError(f"max_pitch = {max_pitch!r}; allowed: a number in (0, pi/2) rad") from err
+            raise ConfigurationError(f"max_pitch = {max_pitch!r}; allowed: a number in (0, pi/2) rad", field="max_pitch") from err
         try:
             self.max_cruise_turn_rate = checked_cruise_turn_rate(max_cruise_turn_rate)
         except PlanningError as err:
@@ -884,7 +909,7 @@ class OnlineReference:
                                      "[rad/s], or None (no cap)") from err
         p0 = np.asarray(start, dtype=float)
         if p0.shape != (3,) or not np.all(np.isfinite(p0)):
-            raise ConfigurationError(f"start = {start!r}; allowed: 3 finite numbers (x, y, z) [m]")
+            raise ConfigurationError(f"start = {start!r}; allowed: 3 finite numbers (x, y, z) [m]", field="start")
         self.T = float(T)
         self.default_speed = float(speed)
         self.omega_f = float(omega_f)
@@ -933,13 +958,13 @@ class OnlineReference:
         index = len(self._points)
         xyz = _three_finite(point)
         if xyz is None:
-            raise PlanningError(f"way-point {index} = {point!r}; allowed: 3 finite numbers (x, y, z) [m]")
+            raise PlanningError(f"way-point {index} = {point!r}; allowed: 3 finite numbers (x, y, z) [m]", field=f"waypoints[{index}]")
         v = self.default_speed if speed is None else _speed_value(speed)
         if v is None:
             raise PlanningError(f"speed of way-point {index} = {speed!r}; allowed: a finite number >= 0 [m/s]")
         last = self._last
         if xyz == last:
-            raise PlanningError(f"way-point {index} equals the previous way-point (zero-length leg): {list(xyz)!r}")
+            raise PlanningError(f"way-point {index} equals the previous way-point (zero-length leg): {list(xyz)!r}", field=f"waypoints[{index}]")
         p = np.array(xyz)
         vertical = ((abs(xyz[0] - last[0]) < VERTICAL_TOLERANCE and abs(xyz[1] - last[1]) < VERTICAL_TOLERANCE)
                     or steep_leg(last, xyz, self.max_pitch))
@@ -1118,7 +1143,7 @@ def _speed_value(speed) -> float | None:
 def _three_finite(point) -> tuple[float, float, float] | None:
     """(x, y, z) as floats if ``point`` is 3 finite real numbers, else None."""
     if isinstance(point, np.ndarray):
-        if point.shape != (3,) or point.dtype.kind not in "biuf":
+        if point.shape != (3,) or point.dtype.kind not in "iuf":
             return None
         x, y, z = point.tolist()
     elif isinstance(point, (str, bytes)):
@@ -1128,6 +1153,8 @@ def _three_finite(point) -> tuple[float, float, float] | None:
             x, y, z = point
         except (TypeError, ValueError):
             return None
+        if not all(isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in (x, y, z)):
+            return None                   # "1" or True converts to a float, but is not a coordinate
     try:
         xyz = (float(x), float(y), float(z))
     except (TypeError, ValueError):

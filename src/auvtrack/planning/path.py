@@ -125,23 +125,23 @@ class QuinticPath:
         c = np.array(coeffs, dtype=float)
         w = np.array(waypoints, dtype=float)
         if c.ndim != 3 or c.shape[1:] != (N_COEFFS, 3) or c.shape[0] < 1:
-            raise PlanningError(f"coeffs must have shape (n_seg >= 1, 6, 3), got {c.shape}")
+            raise PlanningError(f"coeffs must have shape (n_seg >= 1, 6, 3), got {c.shape}", field="coeffs")
         if b.shape != (c.shape[0] + 1,):
-            raise PlanningError(f"breaks must have shape ({c.shape[0] + 1},) for {c.shape[0]} segments, got {b.shape}")
+            raise PlanningError(f"breaks must have shape ({c.shape[0] + 1},) for {c.shape[0]} segments, got {b.shape}", field="breaks")
         if w.ndim != 2 or w.shape[1] != 3:
-            raise PlanningError(f"waypoints must have shape (n, 3), got {w.shape}")
+            raise PlanningError(f"waypoints must have shape (n, 3), got {w.shape}", field="waypoints")
         t = np.arange(w.shape[0], dtype=float) if waypoint_theta is None else np.array(waypoint_theta, dtype=float)
         if t.shape != (w.shape[0],):
-            raise PlanningError(f"waypoint_theta must have shape ({w.shape[0]},), got {t.shape}")
+            raise PlanningError(f"waypoint_theta must have shape ({w.shape[0]},), got {t.shape}", field="waypoint_theta")
         for name, arr in (("breaks", b), ("coeffs", c), ("waypoints", w), ("waypoint_theta", t)):
             if not np.all(np.isfinite(arr)):
-                raise PlanningError(f"{name} must be finite")
+                raise PlanningError(f"{name} must be finite", field=name)
         bad = np.flatnonzero(np.diff(b) <= 0.0)
         if bad.size:
             i = int(bad[0])
-            raise PlanningError(f"breaks must increase strictly: breaks[{i}] = {b[i]!r} >= breaks[{i + 1}] = {b[i + 1]!r}")
+            raise PlanningError(f"breaks must increase strictly: breaks[{i}] = {float(b[i])!r} >= breaks[{i + 1}] = {float(b[i + 1])!r}", field="breaks")
         if t.size and (t.min() < b[0] or t.max() > b[-1]):
-            raise PlanningError(f"waypoint_theta must lie in [{b[0]!r}, {b[-1]!r}]")
+            raise PlanningError(f"waypoint_theta must lie in [{float(b[0])!r}, {float(b[-1])!r}]", field="waypoint_theta")
         for arr in (b, c, w, t):
             arr.setflags(write=False)
         self.breaks = b
@@ -212,7 +212,7 @@ class QuinticPath:
             ``derivative`` is not in 0 … 5.
         """
         if derivative not in range(N_COEFFS):
-            raise PlanningError(f"derivative must be an integer in 0..5, got {derivative!r}")
+            raise PlanningError(f"derivative must be an integer in 0..5, got {derivative!r}", field="derivative")
         t = self._checked_theta(theta)
         flat = t.ravel()
         idx = self._index(flat)
@@ -286,9 +286,9 @@ class QuinticPath:
             If ``samples_per_segment`` is not an integer >= 1.
         """
         if isinstance(samples_per_segment, bool) or not isinstance(samples_per_segment, (int, np.integer)):
-            raise PlanningError(f"samples_per_segment must be an integer >= 1, got {samples_per_segment!r}")
+            raise PlanningError(f"samples_per_segment must be an integer >= 1, got {samples_per_segment!r}", field="samples_per_segment")
         if samples_per_segment < 1:
-            raise PlanningError(f"samples_per_segment must be an integer >= 1, got {samples_per_segment!r}")
+            raise PlanningError(f"samples_per_segment must be an integer >= 1, got {samples_per_segment!r}", field="samples_per_segment")
         n = int(samples_per_segment)
         starts = self.breaks[:-1, None]
         lengths = np.diff(self.breaks)[:, None]

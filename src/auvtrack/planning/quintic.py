@@ -54,7 +54,7 @@ def vertical_duration(h: float, w_max: float) -> float:
     """
     w = _finite_float(w_max, "w_max")
     if w <= 0.0:
-        raise PlanningError(f"w_max must be > 0 m/s, got {w_max!r}")
+        raise PlanningError(f"w_max must be > 0 m/s, got {w_max!r}", field="w_max")
     return 15.0 * abs(_finite_float(h, "h")) / (8.0 * w)
 
 
@@ -104,7 +104,7 @@ class RestToRestQuintic:
         self.t0 = _finite_float(t0, "t0")
         self.duration = _finite_float(duration, "duration")
         if self.duration <= 0.0:
-            raise PlanningError(f"duration must be > 0 s, got {duration!r}")
+            raise PlanningError(f"duration must be > 0 s, got {duration!r}", field="duration")
         self.start = _finite_array(start, "start")
         self.end = _finite_array(end, "end")
         if self.start.shape != self.end.shape:
@@ -159,7 +159,7 @@ class RestToRestQuintic:
             If ``derivative`` is not 0, 1, 2 or 3.
         """
         if derivative not in (0, 1, 2, 3):
-            raise PlanningError(f"derivative must be 0, 1, 2 or 3, got {derivative!r}")
+            raise PlanningError(f"derivative must be 0, 1, 2 or 3, got {derivative!r}", field="derivative")
         t_arr = np.asarray(t, dtype=float)
         s_raw = (t_arr - self.t0) / self.duration
         s = np.clip(s_raw, 0.0, 1.0)

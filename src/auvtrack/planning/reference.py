@@ -203,15 +203,15 @@ class Reference:
     def __post_init__(self) -> None:
         n = np.shape(self.t)[0] if np.ndim(self.t) == 1 else -1
         if n < 1:
-            raise PlanningError(f"t must have shape (N >= 1,), got {np.shape(self.t)}")
+            raise PlanningError(f"t must have shape (N >= 1,), got {np.shape(self.t)}", field="t")
         for name in ("eta", "eta_dot", "eta_ddot"):
             if np.shape(getattr(self, name)) != (n, 6):
-                raise PlanningError(f"{name} must have shape ({n}, 6), got {np.shape(getattr(self, name))}")
+                raise PlanningError(f"{name} must have shape ({n}, 6), got {np.shape(getattr(self, name))}", field=name)
         if np.ndim(self.waypoints) != 2 or np.shape(self.waypoints)[1] != 3:
-            raise PlanningError(f"waypoints must have shape (n, 3), got {np.shape(self.waypoints)}")
+            raise PlanningError(f"waypoints must have shape (n, 3), got {np.shape(self.waypoints)}", field="waypoints")
         for name in ("theta", "phase"):
             if np.shape(getattr(self, name)) != (n,):
-                raise PlanningError(f"{name} must have shape ({n},), got {np.shape(getattr(self, name))}")
+                raise PlanningError(f"{name} must have shape ({n},), got {np.shape(getattr(self, name))}", field=name)
         for name in ("t", "eta", "eta_dot", "eta_ddot", "theta", "phase", "waypoints", "leg_times"):
             arr = np.array(getattr(self, name))
             arr.setflags(write=False)
@@ -254,7 +254,7 @@ class Reference:
             If ``n_extra`` is not an integer >= 0.
         """
         if isinstance(n_extra, bool) or not isinstance(n_extra, (int, np.integer)) or n_extra < 0:
-            raise PlanningError(f"n_extra must be an integer >= 0, got {n_extra!r}")
+            raise PlanningError(f"n_extra must be an integer >= 0, got {n_extra!r}", field="n_extra")
         k = int(n_extra)
         t = np.concatenate([self.t, self.t[-1] + self.T * np.arange(1, k + 1)])
         zeros = np.zeros((k, 6))
@@ -395,7 +395,7 @@ def checked_max_pitch(value: object) -> float:
     """``max_pitch`` as a float in (0, π/2) [rad], else a PlanningError naming it."""
     a = _finite(value, "max_pitch")
     if not 0.0 < a < 0.5 * math.pi:
-        raise PlanningError(f"max_pitch must lie in (0, pi/2) rad (the Euler-angle singularity is at pi/2), got {value!r}")
+        raise PlanningError(f"max_pitch must lie in (0, pi/2) rad (the Euler-angle singularity is at pi/2), got {value!r}", field="max_pitch")
     return a
 
 
@@ -408,7 +408,7 @@ def checked_cruise_turn_rate(value: object) -> float:
     except (TypeError, ValueError):
         a = math.nan
     if isinstance(value, bool) or not a > 0.0:  # NaN fails too
-        raise PlanningError(f"max_cruise_turn_rate must be a number > 0 [rad/s] (or None: no cap), got {value!r}")
+        raise PlanningError(f"max_cruise_turn_rate must be a number > 0 [rad/s] (or None: no cap), got {value!r}", field="max_cruise_turn_rate")
     return a
 
 
@@ -763,7 +763,7 @@ class MissionPlan:
         """
         ta = np.atleast_1d(np.asarray(t, dtype=float))
         if ta.ndim != 1 or not np.all(np.isfinite(ta)):
-            raise PlanningError("t must be a finite 1-D array of times")
+            raise PlanningError("t must be a finite 1-D array of times", field="t")
         phase = self.phase(ta)
         N = ta.shape[0]
         eta = np.zeros((N, 6))
@@ -895,7 +895,7 @@ def plan_mission(
     steepest = checked_max_pitch(max_pitch)
     cruise_rate = checked_cruise_turn_rate(max_cruise_turn_rate)
     if not abs(pitch0) < 0.5 * math.pi:
-        raise PlanningError(f"start_pitch must lie in (-pi/2, pi/2) rad, got {start_pitch!r}")
+        raise PlanningError(f"start_pitch must lie in (-pi/2, pi/2) rad, got {start_pitch!r}", field="start_pitch")
     n = W.shape[0]
     diff = np.diff(W, axis=0)
     vertical = (np.abs(diff[:, 0]) < VERTICAL_TOLERANCE) & (np.abs(diff[:, 1]) < VERTICAL_TOLERANCE)
@@ -1082,7 +1082,7 @@ def checked_turn_angle(value: object) -> float:
     """``max_turn_angle`` as a float in (0, π] [rad], else a PlanningError naming it."""
     a = _finite(value, "max_turn_angle")
     if not 0.0 < a <= math.pi:
-        raise PlanningError(f"max_turn_angle must lie in (0, pi] rad (pi: never stop at a corner), got {value!r}")
+        raise PlanningError(f"max_turn_angle must lie in (0, pi] rad (pi: never stop at a corner), got {value!r}", field="max_turn_angle")
     return a
 
 
@@ -1090,29 +1090,29 @@ def _checked_mission(waypoints: ArrayLike, speeds: ArrayLike) -> tuple[NDArray[n
     try:
         W = np.array(waypoints, dtype=float)
     except (TypeError, ValueError):
-        raise PlanningError(f"waypoints must be numbers, shape (n, 3), got {waypoints!r}") from None
+        raise PlanningError(f"waypoints must be numbers, shape (n, 3), got {waypoints!r}", field="waypoints") from None
     if W.ndim != 2 or W.shape[1] != 3:
-        raise PlanningError(f"waypoints must have shape (n, 3), got {W.shape}")
+        raise PlanningError(f"waypoints must have shape (n, 3), got {W.shape}", field="waypoints")
     if W.shape[0] < 2:
         raise PlanningError(f"a mission needs at least 2 way-points, got {W.shape[0]}")
     finite = np.isfinite(W).all(axis=1)
     if not finite.all():
         i = int(np.argmin(finite))
-        raise PlanningError(f"way-point {i} must be finite, got {W[i].tolist()!r}")
+        raise PlanningError(f"way-point {i} must be finite, got {W[i].tolist()!r}", field=f"waypoints[{i}]")
     same = (W[1:] == W[:-1]).all(axis=1)
     if same.any():
         i = int(np.argmax(same)) + 1
-        raise PlanningError(f"way-point {i} equals way-point {i - 1} (zero-length leg): {W[i].tolist()!r}")
+        raise PlanningError(f"way-point {i} equals way-point {i - 1} (zero-length leg): {W[i].tolist()!r}", field=f"waypoints[{i}]")
     try:
         u = np.array(speeds, dtype=float)
     except (TypeError, ValueError):
-        raise PlanningError(f"speeds must be numbers, got {speeds!r}") from None
+        raise PlanningError(f"speeds must be numbers, got {speeds!r}", field="speeds") from None
     if u.shape != (W.shape[0],):
-        raise PlanningError(f"speeds must have shape ({W.shape[0]},), one per way-point, got {u.shape}")
+        raise PlanningError(f"speeds must have shape ({W.shape[0]},), one per way-point, got {u.shape}", field="speeds")
     bad = np.flatnonzero(~np.isfinite(u) | (u < 0.0))
     if bad.size:
         k = int(bad[0])
-        raise PlanningError(f"way-point {k}: speed must be finite and >= 0 m/s, got {u[k]!r}")
+        raise PlanningError(f"way-point {k}: speed must be finite and >= 0 m/s, got {float(u[k])!r}", field=f"waypoints[{k}]")
     W.setflags(write=False)
     u.setflags(write=False)
     return W, u

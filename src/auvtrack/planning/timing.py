@@ -335,9 +335,9 @@ class ArcLength:
 
     def __init__(self, path: QuinticPath, subdivisions: int = _SUBDIVISIONS) -> None:
         if not isinstance(path, QuinticPath):
-            raise PlanningError(f"path must be a QuinticPath, got {type(path).__name__}")
+            raise PlanningError(f"path must be a QuinticPath, got {type(path).__name__}", field="path")
         if isinstance(subdivisions, bool) or not isinstance(subdivisions, (int, np.integer)) or subdivisions < 1:
-            raise PlanningError(f"subdivisions must be an integer >= 1, got {subdivisions!r}")
+            raise PlanningError(f"subdivisions must be an integer >= 1, got {subdivisions!r}", field="subdivisions")
         self.path = path
         m = int(subdivisions)
         self._coeffs = np.ascontiguousarray(path.coeffs, dtype=float)
@@ -471,7 +471,7 @@ class ArcLength:
         ok = (arr >= -tol) & (arr <= self.length + tol)  # False for NaN
         if not np.all(ok):
             bad = np.ravel(arr[~ok] if arr.ndim else arr)[0]
-            raise PlanningError(f"{name} must lie in [0, {self.length!r}] m (the path length), got {float(bad)!r}")
+            raise PlanningError(f"{name} must lie in [0, {self.length!r}] m (the path length), got {float(bad)!r}", field=name)
         return np.clip(arr, 0.0, self.length)
 
 
@@ -670,15 +670,15 @@ class TimeLaw:
         tk = np.array(t, dtype=float)
         D = np.array(derivatives, dtype=float)
         if tk.ndim != 1 or tk.size < 2:
-            raise PlanningError(f"t must have shape (K + 1,) with K >= 1, got {tk.shape}")
+            raise PlanningError(f"t must have shape (K + 1,) with K >= 1, got {tk.shape}", field="t")
         if D.ndim != 2 or D.shape[0] != tk.size or D.shape[1] < 2:
-            raise PlanningError(f"derivatives must have shape ({tk.size}, n + 1) with n >= 1, got {D.shape}")
+            raise PlanningError(f"derivatives must have shape ({tk.size}, n + 1) with n >= 1, got {D.shape}", field="derivatives")
         if not (np.all(np.isfinite(tk)) and np.all(np.isfinite(D))):
             raise PlanningError("t and derivatives must be finite")
         bad = np.flatnonzero(np.diff(tk) <= 0.0)
         if bad.size:
             i = int(bad[0])
-            raise PlanningError(f"knot times must increase strictly: t[{i}] = {tk[i]!r} >= t[{i + 1}] = {tk[i + 1]!r}")
+            raise PlanningError(f"knot times must increase strictly: t[{i}] = {float(tk[i])!r} >= t[{i + 1}] = {float(tk[i + 1])!r}")
         n = D.shape[1] - 1
         self.order = n
         self.t = tk
@@ -740,7 +740,7 @@ class TimeLaw:
             [m], [m/s], [m/s²], …
         """
         if isinstance(derivative, bool) or not isinstance(derivative, (int, np.integer)) or derivative < 0:
-            raise PlanningError(f"derivative must be an integer >= 0, got {derivative!r}")
+            raise PlanningError(f"derivative must be an integer >= 0, got {derivative!r}", field="derivative")
         return self._eval(t, int(derivative), self._s)
 
     def remaining(self, t: ArrayLike) -> NDArray[np.float64]:
@@ -750,7 +750,7 @@ class TimeLaw:
     def _eval(self, t: ArrayLike, m: int, base: NDArray[np.float64]) -> NDArray[np.float64]:
         ta = np.asarray(t, dtype=float)
         if not np.all(np.isfinite(ta)):
-            raise PlanningError("t must be finite")
+            raise PlanningError("t must be finite", field="t")
         flat = np.ascontiguousarray(ta.ravel())
         out = np.empty(flat.size)
         deg = 2 * self.order + 1
@@ -951,7 +951,7 @@ class SpeedProfile:
         first_index: int = 0,
     ) -> None:
         if not isinstance(path, QuinticPath):
-            raise PlanningError(f"path must be a QuinticPath, got {type(path).__name__}")
+            raise PlanningError(f"path must be a QuinticPath, got {type(path).__name__}", field="path")
         self.path = path
         self.arc = ArcLength(path) if arc is None else arc
         self.omega_f = _positive(omega_f, "omega_f")
@@ -1414,29 +1414,29 @@ def time_law_from_speed(
         a = 0.0 if t0 is None else _finite(t0, "t0")
         b = _finite(t_end, "t_end")
         if b <= a:
-            raise PlanningError(f"t_end must be > t0 = {a!r} s, got {t_end!r}")
+            raise PlanningError(f"t_end must be > t0 = {a!r} s, got {t_end!r}", field="t_end")
         n_steps = max(int(math.ceil((b - a) / step - 1e-9)), 1)
         ts = np.linspace(a, b, n_steps + 1)
         us = np.asarray(u_d(ts), dtype=float)
         if us.shape != ts.shape:
-            raise PlanningError(f"u_d must return one speed per time, shape {ts.shape}, got {us.shape}")
+            raise PlanningError(f"u_d must return one speed per time, shape {ts.shape}, got {us.shape}", field="u_d")
     else:
         if t0 is not None:
             raise PlanningError("t0 is not used with samples: the law starts at the first sample time")
         try:
             ts, us = (np.array(x, dtype=float) for x in u_d)
         except (TypeError, ValueError):
-            raise PlanningError("u_d must be a callable or a pair (t_samples, u_samples)") from None
+            raise PlanningError("u_d must be a callable or a pair (t_samples, u_samples)", field="u_d") from None
         if ts.ndim != 1 or ts.shape != us.shape or ts.size < 2:
             raise PlanningError(
                 f"t_samples and u_samples must have the same shape (m >= 2,), got {ts.shape}, {us.shape}"
             )
         if not np.all(np.isfinite(ts)) or np.any(np.diff(ts) <= 0.0):
-            raise PlanningError("t_samples must be finite and strictly increasing")
+            raise PlanningError("t_samples must be finite and strictly increasing", field="t_samples")
         if t_end is not None:
             b = _finite(t_end, "t_end")
             if not ts[0] < b <= ts[-1]:
-                raise PlanningError(f"t_end must lie in ({ts[0]!r}, {ts[-1]!r}] s (the samples), got {t_end!r}")
+                raise PlanningError(f"t_end must lie in ({float(ts[0])!r}, {float(ts[-1])!r}] s (the samples), got {t_end!r}", field="t_end")
             inside = ts < b
             us = np.append(us[inside], np.interp(b, ts, us))
             ts = np.append(ts[inside], b)
@@ -1445,14 +1445,14 @@ def time_law_from_speed(
     bad = np.flatnonzero(~np.isfinite(us) | (us < 0.0))
     if bad.size:
         k = int(bad[0])
-        raise PlanningError(f"u_d must be finite and >= 0 m/s; got {us[k]!r} at t = {ts[k]!r} s")
+        raise PlanningError(f"u_d must be finite and >= 0 m/s; got {float(us[k])!r} at t = {float(ts[k])!r} s", field="u_d")
     spline = CubicSpline(ts, us, bc_type="not-a-knot" if ts.size > 3 else "natural")
     fine = np.linspace(ts[0], ts[-1], 8 * (ts.size - 1) + 1)
     low = np.flatnonzero(spline(fine) < -1e-6 * max(float(np.max(us)), 1e-300))  # tolerate round-off overshoot
     if low.size:
         k = int(low[0])
         raise PlanningError(
-            f"the spline through u_d dips below 0 at t = {fine[k]!r} s; sample u_d more finely or keep it away from 0"
+            f"the spline through u_d dips below 0 at t = {float(fine[k])!r} s; sample u_d more finely or keep it away from 0"
         )
     S = spline.antiderivative()
     s_knots = S(ts) - S(ts[0])
@@ -1595,7 +1595,7 @@ def time_path(
 
 def _checked_order(order: object) -> int:
     if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 2 <= int(order) <= 6:
-        raise PlanningError(f"filter_order must be an integer in 2..6, got {order!r}")
+        raise PlanningError(f"filter_order must be an integer in 2..6, got {order!r}", field="filter_order")
     return int(order)
 
 
@@ -1603,12 +1603,12 @@ def _checked_speeds(speeds: ArrayLike, n: int, first_index: int = 0) -> NDArray[
     try:
         u = np.array(speeds, dtype=float)
     except (TypeError, ValueError):
-        raise PlanningError(f"speeds must be numbers, got {speeds!r}") from None
+        raise PlanningError(f"speeds must be numbers, got {speeds!r}", field="speeds") from None
     if u.shape != (n,):
-        raise PlanningError(f"speeds must have shape ({n},), one per way-point, got {u.shape}")
+        raise PlanningError(f"speeds must have shape ({n},), one per way-point, got {u.shape}", field="speeds")
     bad = np.flatnonzero(~np.isfinite(u) | (u < 0.0))
     if bad.size:
         k = int(bad[0])
-        raise PlanningError(f"way-point {k + first_index}: speed must be finite and >= 0 m/s, got {u[k]!r}")
+        raise PlanningError(f"way-point {k + first_index}: speed must be finite and >= 0 m/s, got {float(u[k])!r}", field=f"waypoints[{k + first_index}]")
     u.setflags(write=False)
     return u

@@ -138,16 +138,16 @@ def solve_window(
     """
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or not 2 <= pts.shape[0] <= MAX_WINDOW_POINTS:
-        raise PlanningError(f"points must have shape (n_pts, dim) with n_pts in 2..4, got {pts.shape}")
+        raise PlanningError(f"points must have shape (n_pts, dim) with n_pts in 2..4, got {pts.shape}", field="points")
     dim = pts.shape[1]
     v = np.asarray(v0, dtype=float)
     a = np.asarray(a0, dtype=float)
     for name, arr in (("v0", v), ("a0", a)):
         if arr.shape != (dim,):
-            raise PlanningError(f"{name} must have shape ({dim},), got {arr.shape}")
+            raise PlanningError(f"{name} must have shape ({dim},), got {arr.shape}", field=name)
     for name, arr in (("points", pts), ("v0", v), ("a0", a)):
         if not np.all(np.isfinite(arr)):
-            raise PlanningError(f"{name} must be finite, got {arr.tolist()!r}")
+            raise PlanningError(f"{name} must be finite, got {arr.tolist()!r}", field=name)
     m = pts.shape[0] - 1
     h = (1.0,) * m if lengths is None else _checked_lengths(lengths)
     if len(h) != m:
@@ -261,7 +261,7 @@ def _checked_lengths(lengths: tuple[float, ...]) -> tuple[float, ...]:
     try:
         h = tuple(float(x) for x in lengths)
     except (TypeError, ValueError):
-        raise PlanningError(f"lengths must be a tuple of numbers, got {lengths!r}") from None
+        raise PlanningError(f"lengths must be a tuple of numbers, got {lengths!r}", field="lengths") from None
     if not 1 <= len(h) <= MAX_WINDOW_POINTS - 1:
         raise PlanningError(f"a window has 1 to 3 segments, got {len(h)} lengths")
     if not all(np.isfinite(x) and x > 0.0 for x in h):

@@ -118,7 +118,7 @@ class Plant:
         if not (isinstance(T, (int, float)) and np.isfinite(T) and T > 0):
             raise ConfigurationError(f"sampling time T = {T!r} s; allowed: a finite number > 0")
         if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-            raise ConfigurationError(f"substeps = {substeps!r}; allowed: an integer >= 1")
+            raise ConfigurationError(f"substeps = {substeps!r}; allowed: an integer >= 1", field="substeps")
         self.kind = PLANTS.get(self.name)
         self.vehicle = vehicle
         self.model: ModelArrays = model_arrays(vehicle)

@@ -58,9 +58,9 @@ class Sinusoid(Disturbance):
     def __init__(self, amplitude: Sequence[float], frequency: float, start: float = 0.0, phase: float = 0.0):
         self.amplitude = _dof_vector(amplitude, "amplitude")
         if not (np.isfinite(frequency) and frequency >= 0):
-            raise ConfigurationError(f"frequency = {frequency!r} Hz; allowed: a finite number >= 0")
+            raise ConfigurationError(f"frequency = {frequency!r} Hz; allowed: a finite number >= 0", field="frequency")
         if not np.isfinite(start):
-            raise ConfigurationError(f"start = {start!r} s; allowed: a finite number")
+            raise ConfigurationError(f"start = {start!r} s; allowed: a finite number", field="start")
         self.frequency, self.start, self.phase = float(frequency), float(start), float(phase)
 
     def __call__(self, t):

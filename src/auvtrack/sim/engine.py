@@ -414,9 +414,9 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     plant_kind = PLANTS.get(plant)
     law = default_law(plant) if law is None else law
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise ConfigurationError(f"substeps = {substeps!r}; allowed: an integer >= 1")
+        raise ConfigurationError(f"substeps = {substeps!r}; allowed: an integer >= 1", field="substeps")
     if not (math.isfinite(tail) and tail >= 0):
-        raise ConfigurationError(f"tail = {tail!r} s; allowed: a finite number >= 0")
+        raise ConfigurationError(f"tail = {tail!r} s; allowed: a finite number >= 0", field="tail")
     T = float(reference.T)
     n_tail = int(round(tail / T))
     N = len(reference.eta) - 1 + n_tail            # control steps
@@ -441,7 +441,7 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
             return np.zeros((N, cols))
         arr = np.asarray(arr, dtype=float)
         if arr.shape != (N, cols) or not np.all(np.isfinite(arr)):
-            raise ConfigurationError(f"{name} must be a finite array of shape ({N}, {cols}), got shape {arr.shape}")
+            raise ConfigurationError(f"{name} must be a finite array of shape ({N}, {cols}), got shape {arr.shape}", field=name)
         return arr
 
     noise_eta, noise_nu = grid(noise_eta, "noise_eta", 6), grid(noise_nu, "noise_nu", 6)
@@ -450,7 +450,7 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     nu_init = np.zeros(6) if nu0 is None else np.asarray(nu0, dtype=float)
     for name, arr in (("eta0", eta_init), ("nu0", nu_init)):
         if arr.shape != (6,) or not np.all(np.isfinite(arr)):
-            raise ConfigurationError(f"{name} must be 6 finite numbers, got {arr.tolist()}")
+            raise ConfigurationError(f"{name} must be 6 finite numbers, got {arr.tolist()}", field=name)
     check_pitch(eta_init[4])
 
     model_p = model_arrays(vehicle)

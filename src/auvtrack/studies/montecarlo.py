@@ -231,7 +231,7 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: st
     if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
         raise ConfigurationError(f"--runs {n_runs!r}; allowed: an integer >= 1")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ConfigurationError(f"seed = {seed!r}; allowed: an integer >= 0")
+        raise ConfigurationError(f"seed = {seed!r}; allowed: an integer >= 0", field="seed")
     results: list[dict] = []
     start = time.perf_counter()
     engine = "serial"

@@ -244,7 +244,7 @@ def design_geso(order: int, eigenvalues, T: float, last_row: str = "integrator",
     if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
         raise ObserverDesignError(f"GESO order m = {order!r}; allowed: an integer >= 1")
     if last_row not in ROW_VARIANTS:
-        raise ObserverDesignError(f"last_row = {last_row!r}; allowed: {list(ROW_VARIANTS)}")
+        raise ObserverDesignError(f"last_row = {last_row!r}; allowed: {list(ROW_VARIANTS)}", field="last_row")
     if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 0):
         raise ObserverDesignError(f"sampling time T = {T!r}; allowed: a finite number > 0")
     if model not in MODELS:
