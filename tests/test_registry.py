@@ -1,4 +1,4 @@
-"""Parts added by registration: a toy control law, a toy plant and a toy output format.
+"""Parts added by registration: a toy control law, a toy plant, a toy observer and a toy output format.
 
 Nothing in the package is touched: the parts are defined and registered from the
 tests (tests/toy_parts.py), a scenario names them, and the schema, the CLI
@@ -26,6 +26,7 @@ import toy_parts
 
 from auvtrack.cli.main import build_parser
 from auvtrack.control.laws import LAWS
+from auvtrack.control.observers import OBSERVERS
 from auvtrack.io.scenario import parse_scenario
 from auvtrack.plants import PLANTS
 
@@ -39,6 +40,7 @@ def toy_parts_registered():
     yield
     LAWS.unregister("toy-pd")
     PLANTS.unregister("toy-euler")
+    OBSERVERS.unregister("toy-count")
 
 
 def test_a_registered_law_and_plant_run_a_scenario(tmp_path):
@@ -53,6 +55,10 @@ def test_a_registered_law_and_plant_run_a_scenario(tmp_path):
     assert r["tau_diff"] <= 1e-9 * r["tau_scale"]
     assert r["d_hat_max"] > 1.0          # the observer did act: the comparison is not trivial
     assert r["law"] == "toy-pd" and r["plant"] == "toy-euler"
+    # the toy observer, named by [controller.observer] kind: started once, updated once per step,
+    # its estimate read before each update (d_hat = 0, 1, 2, ...), gamma untouched (PD alone's run)
+    assert r["counting_steps"] > 500
+    assert r["counting_dhat_is_count"] and r["counting_eta_equal"]
 
 
 def test_registered_parts_are_offered_by_the_cli(toy_parts_registered):
@@ -68,6 +74,9 @@ def test_registered_parts_are_offered_by_the_cli(toy_parts_registered):
 def test_a_registered_part_passes_the_scenario_schema(toy_parts_registered):
     scenario = parse_scenario(SCENARIO.format(law="toy-pd", plant="toy-euler"))
     assert scenario.control_law == "toy-pd" and scenario.plant.kind == "toy-euler"
+    counting = parse_scenario(SCENARIO.format(law="paper", plant="euler").replace("order = 4",
+                                                                               'order = 4\nkind = "toy-count"'))
+    assert counting.observer_settings.kind == "toy-count"
 
 
 def test_an_unknown_part_names_what_is_registered():

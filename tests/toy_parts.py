@@ -1,9 +1,10 @@
 """Toy parts registered from outside the package (used by tests/test_registry.py).
 
 The toy law is eq. (31) of the paper written out again from the printed formula;
-the toy plant is the forward-Euler model (26)-(27) written out again.  They are
-defined in a module of the tests (not in the package) and registered by
-:func:`register`.
+the toy plant is the forward-Euler model (26)-(27) written out again; the toy
+observer counts its updates and reports the count as its estimate (channel 0),
+leaving gamma alone.  They are defined in a module of the tests (not in the
+package) and registered by :func:`register`.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from numba import njit
 
 from auvtrack.control.computed_torque import compensator_into
 from auvtrack.control.laws import register_law
+from auvtrack.control.observers import register_observer
 from auvtrack.model.dynamics import acceleration_into
 from auvtrack.plants import register_plant
 
@@ -103,8 +105,32 @@ def toy_step(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
         nu_out[i] = nu[i] + T * acc[i]
 
 
+class ToyCount(NamedTuple):
+    T: float
+
+
+@njit(cache=True)
+def count_start(obs, z, eta, nu, v):
+    z[0][0] = 0.0
+
+
+@njit(cache=True)
+def count_correct(obs, z, t, model, c1, d, gamma, dhat):
+    for i in range(6):
+        dhat[i] = 0.0
+    dhat[0] = z[0][0]                 # the updates so far; gamma is left as the law made it
+
+
+@njit(cache=True)
+def count_update(obs, z, eta, v, gamma):
+    z[0][0] += 1.0
+
+
 def register() -> None:
-    """Register the toy law ``toy-pd`` and the toy plant ``toy-euler``."""
+    """Register the toy law ``toy-pd``, the toy plant ``toy-euler`` and the toy observer ``toy-count``."""
+    register_observer("toy-count", lambda settings, T, model: (ToyCount(float(T)), None),
+                      {ToyCount: (count_start, count_correct, count_update)}, lambda record: (np.zeros(1),),
+                      description="counts its updates, from a test")
     register_law("toy-pd", {ToyPD: (toy_gamma, toy_torque)}, build_toy, observer_model="position",
                  description="eq. (31) written out in a test")
     register_plant("toy-euler", ToyEuler, lambda T, substeps: ToyEuler(float(T)), toy_step, continuous=False,
@@ -118,7 +144,14 @@ def compare() -> dict:
     register()
     toy = run_scenario(parse_scenario(SCENARIO.format(law="toy-pd", plant="toy-euler")))
     shipped = run_scenario(parse_scenario(SCENARIO.format(law="paper", plant="euler")))
+    counting = run_scenario(parse_scenario(SCENARIO.format(law="paper", plant="euler").replace(
+        "order = 4", 'order = 4\nkind = "toy-count"')))
+    alone = run_scenario(parse_scenario(SCENARIO.format(law="paper", plant="euler").replace(
+        "order = 4", "order = 4\nenabled = false")))
     return {
+        "counting_eta_equal": bool(np.array_equal(counting.eta, alone.eta)),
+        "counting_dhat_is_count": bool(np.array_equal(counting.d_hat[:, 0], np.arange(counting.steps))),
+        "counting_steps": counting.steps,
         "diverged": [toy.diverged, shipped.diverged],
         "steps": [toy.steps, shipped.steps],
         "eta_diff": float(np.max(np.abs(toy.eta - shipped.eta))), "eta_scale": float(np.abs(shipped.eta).max()),

@@ -79,6 +79,10 @@ class ObserverSettings:
         Last block row of A_e (see :mod:`auvtrack.control.observers.geso`).
     clutch_q, clutch_eps : float
         The clutch s(t) = sin^q(pi t / 2 eps) against peaking (the paper: 10, 6 s).
+    kind : str
+        The registered observer (:data:`auvtrack.control.observers.OBSERVERS`) these settings
+        build: ``"geso"`` (the default, section V); another registered observer gets the
+        settings in its ``build`` and may use what it needs of them.
     """
 
     order: int = 4
@@ -86,6 +90,7 @@ class ObserverSettings:
     last_row: str = "integrator"
     clutch_q: float = 10.0
     clutch_eps: float = 6.0
+    kind: str = "geso"
 
     def design(self, T: float, model: str = "position") -> GESODesign:
         """Place this observer for sampling time T [s] on the ``"position"`` (eq. (40)) or ``"velocity"`` model.
@@ -160,7 +165,7 @@ def build_controller(T: float, *, law: str = "paper", pd_eigenvalues=0.95, obser
     pd_eigenvalues
         Error-dynamics eigenvalues (:func:`~auvtrack.control.computed_torque.pd_gains`).
     observer : ObserverSettings or None
-        The GESO; None for PD alone.
+        The observer (the GESO unless its ``kind`` names another registered one); None for PD alone.
     disturbance_feedforward : bool
         Compensate a measured disturbance by eq. (37) (exclusive with the observer).
     tau_max : float or sequence of 6, optional
@@ -182,6 +187,6 @@ def build_controller(T: float, *, law: str = "paper", pd_eigenvalues=0.95, obser
         raise ConfigurationError("disturbance_feedforward (eq. (37)) and an observer exclude each other; choose one")
     law_record = kind.build(T, pd_eigenvalues, prediction_iterations=prediction_iterations,
                             prediction_substeps=prediction_substeps)
-    name = "geso" if observer is not None else ("measured" if disturbance_feedforward else "none")
+    name = observer.kind if observer is not None else ("measured" if disturbance_feedforward else "none")
     obs_record, design = OBSERVERS.get(name).build(observer, float(T), kind.observer_model)
     return Controller(law_record, obs_record, _dof_limits(tau_max)), design

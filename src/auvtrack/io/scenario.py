@@ -93,6 +93,7 @@ from pydantic import (
 
 from auvtrack.control.computed_torque import pd_gains
 from auvtrack.control.laws import LAWS
+from auvtrack.control.observers import OBSERVERS
 from auvtrack.control.settings import ObserverSettings, build_controller, default_law
 from auvtrack.errors import MISSING, AuvtrackError, ConfigurationError, PlanningError, describe, plain_value
 from auvtrack.model.vehicle import VehicleParameters, load_vehicle, shipped_vehicles
@@ -393,11 +394,17 @@ class ObserverSection(_Section):
     clutch_q: float = Field(ObserverSettings.clutch_q, description="clutch exponent q, a number > 0 (the paper: 10)")
     clutch_eps: float = Field(ObserverSettings.clutch_eps,
                               description="clutch time eps [s], a number >= 0 (the paper: 6)")
+    kind: str = Field(ObserverSettings.kind, description="a registered observer, e.g. 'geso' (section V, the default)")
+
+    @field_validator("kind")
+    @classmethod
+    def _registered_observer(cls, value: str) -> str:
+        return _registered(OBSERVERS, value)
 
     def settings(self) -> ObserverSettings:
         """The library's observer settings."""
         return ObserverSettings(order=self.order, eigenvalues=self.eigenvalues, last_row=self.last_row,
-                                clutch_q=self.clutch_q, clutch_eps=self.clutch_eps)
+                                clutch_q=self.clutch_q, clutch_eps=self.clutch_eps, kind=self.kind)
 
 
 class ControllerSection(_Section):
@@ -723,11 +730,13 @@ def _check_controller(c: ControllerSection, law: str | None, found: list[_Found]
                             "false, or no observer", ("controller.observer",)))
     if law is None:                           # the plant is invalid: the observer's model is unknown
         return None
+    if o.kind != "geso":                      # another registered observer: its build checks what it uses
+        return o.settings()
     model = LAWS.get(law).observer_model
 
     def design(eigenvalues=None, clutch_q=ObserverSettings.clutch_q, clutch_eps=ObserverSettings.clutch_eps):
         settings = ObserverSettings(order=o.order, eigenvalues=eigenvalues, last_row=o.last_row,
-                                    clutch_q=clutch_q, clutch_eps=clutch_eps)
+                                    clutch_q=clutch_q, clutch_eps=clutch_eps, kind=o.kind)
         settings.design(c.T, model)
         return settings
 
