@@ -91,3 +91,21 @@ def test_the_core_loads_no_optional_package(module):
 def test_python_dash_m_runs_the_command_line():
     proc = subprocess.run([sys.executable, "-m", "auvtrack", "--help"], capture_output=True, text=True)
     assert proc.returncode == 0 and "paper" in proc.stdout and "montecarlo" in proc.stdout
+
+
+def test_every_raised_auvtrack_error_names_its_field():
+    # every mistake reaches the user as an AuvtrackError with the field it concerns: its
+    # constructor's field= keyword (ScenarioError, in io.scenario, takes its key path positionally)
+    import auvtrack.errors as errors
+
+    classes = {name for name, obj in vars(errors).items()
+               if isinstance(obj, type) and issubclass(obj, errors.AuvtrackError)}
+    missing = []
+    for path in sorted(SRC.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call):
+                f = node.exc.func
+                name = f.id if isinstance(f, ast.Name) else getattr(f, "attr", None)
+                if name in classes and not any(k.arg == "field" for k in node.exc.keywords):
+                    missing.append(f"{path.relative_to(SRC)}:{node.lineno}")
+    assert not missing, missing

@@ -51,9 +51,9 @@ class Registry(Generic[E]):
             If the name is taken (unless ``replace``) or not a plain identifier.
         """
         if not (isinstance(name, str) and name.replace("-", "_").isidentifier()):
-            raise ConfigurationError(f"{self.kind} name {name!r}; allowed: letters, digits, '_' and '-'")
+            raise ConfigurationError(f"{self.kind} name {name!r}; allowed: letters, digits, '_' and '-'", field="name")
         if name in self._entries and not replace:
-            raise ConfigurationError(f"{self.kind} {name!r} is already registered")
+            raise ConfigurationError(f"{self.kind} {name!r} is already registered", field="name")
         self._entries[name] = entry
         for record in records if isinstance(records, tuple) else (records,):
             self._by_record[record] = entry
@@ -76,7 +76,8 @@ class Registry(Generic[E]):
         try:
             return self._entries[name]
         except (KeyError, TypeError):
-            raise ConfigurationError(f"{self.field} = {name!r}: unknown {self.kind}; allowed: {', '.join(map(repr, self.names()))}") from None
+            raise ConfigurationError(f"{self.field} = {name!r}: unknown {self.kind}; allowed: {', '.join(map(repr, self.names()))}",
+                                     field=self.field) from None
 
     def for_record(self, record: type) -> E:
         """The part whose compiled record class is ``record`` (used while numba types a call)."""

@@ -7,5 +7,6 @@ def dispatch(args, key: str, commands: dict) -> int:
 
     command = getattr(args, key, None)
     if command not in commands:
-        raise ConfigurationError(f"command {command!r} is unknown; allowed: {', '.join(map(repr, commands))}")
+        raise ConfigurationError(f"command {command!r} is unknown; allowed: {', '.join(map(repr, commands))}",
+                                 field="command")
     return commands[command](args)

@@ -113,7 +113,8 @@ def run(args: argparse.Namespace) -> int:
     """
     n_samples = args.samples_per_segment
     if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 1:
-        raise ConfigurationError(f"--samples-per-segment must be an integer >= 1, got {n_samples!r}")
+        raise ConfigurationError(f"--samples-per-segment must be an integer >= 1, got {n_samples!r}",
+                                 field="--samples-per-segment")
     points, _speeds = read_waypoints_csv(args.waypoints)
     path = plan_path(points, parameterisation=getattr(args, "parameterisation", DEFAULT_PARAMETERISATION))
     strays = polyline_excursion(path)
@@ -128,12 +129,13 @@ def run(args: argparse.Namespace) -> int:
         outputs.append((Path(args.plot), render_path_plot(path, samples, Path(args.plot)), "--plot"))
     for target, _, flag in outputs:  # every folder checked before anything is written
         if not target.parent.is_dir():
-            raise ConfigurationError(f"{flag} {str(target)!r}: the folder {str(target.parent)!r} does not exist")
+            raise ConfigurationError(f"{flag} {str(target)!r}: the folder {str(target.parent)!r} does not exist",
+                                     field=flag)
     for target, data, flag in outputs:
         try:
             atomic_write(target, lambda tmp, data=data: tmp.write_bytes(data))
         except OSError as exc:
-            raise ConfigurationError(f"{flag} {str(target)!r}: cannot write: {exc.strerror}") from None
+            raise ConfigurationError(f"{flag} {str(target)!r}: cannot write: {exc.strerror}", field=flag) from None
     print(
         f"wrote {samples.theta.size} samples of a {path.n_segments}-segment path through "
         f"{points.shape[0]} way-points to {args.out}"
@@ -170,44 +172,48 @@ def read_waypoints_csv(path: Path | str) -> tuple[NDArray[np.float64], NDArray[n
         with open(path, newline="", encoding="utf-8-sig") as f:
             rows = list(csv.reader(f))
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise PlanningError(f"{name}: cannot read way-point file: {exc}") from None
+        raise PlanningError(f"{name}: cannot read way-point file: {exc}", field="waypoints") from None
     numbered = [(line, row) for line, row in enumerate(rows, start=1) if any(cell.strip() for cell in row)]
     if not numbered:
-        raise PlanningError(f"{name}: empty file, expected a header row with columns x,y,z")
+        raise PlanningError(f"{name}: empty file, expected a header row with columns x,y,z", field="waypoints")
     header_line, header = numbered[0]
     columns = [cell.strip().lower() for cell in header]
     wanted = list(_REQUIRED_COLUMNS) + ([_SPEED_COLUMN] if _SPEED_COLUMN in columns else [])
     for col in wanted:
         if col not in columns:
-            raise PlanningError(f"{name}: line {header_line}: missing column {col!r} (header is {header!r})")
+            raise PlanningError(f"{name}: line {header_line}: missing column {col!r} (header is {header!r})", field=col)
         if columns.count(col) > 1:
-            raise PlanningError(f"{name}: line {header_line}: column {col!r} appears more than once")
+            raise PlanningError(f"{name}: line {header_line}: column {col!r} appears more than once", field=col)
     index = {col: columns.index(col) for col in wanted}
     data = np.empty((len(numbered) - 1, len(wanted)))
     for k, (line, row) in enumerate(numbered[1:]):
         if len(row) > len(header):
             raise PlanningError(f"{name}: line {line} (way-point {k}): {len(row)} fields, but the header has "
-                                f"{len(header)} columns {header!r}")
+                                f"{len(header)} columns {header!r}", field=f"waypoints[{k}]")
         for c, col in enumerate(wanted):
             j = index[col]
             if j >= len(row):
-                raise PlanningError(f"{name}: line {line} (way-point {k}): no value in column {col!r}")
+                raise PlanningError(f"{name}: line {line} (way-point {k}): no value in column {col!r}",
+                                    field=f"waypoints[{k}]")
             cell = row[j].strip()
             try:
                 value = float(cell)
             except ValueError:
                 raise PlanningError(
-                    f"{name}: line {line} (way-point {k}), column {col!r}: {cell!r} is not a number"
+                    f"{name}: line {line} (way-point {k}), column {col!r}: {cell!r} is not a number",
+                    field=f"waypoints[{k}]"
                 ) from None
             if not math.isfinite(value):
-                raise PlanningError(f"{name}: line {line} (way-point {k}), column {col!r}: {cell!r} is not finite")
+                raise PlanningError(f"{name}: line {line} (way-point {k}), column {col!r}: {cell!r} is not finite",
+                                    field=f"waypoints[{k}]")
             if col == _SPEED_COLUMN and value < 0.0:
                 raise PlanningError(
-                    f"{name}: line {line} (way-point {k}), column 'u': speed must be >= 0 m/s, got {cell!r}"
+                    f"{name}: line {line} (way-point {k}), column 'u': speed must be >= 0 m/s, got {cell!r}",
+                    field=f"waypoints[{k}]"
                 )
             data[k, c] = value
     if data.shape[0] < 2:
-        raise PlanningError(f"{name}: {data.shape[0]} way-point rows, a path needs at least 2")
+        raise PlanningError(f"{name}: {data.shape[0]} way-point rows, a path needs at least 2", field="waypoints")
     speeds = data[:, 3].copy() if _SPEED_COLUMN in index else None
     return np.ascontiguousarray(data[:, :3]), speeds
 
@@ -245,7 +251,8 @@ def render_path_plot(path: QuinticPath, samples: PathSamples, target: Path) -> b
     fmt = target.suffix.lstrip(".").lower() or "png"
     if fmt not in canvas.get_supported_filetypes():
         supported = ", ".join(sorted(canvas.get_supported_filetypes()))
-        raise ConfigurationError(f"--plot {str(target)!r}: unsupported image format {fmt!r} (use one of {supported})")
+        raise ConfigurationError(f"--plot {str(target)!r}: unsupported image format {fmt!r} (use one of {supported})",
+                                 field="--plot")
     ax = fig.add_subplot(projection="3d")
     p = samples.position
     w = path.waypoints

@@ -91,9 +91,9 @@ def _labels(paths: list[Path], labels: list[str] | None, scenarios: list | None 
     if labels is not None:
         if len(labels) != len(paths):
             raise ConfigurationError(f"--labels: got {len(labels)} label(s) {labels} for {len(paths)} results "
-                                     f"file(s); allowed: exactly one label per file")
+                                     f"file(s); allowed: exactly one label per file", field="--labels")
         if len(set(labels)) != len(labels):
-            raise ConfigurationError(f"--labels {labels}: labels must differ from each other")
+            raise ConfigurationError(f"--labels {labels}: labels must differ from each other", field="--labels")
         return list(labels)
     scenarios = scenarios if scenarios is not None else [None] * len(paths)
     names = [_run_name(p, s) for p, s in zip(paths, scenarios)]
@@ -153,7 +153,7 @@ def run_compare(args: argparse.Namespace) -> int:
     paths: list[Path] = list(args.results)
     if len(paths) < 2:
         raise ConfigurationError(f"compare needs two or more results files, got {len(paths)}: "
-                                 f"{[str(p) for p in paths]}")
+                                 f"{[str(p) for p in paths]}", field="results")
     loaded = [load_result(p) for p in paths]
     scenarios = [load_metadata(p).get("scenario") if args.labels is None else None for p in paths]
     labels = _labels(paths, args.labels, scenarios)
@@ -167,7 +167,7 @@ def run_compare(args: argparse.Namespace) -> int:
 
         if len(runs) > len(F.COLORS):
             raise ConfigurationError(f"--out: overlay figures take at most {len(F.COLORS)} runs, got {len(runs)}; "
-                                     "compare fewer files or leave out --out")
+                                     "compare fewer files or leave out --out", field="--out")
         out: Path = args.out
         out.mkdir(parents=True, exist_ok=True)
         pairs = list(runs.items())

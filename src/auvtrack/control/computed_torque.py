@@ -54,22 +54,25 @@ def _pair(value, dof: int) -> tuple[complex, complex]:
     try:
         pair = tuple(complex(x) for x in (value if isinstance(value, Sequence) and not isinstance(value, str) else (value, value)))
     except (TypeError, ValueError):
-        raise ControllerDesignError(f"PD eigenvalues of DOF {dof}: {value!r} is not a number or a pair of numbers") from None
+        raise ControllerDesignError(f"PD eigenvalues of DOF {dof}: {value!r} is not a number or a pair of numbers",
+                                    field="eigenvalues") from None
     if len(pair) != 2:
-        raise ControllerDesignError(f"PD eigenvalues of DOF {dof}: expected a pair (lambda1, lambda2), got {len(pair)} values {value!r}")
+        raise ControllerDesignError(f"PD eigenvalues of DOF {dof}: expected a pair (lambda1, lambda2), got {len(pair)} values {value!r}",
+                                    field="eigenvalues")
     l1, l2 = pair
     if not all(math.isfinite(x.real) and math.isfinite(x.imag) for x in pair):
-        raise ControllerDesignError(f"PD eigenvalues of DOF {dof}: {value!r} must be finite")
+        raise ControllerDesignError(f"PD eigenvalues of DOF {dof}: {value!r} must be finite", field="eigenvalues")
     real_pair = l1.imag == 0 and l2.imag == 0
     conjugate = abs(l1 - l2.conjugate()) <= 1e-12 * max(1.0, abs(l1))
     if not (real_pair or conjugate):
         raise ControllerDesignError(
-            f"PD eigenvalues of DOF {dof}: {value!r} must be two real numbers or a complex-conjugate pair")
+            f"PD eigenvalues of DOF {dof}: {value!r} must be two real numbers or a complex-conjugate pair",
+            field="eigenvalues")
     for x in pair:
         if abs(x) >= 1.0:
             raise ControllerDesignError(
                 f"PD eigenvalue {x:g} of DOF {dof} lies on or outside the unit circle (|lambda| = {abs(x):g}); "
-                "allowed: |lambda| < 1 for asymptotically stable error dynamics, eq. (34)")
+                "allowed: |lambda| < 1 for asymptotically stable error dynamics, eq. (34)", field="eigenvalues")
     return l1, l2
 
 
@@ -103,7 +106,7 @@ def pd_gains(eigenvalues, T: float) -> tuple[np.ndarray, np.ndarray]:
     (1.0, 0.25)
     """
     if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 0):
-        raise ControllerDesignError(f"sampling time T = {T!r}; allowed: a finite number > 0")
+        raise ControllerDesignError(f"sampling time T = {T!r}; allowed: a finite number > 0", field="T")
     if isinstance(eigenvalues, (int, float, complex)) or (
         isinstance(eigenvalues, Sequence) and len(eigenvalues) == 2
         and all(isinstance(x, (int, float, complex)) for x in eigenvalues)
@@ -112,7 +115,8 @@ def pd_gains(eigenvalues, T: float) -> tuple[np.ndarray, np.ndarray]:
     else:
         per_dof = list(eigenvalues)
         if len(per_dof) != 6:
-            raise ControllerDesignError(f"PD eigenvalues: expected one value, one pair or 6 per-DOF entries, got {len(per_dof)}")
+            raise ControllerDesignError(f"PD eigenvalues: expected one value, one pair or 6 per-DOF entries, got {len(per_dof)}",
+                                        field="eigenvalues")
     K_P = np.empty(6)
     K_D = np.empty(6)
     for i, value in enumerate(per_dof):
@@ -307,5 +311,5 @@ def check_prediction(iterations, substeps) -> tuple[int, int]:
     """
     for name, value, low in (("prediction_iterations", iterations, 0), ("prediction_substeps", substeps, 1)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            raise ConfigurationError(f"{name} = {value!r}; allowed: an integer >= {low}")
+            raise ConfigurationError(f"{name} = {value!r}; allowed: an integer >= {low}", field=name)
     return int(iterations), int(substeps)

@@ -166,16 +166,17 @@ class RealtimeController:
             controller's state is then as before the call.
         """
         if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real) or not math.isfinite(float(t)):
-            raise ConfigurationError(f"step(t, eta, nu): t = {t!r}; allowed: a finite real number [s]")
+            raise ConfigurationError(f"step(t, eta, nu): t = {t!r}; allowed: a finite real number [s]", field="t")
         if isinstance(t, np.floating) and float(np.spacing(t)) > 0.1 * self.timing_tolerance * self.T:
             raise ConfigurationError(f"step(t, eta, nu): t = {float(t)!r} is a {np.dtype(type(t)).name}, whose resolution "
                                      f"there is {float(np.spacing(t)):.3g} s, too coarse for T = {self.T} s; "
-                                     "allowed: a float64 time (Python float)")
+                                     "allowed: a float64 time (Python float)", field="t")
         t = float(t)
         eta = np.array(eta, dtype=float)  # a copy: made read-only below
         nu = np.array(nu, dtype=float)
         if eta.shape != (6,) or nu.shape != (6,) or not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
-            raise ConfigurationError(f"step(t, eta, nu): eta and nu must be 6 finite numbers each, got {eta!r}, {nu!r}")
+            raise ConfigurationError(f"step(t, eta, nu): eta and nu must be 6 finite numbers each, got {eta!r}, {nu!r}",
+                                     field="eta" if eta.shape != (6,) or not np.all(np.isfinite(eta)) else "nu")
         check_pitch(eta[4])  # J(eta) has no inverse at |theta| = 90 deg: no meaningful tau there
         with self._lock:
             missed = 0
@@ -186,7 +187,7 @@ class RealtimeController:
                     raise ConfigurationError(
                         f"step at t = {t!r} s: {elapsed:.6g} s after the last one; allowed: a multiple of T = "
                         f"{self.T} s within +-{self.timing_tolerance:g} T (a missed step is taken up; a repeated or "
-                        "earlier t is refused and changes nothing)")
+                        "earlier t is refused and changes nothing)", field="t")
                 missed = n - 1
             return self._step(t, eta, nu, missed)
 
@@ -210,13 +211,13 @@ class RealtimeController:
             self._refused(t, missed)
             raise SimulationError(f"step at t = {t!r} s: the measured position {eta[:3].tolist()} is {error:.6g} m from "
                                   f"the reference {etas[0, :3].tolist()}; allowed: within max_tracking_error = "
-                                  f"{self.max_tracking_error:g} m (farther, tau grows without bound)")
+                                  f"{self.max_tracking_error:g} m (farther, tau grows without bound)", field="eta")
         fastest = float(np.abs(nu).max())
         if fastest > self.max_velocity:
             self._refused(t, missed)
             raise SimulationError(f"step at t = {t!r} s: the measured velocity nu = {nu.tolist()} has a component of "
                                   f"{fastest:.6g}; allowed: within max_velocity = {self.max_velocity:g} m/s, rad/s "
-                                  "(a faster one is a failed sensor: tau grows with nu squared)")
+                                  "(a faster one is a failed sensor: tau grows with nu squared)", field="nu")
         self.last_reference = (etas[0].copy(), rates[0].copy())
         for a in (eta, nu, etas, rates):
             a.setflags(write=False)       # the simulator passes read-only inputs: one compiled step for both
@@ -235,7 +236,8 @@ class RealtimeController:
             self._refused(t, missed)
             raise SimulationError(f"step at t = {t!r} s: the controller's output is not finite (tau = "
                                   f"{self._tau.tolist()}) for eta = {eta.tolist()}, nu = {nu.tolist()}; the "
-                                  "measurement is far outside what the controller can track from its reference")
+                                  "measurement is far outside what the controller can track from its reference",
+                                  field="eta")
         self._t_last = t
         self.missed_steps += missed
         self.reference.advance()

@@ -184,7 +184,8 @@ def build_controller(T: float, *, law: str = "paper", pd_eigenvalues=0.95, obser
     """
     kind = LAWS.get(law)
     if observer is not None and disturbance_feedforward:
-        raise ConfigurationError("disturbance_feedforward (eq. (37)) and an observer exclude each other; choose one")
+        raise ConfigurationError("disturbance_feedforward (eq. (37)) and an observer exclude each other; choose one",
+                                 field="disturbance_feedforward")
     law_record = kind.build(T, pd_eigenvalues, prediction_iterations=prediction_iterations,
                             prediction_substeps=prediction_substeps)
     name = observer.kind if observer is not None else ("measured" if disturbance_feedforward else "none")

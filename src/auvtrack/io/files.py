@@ -69,9 +69,9 @@ def output_folder(path: str | Path, flag: str = "--out") -> Path:
 
     path = Path(path)
     if path.exists() and not path.is_dir():
-        raise ConfigurationError(f"{flag} {path}: exists and is not a folder")
+        raise ConfigurationError(f"{flag} {path}: exists and is not a folder", field=flag)
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ConfigurationError(f"{flag} {path}: cannot create the folder ({exc.strerror})") from None
+        raise ConfigurationError(f"{flag} {path}: cannot create the folder ({exc.strerror})", field=flag) from None
     return path

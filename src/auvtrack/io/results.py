@@ -214,13 +214,13 @@ def _json_default(value):
     raise TypeError(f"a value of type {type(value).__name__} ({value!r})")
 
 
-def _to_json(data, what: str) -> str:
+def _to_json(data, what: str, field: str | None = None) -> str:
     try:
         return json.dumps(data, default=_json_default, sort_keys=False)
     except (TypeError, ValueError) as exc:
         raise ConfigurationError(
             f"{what} cannot be stored as JSON: {exc}; allowed: dicts, lists, str, numbers, bool, None, "
-            "numpy arrays and scalars, paths") from None
+            "numpy arrays and scalars, paths", field=field or what) from None
 
 
 def _observer_json(design: GESODesign | None) -> str:
@@ -239,7 +239,7 @@ def _observer_json(design: GESODesign | None) -> str:
         "L_s": np.asarray(design.L_s, dtype=float).tolist(),
         "L": np.asarray(design.L, dtype=float).tolist(),
         "placed_polynomial": np.asarray(design.placed_polynomial, dtype=float).tolist(),
-    }, "the observer design")
+    }, "the observer design", "result.observer")
 
 
 def _observer_from_json(text: str, source: str) -> GESODesign | None:
@@ -297,22 +297,24 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None):
 
     t = np.asarray(result.t, dtype=float)
     if t.ndim != 1 or t.size < 1:
-        raise ConfigurationError(f"result.t must have shape (n + 1,) with n + 1 >= 1, got {t.shape}")
+        raise ConfigurationError(f"result.t must have shape (n + 1,) with n + 1 >= 1, got {t.shape}", field="result.t")
     n = t.size - 1
     arrays = {}
     for name, (dim, *_rest) in _VECTORS.items():
         arr = np.asarray(getattr(result, name), dtype=float)
         rows = n + 1 if dim == "t" else n
         if arr.shape != (rows, 6):
-            raise ConfigurationError(f"result.{name} must have shape ({rows}, 6) for {n + 1} samples, got {arr.shape}")
+            raise ConfigurationError(f"result.{name} must have shape ({rows}, 6) for {n + 1} samples, got {arr.shape}",
+                                     field=f"result.{name}")
         arrays[name] = arr
     for name in _GAINS:
         arr = np.asarray(getattr(result, name), dtype=float)
         if arr.shape != (6,):
-            raise ConfigurationError(f"result.{name} must have shape (6,), got {arr.shape}")
+            raise ConfigurationError(f"result.{name} must have shape (6,), got {arr.shape}", field=f"result.{name}")
         arrays[name] = arr
     if int(result.steps) != n:
-        raise ConfigurationError(f"result.steps = {result.steps} but result.t has {n + 1} samples (steps + 1 expected)")
+        raise ConfigurationError(f"result.steps = {result.steps} but result.t has {n + 1} samples (steps + 1 expected)",
+                                 field="result.steps")
 
     data_vars = {}
     for vector, (dim, *_rest) in _VECTORS.items():
@@ -362,7 +364,7 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None):
     if scenario is not None:
         if not isinstance(scenario, dict):
             raise ConfigurationError(f"scenario must be a dict or None, got {type(scenario).__name__}", field="scenario")
-        attrs["scenario"] = _to_json(scenario, "the scenario")
+        attrs["scenario"] = _to_json(scenario, "the scenario", "scenario")
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
 
@@ -635,17 +637,21 @@ def scenario_waypoints(scenario: dict | None, source: str = "scenario") -> np.nd
         return np.zeros((0, 3))
     mission = scenario.get("mission")
     raw = mission.get("waypoints") if isinstance(mission, dict) else None
+    key = "mission.waypoints"
     if raw is None:
         raw = scenario.get("waypoints", scenario.get("way_points"))
+        key = "waypoints" if "waypoints" in scenario else "way_points"
     if raw is None:
         return np.zeros((0, 3))
     try:
         rows = [[r["x"], r["y"], r["z"]] if isinstance(r, dict) else list(r)[:3] for r in raw]
         w = np.array(rows, dtype=float).reshape(-1, 3) if rows else np.zeros((0, 3))
     except (TypeError, ValueError, KeyError) as exc:
-        raise ConfigurationError(f"{source}: way-points {raw!r} are not rows of numbers x, y, z [m] ({exc})") from None
+        raise ConfigurationError(f"{source}: way-points {raw!r} are not rows of numbers x, y, z [m] ({exc})",
+                                 field=key) from None
     if w.ndim != 2 or w.shape[1] != 3 or not np.all(np.isfinite(w)):
-        raise ConfigurationError(f"{source}: way-points must be finite rows x, y, z [m], got shape {w.shape}")
+        raise ConfigurationError(f"{source}: way-points must be finite rows x, y, z [m], got shape {w.shape}",
+                                 field=key)
     return w
 
 
@@ -679,13 +685,14 @@ def save_csv(result: SimulationResult, path: str | Path) -> Path:
     for name in ("eta", "nu", "eta_d", "eta_d_dot", "eta_d_ddot"):
         arr = np.asarray(getattr(result, name), dtype=float)
         if arr.shape != (n + 1, 6):
-            raise ConfigurationError(f"result.{name} must have shape ({n + 1}, 6), got {arr.shape}")
+            raise ConfigurationError(f"result.{name} must have shape ({n + 1}, 6), got {arr.shape}",
+                                     field=f"result.{name}")
         blocks.append(arr)
     held = []
     for name in ("tau", "d", "d_hat"):
         arr = np.asarray(getattr(result, name), dtype=float)
         if arr.shape != (n, 6):
-            raise ConfigurationError(f"result.{name} must have shape ({n}, 6), got {arr.shape}")
+            raise ConfigurationError(f"result.{name} must have shape ({n}, 6), got {arr.shape}", field=f"result.{name}")
         held.append(arr)
     states = np.hstack(blocks).tolist()
     inputs = np.hstack(held).tolist() if n > 0 else []
@@ -729,7 +736,7 @@ def compare_metrics(results: dict[str, SimulationResult]) -> str:
         If ``results`` is empty.
     """
     if not results:
-        raise ConfigurationError("compare_metrics needs at least one run, got none")
+        raise ConfigurationError("compare_metrics needs at least one run, got none", field="results")
     metrics = {name: res.metrics() for name, res in results.items()}
     rows: list[tuple[str, list[str]]] = []
 

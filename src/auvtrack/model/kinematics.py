@@ -137,7 +137,8 @@ def check_pitch(theta: float) -> None:
     if abs(math.cos(theta)) < PITCH_COS_MIN:
         raise SingularityError(
             f"pitch theta = {theta:.9g} rad ({math.degrees(theta):.6g} deg) is at the Euler-angle "
-            f"singularity |theta| = 90 deg where J(eta) has no inverse; allowed: |cos(theta)| >= {PITCH_COS_MIN:g}"
+            f"singularity |theta| = 90 deg where J(eta) has no inverse; allowed: |cos(theta)| >= {PITCH_COS_MIN:g}",
+            field="eta"
         )
 
 

@@ -164,7 +164,8 @@ def lamb_k_factors(a: float, b: float) -> tuple[float, float, float]:
     Fossen 2011, section 6.3 and his REMUS 100 model).
     """
     if not a > b > 0:
-        raise VehicleFileError(f"Lamb's k-factors need a prolate spheroid, semi-axes a > b > 0; got a = {a}, b = {b}")
+        raise VehicleFileError(f"Lamb's k-factors need a prolate spheroid, semi-axes a > b > 0; got a = {a}, b = {b}",
+                               field="b" if a > b else "a")
     e = math.sqrt(1.0 - (b / a) ** 2)
     log_term = math.log((1.0 + e) / (1.0 - e))
     alpha0 = 2.0 * (1.0 - e**2) / e**3 * (0.5 * log_term - e)
@@ -179,50 +180,56 @@ def _validate_entry(origin: str, name: str, entry) -> np.ndarray | float:
     unit, shape, rule, _ = _FIELDS[name]
     where = f"{origin}: field parameters.{name}"
     if not isinstance(entry, dict):
-        raise VehicleFileError(f"{where} must be a table {{ value = ..., unit = \"{unit}\", source = \"...\" }}, got {entry!r}")
+        raise VehicleFileError(f"{where} must be a table {{ value = ..., unit = \"{unit}\", source = \"...\" }}, got {entry!r}",
+                               field=f"parameters.{name}")
     unknown = set(entry) - {"value", "unit", "source"}
     if unknown:
-        raise VehicleFileError(f"{where} has unknown keys {sorted(unknown)}; allowed: value, unit, source")
+        raise VehicleFileError(f"{where} has unknown keys {sorted(unknown)}; allowed: value, unit, source",
+                               field=f"parameters.{name}")
     for key in ("value", "unit", "source"):
         if key not in entry:
-            raise VehicleFileError(f"{where} is missing '{key}'")
+            raise VehicleFileError(f"{where} is missing '{key}'", field=f"parameters.{name}")
     if entry["unit"] != unit:
-        raise VehicleFileError(f"{where} has unit {entry['unit']!r}; expected {unit!r}")
+        raise VehicleFileError(f"{where} has unit {entry['unit']!r}; expected {unit!r}", field=f"parameters.{name}")
     if not isinstance(entry["source"], str) or not entry["source"].strip():
-        raise VehicleFileError(f"{where}: 'source' must be a non-empty text saying where the number comes from")
+        raise VehicleFileError(f"{where}: 'source' must be a non-empty text saying where the number comes from",
+                               field=f"parameters.{name}")
     value = entry["value"]
     items = value if isinstance(value, list) else [value]
     if (shape is None) == isinstance(value, list) or (shape is not None and len(items) != shape):
         want = "one number" if shape is None else f"a list of {shape} numbers"
-        raise VehicleFileError(f"{where}: value {value!r} must be {want}")
+        raise VehicleFileError(f"{where}: value {value!r} must be {want}", field=f"parameters.{name}")
     for x in items:
         if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise VehicleFileError(f"{where}: value {value!r} is not numeric; expected {'a number' if shape is None else f'{shape} numbers'}")
+            raise VehicleFileError(f"{where}: value {value!r} is not numeric; expected {'a number' if shape is None else f'{shape} numbers'}",
+                                   field=f"parameters.{name}")
         if not math.isfinite(x):
-            raise VehicleFileError(f"{where}: value {x!r} is not finite")
+            raise VehicleFileError(f"{where}: value {x!r} is not finite", field=f"parameters.{name}")
         if (rule == "pos" and not x > 0) or (rule == "nonneg" and not x >= 0):
-            raise VehicleFileError(f"{where}: value {x!r} must be {_RULE_TEXT[rule]}")
+            raise VehicleFileError(f"{where}: value {x!r} must be {_RULE_TEXT[rule]}", field=f"parameters.{name}")
     return float(value) if shape is None else np.array(items, dtype=float)
 
 
 def _vehicle_from_dict(data: dict, origin: str) -> VehicleParameters:
     """The body of :func:`vehicle_from_dict` (which adds the overflow guard)."""
     if not isinstance(data, dict):
-        raise VehicleFileError(f"{origin}: expected a TOML table at the top level")
+        raise VehicleFileError(f"{origin}: expected a TOML table at the top level", field="data")
     unknown = set(data) - {"schema", "name", "description", "parameters"}
     if unknown:
-        raise VehicleFileError(f"{origin}: unknown top-level keys {sorted(unknown)}; allowed: schema, name, description, parameters")
+        raise VehicleFileError(f"{origin}: unknown top-level keys {sorted(unknown)}; allowed: schema, name, description, parameters",
+                               field=sorted(unknown)[0])
     if data.get("schema") != 1:
-        raise VehicleFileError(f"{origin}: field schema = {data.get('schema')!r}; expected schema = 1")
+        raise VehicleFileError(f"{origin}: field schema = {data.get('schema')!r}; expected schema = 1", field="schema")
     name = data.get("name")
     if not isinstance(name, str) or not name:
-        raise VehicleFileError(f"{origin}: field name must be a non-empty string, got {name!r}")
+        raise VehicleFileError(f"{origin}: field name must be a non-empty string, got {name!r}", field="name")
     params = data.get("parameters")
     if not isinstance(params, dict):
-        raise VehicleFileError(f"{origin}: missing table [parameters]")
+        raise VehicleFileError(f"{origin}: missing table [parameters]", field="parameters")
     unknown = set(params) - set(_FIELDS)
     if unknown:
-        raise VehicleFileError(f"{origin}: unknown fields {['parameters.' + k for k in sorted(unknown)]}; allowed: {sorted(_FIELDS)}")
+        raise VehicleFileError(f"{origin}: unknown fields {['parameters.' + k for k in sorted(unknown)]}; allowed: {sorted(_FIELDS)}",
+                               field=f"parameters.{sorted(unknown)[0]}")
     v = {k: _validate_entry(origin, k, e) for k, e in params.items()}
 
     needed = [k for k, spec in _FIELDS.items() if spec[3]]
@@ -234,12 +241,14 @@ def _vehicle_from_dict(data: dict, origin: str) -> VehicleParameters:
         needed += _QUADRATIC_INPUTS
     for k in needed:
         if k not in v:
-            raise VehicleFileError(f"{origin}: missing field parameters.{k} (unit {_FIELDS[k][0]!r})")
+            raise VehicleFileError(f"{origin}: missing field parameters.{k} (unit {_FIELDS[k][0]!r})",
+                                   field=f"parameters.{k}")
 
     L, D, rho, g = v["length"], v["diameter"], v["rho"], v["gravity"]
     a, b = L / 2.0, D / 2.0
     if not a > b:
-        raise VehicleFileError(f"{origin}: fields parameters.length = {L} and parameters.diameter = {D}: the hull is a prolate spheroid and needs length > diameter")
+        raise VehicleFileError(f"{origin}: fields parameters.length = {L} and parameters.diameter = {D}: the hull is a prolate spheroid and needs length > diameter",
+                               field="parameters.length")
     m_fluid = 4.0 / 3.0 * math.pi * rho * a * b**2  # water displaced by the spheroid [kg]
     m = v.get("mass", m_fluid)
     inertia_cg = v.get("inertia", np.array([2.0 / 5.0 * m * b**2, 1.0 / 5.0 * m * (a**2 + b**2), 1.0 / 5.0 * m * (a**2 + b**2)]))
@@ -265,7 +274,7 @@ def _vehicle_from_dict(data: dict, origin: str) -> VehicleParameters:
             raise VehicleFileError(
                 f"{origin}: fields parameters.r_g, parameters.r_b: roll and pitch damping from damping ratios need the "
                 f"centre of gravity below the centre of buoyancy (r_g[2] - r_b[2] > 0), got {bg:g} m; give "
-                "parameters.linear_damping instead")
+                "parameters.linear_damping instead", field="parameters.r_g")
         w_roll = math.sqrt(W * bg / M[3, 3])
         w_pitch = math.sqrt(W * bg / M[4, 4])
         d_lin = np.array([
@@ -290,10 +299,10 @@ def _vehicle_from_dict(data: dict, origin: str) -> VehicleParameters:
     for what, arr in built.items():
         if not np.all(np.isfinite(arr)):
             raise VehicleFileError(f"{origin}: the {what} built from the parameters is not finite; "
-                                   "check the magnitudes of length, diameter, mass, r_g and r_b")
+                                   "check the magnitudes of length, diameter, mass, r_g and r_b", field="parameters")
     if np.linalg.eigvalsh(0.5 * (M + M.T)).min() <= 0:
         raise VehicleFileError(f"{origin}: the mass matrix M built from these parameters is not positive definite; "
-                               "check mass, inertia, r_g and added_mass")
+                               "check mass, inertia, r_g and added_mass", field="parameters")
     return VehicleParameters(
         name=name, description=str(data.get("description", "")), mass=float(m), gravity=g,
         weight=W, buoyancy=B, r_g=r_g, r_b=r_b, M_RB=M_RB, M_A=M_A,
@@ -325,7 +334,7 @@ def vehicle_from_dict(data: dict, origin: str = "<vehicle>") -> VehicleParameter
             return _vehicle_from_dict(data, origin)
     except (OverflowError, ZeroDivisionError) as exc:
         raise VehicleFileError(f"{origin}: the model built from these parameters overflows ({exc}); "
-                               "check the magnitudes of length, diameter and mass") from None
+                               "check the magnitudes of length, diameter and mass", field="parameters") from None
 
 
 def shipped_vehicles() -> list[str]:
@@ -346,22 +355,25 @@ def load_vehicle(name_or_path: str | Path) -> VehicleParameters:
     path = Path(name_or_path)
     if path.suffix != ".toml" and not path.exists():
         if str(name_or_path) not in shipped_vehicles():
-            raise VehicleFileError(f"unknown vehicle {name_or_path!r}; shipped: {shipped_vehicles()}, or give a path to a .toml file")
+            raise VehicleFileError(f"unknown vehicle {name_or_path!r}; shipped: {shipped_vehicles()}, or give a path to a .toml file",
+                                   field="name_or_path")
         resource = resources.files("auvtrack") / "data" / "vehicles" / f"{name_or_path}.toml"
         text = resource.read_text(encoding="utf-8")
     else:
         try:
             if path.exists() and not path.is_file():
-                raise VehicleFileError(f"vehicle file {text_origin}: not a regular file; allowed: a vehicle TOML file")
+                raise VehicleFileError(f"vehicle file {text_origin}: not a regular file; allowed: a vehicle TOML file",
+                                       field="name_or_path")
             size = path.stat().st_size
             if size > MAX_VEHICLE_FILE_BYTES:
                 raise VehicleFileError(f"vehicle file {text_origin}: {size:,} bytes; allowed: at most "
-                                       f"{MAX_VEHICLE_FILE_BYTES:,} bytes")
+                                       f"{MAX_VEHICLE_FILE_BYTES:,} bytes", field="name_or_path")
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
-            raise VehicleFileError(f"cannot read vehicle file {text_origin}: {exc.strerror}") from exc
+            raise VehicleFileError(f"cannot read vehicle file {text_origin}: {exc.strerror}",
+                                   field="name_or_path") from exc
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise VehicleFileError(f"{text_origin}: not valid TOML: {exc}") from exc
+        raise VehicleFileError(f"{text_origin}: not valid TOML: {exc}", field="name_or_path") from exc
     return vehicle_from_dict(data, origin=text_origin)

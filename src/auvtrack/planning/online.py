@@ -281,7 +281,7 @@ class OnlinePlanner:
             As in :meth:`path`, for segments ``index`` … the last.
         """
         if self._n < 2:
-            raise PlanningError(f"a path needs at least 2 way-points, {self._n} known")
+            raise PlanningError(f"a path needs at least 2 way-points, {self._n} known", field="waypoints")
         if not 0 <= index <= self._n_seg:
             raise PlanningError(f"index must lie in [0, {self._n_seg}] (the committed segments), got {index!r}", field="index")
         end = self._n_seg + self._n_win - 1
@@ -301,7 +301,7 @@ class OnlinePlanner:
             If fewer than two way-points are known.
         """
         if self._n < 2:
-            raise PlanningError(f"a path needs at least 2 way-points, {self._n} known")
+            raise PlanningError(f"a path needs at least 2 way-points, {self._n} known", field="waypoints")
         end = self._n_seg + self._n_win - 1
         return QuinticPath(self._breaks[: end + 1].copy(), self._coeffs[:end].copy(), self._points[: self._n])
 
@@ -701,9 +701,9 @@ def _checked_block(points: ArrayLike, first_index: int, previous: NDArray[np.flo
     try:
         arr = np.array(points, dtype=float)
     except (TypeError, ValueError):
-        raise PlanningError(f"way-points {first_index}...: not numeric: {points!r}") from None
+        raise PlanningError(f"way-points {first_index}...: not numeric: {points!r}", field="points") from None
     if arr.ndim != 2 or arr.shape[1] != 3:
-        raise PlanningError(f"way-points {first_index}...: expected shape (n, 3), got {arr.shape}")
+        raise PlanningError(f"way-points {first_index}...: expected shape (n, 3), got {arr.shape}", field="points")
     finite = np.isfinite(arr).all(axis=1)
     if not finite.all():
         i = int(np.argmin(finite))

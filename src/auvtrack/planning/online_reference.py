@@ -511,7 +511,7 @@ class _PathStream:
         if abs(pitch) > self.ref.max_pitch:
             self._restore(saved, first_changed)
             i = self.first + min(int(planner._breaks[seg]), n_wp - 2)
-            raise PlanningError(steep_path_message(self.first, i, pitch, self.ref.max_pitch))
+            raise PlanningError(steep_path_message(self.first, i, pitch, self.ref.max_pitch), field=f"waypoints[{i}]")
         ratio, seg, dist, bound = checks[2], int(checks[3]), checks[4], checks[5]
         if ratio > 1.0:
             warnings.warn(excursion_message(self.first, int(planner._breaks[seg]), dist, bound), PlanningWarning,
@@ -896,7 +896,7 @@ class OnlineReference:
             raise ConfigurationError(f"max_turn_angle = {max_turn_angle!r}; allowed: a number in (0, pi] rad", field="max_turn_angle") from err
         if parameterisation not in PARAMETERISATIONS:
             raise ConfigurationError(f"parameterisation = {parameterisation!r}; allowed: "
-                                     f"{', '.join(PARAMETERISATIONS)}")
+                                     f"{', '.join(PARAMETERISATIONS)}", field="parameterisation")
         self.parameterisation = parameterisation
         try:
             self.max_pitch = checked_max_pitch(max_pitch)
@@ -906,7 +906,7 @@ class OnlineReference:
             self.max_cruise_turn_rate = checked_cruise_turn_rate(max_cruise_turn_rate)
         except PlanningError as err:
             raise ConfigurationError(f"max_cruise_turn_rate = {max_cruise_turn_rate!r}; allowed: a number > 0 "
-                                     "[rad/s], or None (no cap)") from err
+                                     "[rad/s], or None (no cap)", field="max_cruise_turn_rate") from err
         p0 = np.asarray(start, dtype=float)
         if p0.shape != (3,) or not np.all(np.isfinite(p0)):
             raise ConfigurationError(f"start = {start!r}; allowed: 3 finite numbers (x, y, z) [m]", field="start")
@@ -961,7 +961,8 @@ class OnlineReference:
             raise PlanningError(f"way-point {index} = {point!r}; allowed: 3 finite numbers (x, y, z) [m]", field=f"waypoints[{index}]")
         v = self.default_speed if speed is None else _speed_value(speed)
         if v is None:
-            raise PlanningError(f"speed of way-point {index} = {speed!r}; allowed: a finite number >= 0 [m/s]")
+            raise PlanningError(f"speed of way-point {index} = {speed!r}; allowed: a finite number >= 0 [m/s]",
+                                field="speed")
         last = self._last
         if xyz == last:
             raise PlanningError(f"way-point {index} equals the previous way-point (zero-length leg): {list(xyz)!r}", field=f"waypoints[{index}]")

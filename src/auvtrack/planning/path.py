@@ -257,7 +257,7 @@ class QuinticPath:
         norms = np.linalg.norm(derivs, axis=-1)
         nonzero = norms > rtol * norms.max(axis=0)
         if not np.all(np.any(nonzero, axis=0)):
-            raise PlanningError("the path is constant at some requested Θ: no direction of travel")
+            raise PlanningError("the path is constant at some requested Θ: no direction of travel", field="theta")
         first = np.argmax(nonzero, axis=0)  # index of the first non-vanishing derivative, order first + 1
         vec = np.take_along_axis(derivs, first[None, ..., None], axis=0)[0]
         nrm = np.take_along_axis(norms, first[None, ...], axis=0)[0]
@@ -303,7 +303,8 @@ class QuinticPath:
         if not np.all(inside):
             bad = t[~inside] if t.ndim else t
             raise PlanningError(
-                f"theta must lie in [{self.theta_start!r}, {self.theta_end!r}], got {float(np.ravel(bad)[0])!r}"
+                f"theta must lie in [{self.theta_start!r}, {self.theta_end!r}], got {float(np.ravel(bad)[0])!r}",
+                field="theta"
             )
         return t
 

@@ -109,7 +109,7 @@ class RestToRestQuintic:
         self.end = _finite_array(end, "end")
         if self.start.shape != self.end.shape:
             raise PlanningError(
-                f"start and end must have the same shape, got {self.start.shape} and {self.end.shape}"
+                f"start and end must have the same shape, got {self.start.shape} and {self.end.shape}", field="end"
             )
         self.h = self.end - self.start
 

@@ -581,7 +581,8 @@ class PathLeg:
         k = int(np.argmax(np.abs(pitch)))
         if abs(pitch[k]) > max_pitch or level[k] < _LEVEL_MIN:
             segment = min(int(grid[k] - path.theta_start), path.n_segments - 1)  # the end sample: the last one
-            raise PlanningError(steep_path_message(self.first, self.first + segment, float(pitch[k]), max_pitch))
+            raise PlanningError(steep_path_message(self.first, self.first + segment, float(pitch[k]), max_pitch),
+                                field=f"waypoints[{self.first + segment}]")
         psi = np.unwrap(np.arctan2(tau[:, 1], tau[:, 0]))
         psi += _TWO_PI * round((heading_hint - psi[0]) / _TWO_PI)
         self._grid = grid
@@ -901,7 +902,8 @@ def plan_mission(
     vertical = (np.abs(diff[:, 0]) < VERTICAL_TOLERANCE) & (np.abs(diff[:, 1]) < VERTICAL_TOLERANCE)
     for i in np.flatnonzero(vertical & (diff[:, 2] == 0.0)):
         raise PlanningError(
-            f"way-point {i + 1} is within {VERTICAL_TOLERANCE} m of way-point {i} (same depth): zero-length leg"
+            f"way-point {i + 1} is within {VERTICAL_TOLERANCE} m of way-point {i} (same depth): zero-length leg",
+            field=f"waypoints[{i + 1}]"
         )
     vertical |= [steep_leg(W[i], W[i + 1], steepest) for i in range(n - 1)]  # as the online reference decides
     # leg descriptions: ("vertical", i) or ("path", a, b)
@@ -1094,7 +1096,7 @@ def _checked_mission(waypoints: ArrayLike, speeds: ArrayLike) -> tuple[NDArray[n
     if W.ndim != 2 or W.shape[1] != 3:
         raise PlanningError(f"waypoints must have shape (n, 3), got {W.shape}", field="waypoints")
     if W.shape[0] < 2:
-        raise PlanningError(f"a mission needs at least 2 way-points, got {W.shape[0]}")
+        raise PlanningError(f"a mission needs at least 2 way-points, got {W.shape[0]}", field="waypoints")
     finite = np.isfinite(W).all(axis=1)
     if not finite.all():
         i = int(np.argmin(finite))

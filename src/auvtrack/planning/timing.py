@@ -443,7 +443,8 @@ class ArcLength:
         s_arr = self._checked_s(s, "s")
         r_arr = self._checked_s(remaining, "remaining")
         if s_arr.shape != r_arr.shape:
-            raise PlanningError(f"s and remaining must have the same shape, got {s_arr.shape} and {r_arr.shape}")
+            raise PlanningError(f"s and remaining must have the same shape, got {s_arr.shape} and {r_arr.shape}",
+                                field="remaining")
         out = np.empty(s_arr.size)
         _theta_of_s(np.ascontiguousarray(s_arr.ravel()), np.ascontiguousarray(r_arr.ravel()), *self.tables, out)
         np.clip(out, self.path.theta_start, self.path.theta_end, out=out)
@@ -457,7 +458,8 @@ class ArcLength:
         if not np.all(inside):
             bad = np.ravel(t[~inside] if t.ndim else t)[0]
             raise PlanningError(
-                f"theta must lie in [{self.path.theta_start!r}, {self.path.theta_end!r}], got {float(bad)!r}"
+                f"theta must lie in [{self.path.theta_start!r}, {self.path.theta_end!r}], got {float(bad)!r}",
+                field="theta"
             )
         flat = np.ascontiguousarray(t.ravel())
         out_s = np.empty(flat.size)
@@ -674,11 +676,13 @@ class TimeLaw:
         if D.ndim != 2 or D.shape[0] != tk.size or D.shape[1] < 2:
             raise PlanningError(f"derivatives must have shape ({tk.size}, n + 1) with n >= 1, got {D.shape}", field="derivatives")
         if not (np.all(np.isfinite(tk)) and np.all(np.isfinite(D))):
-            raise PlanningError("t and derivatives must be finite")
+            raise PlanningError("t and derivatives must be finite",
+                                field="t" if not np.all(np.isfinite(tk)) else "derivatives")
         bad = np.flatnonzero(np.diff(tk) <= 0.0)
         if bad.size:
             i = int(bad[0])
-            raise PlanningError(f"knot times must increase strictly: t[{i}] = {float(tk[i])!r} >= t[{i + 1}] = {float(tk[i + 1])!r}")
+            raise PlanningError(f"knot times must increase strictly: t[{i}] = {float(tk[i])!r} >= t[{i + 1}] = {float(tk[i + 1])!r}",
+                                field="t")
         n = D.shape[1] - 1
         self.order = n
         self.t = tk
@@ -978,7 +982,7 @@ class SpeedProfile:
             if not np.any(tgt > 0.0):
                 raise PlanningError(
                     f"way-points {a + first_index} to {b + first_index}: all speeds are zero, the vehicle "
-                    "could never move between them (give a speed > 0 to one of them)"
+                    "could never move between them (give a speed > 0 to one of them)", field="speeds"
                 )
             tgt.setflags(write=False)
             targets.append(tgt)
@@ -1063,7 +1067,7 @@ class SpeedProfile:
             if total >= _MAX_TOTAL_STEPS:
                 raise PlanningError(
                     f"way-points {a + first_index} to {b + first_index}: the speed profile did not reach the end "
-                    f"of the stretch within {total * dt:.6g} s; are the speeds too small?"
+                    f"of the stretch within {total * dt:.6g} s; are the speeds too small?", field="speeds"
                 )
             y = Y[rows - 1].copy()
         ys = np.concatenate(blocks)
@@ -1199,7 +1203,7 @@ class StretchLaw:
             self.t.append(self._origin + self.dt * self._k)
             self.y.append(Y[rows - 1].copy())
         if self._k * self.dt > _MAX_TOTAL_STEPS * self.dt:  # pragma: no cover - absurdly slow profile
-            raise PlanningError(f"{self.label}: the speed profile did not reach the end of the stretch")
+            raise PlanningError(f"{self.label}: the speed profile did not reach the end of the stretch", field="speeds")
         if triggered:
             t_b, _ = plan_stop(self.y[-1], length, self.label)
             end = np.zeros_like(y)
@@ -1310,13 +1314,14 @@ def plan_stop(y_switch: NDArray[np.float64], length: float, label: str) -> tuple
     d = length - y_switch[0]
     u0 = y_switch[1]
     if not (u0 > 0.0 and d > 0.0):
-        raise PlanningError(f"{label}: braking started with speed {u0!r} m/s and {d!r} m to go; take a smaller dt")
+        raise PlanningError(f"{label}: braking started with speed {u0!r} m/s and {d!r} m to go; take a smaller dt",
+                            field="dt")
     t_b0 = 2.0 * d / u0
     for lam in _braking_scales():
         t_b = lam * t_b0
         if _stop_is_monotone(y_switch, length, t_b):
             return float(t_b), float(lam)
-    raise PlanningError(f"{label}: no braking time keeps the speed >= 0")  # pragma: no cover - absurd state
+    raise PlanningError(f"{label}: no braking time keeps the speed >= 0", field="dt")  # pragma: no cover - absurd state
 
 
 def _braking_scales() -> list[float]:
@@ -1410,7 +1415,7 @@ def time_law_from_speed(
     step = _positive(dt, "dt")
     if callable(u_d):
         if t_end is None:
-            raise PlanningError("t_end is required when u_d is a function of time")
+            raise PlanningError("t_end is required when u_d is a function of time", field="t_end")
         a = 0.0 if t0 is None else _finite(t0, "t0")
         b = _finite(t_end, "t_end")
         if b <= a:
@@ -1422,14 +1427,14 @@ def time_law_from_speed(
             raise PlanningError(f"u_d must return one speed per time, shape {ts.shape}, got {us.shape}", field="u_d")
     else:
         if t0 is not None:
-            raise PlanningError("t0 is not used with samples: the law starts at the first sample time")
+            raise PlanningError("t0 is not used with samples: the law starts at the first sample time", field="t0")
         try:
             ts, us = (np.array(x, dtype=float) for x in u_d)
         except (TypeError, ValueError):
             raise PlanningError("u_d must be a callable or a pair (t_samples, u_samples)", field="u_d") from None
         if ts.ndim != 1 or ts.shape != us.shape or ts.size < 2:
             raise PlanningError(
-                f"t_samples and u_samples must have the same shape (m >= 2,), got {ts.shape}, {us.shape}"
+                f"t_samples and u_samples must have the same shape (m >= 2,), got {ts.shape}, {us.shape}", field="u_d"
             )
         if not np.all(np.isfinite(ts)) or np.any(np.diff(ts) <= 0.0):
             raise PlanningError("t_samples must be finite and strictly increasing", field="t_samples")
@@ -1441,7 +1446,7 @@ def time_law_from_speed(
             us = np.append(us[inside], np.interp(b, ts, us))
             ts = np.append(ts[inside], b)
             if ts.size < 2:  # pragma: no cover - excluded by ts[0] < b
-                raise PlanningError("t_end leaves fewer than two samples")
+                raise PlanningError("t_end leaves fewer than two samples", field="t_end")
     bad = np.flatnonzero(~np.isfinite(us) | (us < 0.0))
     if bad.size:
         k = int(bad[0])
@@ -1452,7 +1457,8 @@ def time_law_from_speed(
     if low.size:
         k = int(low[0])
         raise PlanningError(
-            f"the spline through u_d dips below 0 at t = {float(fine[k])!r} s; sample u_d more finely or keep it away from 0"
+            f"the spline through u_d dips below 0 at t = {float(fine[k])!r} s; sample u_d more finely or keep it away from 0",
+            field="u_d"
         )
     S = spline.antiderivative()
     s_knots = S(ts) - S(ts[0])
@@ -1522,7 +1528,8 @@ class PathTiming:
         self.time_law = time_law
         if time_law.length > self.arc.length * (1.0 + 1e-12) + 1e-12:
             raise PlanningError(
-                f"the time law ends at s = {time_law.length!r} m, beyond the path length {self.arc.length!r} m"
+                f"the time law ends at s = {time_law.length!r} m, beyond the path length {self.arc.length!r} m",
+                field="time_law"
             )
 
     def evaluate(self, t: ArrayLike) -> TimingSamples:

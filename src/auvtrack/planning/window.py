@@ -151,7 +151,7 @@ def solve_window(
     m = pts.shape[0] - 1
     h = (1.0,) * m if lengths is None else _checked_lengths(lengths)
     if len(h) != m:
-        raise PlanningError(f"{pts.shape[0]} points need {m} segment lengths, got {len(h)}")
+        raise PlanningError(f"{pts.shape[0]} points need {m} segment lengths, got {len(h)}", field="lengths")
     return solve_window_unchecked(*_contiguous(pts, v, a), h)
 
 
@@ -263,7 +263,7 @@ def _checked_lengths(lengths: tuple[float, ...]) -> tuple[float, ...]:
     except (TypeError, ValueError):
         raise PlanningError(f"lengths must be a tuple of numbers, got {lengths!r}", field="lengths") from None
     if not 1 <= len(h) <= MAX_WINDOW_POINTS - 1:
-        raise PlanningError(f"a window has 1 to 3 segments, got {len(h)} lengths")
+        raise PlanningError(f"a window has 1 to 3 segments, got {len(h)} lengths", field="lengths")
     if not all(np.isfinite(x) and x > 0.0 for x in h):
-        raise PlanningError(f"segment lengths must be finite and > 0, got {lengths!r}")
+        raise PlanningError(f"segment lengths must be finite and > 0, got {lengths!r}", field="lengths")
     return h

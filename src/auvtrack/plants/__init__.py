@@ -116,7 +116,7 @@ class Plant:
 
     def __init__(self, vehicle: VehicleParameters, T: float, substeps: int = 10):
         if not (isinstance(T, (int, float)) and np.isfinite(T) and T > 0):
-            raise ConfigurationError(f"sampling time T = {T!r} s; allowed: a finite number > 0")
+            raise ConfigurationError(f"sampling time T = {T!r} s; allowed: a finite number > 0", field="T")
         if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
             raise ConfigurationError(f"substeps = {substeps!r}; allowed: an integer >= 1", field="substeps")
         self.kind = PLANTS.get(self.name)
@@ -140,7 +140,8 @@ class Plant:
         tau_d = np.asarray(tau, dtype=float) + (0.0 if d is None else np.asarray(d, dtype=float))
         for name, arr in (("nu", nu), ("tau + d", tau_d)):
             if arr.shape != (6,) or not np.all(np.isfinite(arr)):
-                raise ConfigurationError(f"{name} must be 6 finite numbers, got {arr.tolist()}")
+                raise ConfigurationError(f"{name} must be 6 finite numbers, got {arr.tolist()}",
+                                         field=name.split(" ")[0])
         nu_c = np.zeros(6) if nu_c is None else np.asarray(nu_c, dtype=float)
         eta_out, nu_out = np.empty(6), np.empty(6)
         c = np.array(trig(eta))

@@ -36,7 +36,8 @@ class Disturbance:
 def _dof_vector(values, name: str) -> np.ndarray:
     arr = np.asarray(values, dtype=float)
     if arr.shape != (6,) or not np.all(np.isfinite(arr)):
-        raise ConfigurationError(f"{name} must be 6 finite numbers (one per DOF: X, Y, Z [N], K, M, N [N m]), got {values!r}")
+        raise ConfigurationError(f"{name} must be 6 finite numbers (one per DOF: X, Y, Z [N], K, M, N [N m]), got {values!r}",
+                                 field=name)
     return arr
 
 
@@ -150,8 +151,10 @@ def sample(disturbance: Disturbance | None, t: np.ndarray) -> np.ndarray:
 def _sample(disturbance: Disturbance, t: np.ndarray) -> np.ndarray:
     d = disturbance(t)
     if d.shape != (len(t), 6):
-        raise ConfigurationError(f"disturbance {disturbance!r} returned shape {d.shape}; expected ({len(t)}, 6)")
+        raise ConfigurationError(f"disturbance {disturbance!r} returned shape {d.shape}; expected ({len(t)}, 6)",
+                                 field="disturbance")
     if not np.all(np.isfinite(d)):
         k = int(np.flatnonzero(~np.all(np.isfinite(d), axis=1))[0])
-        raise ConfigurationError(f"disturbance {disturbance!r} is not finite at t = {t[k]:g} s: {d[k].tolist()}")
+        raise ConfigurationError(f"disturbance {disturbance!r} is not finite at t = {t[k]:g} s: {d[k].tolist()}",
+                                 field="disturbance")
     return d

@@ -74,7 +74,7 @@ class StudySpec:
 
     def __post_init__(self):
         if self.plant not in ("euler", "rk4"):
-            raise ConfigurationError(f"plant {self.plant!r}; allowed: 'euler', 'rk4'")
+            raise ConfigurationError(f"plant {self.plant!r}; allowed: 'euler', 'rk4'", field="plant")
 
     @property
     def control_law(self) -> str:
@@ -229,7 +229,7 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: st
         Seconds to wait for the scheduler before failing.
     """
     if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
-        raise ConfigurationError(f"--runs {n_runs!r}; allowed: an integer >= 1")
+        raise ConfigurationError(f"--runs {n_runs!r}; allowed: an integer >= 1", field="--runs")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigurationError(f"seed = {seed!r}; allowed: an integer >= 0", field="seed")
     results: list[dict] = []
@@ -252,7 +252,7 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: st
                     bar.update(len(part))
         else:
             if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-                raise ConfigurationError(f"--workers {workers!r}; allowed: an integer >= 1")
+                raise ConfigurationError(f"--workers {workers!r}; allowed: an integer >= 1", field="--workers")
             n_workers = workers or os.cpu_count() or 1
             if n_workers <= 1 or n_runs == 1:
                 with _progress(n_runs, progress) as bar:
@@ -296,13 +296,13 @@ def _connect(address: str, timeout: float):
     except (OSError, TimeoutError, ValueError) as exc:
         raise SimulationError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({exc}); "
                               "start one with `dask scheduler` and workers with `dask worker ADDRESS`, "
-                              "or leave out --scheduler to use the local cores") from None
+                              "or leave out --scheduler to use the local cores", field="--scheduler") from None
     try:
         client.wait_for_workers(1, timeout=timeout)
     except (TimeoutError, OSError):
         client.close()
         raise SimulationError(f"the Dask scheduler at {address} has no workers after {timeout:g} s; "
-                              "start some with `dask worker ADDRESS`") from None
+                              "start some with `dask worker ADDRESS`", field="--scheduler") from None
     return client
 
 
@@ -402,7 +402,8 @@ def run(args: argparse.Namespace) -> int:
     spec, runs, seed = _study_from_args(args)
     if runs is None:
         where = f"{args.scenario} has no [montecarlo] runs" if args.scenario is not None else "no scenario file"
-        raise ConfigurationError(f"--runs is missing ({where}); allowed: --runs N with an integer N >= 1")
+        raise ConfigurationError(f"--runs is missing ({where}); allowed: --runs N with an integer N >= 1",
+                                 field="--runs")
     out_dir: Path = args.out
     output_folder(out_dir)
     data = run_montecarlo(spec, runs, seed=seed, scheduler=args.scheduler, workers=args.workers,

@@ -91,7 +91,8 @@ def _observer_table(observer: ObserverSettings) -> dict:
     if observer.eigenvalues is not None:
         eig = np.asarray(observer.eigenvalues)
         if np.iscomplexobj(eig):
-            raise ConfigurationError(f"observer eigenvalues {eig.tolist()}: a scenario takes real numbers only")
+            raise ConfigurationError(f"observer eigenvalues {eig.tolist()}: a scenario takes real numbers only",
+                                     field="observer.eigenvalues")
         table["eigenvalues"] = eig.astype(float).tolist() if eig.ndim else float(eig)
     return table
 
@@ -246,7 +247,7 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     """``auvtrack paper``: the three runs, figures, metrics.json and report.md; exit 1 if a run diverged."""
     if args.substeps < 1:
-        raise ConfigurationError(f"--substeps {args.substeps}; allowed: an integer >= 1")
+        raise ConfigurationError(f"--substeps {args.substeps}; allowed: an integer >= 1", field="--substeps")
     settings = PaperSettings(plant=args.plant, substeps=args.substeps, law=args.law)
     out: Path = output_folder(args.out)
     start = time.perf_counter()

@@ -96,13 +96,14 @@ def realism_from_args(args) -> Realism:
         if values is None:
             return None
         if len(values) not in (1, n):
-            raise ConfigurationError(f"--{name} takes 1 or {n} values, got {len(values)}")
+            raise ConfigurationError(f"--{name} takes 1 or {n} values, got {len(values)}", field=f"--{name}")
         return values if len(values) == n else values[0]
 
     unc = None
     if args.uncertainty is not None:
         if len(args.uncertainty) != 3:
-            raise ConfigurationError(f"--uncertainty takes 3 factors FM,FD,FG, got {len(args.uncertainty)}")
+            raise ConfigurationError(f"--uncertainty takes 3 factors FM,FD,FG, got {len(args.uncertainty)}",
+                                     field="--uncertainty")
         unc = ModelUncertainty(*args.uncertainty)
     noise = None
     if any(x is not None for x in (args.noise_eta, args.noise_nu, args.bias_eta, args.bias_nu)):
@@ -114,7 +115,7 @@ def realism_from_args(args) -> Realism:
     if args.current is not None or args.current_std is not None:
         mean = args.current if args.current is not None else [0.0, 0.0, 0.0]
         if len(mean) != 3:
-            raise ConfigurationError(f"--current takes 3 values N,E,D, got {len(mean)}")
+            raise ConfigurationError(f"--current takes 3 values N,E,D, got {len(mean)}", field="--current")
         cur = OceanCurrent(mean, one_or(args.current_std, 3, "current-std") or 0.0, args.current_time)
     return Realism(unc, noise, sat, cur, seed=args.seed)
 

@@ -117,9 +117,9 @@ def closed_loop_matrix(T: float, pd_eigenvalues, order: int | None, observer_eig
         acceleration is mass_factor * gamma, a gain error the observer must absorb.
     """
     if plant not in ("euler", "zoh"):
-        raise ConfigurationError(f"plant {plant!r}; allowed: 'euler', 'zoh'")
+        raise ConfigurationError(f"plant {plant!r}; allowed: 'euler', 'zoh'", field="plant")
     if law not in ("paper", "sampled"):
-        raise ConfigurationError(f"law {law!r}; allowed: 'paper', 'sampled'")
+        raise ConfigurationError(f"law {law!r}; allowed: 'paper', 'sampled'", field="law")
     P, G = plant_matrices(plant, channel, T, prediction)
     G = mass_factor * G
     if law == "paper":
@@ -196,12 +196,12 @@ def run(args: argparse.Namespace) -> int:
     from auvtrack.model.vehicle import load_vehicle
 
     if not (np.isfinite(args.T) and args.T > 0):
-        raise ConfigurationError(f"--T {args.T}; allowed: a number > 0")
+        raise ConfigurationError(f"--T {args.T}; allowed: a number > 0", field="--T")
     if args.order < 1:
-        raise ConfigurationError(f"--order {args.order}; allowed: an integer >= 1")
+        raise ConfigurationError(f"--order {args.order}; allowed: an integer >= 1", field="--order")
     channels = channel_plants(load_vehicle(args.vehicle)) if args.plant == "zoh" else [ChannelPlant("double integrator")]
     if not (np.isfinite(args.mass_factor) and args.mass_factor > 0):
-        raise ConfigurationError(f"--mass-factor {args.mass_factor}; allowed: a number > 0")
+        raise ConfigurationError(f"--mass-factor {args.mass_factor}; allowed: a number > 0", field="--mass-factor")
     kw = dict(plant=args.plant, law=args.law, prediction=args.prediction, mass_factor=args.mass_factor)
     rho = sweep(args.T, args.pd, args.order, args.observer, channels, **kw)
     pd_only = [spectral_radius(closed_loop_matrix(args.T, args.pd, None, None, channel=c, **kw)) for c in channels]

@@ -84,7 +84,7 @@ def extended_matrices(order: int, T: float, last_row: str = "integrator", scaled
         n = m + 2 (position) or m + 1 (velocity).
     """
     if model not in MODELS:
-        raise ObserverDesignError(f"observer model {model!r}; allowed: {list(MODELS)}")
+        raise ObserverDesignError(f"observer model {model!r}; allowed: {list(MODELS)}", field="model")
     head = 2 if model == "position" else 1
     n = order + head
     A = np.zeros((n, n))
@@ -197,20 +197,23 @@ def _check_eigenvalues(eigenvalues, n: int) -> np.ndarray:
     try:
         eig = np.atleast_1d(np.asarray(eigenvalues, dtype=complex))
     except (TypeError, ValueError):
-        raise ObserverDesignError(f"observer eigenvalues {eigenvalues!r} are not numbers") from None
+        raise ObserverDesignError(f"observer eigenvalues {eigenvalues!r} are not numbers",
+                                  field="eigenvalues") from None
     if eig.size == 1:
         eig = np.full(n, eig[0])
     if eig.ndim != 1 or eig.size != n:
-        raise ObserverDesignError(f"observer eigenvalues: expected 1 or {n} values (the observer's states), got {eig.size}")
+        raise ObserverDesignError(f"observer eigenvalues: expected 1 or {n} values (the observer's states), got {eig.size}",
+                                  field="eigenvalues")
     if not np.all(np.isfinite(eig)):
-        raise ObserverDesignError(f"observer eigenvalues {eig.tolist()} must be finite")
+        raise ObserverDesignError(f"observer eigenvalues {eig.tolist()} must be finite", field="eigenvalues")
     bad = eig[np.abs(eig) >= 1.0]
     if bad.size:
         raise ObserverDesignError(
             f"observer eigenvalue {bad[0]:g} lies on or outside the unit circle (|lambda| = {abs(bad[0]):g}); "
-            "allowed: |lambda| < 1")
+            "allowed: |lambda| < 1", field="eigenvalues")
     if not np.allclose(np.sort_complex(eig), np.sort_complex(eig.conj()), atol=1e-12):
-        raise ObserverDesignError(f"observer eigenvalues {eig.tolist()}: complex values must come in conjugate pairs")
+        raise ObserverDesignError(f"observer eigenvalues {eig.tolist()}: complex values must come in conjugate pairs",
+                                  field="eigenvalues")
     return eig
 
 
@@ -242,13 +245,13 @@ def design_geso(order: int, eigenvalues, T: float, last_row: str = "integrator",
         not match the request.
     """
     if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
-        raise ObserverDesignError(f"GESO order m = {order!r}; allowed: an integer >= 1")
+        raise ObserverDesignError(f"GESO order m = {order!r}; allowed: an integer >= 1", field="order")
     if last_row not in ROW_VARIANTS:
         raise ObserverDesignError(f"last_row = {last_row!r}; allowed: {list(ROW_VARIANTS)}", field="last_row")
     if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 0):
-        raise ObserverDesignError(f"sampling time T = {T!r}; allowed: a finite number > 0")
+        raise ObserverDesignError(f"sampling time T = {T!r}; allowed: a finite number > 0", field="T")
     if model not in MODELS:
-        raise ObserverDesignError(f"observer model {model!r}; allowed: {list(MODELS)}")
+        raise ObserverDesignError(f"observer model {model!r}; allowed: {list(MODELS)}", field="model")
     n = int(order) + (2 if model == "position" else 1)
     eig = _check_eigenvalues(eigenvalues, n)
     A_s, B_s, C = extended_matrices(int(order), float(T), last_row, scaled=True, model=model)
@@ -257,7 +260,8 @@ def design_geso(order: int, eigenvalues, T: float, last_row: str = "integrator",
     wanted = np.real(np.poly(eig))
     if not np.allclose(placed, wanted, rtol=1e-8, atol=1e-9 * np.abs(wanted).max()):
         raise ObserverDesignError(
-            f"placement failed: characteristic polynomial {placed.tolist()} differs from the requested {wanted.tolist()}")
+            f"placement failed: characteristic polynomial {placed.tolist()} differs from the requested {wanted.tolist()}",
+            field="eigenvalues")
     L = L_s / scaling(int(order), float(T), model)
     return GESODesign(int(order), float(T), last_row, model, eig, A_s, B_s, L_s, L, placed)
 
