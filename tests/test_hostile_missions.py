@@ -891,14 +891,34 @@ def test_the_online_reference_with_centripetal_spacing_equals_the_batch_one():
     assert_equal_to_batch(eta, rate, batch)
 
 
+def _largest_stray(W, parameterisation):
+    """The path's largest distance from the way-points' polyline [m], on 20,000 samples, by NumPy."""
+    from auvtrack.planning import plan_path
+
+    path = plan_path(W, parameterisation=parameterisation)
+    P = path.evaluate(np.linspace(path.theta_start, path.theta_end, 20_001))
+    d = np.full(len(P), np.inf)
+    for a, b in zip(W[:-1], W[1:]):            # distance to each leg, the nearest point clipped to it
+        ab = b - a
+        t = np.clip((P - a) @ ab / (ab @ ab), 0.0, 1.0)
+        d = np.minimum(d, np.linalg.norm(P - (a + t[:, None] * ab), axis=1))
+    return d.max()
+
+
 def test_the_path_command_warns_and_takes_the_parameterisation(main, tmp_path, capsys):
+    import re
+
     src = tmp_path / "w.csv"
     src.write_text("x,y,z\n0,0,0\n1000,0,0\n1000,0.01,0\n")
-    assert main(["path", str(src), "--out", str(tmp_path / "p.csv")]) == 0
-    err = capsys.readouterr().err
-    assert "auvtrack path: warning: the path between way-points 1 and 2 strays 132 m" in err
-    assert main(["path", str(src), "--out", str(tmp_path / "p.csv"), "--parameterisation", "centripetal"]) == 0
-    assert "strays 58.3 m" in capsys.readouterr().err
+    W = np.array([[0.0, 0.0, 0.0], [1000.0, 0.0, 0.0], [1000.0, 0.01, 0.0]])
+    for parameterisation in ("uniform", "centripetal"):
+        assert main(["path", str(src), "--out", str(tmp_path / "p.csv"), "--parameterisation", parameterisation]) == 0
+        err = capsys.readouterr().err
+        assert "auvtrack path: warning: the path between way-points " in err
+        printed = float(re.search(r"strays ([0-9.e+]+) m", err).group(1))
+        # the check's 64 samples per segment against a dense sampling: the same distance to 1 %
+        # (132 m with the paper's spacing, 58 m centripetal; docs/planning.md)
+        assert printed == pytest.approx(_largest_stray(W, parameterisation), rel=0.01)
 
 
 # ---------------------------------------------------------------------------------------------
