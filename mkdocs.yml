@@ -18,6 +18,7 @@ nav:
   - The design on a continuous plant: continuous-plant.md
   - 'Planning: limits and options': planning.md
   - BlueROV2 Heavy: bluerov2.md
+  - 'REMUS 100: a torpedo AUV': remus100.md
   - Command line: cli.md
   - API reference:
       - Model and plants: api/model.md

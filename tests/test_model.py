@@ -51,7 +51,7 @@ def test_coriolis_skew_symmetric(name, nu):
 def test_compiled_forces_match_matrices(name, nu):
     model = VEHICLES[name]
     eta = np.array([1.0, 2.0, 3.0, 0.2, -0.3, 1.0])
-    expected = (model.coriolis(nu) + model.damping(nu)) @ nu + model.restoring(eta)
+    expected = (model.coriolis(nu) + model.damping(nu)) @ nu + model.restoring(eta) - model.hull_forces(nu)
     np.testing.assert_allclose(model.forces(eta, nu), expected, rtol=1e-12, atol=1e-9)
 
 

@@ -95,7 +95,8 @@ def test_small_pitch_oscillates_at_restoring_frequency(vehicle, request):
 
 
 def test_power_balance_along_rk4_trajectory(remus):
-    # d/dt (1/2 nu^T M nu + V(eta)) = nu^T (tau - D(nu) nu), integrated over the run
+    # d/dt (1/2 nu^T M nu + V(eta)) = nu^T (tau - D(nu) nu + tau_hull(nu)), integrated over the run
+    # (C stays power-neutral with Fossen's Munk pairs zeroed: they are zeroed in skew-symmetric pairs)
     params = dataclasses.replace(remus, buoyancy=0.98 * remus.weight, r_b=np.array([0.01, 0.0, -0.01]))
     model = VehicleModel(params)
     M = model.M
@@ -104,11 +105,11 @@ def test_power_balance_along_rk4_trajectory(remus):
     eta, nu = ETA0.copy(), NU0.copy()
     tau = np.array([20.0, 3.0, -4.0, 0.2, 1.0, -1.0]) * 0.3
     energy = [0.5 * nu @ M @ nu + potential_energy(params, eta)]
-    power = [nu @ (tau - model.damping(nu) @ nu)]
+    power = [nu @ (tau - model.damping(nu) @ nu + model.hull_forces(nu))]
     for _ in range(n):
         eta, nu = plant.step(eta, nu, tau)
         energy.append(0.5 * nu @ M @ nu + potential_energy(params, eta))
-        power.append(nu @ (tau - model.damping(nu) @ nu))
+        power.append(nu @ (tau - model.damping(nu) @ nu + model.hull_forces(nu)))
     power = np.array(power)
     # Simpson's rule over the n intervals (n even)
     work = T / 3 * (power[0] + power[-1] + 4 * power[1:-1:2].sum() + 2 * power[2:-1:2].sum())

@@ -9,7 +9,8 @@ import pytest
 from auvtrack.errors import VehicleFileError
 from auvtrack.model.vehicle import lamb_k_factors, load_vehicle, shipped_vehicles
 
-REMUS_TEXT = (resources.files("auvtrack") / "data" / "vehicles" / "remus100.toml").read_text()
+# the [parameters] of the shipped REMUS 100 (its [hydrodynamics], fins and propeller are tested in test_remus100.py)
+REMUS_TEXT = (resources.files("auvtrack") / "data" / "vehicles" / "remus100.toml").read_text().split("\n[hydrodynamics]")[0] + "\n"
 
 
 def _write(tmp_path, text):
@@ -25,6 +26,8 @@ def test_shipped_vehicles():
 def test_user_file_loads_like_the_shipped_one(tmp_path):
     user = load_vehicle(_write(tmp_path, REMUS_TEXT))
     np.testing.assert_array_equal(user.M, load_vehicle("remus100").M)
+    full = (resources.files("auvtrack") / "data" / "vehicles" / "remus100.toml").read_text()
+    assert load_vehicle(_write(tmp_path, full)).hydrodynamics == load_vehicle("remus100").hydrodynamics
 
 
 def test_explicit_coefficients_override_constructions(tmp_path):

@@ -9,7 +9,9 @@ and moment the thrusters give per DOF alone.  ``--json`` prints the model as dat
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
 
 import numpy as np
 
@@ -60,7 +62,48 @@ def model_json(v, voltage: float = 16.0) -> dict:
                       for t, (lo, hi) in zip(v.thrusters, limits)],
         "B": v.B.tolist(),
         "uncontrolled_dofs": [DOF_NAMES[i] for i in v.uncontrolled_dofs],
+        "hydrodynamics": _hydro_json(v.hydrodynamics),
+        "fins": [{"name": f.name, "force": "sway" if f.force == 1 else "heave", "x_m": f.x, "area_m2": f.area,
+                  "lift_coefficient_per_rad": f.lift_coefficient, "max_angle_deg": math.degrees(f.max_angle),
+                  "max_rate_deg_s": math.degrees(f.max_rate), "time_constant_s": f.time_constant} for f in v.fins],
+        "propeller": None if v.propeller is None else dataclasses.asdict(v.propeller),
     }
+
+
+def _hydro_json(h) -> dict | None:
+    """The ``[hydrodynamics]`` options as plain data (None without)."""
+    if h is None:
+        return None
+    from auvtrack.model.hydrodynamics import DOFS
+    return {
+        "rigid_body_coriolis": "relative" if h.relative_rigid_body else "absolute",
+        "added_mass_coriolis_omit": [f"{DOFS[i]}-{DOFS[j]}" for i, j in h.omit_pairs],
+        "linear_damping_decay": None if h.decay is None else {"rate_s_per_m": h.decay[0],
+                                                              "dofs": [DOFS[i] for i in h.decay[1]]},
+        "lift": None if h.lift is None else {**h.lift, "lift_slope_per_rad": h.lift_slope},
+        "crossflow": None if h.crossflow is None else {**h.crossflow, "planes": list(h.crossflow["planes"])},
+        "source": h.source,
+    }
+
+
+def _print_torpedo(v) -> None:
+    h = _hydro_json(v.hydrodynamics)
+    if h is not None:
+        print(f"hydrodynamics ({h['source']}):")
+        for key, value in h.items():
+            if key != "source" and value:
+                print(f"  {key}: {value}")
+    if v.fins:
+        print("fins (angle limit, rate limit, lag):")
+        for f in v.fins:
+            print(f"  {f.name:<14} {'rudder (sway, yaw)' if f.force == 1 else 'stern plane (heave, pitch)':<27} "
+                  f"x = {f.x:6.3f} m  A = {f.area:.5f} m^2  CL_delta = {f.lift_coefficient:g}/rad  "
+                  f"+-{math.degrees(f.max_angle):g} deg  {math.degrees(f.max_rate):g} deg/s  {f.time_constant:g} s")
+    if v.propeller is not None:
+        p = v.propeller
+        print(f"propeller: D = {p.diameter:g} m, KT = {p.kt_0:g} -> {p.kt_max:g} and KQ = {p.kq_0:g} -> {p.kq_max:g} "
+              f"at J = 0 -> {p.advance_ratio_max:g}, t = {p.thrust_deduction:g}, w = {p.wake_fraction:g}, "
+              f"+-{p.max_rpm:g} rpm, lag {p.time_constant:g} s")
 
 
 def _print_thrusters(v, voltage: float) -> None:
@@ -118,4 +161,5 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {name:<{width}}  {entry['value']!s:>22} {entry['unit']:<10} {entry['source']}")
         if v.thrusters:
             _print_thrusters(v, args.voltage)
+        _print_torpedo(v)
     return 0

@@ -20,7 +20,28 @@ import numpy as np
 from numba import njit
 
 from auvtrack.errors import ConfigurationError
+from auvtrack.model.hydrodynamics import (
+    H_CF_CD,
+    H_CF_H,
+    H_CF_L,
+    H_CF_N,
+    H_CF_RHO,
+    H_CF_T,
+    H_CF_V,
+    H_DECAY_DOF,
+    H_DECAY_RATE,
+    H_LIFT,
+    H_LIFT_CD0,
+    H_LIFT_CLA,
+    H_LIFT_K,
+    H_LIFT_RHO,
+    H_LIFT_S,
+    H_ON,
+    H_RELATIVE,
+    pack_hydro,
+)
 from auvtrack.model.kinematics import J_times_into, _as_eta, rotation_matrix, trig
+from auvtrack.model.torpedo import torpedo_arrays, torpedo_forces_into
 from auvtrack.model.vehicle import VehicleParameters, skew
 
 __all__ = [
@@ -40,7 +61,9 @@ class ModelArrays(NamedTuple):
 
     M_RB, M_A, M, M_inv are 6x6 [kg, kg m, kg m^2 and inverse]; d_linear [N s/m,
     N m s/rad] and d_quadratic [N s^2/m^2, N m s^2/rad^2] the diagonals of D(nu);
-    ``restoring`` is (W, B, x_g, y_g, z_g, x_b, y_b, z_b) in N and m.
+    ``restoring`` is (W, B, x_g, y_g, z_g, x_b, y_b, z_b) in N and m.  ``hydro`` and
+    ``ca_keep`` are the vehicle file's hydrodynamic options
+    (:mod:`auvtrack.model.hydrodynamics`; zeros and ones: the paper's model).
     """
 
     M_RB: np.ndarray
@@ -50,17 +73,31 @@ class ModelArrays(NamedTuple):
     d_linear: np.ndarray
     d_quadratic: np.ndarray
     restoring: np.ndarray
+    hydro: np.ndarray
+    ca_keep: np.ndarray
 
 
 def model_arrays(params: VehicleParameters) -> ModelArrays:
     """Pack a :class:`~auvtrack.model.vehicle.VehicleParameters` for the compiled kernels."""
     M = params.M_RB + params.M_A
     rest = np.concatenate([[params.weight, params.buoyancy], params.r_g, params.r_b])
+    hydro, keep = pack_hydro(params.hydrodynamics)
     return ModelArrays(
         np.ascontiguousarray(params.M_RB), np.ascontiguousarray(params.M_A), np.ascontiguousarray(M),
         np.ascontiguousarray(np.linalg.inv(M)), np.ascontiguousarray(params.d_linear, dtype=float),
-        np.ascontiguousarray(params.d_quadratic, dtype=float), rest.astype(float),
+        np.ascontiguousarray(params.d_quadratic, dtype=float), rest.astype(float), hydro, keep,
     )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _mx_times(Mx, u, v, w, p, q, r):
+    """(a, b) = (M11 v1 + M12 v2, M21 v1 + M22 v2) for v = (u, v, w, p, q, r): the momenta C(v) is built from."""
+    return (Mx[0, 0] * u + Mx[0, 1] * v + Mx[0, 2] * w + Mx[0, 3] * p + Mx[0, 4] * q + Mx[0, 5] * r,
+            Mx[1, 0] * u + Mx[1, 1] * v + Mx[1, 2] * w + Mx[1, 3] * p + Mx[1, 4] * q + Mx[1, 5] * r,
+            Mx[2, 0] * u + Mx[2, 1] * v + Mx[2, 2] * w + Mx[2, 3] * p + Mx[2, 4] * q + Mx[2, 5] * r,
+            Mx[3, 0] * u + Mx[3, 1] * v + Mx[3, 2] * w + Mx[3, 3] * p + Mx[3, 4] * q + Mx[3, 5] * r,
+            Mx[4, 0] * u + Mx[4, 1] * v + Mx[4, 2] * w + Mx[4, 3] * p + Mx[4, 4] * q + Mx[4, 5] * r,
+            Mx[5, 0] * u + Mx[5, 1] * v + Mx[5, 2] * w + Mx[5, 3] * p + Mx[5, 4] * q + Mx[5, 5] * r)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -78,12 +115,7 @@ def coriolis_add_into(Mx, nu, nu_c, c_scale, out):
     p = nu[3] - c_scale * nu_c[3]
     q = nu[4] - c_scale * nu_c[4]
     r = nu[5] - c_scale * nu_c[5]
-    a0 = Mx[0, 0] * u + Mx[0, 1] * v + Mx[0, 2] * w + Mx[0, 3] * p + Mx[0, 4] * q + Mx[0, 5] * r
-    a1 = Mx[1, 0] * u + Mx[1, 1] * v + Mx[1, 2] * w + Mx[1, 3] * p + Mx[1, 4] * q + Mx[1, 5] * r
-    a2 = Mx[2, 0] * u + Mx[2, 1] * v + Mx[2, 2] * w + Mx[2, 3] * p + Mx[2, 4] * q + Mx[2, 5] * r
-    b0 = Mx[3, 0] * u + Mx[3, 1] * v + Mx[3, 2] * w + Mx[3, 3] * p + Mx[3, 4] * q + Mx[3, 5] * r
-    b1 = Mx[4, 0] * u + Mx[4, 1] * v + Mx[4, 2] * w + Mx[4, 3] * p + Mx[4, 4] * q + Mx[4, 5] * r
-    b2 = Mx[5, 0] * u + Mx[5, 1] * v + Mx[5, 2] * w + Mx[5, 3] * p + Mx[5, 4] * q + Mx[5, 5] * r
+    a0, a1, a2, b0, b1, b2 = _mx_times(Mx, u, v, w, p, q, r)
     # -S(a) v2 = v2 x a ;  -S(a) v1 - S(b) v2 = v1 x a + v2 x b
     out[0] += q * a2 - r * a1
     out[1] += r * a0 - p * a2
@@ -128,12 +160,113 @@ def forces_trig_into(model, c, nu, nu_c, out):
     current in the body frame (zero in the paper); with nu_c = 0 this is
     (C(nu) + D(nu)) nu + g(eta) exactly.  D(nu) = diag(d_lin + d_quad |nu|).
     """
+    if model.hydro[H_ON] != 0.0:
+        hydro_forces_trig_into(model, c, nu, nu_c, out)
+        return
     restoring_trig_into(model.restoring, c, out)
     coriolis_add_into(model.M_RB, nu, nu_c, 0.0, out)
     coriolis_add_into(model.M_A, nu, nu_c, 1.0, out)
     for i in range(6):
         vr = nu[i] - nu_c[i]
         out[i] += (model.d_linear[i] + model.d_quadratic[i] * abs(vr)) * vr
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def coriolis_masked_add_into(Mx, nu, nu_c, keep, out):
+    """out += C'(v) v, v = nu - nu_c, C' = C(v) of :func:`coriolis_add_into` with C[i, j] dropped where keep[i, j] = 0.
+
+    The entries of C(v) = [[0, -S(a)], [-S(a), -S(b)]], a = M11 v1 + M12 v2,
+    b = M21 v1 + M22 v2, written out one by one.
+    """
+    u = nu[0] - nu_c[0]
+    v = nu[1] - nu_c[1]
+    w = nu[2] - nu_c[2]
+    p = nu[3] - nu_c[3]
+    q = nu[4] - nu_c[4]
+    r = nu[5] - nu_c[5]
+    a0, a1, a2, b0, b1, b2 = _mx_times(Mx, u, v, w, p, q, r)
+    k = keep
+    out[0] += k[0, 4] * a2 * q - k[0, 5] * a1 * r
+    out[1] += -k[1, 3] * a2 * p + k[1, 5] * a0 * r
+    out[2] += k[2, 3] * a1 * p - k[2, 4] * a0 * q
+    out[3] += k[3, 1] * a2 * v - k[3, 2] * a1 * w + k[3, 4] * b2 * q - k[3, 5] * b1 * r
+    out[4] += -k[4, 0] * a2 * u + k[4, 2] * a0 * w - k[4, 3] * b2 * p + k[4, 5] * b0 * r
+    out[5] += k[5, 0] * a1 * u - k[5, 1] * a0 * v + k[5, 3] * b1 * p - k[5, 4] * b0 * q
+
+
+@njit(cache=True, error_model="numpy")
+def hydro_forces_trig_into(model, c, nu, nu_c, out):
+    """:func:`forces_trig_into` with the vehicle file's hydrodynamic options (:mod:`auvtrack.model.hydrodynamics`).
+
+    out = C_RB(nu or nu_r) (nu or nu_r) + C_A'(nu_r) nu_r + D(nu_r) nu_r + g(eta)
+    - tau_lift(nu_r) - tau_crossflow(nu_r): the hull's lift and cross-flow forces are
+    external forces, so they enter with the opposite sign of the left-hand side.
+    """
+    h = model.hydro
+    restoring_trig_into(model.restoring, c, out)
+    coriolis_add_into(model.M_RB, nu, nu_c, h[H_RELATIVE], out)
+    coriolis_masked_add_into(model.M_A, nu, nu_c, model.ca_keep, out)
+    ur = nu[0] - nu_c[0]
+    vr = nu[1] - nu_c[1]
+    wr = nu[2] - nu_c[2]
+    U2 = ur * ur + vr * vr + wr * wr
+    Ur = np.sqrt(U2)
+    decay = np.exp(-h[H_DECAY_RATE] * Ur)
+    for i in range(6):
+        x = nu[i] - nu_c[i]
+        dl = model.d_linear[i] * decay if h[H_DECAY_DOF + i] != 0.0 else model.d_linear[i]
+        out[i] += (dl + model.d_quadratic[i] * abs(x)) * x
+    hull_forces_add_into(h, nu, nu_c, -1.0, out)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def hull_forces_add_into(h, nu, nu_c, sign, out):
+    """out += sign * (tau_lift + tau_crossflow): the hull's lift/drag by angle of attack and its cross-flow drag.
+
+    ``h`` is the packed option vector (:func:`~auvtrack.model.hydrodynamics.pack_hydro`);
+    the formulas are in :mod:`auvtrack.model.hydrodynamics`.
+    """
+    ur = nu[0] - nu_c[0]
+    vr = nu[1] - nu_c[1]
+    wr = nu[2] - nu_c[2]
+    U2 = ur * ur + vr * vr + wr * wr
+    if h[H_LIFT] != 0.0:
+        alpha = np.arctan2(wr, ur)
+        CL = h[H_LIFT_CLA] * alpha
+        CD = h[H_LIFT_CD0] + CL * CL * h[H_LIFT_K]
+        dyn = 0.5 * h[H_LIFT_RHO] * U2 * h[H_LIFT_S]
+        F_drag = dyn * CD
+        F_lift = dyn * CL
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        out[0] += sign * (-ca * F_drag + sa * F_lift)
+        out[2] += sign * (-sa * F_drag - ca * F_lift)
+    if h[H_CF_H] != 0.0 or h[H_CF_V] != 0.0:
+        n = int(h[H_CF_N])
+        L = h[H_CF_L]
+        dx = L / n
+        kc = 0.5 * h[H_CF_RHO] * h[H_CF_T] * h[H_CF_CD] * dx
+        q = nu[4] - nu_c[4]
+        r = nu[5] - nu_c[5]
+        Y = 0.0
+        Z = 0.0
+        Mp = 0.0
+        Nr = 0.0
+        for i in range(n + 1):
+            x = -0.5 * L + i * dx
+            if h[H_CF_H] != 0.0:
+                vl = vr + x * r                  # sway velocity of the strip at x
+                Uh = abs(vl) * vl
+                Y -= kc * Uh
+                Nr -= kc * x * Uh
+            if h[H_CF_V] != 0.0:
+                wl = wr - x * q                  # heave velocity of the strip at x
+                Uv = abs(wl) * wl
+                Z -= kc * Uv
+                Mp += kc * x * Uv                # the pitch moment of a heave force at x is -x Z
+        out[1] += sign * Y
+        out[2] += sign * Z
+        out[4] += sign * Mp
+        out[5] += sign * Nr
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -147,7 +280,8 @@ def acceleration_trig_into(model, c, nu, nu_c, tau, out, work):
     """out = nu_dot = M^-1 (tau - C nu - D nu - g), paper eq. (1) solved for nu_dot.
 
     tau includes any additive input disturbance d (body frame, N and N m);
-    ``work`` is a scratch array of 6 numbers.
+    ``work`` is a scratch array of 6 numbers.  With ``rigid_body_coriolis = "relative"``
+    (:mod:`auvtrack.model.hydrodynamics`) it is nu_c_dot + M^-1 (...) of nu_r.
     """
     forces_trig_into(model, c, nu, nu_c, work)
     for i in range(6):
@@ -158,6 +292,11 @@ def acceleration_trig_into(model, c, nu, nu_c, tau, out, work):
         for j in range(6):
             s += Mi[i, j] * work[j]
         out[i] = s
+    if model.hydro[H_RELATIVE] != 0.0:
+        # a current constant in NED, seen from the rotating body: d/dt nu_c = nu_c x omega
+        out[0] += nu_c[1] * nu[5] - nu_c[2] * nu[4]
+        out[1] += nu_c[2] * nu[3] - nu_c[0] * nu[5]
+        out[2] += nu_c[0] * nu[4] - nu_c[1] * nu[3]
 
 
 def _m2c(Mx: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -201,6 +340,8 @@ class VehicleModel:
     def __init__(self, params: VehicleParameters):
         self.params = params
         self.arrays = model_arrays(params)
+        rho = float(params.inputs["rho"]["value"])
+        self.torpedo = torpedo_arrays(params.fins, params.propeller, rho) if params.torpedo else None
 
     @property
     def M(self) -> np.ndarray:
@@ -219,16 +360,25 @@ class VehicleModel:
     def coriolis(self, nu, nu_c=None) -> np.ndarray:
         """C(nu) = C_RB(nu) + C_A(nu_r) as a matrix (Fossen 2011, eq. (3.56)).
 
-        For nu_c = 0 it is skew-symmetric; C(nu) nu equals :func:`coriolis_add_into`.
+        For nu_c = 0 it is skew-symmetric; C(nu) nu equals :func:`coriolis_add_into`.  The
+        vehicle file's ``added_mass_coriolis_omit`` pairs are zero in C_A, and with
+        ``rigid_body_coriolis = "relative"`` C_RB is C_RB(nu_r).
         """
         nu = self._vec(nu, "nu")
         nu_r = nu - (np.zeros(6) if nu_c is None else self._vec(nu_c, "nu_c"))
-        return _m2c(self.arrays.M_RB, nu) + _m2c(self.arrays.M_A, nu_r)
+        rigid = nu_r if self.arrays.hydro[H_RELATIVE] != 0.0 else nu
+        return _m2c(self.arrays.M_RB, rigid) + _m2c(self.arrays.M_A, nu_r) * self.arrays.ca_keep
 
     def damping(self, nu) -> np.ndarray:
-        """D(nu) = diag(d_linear + d_quadratic |nu|) [N s/m, N m s/rad]."""
+        """D(nu) = diag(d_linear + d_quadratic |nu|) [N s/m, N m s/rad].
+
+        With a ``linear_damping_decay`` option, d_linear[i] exp(-rate |nu[0:3]|) for its
+        DOFs.  The hull's lift and cross-flow forces are not in D: :meth:`forces` has them.
+        """
         nu = self._vec(nu, "nu")
-        return np.diag(self.arrays.d_linear + self.arrays.d_quadratic * np.abs(nu))
+        h = self.arrays.hydro
+        decay = np.where(h[H_DECAY_DOF:H_DECAY_DOF + 6] != 0.0, np.exp(-h[H_DECAY_RATE] * np.linalg.norm(nu[:3])), 1.0)
+        return np.diag(self.arrays.d_linear * decay + self.arrays.d_quadratic * np.abs(nu))
 
     def restoring(self, eta) -> np.ndarray:
         """g(eta) [N, N m]."""
@@ -237,7 +387,7 @@ class VehicleModel:
         return out
 
     def forces(self, eta, nu, nu_c=None) -> np.ndarray:
-        """(C(nu) + D(nu)) nu + g(eta), with the current nu_c (body frame) if given."""
+        """(C(nu) + D(nu)) nu + g(eta) - hull_forces(nu), with the current nu_c (body frame) if given."""
         out = np.empty(6)
         nu_c = np.zeros(6) if nu_c is None else self._vec(nu_c, "nu_c")
         forces_into(self.arrays, _as_eta(eta), self._vec(nu, "nu"), nu_c, out)
@@ -248,6 +398,30 @@ class VehicleModel:
         out = np.empty(6)
         nu_c = np.zeros(6) if nu_c is None else self._vec(nu_c, "nu_c")
         acceleration_into(self.arrays, _as_eta(eta), self._vec(nu, "nu"), nu_c, self._vec(tau, "tau"), out, np.empty(6))
+        return out
+
+    def hull_forces(self, nu, nu_c=None) -> np.ndarray:
+        """tau_lift + tau_crossflow [N, N m]: the vehicle file's hull lift and cross-flow forces (zero without)."""
+        out = np.zeros(6)
+        nu_c = np.zeros(6) if nu_c is None else self._vec(nu_c, "nu_c")
+        hull_forces_add_into(self.arrays.hydro, self._vec(nu, "nu"), nu_c, 1.0, out)
+        return out
+
+    def actuator_forces(self, nu, u, nu_c=None) -> np.ndarray:
+        """The generalized force [N, N m] of a torpedo's fins and propeller at state u (rad..., rpm).
+
+        u holds the fin deflections in file order [rad], then the propeller speed [rpm]
+        (:mod:`auvtrack.model.torpedo`); the deflections are not clipped to the limits here.
+        """
+        if self.torpedo is None:
+            raise ConfigurationError(f"vehicle {self.params.name!r} has no fins and propeller", field="vehicle")
+        u = np.asarray(u, dtype=float)
+        n = len(self.params.fins) + 1
+        if u.shape != (n,) or not np.all(np.isfinite(u)):
+            raise ConfigurationError(f"u must be {n} finite numbers (the fins [rad], then rpm), got {u.tolist()}", field="u")
+        out = np.empty(6)
+        nu_c = np.zeros(6) if nu_c is None else self._vec(nu_c, "nu_c")
+        torpedo_forces_into(self.torpedo, self._vec(nu, "nu"), nu_c, u, out)
         return out
 
     def eta_dot(self, eta, nu) -> np.ndarray:

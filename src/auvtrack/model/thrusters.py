@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from auvtrack.errors import ConfigurationError, VehicleFileError
+from auvtrack.model.entries import measured
 from auvtrack.model.shipped import shipped_file, shipped_names
 
 __all__ = ["ThrustCurve", "Thruster", "load_curve", "shipped_curves", "allocation_matrix", "thrusters_from_list",
@@ -248,23 +249,6 @@ def allocation_matrix(thrusters) -> np.ndarray:
 _THRUSTER_KEYS = {"name", "position", "direction", "curve", "time_constant", "pwm_min", "pwm_max"}
 
 
-def _measured(origin: str, where: str, entry, unit: str, n: int | None):
-    if not isinstance(entry, dict) or set(entry) != {"value", "unit", "source"}:
-        raise VehicleFileError(f"{origin}: field {where} must be a table {{ value = ..., unit = \"{unit}\", source = \"...\" }}",
-                               field=where)
-    if entry["unit"] != unit:
-        raise VehicleFileError(f"{origin}: field {where} has unit {entry['unit']!r}; expected {unit!r}", field=where)
-    if not isinstance(entry["source"], str) or not entry["source"].strip():
-        raise VehicleFileError(f"{origin}: field {where}: 'source' must be a non-empty text", field=where)
-    value = entry["value"]
-    items = value if isinstance(value, list) else [value]
-    if (n is None) == isinstance(value, list) or (n is not None and len(items) != n) or any(
-            isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in items):
-        raise VehicleFileError(f"{origin}: field {where}: value {value!r}; expected "
-                               f"{'one finite number' if n is None else f'{n} finite numbers'}", field=where)
-    return float(value) if n is None else np.array(items, dtype=float)
-
-
 def thrusters_from_list(entries, origin: str = "<vehicle>", base_dir: Path | None = None) -> tuple[Thruster, ...]:
     """Validate the ``[[thrusters]]`` tables of a vehicle file.
 
@@ -294,13 +278,13 @@ def thrusters_from_list(entries, origin: str = "<vehicle>", base_dir: Path | Non
         name = e["name"]
         if not isinstance(name, str) or not name:
             raise VehicleFileError(f"{origin}: field {where}.name must be a non-empty text", field=f"{where}.name")
-        pos = _measured(origin, f"{where}.position", e["position"], "m", 3)
-        direction = _measured(origin, f"{where}.direction", e["direction"], "1", 3)
+        pos = measured(origin, f"{where}.position", e["position"], "m", 3)
+        direction = measured(origin, f"{where}.direction", e["direction"], "1", 3)
         norm = float(np.linalg.norm(direction))
         if not norm > 1e-9:
             raise VehicleFileError(f"{origin}: field {where}.direction is the zero vector; allowed: any non-zero vector",
                                    field=f"{where}.direction")
-        tc = _measured(origin, f"{where}.time_constant", e["time_constant"], "s", None)
+        tc = measured(origin, f"{where}.time_constant", e["time_constant"], "s", None)
         if tc < 0:
             raise VehicleFileError(f"{origin}: field {where}.time_constant = {tc:g} s; allowed: >= 0", field=f"{where}.time_constant")
         if not isinstance(e["curve"], str):
@@ -311,7 +295,7 @@ def thrusters_from_list(entries, origin: str = "<vehicle>", base_dir: Path | Non
             raise VehicleFileError(f"{origin}: field {where}.curve: {exc}", field=f"{where}.curve") from None
         pwm = {}
         for key, default in (("pwm_min", curve.pwm[0]), ("pwm_max", curve.pwm[-1])):
-            pwm[key] = _measured(origin, f"{where}.{key}", e[key], "us", None) if key in e else float(default)
+            pwm[key] = measured(origin, f"{where}.{key}", e[key], "us", None) if key in e else float(default)
             if not curve.pwm[0] <= pwm[key] <= curve.pwm[-1]:
                 raise VehicleFileError(f"{origin}: field {where}.{key} = {pwm[key]:g} us; allowed: within the curve's "
                                        f"{curve.pwm[0]:g} to {curve.pwm[-1]:g} us", field=f"{where}.{key}")

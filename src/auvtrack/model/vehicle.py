@@ -32,8 +32,10 @@ from pathlib import Path
 import numpy as np
 
 from auvtrack.errors import VehicleFileError
+from auvtrack.model.hydrodynamics import HydroOptions, hydro_from_dict
 from auvtrack.model.shipped import shipped_file, shipped_names
 from auvtrack.model.thrusters import DOF_NAMES, allocation_matrix, thrusters_from_list, unproducible_dofs
+from auvtrack.model.torpedo import Propeller, fins_from_list, propeller_from_dict
 
 __all__ = [
     "VehicleParameters",
@@ -85,7 +87,7 @@ _LINEAR_INPUTS = (
 _QUADRATIC_INPUTS = ("hull_drag_coefficient", "crossflow_drag_coefficient")
 # The spheroid hull: needed when mass, inertia, added mass or quadratic damping are built from it.
 _HULL_INPUTS = ("length", "diameter")
-_TOP_LEVEL = ("schema", "name", "description", "parameters", "thrusters", "uncontrolled_dofs")
+_TOP_LEVEL = ("schema", "name", "description", "parameters", "thrusters", "uncontrolled_dofs", "hydrodynamics", "fins", "propeller")
 
 
 @dataclass(frozen=True)
@@ -113,6 +115,11 @@ class VehicleParameters:
         vehicle driven by its generalized force directly.
     uncontrolled_dofs : tuple of int
         DOFs (0..5) the thrusters are not meant to produce.
+    hydrodynamics : HydroOptions or None
+        The file's ``[hydrodynamics]`` model options (:mod:`auvtrack.model.hydrodynamics`);
+        None: the model of the paper.
+    fins, propeller : tuple of Fin, Propeller or None
+        A torpedo's ``[[fins]]`` and ``[propeller]`` (:mod:`auvtrack.model.torpedo`).
     """
 
     name: str
@@ -130,11 +137,19 @@ class VehicleParameters:
     inputs: dict = field(default_factory=dict, repr=False)
     thrusters: tuple = ()
     uncontrolled_dofs: tuple = ()
+    hydrodynamics: HydroOptions | None = None
+    fins: tuple = ()
+    propeller: Propeller | None = None
 
     @property
     def B(self) -> np.ndarray:
         """The thrusters' allocation matrix (6 x n, :func:`~auvtrack.model.thrusters.allocation_matrix`); 6 x 0 without."""
         return allocation_matrix(self.thrusters)
+
+    @property
+    def torpedo(self) -> bool:
+        """Whether the vehicle is driven by fins and a propeller (:mod:`auvtrack.model.torpedo`)."""
+        return self.propeller is not None
 
     @property
     def M(self) -> np.ndarray:
@@ -293,6 +308,16 @@ def _vehicle_from_dict(data: dict, origin: str, base_dir=None) -> VehicleParamet
 
     thrusters, uncontrolled = _thruster_set(data, origin, base_dir)
     rho, g = v["rho"], v["gravity"]
+    hydro = hydro_from_dict(data["hydrodynamics"], rho, origin) if "hydrodynamics" in data else None
+    fins = fins_from_list(data["fins"], origin) if "fins" in data else ()
+    propeller = propeller_from_dict(data["propeller"], origin) if "propeller" in data else None
+    if (fins or propeller is not None) and thrusters:
+        raise VehicleFileError(f"{origin}: fields thrusters and fins/propeller: a vehicle has thrusters or a torpedo's "
+                               "fins and propeller, not both", field="fins" if fins else "propeller")
+    if bool(fins) != (propeller is not None):
+        missing = "propeller" if fins else "fins"
+        raise VehicleFileError(f"{origin}: field {missing} is missing: a torpedo needs [[fins]] and a [propeller]",
+                               field=missing)
     hull = "length" in v and "diameter" in v
     if hull:
         L, D = v["length"], v["diameter"]
@@ -361,6 +386,7 @@ def _vehicle_from_dict(data: dict, origin: str, base_dir=None) -> VehicleParamet
         weight=W, buoyancy=B, r_g=r_g, r_b=r_b, M_RB=M_RB, M_A=M_A,
         d_linear=np.asarray(d_lin, dtype=float), d_quadratic=np.asarray(d_quad, dtype=float),
         inputs={k: dict(params[k]) for k in params}, thrusters=thrusters, uncontrolled_dofs=uncontrolled,
+        hydrodynamics=hydro, fins=fins, propeller=propeller,
     )
 
 
