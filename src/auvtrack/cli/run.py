@@ -113,6 +113,8 @@ def run_run(args: argparse.Namespace) -> int:
     print(f"{path}: {label}")
     print(f"  {scenario.summary()}")
     start = time.perf_counter()
+    if scenario.path_following:
+        return _run_path_following(scenario, out, label, args, start)
     result = run_scenario(scenario)
     written = [p.name for p in write_outputs(result, out, scenario.to_dict(), args.formats)]
     write_json(out / "metrics.json", result.metrics())
@@ -130,3 +132,28 @@ def run_run(args: argparse.Namespace) -> int:
         print(f"{path}: tracking lost: an attitude error reached {worst:.3g} rad (> {TRACKING_ANGLE_LIMIT:g} rad)",
               file=sys.stderr)
     return 1 if result.diverged or result.tracking_lost else 0
+
+
+def _run_path_following(scenario, out: Path, label: str, args, start: float) -> int:
+    """``auvtrack run`` for a path-following law: result.nc, result.csv, metrics.json, path/tracking/actuator figures."""
+    import numpy as np
+
+    from auvtrack.io.files import write_json
+    from auvtrack.io.path_results import save_path_csv, save_path_result
+
+    result = scenario.build().run()
+    written = [save_path_result(result, out / "result.nc", scenario.to_dict()).name,
+               save_path_csv(result, out / "result.csv").name, write_json(out / "metrics.json", result.metrics()).name]
+    if not args.no_figures:
+        from auvtrack.plots.path_following import write_path_figures
+        waypoints = np.array(scenario.mission.waypoints)[:, :3]
+        written += [p.name for p in write_path_figures(out, [result], waypoints, label)]
+    m = result.metrics()
+    print(f"{result.message}; {result.steps} steps of T = {result.T:g} s, law {result.law}")
+    print(f"  after the first leg: cross-track max {m['max_cross_track_m']:.3f} m, RMS {m['rms_cross_track_m']:.3f} m; "
+          f"vertical-track max {m['max_vertical_track_m']:.3f} m, RMS {m['rms_vertical_track_m']:.3f} m; "
+          f"speed error RMS {m['rms_speed_error_m_s']:.3f} m/s")
+    for name, f in m["fins"].items():
+        print(f"  {name}: at its limit {100 * f['at_limit_fraction']:.1f} % of the run, mean rate {f['mean_rate_deg_s']:.2f} deg/s")
+    print(f"wrote {', '.join(written)} to {out} in {time.perf_counter() - start:.1f} s")
+    return 1 if result.diverged or not result.completed else 0

@@ -98,6 +98,7 @@ from auvtrack.control.actuators import ThrusterFault, ThrusterSettings
 from auvtrack.control.computed_torque import pd_gains
 from auvtrack.control.laws import LAWS
 from auvtrack.control.observers import OBSERVERS
+from auvtrack.control.pathlaws import PATH_LAWS
 from auvtrack.control.settings import ObserverSettings, build_controller, default_law
 from auvtrack.errors import MISSING, AuvtrackError, ConfigurationError, PlanningError, describe, plain_value
 from auvtrack.model.shipped import shipped_file, shipped_names
@@ -416,6 +417,34 @@ class ObserverSection(_Section):
                                 clutch_q=self.clutch_q, clutch_eps=self.clutch_eps, kind=self.kind)
 
 
+class PathFollowingSection(_Section):
+    """``[controller.path_following]``: a path-following law's settings (see :mod:`auvtrack.control.pathlaws`)."""
+
+    look_ahead: list[float] | None = Field(None, min_length=2, max_length=2,
+                                           description="[Delta_h, Delta_v] look-ahead distances [m], each > 0")
+    adaptation: list[float] | None = Field(None, min_length=2, max_length=2,
+                                           description="[gamma_h, gamma_v] ALOS adaptation gains, each >= 0")
+    max_estimate_deg: float | None = Field(None, description="bound of the crab and attack estimates [deg], > 0")
+    reference_omega: float | None = Field(None, description="heading and pitch reference filters [rad/s], > 0")
+    surge_gain: float | None = Field(None, description="surge speed gain [1/s], > 0")
+    pitch_omega: float | None = Field(None, description="pitch channel natural frequency [rad/s], > 0")
+    yaw_omega: float | None = Field(None, description="yaw channel natural frequency [rad/s], > 0")
+    damping_ratio: float | None = Field(None, description="channel damping ratio, > 0")
+    observer_eigenvalue: float | None = Field(None, description="the channel GESOs' poles, in [0, 1)")
+    min_speed: float | None = Field(None, description="speed floor of the fin inversion and the profile [m/s], > 0")
+    max_pitch_deg: float | None = Field(None, description="limit of the pitch reference [deg], > 0")
+    crab: Literal["measured", "adaptive"] | None = Field(
+        None, description="'measured' (crab and attack angles from the measured velocity, ALOS for the rest) or "
+                          "'adaptive' (ALOS alone)")
+    ilos_kappa: float | None = Field(None, description="ILOS integral gain kappa (law 'autopilot'), >= 0")
+    rpm: float | None = Field(None, description="constant propeller speed (law 'autopilot') [rpm], > 0 "
+                                                "(omitted: the rpm that holds the mission's cruise speed)")
+
+    def options(self) -> dict:
+        """The given settings, as keyword arguments of the law's build."""
+        return {k: (tuple(v) if isinstance(v, list) else v) for k, v in self.model_dump().items() if v is not None}
+
+
 class ControllerSection(_Section):
     """``[controller]``: sampling time, PD law, observer (see :func:`auvtrack.control.settings.build_controller`)."""
 
@@ -430,7 +459,13 @@ class ControllerSection(_Section):
     @field_validator("law")
     @classmethod
     def _registered_law(cls, value: str | None) -> str | None:
-        return value if value is None else _registered(LAWS, value)
+        if value is None or value in PATH_LAWS:
+            return value
+        if value not in LAWS:
+            raise ValueError(f"unknown control law; registered: {', '.join(map(repr, LAWS.names()))} (computed "
+                             f"torque, full actuation) and {', '.join(map(repr, PATH_LAWS.names()))} (path following "
+                             "with fins and a propeller)")
+        return value
 
     prediction_iterations: int | None = Field(
         None, ge=0, description="an integer >= 0 (omitted: 0 for law 'paper', 3 for 'sampled')")
@@ -439,6 +474,8 @@ class ControllerSection(_Section):
     disturbance_feedforward: bool = Field(
         False, description="true or false (true: compensate the known disturbance by eq. (37); not with an observer)")
     observer: ObserverSection | None = Field(None, description="a table (omitted: PD alone)")
+    path_following: PathFollowingSection | None = Field(
+        None, description="a table: the settings of a path-following law ('los-geso', 'autopilot')")
 
 
 class PlantSection(_Section):
@@ -595,6 +632,21 @@ class SimulationInputs:
         from auvtrack.sim.engine import simulate
 
         return simulate(self.reference, self.vehicle, **self.kwargs)
+
+
+@dataclass
+class PathFollowingInputs:
+    """Everything :func:`auvtrack.sim.path_following.simulate_path_following` needs for one scenario."""
+
+    reference: Any
+    vehicle: VehicleParameters
+    kwargs: dict
+
+    def run(self):
+        """Fly the path: ``simulate_path_following(reference, vehicle, **kwargs)``."""
+        from auvtrack.sim.path_following import simulate_path_following
+
+        return simulate_path_following(self.reference, self.vehicle, **self.kwargs)
 
 
 @functools.lru_cache(maxsize=16)
@@ -806,6 +858,22 @@ def _shortest_mission_time(W, w_max: float) -> float:
     return total
 
 
+def _check_path_following(c: ControllerSection, vehicle, found: list[_Found]) -> None:
+    """A path-following law: a torpedo vehicle, no computed-torque observer, its settings built once."""
+    if c.observer is not None:
+        found.append(_Found("controller.observer", "a table", f"law {c.law!r} has its own channel GESOs",
+                            "no [controller.observer]; set [controller.path_following] observer_eigenvalue",
+                            ("controller.law",)))
+    if vehicle is None:
+        return
+    from auvtrack.control.pathlaws.common import steering_fins
+    try:
+        steering_fins(vehicle, c.law)
+    except AuvtrackError as exc:
+        found.append(_Found("controller.law", c.law, str(exc), "a computed-torque law ('paper', 'sampled') for a "
+                            "vehicle without fins and propeller", ("vehicle",)))
+
+
 def _check_controller(c: ControllerSection, law: str | None, found: list[_Found]) -> ObserverSettings | None:
     """The PD gains and the observer design from their eigenvalues (small pure checks, no controller built)."""
     try:
@@ -895,7 +963,10 @@ def _check_sections(sections: Mapping[str, Any]) -> tuple[dict, list[_Found]]:
         built["vehicle"] = _check_vehicle(vehicle, found)
     if mission is not None:
         _check_mission(mission, controller.T if controller is not None else None, found)
-    if controller is not None:
+    if controller is not None and controller.law in PATH_LAWS:
+        built["observer"] = None
+        _check_path_following(controller, built.get("vehicle"), found)
+    elif controller is not None:
         built["observer"] = _check_controller(controller, _control_law(controller, plant), found)
     if sections.get("disturbances") is not None:
         built["disturbance"] = _check_disturbances(sections["disturbances"], found)
@@ -904,6 +975,15 @@ def _check_sections(sections: Mapping[str, Any]) -> tuple[dict, list[_Found]]:
     if sections.get("thrusters") is not None:
         built["thrusters"] = _check_thrusters(sections["thrusters"], built.get("vehicle"), found)
     v, r = built.get("vehicle"), built.get("realism")
+    if controller is not None and controller.law in PATH_LAWS and r is not None:
+        for key in ("uncertainty", "noise", "saturation"):
+            if getattr(r, key) is not None:
+                found.append(_Found(f"realism.{key}", "a table", f"not taken by the path-following law "
+                                    f"{controller.law!r} yet", "[realism.current] with a constant mean",
+                                    ("controller.law",)))
+        if r.current is not None and max(r.current.std) > 0:
+            found.append(_Found("realism.current.std", r.current.std.tolist(), "a path-following run takes a "
+                                "constant current", "0", ("controller.law",)))
     if v is not None and v.thrusters and r is not None and r.saturation is not None:
         found.append(_Found("realism.saturation", {"tau_max": r.saturation.tau_max.tolist()},
                             f"vehicle {v.name!r} has thrusters: their limits bound tau",
@@ -1085,9 +1165,29 @@ class Scenario(_Section):
         cut = {name: getattr(ref, name)[:n] for name in ("t", "eta", "eta_dot", "eta_ddot", "theta", "phase")}
         return dataclasses.replace(ref, duration=min(float(ref.duration), float(ref.t[n - 1])), **cut)
 
+    @property
+    def path_following(self) -> bool:
+        """Whether the law is a path-following law (:mod:`auvtrack.control.pathlaws`)."""
+        return self.controller.law in PATH_LAWS
+
     def build(self) -> SimulationInputs:
-        """The reference, the vehicle and the keyword arguments of :func:`~auvtrack.sim.engine.simulate`."""
+        """The reference, the vehicle and the keyword arguments of :func:`~auvtrack.sim.engine.simulate`
+        (of :func:`~auvtrack.sim.path_following.simulate_path_following` for a path-following law)."""
+        if self.path_following:
+            return PathFollowingInputs(self.reference(), self._vehicle, self.path_following_kwargs())
         return SimulationInputs(self.reference(), self._vehicle, self.simulate_kwargs())
+
+    def path_following_kwargs(self) -> dict:
+        """The keyword arguments of :func:`~auvtrack.sim.path_following.simulate_path_following`."""
+        c, p = self.controller, self.plant
+        options = c.path_following.options() if c.path_following is not None else {}
+        kwargs = dict(law=c.law, plant=p.kind, substeps=p.substeps, **options)
+        r = self._realism
+        if r is not None and r.current is not None:
+            kwargs["current_ned"] = r.current.mean.tolist()
+        if self.mission.duration is not None:
+            kwargs["time_limit"] = self.mission.duration
+        return kwargs
 
     def simulate_kwargs(self) -> dict:
         """The keyword arguments of :func:`~auvtrack.sim.engine.simulate` (everything but the reference and vehicle)."""
@@ -1150,6 +1250,14 @@ class Scenario(_Section):
         elif c.disturbance_feedforward:
             observer = "PD + disturbance feed-forward"
         n_d = len(self.disturbances)
+        if self.path_following:
+            opts = c.path_following.options() if c.path_following is not None else {}
+            parts = [self.vehicle.name or Path(self.vehicle.file).name, f"{len(m.waypoints)} way-points",
+                     f"path of {ref.duration:.1f} s", f"plant {self.plant.kind}",
+                     f"path-following law {c.law}, T = {c.T:g} s" + (f", {opts}" if opts else "")]
+            if self._realism is not None:
+                parts.append(str(self._realism))
+            return ", ".join(parts)
         parts = [self.vehicle.name or Path(self.vehicle.file).name, f"{len(m.waypoints)} way-points", span,
                  f"plant {self.plant.kind}", f"law {self.control_law}, T = {c.T:g} s, PD eigenvalues {c.pd_eigenvalues}",
                  observer, f"{n_d} disturbance{'' if n_d == 1 else 's'}"]

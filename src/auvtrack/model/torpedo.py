@@ -49,7 +49,7 @@ from auvtrack.errors import VehicleFileError
 from auvtrack.model.entries import measured, reject_unknown
 
 __all__ = ["Fin", "Propeller", "TorpedoArrays", "fins_from_list", "propeller_from_dict", "torpedo_arrays",
-           "torpedo_forces_into", "lag_rate_step", "FIN_FORCES"]
+           "torpedo_forces_into", "lag_rate_step", "rpm_for_thrust", "FIN_FORCES"]
 
 #: the fin kinds: the body axis of a fin's lift
 FIN_FORCES = {"sway": 1, "heave": 2}
@@ -255,3 +255,21 @@ def lag_rate_step(x, c, tc, rate, h):
         x2 = c
         area += c * h2
     return x2, area / h
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rpm_for_thrust(ta, X, U):
+    """The propeller speed [rpm] whose thrust (before the thrust deduction) is X [N] at speed U [m/s].
+
+    The inverse of the thrust law of the module notes: the positive root of
+    a n^2 + b n = X for X >= 0 (a = rho D^4 KT_0, b = rho D^4 (KT_max - KT_0) / J_max V_a / D),
+    braking n = -sqrt(-X / a) for X < 0.  Not clipped to the rpm limits.
+    """
+    p = ta.prop
+    a = p[0] * p[5]
+    if X >= 0.0:
+        b = p[0] * p[7] * (p[3] * U / p[2])
+        n = (-b + np.sqrt(b * b + 4.0 * a * X)) / (2.0 * a)
+    else:
+        n = -np.sqrt(-X / a)
+    return 60.0 * n

@@ -29,7 +29,7 @@ from auvtrack.model.kinematics import J_inv_times_into, _as_eta, trig_into
 from auvtrack.model.torpedo import TorpedoArrays, lag_rate_step, torpedo_arrays, torpedo_forces_into
 from auvtrack.plants import PLANTS, plant_step
 
-__all__ = ["TorpedoPlant", "build_torpedo_plant", "torpedo_actuate", "simulate_commands", "OpenLoopResult"]
+__all__ = ["TorpedoPlant", "build_torpedo_plant", "torpedo_actuate", "body_current_into", "simulate_commands", "OpenLoopResult"]
 
 
 class TorpedoPlant(NamedTuple):
@@ -112,6 +112,17 @@ class OpenLoopResult(NamedTuple):
     tau: np.ndarray
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def body_current_into(eta, current_ned, vec, nu_c):
+    """nu_c = the NED current (3,) in the body frame, J^-1(eta) (v_c, 0), rotational part zero; vec: scratch (6,)."""
+    for i in range(3):
+        vec[i] = current_ned[i]
+        vec[i + 3] = 0.0
+    J_inv_times_into(eta, vec, nu_c)
+    for i in range(3, 6):
+        nu_c[i] = 0.0
+
+
 @njit(cache=True, error_model="numpy")
 def _open_loop(record, model, actp, cmd, cur, eta, nu, u, mean, tau, work):
     state = u[0].copy()
@@ -119,12 +130,7 @@ def _open_loop(record, model, actp, cmd, cur, eta, nu, u, mean, tau, work):
     vec = np.zeros(6)
     c = np.zeros(6)
     for k in range(cmd.shape[0]):
-        for i in range(3):
-            vec[i] = cur[k, i]
-            vec[i + 3] = 0.0
-        J_inv_times_into(eta[k], vec, nu_c)
-        for i in range(3, 6):
-            nu_c[i] = 0.0
+        body_current_into(eta[k], cur[k], vec, nu_c)
         torpedo_actuate(actp, nu[k], nu_c, cmd[k], tau[k], mean[k], state)
         u[k + 1] = state
         trig_into(eta[k], c)

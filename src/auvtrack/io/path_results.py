@@ -1,0 +1,91 @@
+"""Results of a path-following run: one self-describing NetCDF file and a CSV with named columns.
+
+:func:`save_path_result` writes every time series of a
+:class:`~auvtrack.sim.path_following.PathFollowingResult` with its unit (the state, the
+actuators' commands and states, the guidance figures the law logged, the path), the
+metrics and the scenario as attributes; :func:`save_path_csv` the same series as
+columns named with their unit.  Both are written atomically
+(:func:`~auvtrack.io.files.atomic_write`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from auvtrack.control.pathlaws import LOG_NAMES
+from auvtrack.io.files import _json_safe, atomic_write
+from auvtrack.io.results import _encoding
+from auvtrack.optional import require
+
+__all__ = ["path_dataset", "save_path_result", "save_path_csv", "PATH_RUN_FILES"]
+
+#: what ``auvtrack run`` writes for a path-following scenario, besides the figures
+PATH_RUN_FILES = ("result.nc", "result.csv", "metrics.json")
+
+_STATE = ("x", "y", "z", "phi", "theta", "psi")
+_VEL = ("u", "v", "w", "p", "q", "r")
+_UNITS_LOG = {"_m": "m", "_rad": "rad", "_m_s": "m/s"}
+
+
+def _actuator_unit(name: str) -> str:
+    return "rpm" if name == "propeller" else "rad"
+
+
+def _log_unit(name: str) -> str:
+    for suffix, unit in _UNITS_LOG.items():
+        if name.endswith(suffix):
+            return unit
+    return "m/s^2" if name == "d_hat_surge" else ("rad/s^2" if name.startswith("d_hat") else "1")
+
+
+def path_dataset(result, scenario: dict | None = None):
+    """The run as an :class:`xarray.Dataset` (dimensions sample, step, actuator, path_point)."""
+    xr = require("xarray", "netcdf", "NetCDF results")
+    n = result.steps
+    dv = {
+        "eta": (("sample", "dof"), result.eta, {"long_name": "pose (x, y, z, phi, theta, psi), NED", "units": "m, rad"}),
+        "nu": (("sample", "dof"), result.nu, {"long_name": "body velocity (u, v, w, p, q, r)", "units": "m/s, rad/s"}),
+        "tau": (("step", "dof"), result.tau, {"long_name": "generalized force of the fins and propeller", "units": "N, N m"}),
+        "command": (("step", "actuator"), result.commands, {"long_name": "actuator command", "units": "rad (fins), rpm"}),
+        "actuator": (("step", "actuator"), result.actuators,
+                     {"long_name": "interval-mean actuator state", "units": "rad (fins), rpm"}),
+        "path": (("path_point", "axis"), result.path.p, {"long_name": "guidance path by arc length, NED", "units": "m"}),
+        "path_s": (("path_point",), result.path.s, {"long_name": "arc length of the path", "units": "m"}),
+    }
+    for i, name in enumerate(LOG_NAMES):
+        dv[name] = (("step",), result.log[:n, i], {"long_name": f"guidance log: {name}", "units": _log_unit(name)})
+    coords = {"t": (("sample",), result.t, {"units": "s"}), "dof_name": (("dof",), np.array(_STATE, dtype=object)),
+              "actuator_name": (("actuator",), np.array(result.names, dtype=object))}
+    attrs = {"kind": "path following", "law": result.law, "T": result.T, "message": result.message,
+             "metrics": json.dumps(_json_safe(result.metrics())), "settings": json.dumps(_json_safe(result.settings))}
+    if scenario is not None:
+        attrs["scenario"] = json.dumps(_json_safe(scenario))
+    return xr.Dataset(dv, coords=coords, attrs=attrs)
+
+
+def save_path_result(result, path: str | Path, scenario: dict | None = None) -> Path:
+    """Write the run as a NetCDF-4 file, atomically (a failed write leaves nothing behind)."""
+    ds = path_dataset(result, scenario)
+    encoding = _encoding(ds)
+    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding))
+
+
+def save_path_csv(result, path: str | Path) -> Path:
+    """Write the time series as CSV, one row per step, columns named with their units."""
+    n = result.steps
+    cols = [("t_s", result.t[:n])]
+    cols += [(f"{s}_{'m' if i < 3 else 'rad'}", result.eta[:n, i]) for i, s in enumerate(_STATE)]
+    cols += [(f"{s}_{'m_s' if i < 3 else 'rad_s'}", result.nu[:n, i]) for i, s in enumerate(_VEL)]
+    for j, name in enumerate(result.names):
+        unit = _actuator_unit(name)
+        cols += [(f"{name}_command_{unit}", result.commands[:n, j]), (f"{name}_{unit}", result.actuators[:n, j])]
+    cols += [(name, result.log[:n, i]) for i, name in enumerate(LOG_NAMES)]
+    header = ",".join(c for c, _ in cols)
+    data = np.column_stack([v for _, v in cols]) if n else np.zeros((0, len(cols)))
+
+    def write(tmp: Path) -> None:
+        np.savetxt(tmp, data, delimiter=",", header=header, comments="", fmt="%.10g")
+    return atomic_write(path, write)
