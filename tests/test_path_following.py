@@ -134,12 +134,16 @@ def survey_runs(remus):
     return runs
 
 
-def test_the_survey_completes_and_the_geso_law_halves_the_autopilots_cross_track(survey_runs):
+def test_the_survey_reaches_the_issues_figures_and_halves_the_autopilots_cross_track(survey_runs):
     geso, classic = (survey_runs[k].metrics() for k in ("los-geso", "autopilot"))
     for m in (geso, classic):
         assert m["completed"] and not m["diverged"]
-    assert geso["rms_cross_track_m"] <= 0.5 * classic["rms_cross_track_m"]        # the issue's target
-    assert geso["max_vertical_track_m"] <= 0.2                                     # the issue's depth target
+    # the issue's figures: cross-track <= 0.5 m and depth <= 0.2 m after the first leg, no fin at its limit
+    # for more than 5 % of the mission, the GESO law's cross-track RMS at most half the classical autopilot's
+    assert geso["max_cross_track_m"] <= 0.5
+    assert geso["max_vertical_track_m"] <= 0.2
+    assert max(f["at_limit_fraction"] for f in geso["fins"].values()) <= 0.05
+    assert geso["rms_cross_track_m"] <= 0.5 * classic["rms_cross_track_m"]
     assert geso["rms_speed_error_m_s"] < classic["rms_speed_error_m_s"]
 
 

@@ -27,8 +27,8 @@ def main() -> None:
     scenario = find_scenario("remus100_survey")
     runs = []
     print("| law | completed | cross-track max / RMS [m] | vertical-track max / RMS [m] | speed error RMS [m/s] "
-          "| rudder at limit / mean rate | stern planes at limit / mean rate |")
-    print("|---|---|---|---|---|---|---|")
+          "| rudder at limit / mean rate | stern planes at limit / mean rate | whole run: cross-track / vertical max [m] |")
+    print("|---|---|---|---|---|---|---|---|")
     for label, law, extra in CASES:
         kwargs = {**scenario.path_following_kwargs(), "law": law, **extra}
         r = simulate_path_following(scenario.reference(), scenario.vehicle_parameters, **kwargs)
@@ -37,7 +37,8 @@ def main() -> None:
         print(f"| {label} | {'yes' if m['completed'] else 'no'} | {m['max_cross_track_m']:.2f} / {m['rms_cross_track_m']:.2f} "
               f"| {m['max_vertical_track_m']:.2f} / {m['rms_vertical_track_m']:.3f} | {m['rms_speed_error_m_s']:.3f} "
               f"| {100 * f['rudder']['at_limit_fraction']:.1f} % / {f['rudder']['mean_rate_deg_s']:.2f} deg/s "
-              f"| {100 * f['stern_planes']['at_limit_fraction']:.1f} % / {f['stern_planes']['mean_rate_deg_s']:.2f} deg/s |")
+              f"| {100 * f['stern_planes']['at_limit_fraction']:.1f} % / {f['stern_planes']['mean_rate_deg_s']:.2f} deg/s "
+              f"| {m['max_cross_track_whole_run_m']:.2f} / {m['max_vertical_track_whole_run_m']:.2f} |")
         runs.append(r)
     shown = [runs[0], runs[2]]
     waypoints = np.array(scenario.mission.waypoints)[:, :3]

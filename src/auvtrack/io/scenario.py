@@ -436,6 +436,8 @@ class PathFollowingSection(_Section):
     crab: Literal["measured", "adaptive"] | None = Field(
         None, description="'measured' (crab and attack angles from the measured velocity, ALOS for the rest) or "
                           "'adaptive' (ALOS alone)")
+    turn_feedforward: bool | None = Field(None, description="true or false: feed the path's turn rate forward "
+                                                            "into the heading and pitch references (default true)")
     ilos_kappa: float | None = Field(None, description="ILOS integral gain kappa (law 'autopilot'), >= 0")
     rpm: float | None = Field(None, description="constant propeller speed (law 'autopilot') [rpm], > 0 "
                                                 "(omitted: the rpm that holds the mission's cruise speed)")

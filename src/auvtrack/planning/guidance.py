@@ -41,18 +41,21 @@ from numba import njit
 
 from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning
 
-__all__ = ["GuidancePath", "guidance_path", "closest_point", "path_errors", "locate", "alos_step", "ilos_step", "check_turns",
+__all__ = ["GuidancePath", "guidance_path", "closest_point", "path_errors", "path_angle_rates", "locate", "alos_step", "ilos_step", "check_turns",
            "ssa"]
 
 
 class GuidancePath(NamedTuple):
-    """The planner's path by arc length: p (n, 3) [m], pi_h, pi_v (n,) [rad], speed (n,) [m/s], s (n,) [m]."""
+    """The planner's path by arc length: p (n, 3) [m], pi_h, pi_v (n,) [rad], speed (n,) [m/s], s (n,) [m],
+    and the rates of the path angles along it, dpi_h, dpi_v (n,) [rad/m] (the signed curvatures)."""
 
     p: np.ndarray
     pi_h: np.ndarray
     pi_v: np.ndarray
     speed: np.ndarray
     s: np.ndarray
+    dpi_h: np.ndarray
+    dpi_v: np.ndarray
 
 
 def guidance_path(reference, ds: float = 0.25, min_speed: float = 0.0) -> GuidancePath:
@@ -87,7 +90,7 @@ def guidance_path(reference, ds: float = 0.25, min_speed: float = 0.0) -> Guidan
     d = np.gradient(p, s, axis=0)
     pi_h = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
     pi_v = np.arctan2(-d[:, 2], np.hypot(d[:, 0], d[:, 1]))
-    return GuidancePath(p, pi_h, pi_v, np.maximum(speed, min_speed), s)
+    return GuidancePath(p, pi_h, pi_v, np.maximum(speed, min_speed), s, np.gradient(pi_h, s), np.gradient(pi_v, s))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -138,6 +141,13 @@ def path_errors(path, j, f, x, y, z):
     x_e = cv * a - sv * dz                # R_y(pi_v)^T
     z_e = sv * a + cv * dz
     return x_e, b, z_e, ph, pv, U
+
+
+@njit(cache=True, error_model="numpy")
+def path_angle_rates(path, j, f):
+    """(d pi_h / ds, d pi_v / ds) [rad/m] at the point f of segment j."""
+    return (path.dpi_h[j] + f * (path.dpi_h[j + 1] - path.dpi_h[j]),
+            path.dpi_v[j] + f * (path.dpi_v[j + 1] - path.dpi_v[j]))
 
 
 @njit(cache=True, error_model="numpy")

@@ -7,9 +7,10 @@ follow them with their lag and limits and produce the generalized force; a
 registered plant (:mod:`auvtrack.plants`) advances the vehicle in the ocean current.
 The run ends when the vehicle passes the end of the path, or after ``time_limit``.
 
-The figures of a run (:meth:`PathFollowingResult.metrics`) are taken after the first
-leg's transient: from the moment the closest point of the path passes the mission's
-second way-point.
+The figures of a run (:meth:`PathFollowingResult.metrics`) are taken over the survey:
+from the moment the closest point of the path passes the mission's second way-point (the
+first leg's transient) to the start of the final braking to rest, where a torpedo's fins
+lose their authority; the whole run's largest errors are reported beside them.
 """
 
 from __future__ import annotations
@@ -48,7 +49,8 @@ class PathFollowingResult:
     commands, actuators (N, k + 1): the commanded and the interval-mean actual fin
     angles [rad] and rpm; log (N, len(LOG_NAMES)) the law's guidance figures
     (:data:`~auvtrack.control.pathlaws.LOG_NAMES`); path the guidance path; names the
-    actuators; first_leg_s the arc length of the second way-point [m].
+    actuators; first_leg_s the arc length of the second way-point [m]; final_stop_s where the profile's
+    speed falls for the last time below 90 % of its cruise (median) speed, braking to rest [m].
     """
 
     law: str
@@ -63,6 +65,7 @@ class PathFollowingResult:
     names: list
     limits: np.ndarray
     first_leg_s: float
+    final_stop_s: float
     T: float
     steps: int
     diverged: bool
@@ -77,17 +80,20 @@ class PathFollowingResult:
         return self.log[:, LOG_NAMES.index(name)]
 
     def metrics(self) -> dict:
-        """Cross-track, vertical-track and speed errors after the first leg, and the fins' activity.
+        """Cross-track, vertical-track and speed errors over the survey, and the fins' activity.
 
-        Errors in m (m/s for the speed), over the steps whose closest path point lies beyond
-        the second way-point; fin activity: the mean |rate| of each fin's actual angle
+        Errors in m (m/s for the speed), over the steps whose closest path point lies between
+        the second way-point and the start of the final stop (``window_m``, arc lengths: the
+        first leg's transient and the braking to rest at the end, where the fins lose their
+        authority, are left out; ``max_*_whole_run_m`` take every step); fin activity: the mean |rate| of each fin's actual angle
         [deg/s] and the share of the whole run a fin spends at its angle limit (within 0.1 deg).
         """
         n = self.steps
         s_path = np.interp(self.series("path_index"), np.arange(len(self.path.s)), self.path.s)
-        after = s_path >= self.first_leg_s
-        def stats(x):
-            x = x[after]
+        after = (s_path >= self.first_leg_s) & (s_path <= self.final_stop_s)
+
+        def stats(x, window=after):
+            x = x[window]
             if not len(x) or not np.all(np.isfinite(x)):
                 return math.inf, math.inf
             return float(np.abs(x).max()), float(np.sqrt(np.mean(x * x)))
@@ -109,6 +115,9 @@ class PathFollowingResult:
             "max_cross_track_m": ct[0], "rms_cross_track_m": ct[1],
             "max_vertical_track_m": vt[0], "rms_vertical_track_m": vt[1],
             "max_speed_error_m_s": sp[0], "rms_speed_error_m_s": sp[1],
+            "max_cross_track_whole_run_m": stats(self.series("cross_track_m"), slice(None))[0],
+            "max_vertical_track_whole_run_m": stats(self.series("vertical_track_m"), slice(None))[0],
+            "window_m": [float(self.first_leg_s), float(self.final_stop_s)],
             "fins": fins,
             "mean_rpm": float(self.actuators[:n, k].mean()) if n else 0.0,
         }
@@ -219,13 +228,16 @@ def simulate_path_following(reference, vehicle, *, law: str = "los-geso", plant:
     wall = time.perf_counter() - t0
     wp = np.asarray(reference.waypoints, dtype=float)
     first_leg = float(path.s[int(np.argmin(np.linalg.norm(path.p - wp[min(1, len(wp) - 1)], axis=1)))])
+    fast = np.flatnonzero(path.speed >= 0.9 * cruise)
+    final_stop = float(path.s[fast[-1]]) if len(fast) else float(path.s[-1])
     diverged = status != 0
     message = STATUS_TEXT.get(status, "") if diverged else ("path completed" if done else
                                                             f"time limit {limit:g} s reached before the path's end")
     return PathFollowingResult(
         law, np.arange(steps + 1) * T, eta[:steps + 1], nu[:steps + 1], tau[:steps], cmd[:steps], mean[:steps],
         log[:steps], path, [f.name for f in vehicle.fins] + ["propeller"],
-        np.array([f.max_angle for f in vehicle.fins] + [vehicle.propeller.max_rpm]), first_leg, T, steps, diverged,
+        np.array([f.max_angle for f in vehicle.fins] + [vehicle.propeller.max_rpm]), first_leg, final_stop, T, steps,
+        diverged,
         bool(done), message, wall, turn_warnings,
         {"law": law, "plant": plant, "substeps": substeps, "options": {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                                                                    for k, v in opts.items()}})

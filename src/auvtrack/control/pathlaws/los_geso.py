@@ -44,15 +44,15 @@ from auvtrack.control.pathlaws.common import check_gain, eso_gains, steering_fin
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.dynamics import ModelArrays, forces_into, model_arrays
 from auvtrack.model.torpedo import TorpedoArrays, lag_rate_step, rpm_for_thrust, torpedo_arrays, torpedo_forces_into
-from auvtrack.planning.guidance import GuidancePath, alos_step, locate, ssa
+from auvtrack.planning.guidance import GuidancePath, alos_step, locate, path_angle_rates, ssa
 
 __all__ = ["LosGeso", "build", "command"]
 
 # gains vector layout
 G_T, G_DH, G_DV, G_GH, G_GV, G_BOUND, G_WREF, G_KU, G_WTH, G_WPS, G_ZETA, G_UMIN, G_MAXPITCH = range(13)
 G_LU, G_LTH, G_LPS = 13, 15, 18          # observer gains: 2, 3, 3
-G_RUD, G_STERN, G_WINDOW, G_MEASURED = 21, 22, 23, 24
-G_SIZE = 25
+G_RUD, G_STERN, G_WINDOW, G_MEASURED, G_FEEDFORWARD = 21, 22, 23, 24, 25
+G_SIZE = 26
 # state vector layout
 S_INIT, S_J, S_BETA, S_ALPHA = 0, 1, 2, 3
 S_TH, S_THD, S_PS, S_PSD = 4, 5, 6, 7     # reference filters: angle and rate
@@ -72,10 +72,10 @@ class LosGeso(NamedTuple):
 
 
 def build(vehicle, path: GuidancePath, T: float, *, look_ahead=(20.0, 20.0), adaptation=(0.001, 0.001),
-          max_estimate_deg: float = 20.0, reference_omega: float = 0.5, surge_gain: float = 0.5,
+          max_estimate_deg: float = 20.0, reference_omega: float = 1.2, surge_gain: float = 0.5,
           pitch_omega: float = 1.0, yaw_omega: float = 1.0, damping_ratio: float = 1.0,
           observer_eigenvalue: float = 0.9, min_speed: float = 0.5, max_pitch_deg: float = 30.0,
-          initial_actuators=None, crab: str = "measured") -> LosGeso:
+          initial_actuators=None, crab: str = "measured", turn_feedforward: bool = True) -> LosGeso:
     """Design the law for ``vehicle`` (a torpedo) on ``path`` at sampling time T [s].
 
     Parameters
@@ -98,6 +98,12 @@ def build(vehicle, path: GuidancePath, T: float, *, look_ahead=(20.0, 20.0), ada
         Limit of the pitch reference [deg].
     initial_actuators : array_like (k + 1,), optional
         The actuators' state at the start (fins [rad], rpm); zeros by default.
+    crab : str
+        ``"measured"``: the crab and attack angles over ground from the measured velocity,
+        ALOS's estimates for what is left; ``"adaptive"``: ALOS's estimates alone.
+    turn_feedforward : bool
+        Feed the path angles' rates (the path's curvature times the speed) forward into the
+        heading and pitch reference filters.
 
     Raises
     ------
@@ -127,6 +133,10 @@ def build(vehicle, path: GuidancePath, T: float, *, look_ahead=(20.0, 20.0), ada
     if crab not in ("measured", "adaptive"):
         raise ConfigurationError(f"controller.path_following.crab = {crab!r}; allowed: 'measured', 'adaptive'", field="controller.path_following.crab")
     g[G_MEASURED] = 1.0 if crab == "measured" else 0.0
+    if not isinstance(turn_feedforward, bool):
+        raise ConfigurationError(f"controller.path_following.turn_feedforward = {turn_feedforward!r}; allowed: true or "
+                                 "false", field="controller.path_following.turn_feedforward")
+    g[G_FEEDFORWARD] = 1.0 if turn_feedforward else 0.0
     g[G_WINDOW] = 8 + math.ceil(3.0 * T / max(np.diff(path.s).min(), 1e-6))
     fins = torpedo_arrays(vehicle.fins, vehicle.propeller, float(vehicle.inputs["rho"]["value"]))
     state = np.zeros(S_ACT + len(vehicle.fins) + 1)
@@ -136,9 +146,13 @@ def build(vehicle, path: GuidancePath, T: float, *, look_ahead=(20.0, 20.0), ada
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _filter(state, i, ref, omega, h):
-    """One Euler step of x'' = omega^2 ssa(ref - x) - 2 omega x'; returns the acceleration."""
-    acc = omega * omega * ssa(ref - state[i]) - 2.0 * omega * state[i + 1]
+def _filter(state, i, ref, ref_rate, omega, h):
+    """One Euler step of x'' = omega^2 ssa(ref - x) + 2 omega (ref' - x'); returns the acceleration.
+
+    With the reference's rate fed forward the filter follows a ramp (a turn at a constant
+    rate) without lag.
+    """
+    acc = omega * omega * ssa(ref - state[i]) + 2.0 * omega * (ref_rate - state[i + 1])
     state[i] += h * state[i + 1]
     state[i + 1] += h * acc
     return acc
@@ -202,8 +216,13 @@ def command(law, eta, nu, cmd, log):
     theta_ref = min(max(theta_ref, -g[G_MAXPITCH]), g[G_MAXPITCH])
     psi_ref = st[S_PS] + ssa(psi_ref - st[S_PS])          # continuous with the filter's heading
     th_d, thd_d, ps_d, psd_d = st[S_TH], st[S_THD], st[S_PS], st[S_PSD]
-    thdd_d = _filter(st, S_TH, theta_ref, g[G_WREF], h)
-    psdd_d = _filter(st, S_PS, psi_ref, g[G_WREF], h)
+    ff_h, ff_v = 0.0, 0.0
+    if g[G_FEEDFORWARD] != 0.0:               # the path turns under the vehicle: d pi / dt = d pi / ds * ds/dt
+        dph, dpv = path_angle_rates(path, j, f)
+        speed = np.sqrt(nu[0] * nu[0] + nu[1] * nu[1] + nu[2] * nu[2])
+        ff_h, ff_v = dph * speed, dpv * speed
+    thdd_d = _filter(st, S_TH, theta_ref, ff_v, g[G_WREF], h)
+    psdd_d = _filter(st, S_PS, psi_ref, ff_h, g[G_WREF], h)
     wt, wp, z = g[G_WTH], g[G_WPS], g[G_ZETA]
     a_u = g[G_KU] * (U_d - u) - st[S_EU + 1]
     a_th = thdd_d + 2.0 * z * wt * (thd_d - th_rate) + wt * wt * ssa(th_d - theta) - st[S_ETH + 2]
