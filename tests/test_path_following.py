@@ -260,3 +260,31 @@ substeps = 2
     assert "rudder_command_rad" in header and "cross_track_m" in header
     for name in ("path.png", "tracking.png", "actuators.png"):
         assert (tmp_path / "out" / name).stat().st_size > 10_000
+
+
+def test_a_saved_path_following_run_reads_back_and_plots(tmp_path, survey_runs):
+    from auvtrack.cli.main import main
+    from auvtrack.io.path_results import load_path_result, save_path_result
+    geso, classic = survey_runs["los-geso"], survey_runs["autopilot"]
+    a, b = save_path_result(geso, tmp_path / "geso.nc"), save_path_result(classic, tmp_path / "classic.nc")
+    back = load_path_result(a)
+    np.testing.assert_array_equal(back.eta, geso.eta)
+    np.testing.assert_array_equal(back.log, geso.log)
+    assert back.metrics() == geso.metrics()
+    assert main(["plot", str(a), "--out", str(tmp_path / "fig")]) == 0
+    assert {p.name for p in (tmp_path / "fig").iterdir()} == {"path.png", "tracking.png", "actuators.png"}
+    assert main(["compare", str(a), str(b), "--out", str(tmp_path / "cmp")]) == 0
+
+
+def test_compare_refuses_to_mix_path_following_and_tracking_results(tmp_path, survey_runs, capsys):
+    from auvtrack.cli.main import main
+    from auvtrack.io.path_results import save_path_result
+    from auvtrack.io.results import save_result
+    from auvtrack.planning import mission_reference
+    from auvtrack.sim.engine import simulate
+    ref = mission_reference(np.array([[0.0, 0, 0], [5.0, 0, 0], [10.0, 0, 0]]), np.array([0.0, 0.5, 0.0]), T=0.1)
+    save_result(simulate(ref, load_vehicle("paper-auv"), tail=1.0), tmp_path / "tracking.nc")
+    save_path_result(survey_runs["los-geso"], tmp_path / "path.nc")
+    assert main(["compare", str(tmp_path / "path.nc"), str(tmp_path / "tracking.nc")]) == 2
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if "compiling the kernels" not in line]
+    assert len(err) == 1 and "not path-following results" in err[0]

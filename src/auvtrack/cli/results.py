@@ -121,6 +121,9 @@ def run_plot(args: argparse.Namespace) -> int:
     from auvtrack.io.results import compare_metrics, load_metadata, load_result, scenario_waypoints
 
     path: Path = args.results
+    from auvtrack.io.path_results import is_path_result
+    if is_path_result(path):
+        return _plot_path_following(args, path)
     result = load_result(path)
     meta = load_metadata(path)
     waypoints = scenario_waypoints(meta.get("scenario"), source=f"scenario of {str(path)!r}")
@@ -150,6 +153,10 @@ def run_compare(args: argparse.Namespace) -> int:
     if len(paths) < 2:
         raise ConfigurationError(f"compare needs two or more results files, got {len(paths)}: "
                                  f"{[str(p) for p in paths]}", field="results")
+    from auvtrack.io.path_results import is_path_result
+    kinds = [is_path_result(p) for p in paths]
+    if any(kinds):
+        return _compare_path_following(args, paths, kinds)
     loaded = [load_result(p) for p in paths]
     scenarios = [load_metadata(p).get("scenario") if args.labels is None else None for p in paths]
     labels = _labels(paths, args.labels, scenarios)
@@ -171,5 +178,62 @@ def run_compare(args: argparse.Namespace) -> int:
         for quantity, title in QUANTITY_TITLES.items():
             fig = F.plot_quantity(quantity, pairs, f"{' vs '.join(labels)}: {title}")
             written.append(F.save(fig, out / f"compare_{quantity}.png"))
+        print(f"wrote {len(written)} figures to {out}: {', '.join(f.name for f in written)}")
+    return 0
+
+
+def _path_metrics_table(runs: dict) -> str:
+    """The path-following metrics of several runs, one row each."""
+    rows = ["run                              law        done  cross-track max/RMS [m]  vertical max/RMS [m]  "
+            "speed RMS [m/s]  fins at limit"]
+    for label, r in runs.items():
+        m = r.metrics()
+        fins = ", ".join(f"{k} {100 * f['at_limit_fraction']:.1f} %" for k, f in m["fins"].items())
+        rows.append(f"{label[:32]:<32} {m['law']:<10} {'yes' if m['completed'] else 'no':<5} "
+                    f"{m['max_cross_track_m']:10.3f} / {m['rms_cross_track_m']:<8.3f}  "
+                    f"{m['max_vertical_track_m']:8.3f} / {m['rms_vertical_track_m']:<7.3f}  "
+                    f"{m['rms_speed_error_m_s']:15.3f}  {fins}")
+    return "\n".join(rows)
+
+
+def _plot_path_following(args, path: Path) -> int:
+    """``auvtrack plot`` of a path-following results file: path, tracking and actuator figures."""
+    from auvtrack.io.path_results import load_path_result
+    from auvtrack.io.results import load_metadata, scenario_waypoints
+    from auvtrack.plots.path_following import write_path_figures
+
+    result = load_path_result(path)
+    waypoints = scenario_waypoints(load_metadata(path).get("scenario"), source=f"scenario of {str(path)!r}")
+    out: Path = args.out if args.out is not None else path.parent / f"{path.stem}_figures"
+    out.mkdir(parents=True, exist_ok=True)
+    written = write_path_figures(out, [result], waypoints, path.stem)
+    print(f"{path}: path-following law {result.law}, T = {result.T:g} s, {result.steps} steps, {result.message}")
+    print(f"wrote {len(written)} figures to {out}: {', '.join(f.name for f in written)}")
+    print(_path_metrics_table({path.stem: result}))
+    return 0
+
+
+def _compare_path_following(args, paths: list, kinds: list) -> int:
+    """``auvtrack compare`` of path-following results files: metrics side by side, overlay figures with --out."""
+    from auvtrack.errors import ConfigurationError
+    from auvtrack.io.path_results import load_path_result
+    from auvtrack.io.results import load_metadata, scenario_waypoints
+
+    if not all(kinds):
+        mixed = [str(p) for p, k in zip(paths, kinds) if not k]
+        raise ConfigurationError(f"compare: {', '.join(mixed)} {'is' if len(mixed) == 1 else 'are'} not path-following "
+                                 "results; allowed: all files of one kind (path following, or trajectory tracking)",
+                                 field="results")
+    loaded = [load_path_result(p) for p in paths]
+    labels = _labels(paths, args.labels, [load_metadata(p).get("scenario") if args.labels is None else None
+                                          for p in paths])
+    runs = dict(zip(labels, loaded))
+    print(_path_metrics_table(runs))
+    if args.out is not None:
+        from auvtrack.plots.path_following import write_path_figures
+        out: Path = args.out
+        out.mkdir(parents=True, exist_ok=True)
+        waypoints = scenario_waypoints(load_metadata(paths[0]).get("scenario"), source=f"scenario of {str(paths[0])!r}")
+        written = write_path_figures(out, loaded, waypoints, " vs ".join(labels))
         print(f"wrote {len(written)} figures to {out}: {', '.join(f.name for f in written)}")
     return 0

@@ -20,7 +20,11 @@ from auvtrack.io.files import _json_safe, atomic_write
 from auvtrack.io.results import _encoding
 from auvtrack.optional import require
 
-__all__ = ["path_dataset", "save_path_result", "save_path_csv", "PATH_RUN_FILES"]
+__all__ = ["path_dataset", "save_path_result", "save_path_csv", "load_path_result", "is_path_result",
+           "PATH_RUN_FILES", "PATH_KIND"]
+
+#: the ``kind`` attribute of a path-following results file
+PATH_KIND = "path following"
 
 #: what ``auvtrack run`` writes for a path-following scenario, besides the figures
 PATH_RUN_FILES = ("result.nc", "result.csv", "metrics.json")
@@ -54,12 +58,21 @@ def path_dataset(result, scenario: dict | None = None):
                      {"long_name": "interval-mean actuator state", "units": "rad (fins), rpm"}),
         "path": (("path_point", "axis"), result.path.p, {"long_name": "guidance path by arc length, NED", "units": "m"}),
         "path_s": (("path_point",), result.path.s, {"long_name": "arc length of the path", "units": "m"}),
+        "path_pi_h": (("path_point",), result.path.pi_h, {"long_name": "azimuth of the path's tangent", "units": "rad"}),
+        "path_pi_v": (("path_point",), result.path.pi_v, {"long_name": "elevation of the path's tangent", "units": "rad"}),
+        "path_speed": (("path_point",), result.path.speed, {"long_name": "the profile's speed", "units": "m/s"}),
+        "path_dpi_h": (("path_point",), result.path.dpi_h, {"long_name": "d pi_h / ds", "units": "rad/m"}),
+        "path_dpi_v": (("path_point",), result.path.dpi_v, {"long_name": "d pi_v / ds", "units": "rad/m"}),
+        "limit": (("actuator",), result.limits, {"long_name": "actuator limit", "units": "rad (fins), rpm"}),
     }
     for i, name in enumerate(LOG_NAMES):
         dv[name] = (("step",), result.log[:n, i], {"long_name": f"guidance log: {name}", "units": _log_unit(name)})
     coords = {"t": (("sample",), result.t, {"units": "s"}), "dof_name": (("dof",), np.array(_STATE, dtype=object)),
               "actuator_name": (("actuator",), np.array(result.names, dtype=object))}
-    attrs = {"kind": "path following", "law": result.law, "T": result.T, "message": result.message,
+    attrs = {"kind": PATH_KIND, "law": result.law, "T": result.T, "message": result.message,
+             "plant": str(result.settings.get("plant", "")), "steps": result.steps, "diverged": int(result.diverged),
+             "completed": int(result.completed),
+             "first_leg_s": result.first_leg_s, "final_stop_s": result.final_stop_s,
              "metrics": json.dumps(_json_safe(result.metrics())), "settings": json.dumps(_json_safe(result.settings))}
     if scenario is not None:
         attrs["scenario"] = json.dumps(_json_safe(scenario))
@@ -89,3 +102,40 @@ def save_path_csv(result, path: str | Path) -> Path:
     def write(tmp: Path) -> None:
         np.savetxt(tmp, data, delimiter=",", header=header, comments="", fmt="%.10g")
     return atomic_write(path, write)
+
+
+def is_path_result(path: str | Path) -> bool:
+    """Whether ``path`` is a path-following results file (its ``kind`` attribute)."""
+    from auvtrack.io.results import _open
+
+    return _open(Path(path)).attrs.get("kind") == PATH_KIND
+
+
+def load_path_result(path: str | Path):
+    """A :class:`~auvtrack.sim.path_following.PathFollowingResult` read back from :func:`save_path_result`'s file.
+
+    Raises
+    ------
+    ResultsFileError
+        For a file that is not a path-following results file, naming what is missing.
+    """
+    from auvtrack.io.results import ResultsFileError, _missing, _open
+    from auvtrack.planning.guidance import GuidancePath
+    from auvtrack.sim.path_following import PathFollowingResult
+
+    source = f"results file {str(path)!r}"
+    ds = _open(Path(path))
+    if ds.attrs.get("kind") != PATH_KIND:
+        raise ResultsFileError(f"{source} is not a path-following results file (kind = {ds.attrs.get('kind')!r})")
+    _missing(ds, ["eta", "nu", "tau", "command", "actuator", "path", "path_s", "path_pi_h", "path_pi_v", "path_speed",
+                  "path_dpi_h", "path_dpi_v", "limit", *LOG_NAMES], source)
+    v = lambda name: np.asarray(ds[name].values, dtype=float)  # noqa: E731
+    path_ = GuidancePath(v("path"), v("path_pi_h"), v("path_pi_v"), v("path_speed"), v("path_s"), v("path_dpi_h"),
+                         v("path_dpi_v"))
+    log = np.column_stack([v(name) for name in LOG_NAMES])
+    return PathFollowingResult(
+        str(ds.attrs["law"]), np.asarray(ds["t"].values, dtype=float), v("eta"), v("nu"), v("tau"), v("command"),
+        v("actuator"), log, path_, [str(x) for x in ds["actuator_name"].values], v("limit"),
+        float(ds.attrs["first_leg_s"]), float(ds.attrs["final_stop_s"]), float(ds.attrs["T"]), int(ds.attrs["steps"]),
+        bool(ds.attrs["diverged"]), bool(ds.attrs["completed"]), str(ds.attrs["message"]), 0.0, [],
+        json.loads(ds.attrs["settings"]))

@@ -62,6 +62,15 @@ std, time_constant), see :mod:`auvtrack.sim.realism`; ``[montecarlo]`` with ``ru
 ``priorities`` and ``[[thrusters.faults]]`` with ``thruster``, ``start``, ``factor``,
 ``known``), see :mod:`auvtrack.control.actuators`.
 
+A torpedo (a vehicle with ``[[fins]]`` and a ``[propeller]``, e.g. ``remus100``) follows
+the planner's path with a path-following law: ``[controller] law = "los-geso"`` or
+``"autopilot"`` (:mod:`auvtrack.control.pathlaws`), its settings in
+``[controller.path_following]`` (look_ahead, adaptation, observer_eigenvalue, crab,
+turn_feedforward, yaw_omega, ...); a path-following run takes a constant
+``[realism.current]`` and no other realism option yet.  The computed-torque laws
+``"paper"`` and ``"sampled"`` need all six generalized forces (on a torpedo they apply
+tau as if it were fully actuated).
+
 :meth:`Scenario.build` gives what :func:`auvtrack.sim.engine.simulate` needs,
 :func:`run_scenario` runs it, :meth:`Scenario.to_dict` is the validated scenario
 as a plain dict (stored with the results; :meth:`Scenario.from_dict` reads it back).
