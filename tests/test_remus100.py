@@ -349,3 +349,28 @@ def test_plant_flies_the_published_equations_with_lagged_rate_limited_actuators(
     assert err <= 1e-3 * path, (err, path)
     np.testing.assert_allclose(got.u[:, 2], want[:, 14], rtol=1e-9)      # the rpm lag, exact
     np.testing.assert_allclose(got.u[:, :2], want[:, 12:14], atol=1e-7)  # the fins: lag and rate limit
+
+
+def test_the_paper_auv_takes_the_same_options():
+    """[hydrodynamics] is a vehicle-file option: the paper's hull with lift and cross-flow (its own L and D)."""
+    data = tomllib.loads(shipped_file("vehicles", "paper-auv").read_text(encoding="utf-8"))
+    plain = VehicleModel(vehicle_from_dict(copy.deepcopy(data)))
+    L, D = data["parameters"]["length"]["value"], data["parameters"]["diameter"]["value"]
+    m = lambda v, u="m": {"value": v, "unit": u, "source": "test: the paper's hull"}  # noqa: E731
+    data["hydrodynamics"] = {
+        "source": "test", "lift": {"source": "test", "span": m(D), "area": m(0.7 * L * D, "m^2"),
+                                   "parasitic_drag_coefficient": m(0.05, "1"), "oswald_efficiency": m(0.7, "1")},
+        "crossflow": {"source": "test", "length": m(L), "width": m(D), "drag_coefficient": m(1.0, "1"),
+                      "planes": ["horizontal", "vertical"]}}
+    hull = VehicleModel(vehicle_from_dict(data))
+    eta = np.array([0, 0, 5, 0.05, 0.1, 0.3])
+    nu = np.array([1.5, 0.1, 0.2, 0.0, 0.05, -0.05])
+    # lift and cross-flow only: the same model as the paper's, minus the hull forces, each written out here
+    np.testing.assert_allclose(hull.forces(eta, nu), plain.forces(eta, nu) - hull.hull_forces(nu), rtol=1e-12)
+    alpha = math.atan2(nu[2], nu[0])
+    S, AR = 0.7 * L * D, D**2 / (0.7 * L * D)
+    CL = math.pi * AR / (1 + math.sqrt(1 + (AR / 2) ** 2)) * alpha
+    rho = data["parameters"]["rho"]["value"]
+    q = 0.5 * rho * (nu[:3] @ nu[:3]) * S
+    lift_x = math.cos(alpha) * -(q * (0.05 + CL**2 / (math.pi * 0.7 * AR))) + math.sin(alpha) * q * CL
+    assert hull.hull_forces(nu)[0] == pytest.approx(lift_x, rel=1e-12)
