@@ -63,7 +63,7 @@ def main():
           f"{r_plain:11,.0f} without: ratio {r_plain / r_full:.2f}")
     scenario = find_scenario("remus100_survey")
     for law in ("los-geso", "autopilot"):
-        kwargs = {**scenario.path_following_kwargs(), "law": law}
+        kwargs = scenario.path_following_kwargs(law)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             simulate_path_following(scenario.reference(), scenario.vehicle_parameters, **kwargs)   # compile

@@ -91,10 +91,12 @@ def test_rpm_for_thrust_inverts_the_propeller(remus):
             J = (1 - p.wake_fraction) * U / (abs(rpm) / 60 * p.diameter)
             if rpm > 0 and J > p.advance_ratio_max:
                 continue             # beyond J_max the linearised KT(J) is not the published range
+            if rpm < 0 and U > 0:
+                continue             # braking at speed: the forward branch gives the same thrust (next test)
             X = p.thrust(1026.0, rpm, U)
             assert rpm_for_thrust(ta, X, U) == pytest.approx(rpm, rel=1e-9)
             checked += 1
-    assert checked >= 12
+    assert checked == 8                                             # the (rpm, U) pairs in the published range
 
 
 @pytest.mark.parametrize(("x0", "c", "tc", "rate"), [(0.0, 0.26, 0.1, math.radians(60)), (0.1, -0.2, 0.1, 1e9),
@@ -128,9 +130,8 @@ def survey_runs(remus):
     scenario = find_scenario("remus100_survey")
     runs = {}
     for law in ("los-geso", "autopilot"):
-        kwargs = scenario.path_following_kwargs()
-        kwargs["law"] = law
-        runs[law] = simulate_path_following(scenario.reference(), scenario.vehicle_parameters, **kwargs)
+        runs[law] = simulate_path_following(scenario.reference(), scenario.vehicle_parameters,
+                                            **scenario.path_following_kwargs(law))
     return runs
 
 
@@ -288,3 +289,56 @@ def test_compare_refuses_to_mix_path_following_and_tracking_results(tmp_path, su
     assert main(["compare", str(tmp_path / "path.nc"), str(tmp_path / "tracking.nc")]) == 2
     err = [line for line in capsys.readouterr().err.strip().splitlines() if "compiling the kernels" not in line]
     assert len(err) == 1 and "not path-following results" in err[0]
+
+
+def test_a_run_that_stops_early_or_diverges_counts_as_failed(remus, straight):
+    """Statistics count every run: a run short of the path's end has infinite errors, the figures so far aside."""
+    short = simulate_path_following(straight, remus, time_limit=150.0, check_turn_rates=False)
+    m = short.metrics()
+    assert not short.completed and m["failed"]
+    assert m["max_cross_track_m"] == math.inf and m["rms_vertical_track_m"] == math.inf
+    assert math.isfinite(m["errors_until_stop"]["max_cross_track_m"])
+    storm = simulate_path_following(straight, remus, current_ned=[60.0, 0.0, 0.0], check_turn_rates=False)
+    assert storm.diverged and storm.metrics()["failed"] and storm.metrics()["max_cross_track_m"] == math.inf
+
+
+def test_rpm_for_thrust_is_continuous_through_zero_thrust(remus):
+    """At speed the thrust curve dips below zero before it rises: the inverse keeps the forward branch there."""
+    ta = torpedo_arrays(remus.fins, remus.propeller, 1026.0)
+    U = 1.5
+    eps = 1e-6
+    assert abs(rpm_for_thrust(ta, eps, U) - rpm_for_thrust(ta, -eps, U)) < 1e-3
+    X = np.linspace(-2.0, 40.0, 400)
+    n = np.array([rpm_for_thrust(ta, x, U) for x in X])
+    assert np.all(np.diff(n) > 0)                                        # one rpm per thrust, increasing
+    back = np.array([remus.propeller.thrust(1026.0, r, U) for r in n])
+    np.testing.assert_allclose(back, X, atol=1e-9)
+
+
+def test_bad_path_following_scenarios_name_the_key():
+    from auvtrack.io.scenario import ScenarioError, parse_scenario
+    base = '''
+[vehicle]
+name = "remus100"
+[mission]
+waypoints = [[0, 0, 5, 1.5], [100, 0, 5, 1.5], [200, 0, 5, 1.5]]
+[controller]
+T = 0.05
+law = "{law}"
+[controller.path_following]
+{setting}
+{extra}
+'''
+    cases = [("autopilot", "crab = 'measured'", "", "controller.path_following.crab"),
+             ("los-geso", "look_ahead = [0.0, 20.0]", "", "controller.path_following.look_ahead[0]"),
+             ("los-geso", "min_speed = 1.0", "[[disturbances]]\nkind = 'step'\nvalue = [1, 0, 0, 0, 0, 0]",
+              "disturbances")]
+    for law, setting, extra, key in cases:
+        with pytest.raises(ScenarioError) as err:
+            parse_scenario(base.format(law=law, setting=setting, extra=extra))
+        assert key in {p.field for p in err.value.problems}, (key, [p.field for p in err.value.problems])
+
+
+def test_a_non_finite_start_is_refused(remus, straight):
+    with pytest.raises(ConfigurationError, match="eta0"):
+        simulate_path_following(straight, remus, eta0=[0, 0, np.nan, 0, 0, 0])

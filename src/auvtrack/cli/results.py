@@ -189,7 +189,11 @@ def _path_metrics_table(runs: dict) -> str:
     for label, r in runs.items():
         m = r.metrics()
         fins = ", ".join(f"{k} {100 * f['at_limit_fraction']:.1f} %" for k, f in m["fins"].items())
-        rows.append(f"{label[:32]:<32} {m['law']:<10} {'yes' if m['completed'] else 'no':<5} "
+        if m["failed"]:
+            rows.append(f"{label[:32]:<32} {m['law']:<10} {'no':<5} {'failed':>10}   {'':<8}  {'failed':>8}   {'':<7}  "
+                        f"{'failed':>15}  {fins}  ({m['message']})")
+            continue
+        rows.append(f"{label[:32]:<32} {m['law']:<10} {'yes':<5} "
                     f"{m['max_cross_track_m']:10.3f} / {m['rms_cross_track_m']:<8.3f}  "
                     f"{m['max_vertical_track_m']:8.3f} / {m['rms_vertical_track_m']:<7.3f}  "
                     f"{m['rms_speed_error_m_s']:15.3f}  {fins}")

@@ -150,9 +150,14 @@ def _run_path_following(scenario, out: Path, label: str, args, start: float) -> 
         written += [p.name for p in write_path_figures(out, [result], waypoints, label)]
     m = result.metrics()
     print(f"{result.message}; {result.steps} steps of T = {result.T:g} s, law {result.law}")
-    print(f"  after the first leg: cross-track max {m['max_cross_track_m']:.3f} m, RMS {m['rms_cross_track_m']:.3f} m; "
-          f"vertical-track max {m['max_vertical_track_m']:.3f} m, RMS {m['rms_vertical_track_m']:.3f} m; "
-          f"speed error RMS {m['rms_speed_error_m_s']:.3f} m/s")
+    if m["failed"]:
+        e = m["errors_until_stop"]
+        print(f"  failed: {result.message}; the errors count as infinite (up to the stop: cross-track max "
+              f"{e['max_cross_track_m']:.3f} m, vertical-track max {e['max_vertical_track_m']:.3f} m)")
+    else:
+        print(f"  after the first leg: cross-track max {m['max_cross_track_m']:.3f} m, RMS {m['rms_cross_track_m']:.3f} m; "
+              f"vertical-track max {m['max_vertical_track_m']:.3f} m, RMS {m['rms_vertical_track_m']:.3f} m; "
+              f"speed error RMS {m['rms_speed_error_m_s']:.3f} m/s")
     for name, f in m["fins"].items():
         print(f"  {name}: at its limit {100 * f['at_limit_fraction']:.1f} % of the run, mean rate {f['mean_rate_deg_s']:.2f} deg/s")
     print(f"wrote {', '.join(written)} to {out} in {time.perf_counter() - start:.1f} s")

@@ -72,7 +72,7 @@ def path_dataset(result, scenario: dict | None = None):
     attrs = {"kind": PATH_KIND, "law": result.law, "T": result.T, "message": result.message,
              "plant": str(result.settings.get("plant", "")), "steps": result.steps, "diverged": int(result.diverged),
              "completed": int(result.completed),
-             "first_leg_s": result.first_leg_s, "final_stop_s": result.final_stop_s,
+             "first_leg_s": result.first_leg_s,
              "metrics": json.dumps(_json_safe(result.metrics())), "settings": json.dumps(_json_safe(result.settings))}
     if scenario is not None:
         attrs["scenario"] = json.dumps(_json_safe(scenario))
@@ -136,6 +136,6 @@ def load_path_result(path: str | Path):
     return PathFollowingResult(
         str(ds.attrs["law"]), np.asarray(ds["t"].values, dtype=float), v("eta"), v("nu"), v("tau"), v("command"),
         v("actuator"), log, path_, [str(x) for x in ds["actuator_name"].values], v("limit"),
-        float(ds.attrs["first_leg_s"]), float(ds.attrs["final_stop_s"]), float(ds.attrs["T"]), int(ds.attrs["steps"]),
+        float(ds.attrs["first_leg_s"]), float(ds.attrs["T"]), int(ds.attrs["steps"]),
         bool(ds.attrs["diverged"]), bool(ds.attrs["completed"]), str(ds.attrs["message"]), 0.0, [],
         json.loads(ds.attrs["settings"]))

@@ -429,27 +429,36 @@ class ObserverSection(_Section):
 class PathFollowingSection(_Section):
     """``[controller.path_following]``: a path-following law's settings (see :mod:`auvtrack.control.pathlaws`)."""
 
-    look_ahead: list[float] | None = Field(None, min_length=2, max_length=2,
-                                           description="[Delta_h, Delta_v] look-ahead distances [m], each > 0")
-    adaptation: list[float] | None = Field(None, min_length=2, max_length=2,
-                                           description="[gamma_h, gamma_v] ALOS adaptation gains, each >= 0")
-    max_estimate_deg: float | None = Field(None, description="bound of the crab and attack estimates [deg], > 0")
-    reference_omega: float | None = Field(None, description="heading and pitch reference filters [rad/s], > 0")
-    surge_gain: float | None = Field(None, description="surge speed gain [1/s], > 0")
-    pitch_omega: float | None = Field(None, description="pitch channel natural frequency [rad/s], > 0")
-    yaw_omega: float | None = Field(None, description="yaw channel natural frequency [rad/s], > 0")
-    damping_ratio: float | None = Field(None, description="channel damping ratio, > 0")
-    observer_eigenvalue: float | None = Field(None, description="the channel GESOs' poles, in [0, 1)")
-    min_speed: float | None = Field(None, description="speed floor of the fin inversion and the profile [m/s], > 0")
-    max_pitch_deg: float | None = Field(None, description="limit of the pitch reference [deg], > 0")
+    look_ahead: list[Annotated[float, Field(gt=0)]] | None = Field(
+        None, min_length=2, max_length=2, description="[Delta_h, Delta_v] look-ahead distances [m], each > 0 "
+                                                      "(law 'autopilot': Delta_h only, the first)")
+    adaptation: list[Annotated[float, Field(ge=0)]] | None = Field(
+        None, min_length=2, max_length=2, description="[gamma_h, gamma_v] ALOS adaptation gains, each >= 0")
+    max_estimate_deg: float | None = Field(None, gt=0, description="bound of the crab and attack estimates [deg], > 0")
+    reference_omega: float | None = Field(None, gt=0, description="heading and pitch reference filters [rad/s], > 0")
+    surge_gain: float | None = Field(None, gt=0, description="surge speed gain [1/s], > 0")
+    pitch_omega: float | None = Field(None, gt=0, description="pitch channel natural frequency [rad/s], > 0")
+    yaw_omega: float | None = Field(None, gt=0, description="yaw channel natural frequency [rad/s], > 0")
+    damping_ratio: float | None = Field(None, gt=0, description="channel damping ratio, > 0")
+    observer_eigenvalue: float | None = Field(None, ge=0, lt=1, description="the channel GESOs' poles, in [0, 1)")
+    min_speed: float | None = Field(None, gt=0, description="speed floor of the guidance path's profile and of the "
+                                                            "fin inversion [m/s], > 0 (a torpedo keeps steerage way)")
+    max_pitch_deg: float | None = Field(None, gt=0, lt=90, description="limit of the pitch reference [deg], in (0, 90)")
     crab: Literal["measured", "adaptive"] | None = Field(
         None, description="'measured' (crab and attack angles from the measured velocity, ALOS for the rest) or "
                           "'adaptive' (ALOS alone)")
     turn_feedforward: bool | None = Field(None, description="true or false: feed the path's turn rate forward "
                                                             "into the heading and pitch references (default true)")
-    ilos_kappa: float | None = Field(None, description="ILOS integral gain kappa (law 'autopilot'), >= 0")
-    rpm: float | None = Field(None, description="constant propeller speed (law 'autopilot') [rpm], > 0 "
-                                                "(omitted: the rpm that holds the mission's cruise speed)")
+    ilos_kappa: float | None = Field(None, ge=0, description="ILOS integral gain kappa (law 'autopilot'), >= 0")
+    rpm: float | None = Field(None, gt=0, description="constant propeller speed (law 'autopilot') [rpm], > 0 "
+                                                      "(omitted: the rpm that holds the mission's cruise speed)")
+    smc_lambda: float | None = Field(None, gt=0, description="the sliding surface's lambda (law 'autopilot'), > 0")
+    heading_omega: float | None = Field(None, gt=0, description="heading reference model omega_d [rad/s] (law "
+                                                                "'autopilot'), > 0")
+    max_turn_rate_deg: float | None = Field(None, gt=0, description="heading reference model's rate limit [deg/s] "
+                                                                    "(law 'autopilot'), > 0")
+    depth_filter_omega: float | None = Field(None, gt=0, description="low-pass of the depth command [rad/s] (law "
+                                                                     "'autopilot'), > 0")
 
     def options(self) -> dict:
         """The given settings, as keyword arguments of the law's build."""
@@ -875,6 +884,13 @@ def _check_path_following(c: ControllerSection, vehicle, found: list[_Found]) ->
         found.append(_Found("controller.observer", "a table", f"law {c.law!r} has its own channel GESOs",
                             "no [controller.observer]; set [controller.path_following] observer_eigenvalue",
                             ("controller.law",)))
+    if c.path_following is not None:
+        from auvtrack.control.pathlaws import check_settings
+        try:
+            check_settings(c.law, c.path_following.options())
+        except AuvtrackError as exc:
+            found.append(_from_library(exc.field, getattr(c.path_following, exc.field.rsplit(".", 1)[-1]), exc,
+                                       ("controller.law",)))
     if vehicle is None:
         return
     from auvtrack.control.pathlaws.common import steering_fins
@@ -986,6 +1002,10 @@ def _check_sections(sections: Mapping[str, Any]) -> tuple[dict, list[_Found]]:
     if sections.get("thrusters") is not None:
         built["thrusters"] = _check_thrusters(sections["thrusters"], built.get("vehicle"), found)
     v, r = built.get("vehicle"), built.get("realism")
+    if controller is not None and controller.law in PATH_LAWS and sections.get("disturbances"):
+        found.append(_Found("disturbances", f"{len(sections['disturbances'])} tables", "not taken by the "
+                            f"path-following law {controller.law!r} yet", "no [[disturbances]] (a current: "
+                            "[realism.current])", ("controller.law",)))
     if controller is not None and controller.law in PATH_LAWS and r is not None:
         for key in ("uncertainty", "noise", "saturation"):
             if getattr(r, key) is not None:
@@ -1188,11 +1208,21 @@ class Scenario(_Section):
             return PathFollowingInputs(self.reference(), self._vehicle, self.path_following_kwargs())
         return SimulationInputs(self.reference(), self._vehicle, self.simulate_kwargs())
 
-    def path_following_kwargs(self) -> dict:
-        """The keyword arguments of :func:`~auvtrack.sim.path_following.simulate_path_following`."""
+    def path_following_kwargs(self, law: str | None = None) -> dict:
+        """The keyword arguments of :func:`~auvtrack.sim.path_following.simulate_path_following`.
+
+        ``law``: another registered path-following law to fly the same scenario with (for a
+        comparison); it gets the settings of ``[controller.path_following]`` it takes
+        (e.g. ``look_ahead``, ``min_speed``), and its defaults for the rest.
+        """
+        from auvtrack.control.pathlaws import law_settings
+
         c, p = self.controller, self.plant
+        law = c.law if law is None else PATH_LAWS.get(law).name
         options = c.path_following.options() if c.path_following is not None else {}
-        kwargs = dict(law=c.law, plant=p.kind, substeps=p.substeps, **options)
+        if law != c.law:
+            options = {k: v for k, v in options.items() if k in law_settings(law)}
+        kwargs = dict(law=law, plant=p.kind, substeps=p.substeps, **options)
         r = self._realism
         if r is not None and r.current is not None:
             kwargs["current_ned"] = r.current.mean.tolist()
@@ -1279,6 +1309,9 @@ class Scenario(_Section):
                          f"{', lag compensated' if t.compensate_lag else ''}, {n_f} fault{'' if n_f == 1 else 's'}")
         if self._realism is not None:
             parts.append(str(self._realism))
+        if self._vehicle is not None and self._vehicle.torpedo:
+            parts.append("fins and propeller unused: the law applies tau as if the vehicle were fully actuated "
+                         "(law = 'los-geso' flies it with its fins)")
         return ", ".join(parts)
 
 

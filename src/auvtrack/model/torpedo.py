@@ -261,15 +261,19 @@ def lag_rate_step(x, c, tc, rate, h):
 def rpm_for_thrust(ta, X, U):
     """The propeller speed [rpm] whose thrust (before the thrust deduction) is X [N] at speed U [m/s].
 
-    The inverse of the thrust law of the module notes: the positive root of
-    a n^2 + b n = X for X >= 0 (a = rho D^4 KT_0, b = rho D^4 (KT_max - KT_0) / J_max V_a / D),
-    braking n = -sqrt(-X / a) for X < 0.  Not clipped to the rpm limits.
+    The inverse of the thrust law of the module notes.  Forward, X(n) = a n^2 + b n with
+    a = rho D^4 KT_0 and b = rho D^4 (KT_max - KT_0) / J_max V_a / D < 0 when moving ahead: the
+    curve dips to X_min = -b^2 / (4 a) before it rises, so it has no single inverse.  This
+    takes its larger root for every X >= X_min (continuous through X = 0: a small braking
+    force is a slower propeller, not a jump to reverse), and reverses, n = -sqrt(-X / a),
+    only below X_min.  Not clipped to the rpm limits.
     """
     p = ta.prop
     a = p[0] * p[5]
-    if X >= 0.0:
-        b = p[0] * p[7] * (p[3] * U / p[2])
-        n = (-b + np.sqrt(b * b + 4.0 * a * X)) / (2.0 * a)
+    b = p[0] * p[7] * (p[3] * U / p[2])
+    X_min = -b * b / (4.0 * a) if b < 0.0 else 0.0
+    if X >= X_min and (X >= 0.0 or b < 0.0):
+        n = (-b + np.sqrt(max(b * b + 4.0 * a * X, 0.0))) / (2.0 * a)
     else:
         n = -np.sqrt(-X / a)
     return 60.0 * n

@@ -47,15 +47,13 @@ def plot_tracking_errors(runs: Sequence, title: str):
         axes[2].plot(t, np.linalg.norm(r.nu[:-1, :3], axis=1) - r.series("speed_d_m_s"), lw=1, label=r.law)
         s = np.interp(r.series("path_index"), np.arange(len(r.path.s)), r.path.s)
         first = t[np.argmax(s >= r.first_leg_s)] if np.any(s >= r.first_leg_s) else t[-1]
-        last = t[np.argmax(s > r.final_stop_s)] if np.any(s > r.final_stop_s) else t[-1]
         for ax in axes:
             ax.axvspan(0, first, color="0.9", lw=0)
-            ax.axvspan(last, t[-1], color="0.9", lw=0)
     for ax, label in zip(axes, ("cross-track y_e [m]", "vertical-track z_e [m]", "speed error [m/s]")):
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    axes[-1].set_xlabel("t [s] (shaded: the first leg and the final stop, outside the figures)")
+    axes[-1].set_xlabel("t [s] (shaded: the first leg, before the figures are taken)")
     fig.suptitle(title)
     fig.tight_layout()
     return fig

@@ -7,10 +7,10 @@ follow them with their lag and limits and produce the generalized force; a
 registered plant (:mod:`auvtrack.plants`) advances the vehicle in the ocean current.
 The run ends when the vehicle passes the end of the path, or after ``time_limit``.
 
-The figures of a run (:meth:`PathFollowingResult.metrics`) are taken over the survey:
-from the moment the closest point of the path passes the mission's second way-point (the
-first leg's transient) to the start of the final braking to rest, where a torpedo's fins
-lose their authority; the whole run's largest errors are reported beside them.
+The figures of a run (:meth:`PathFollowingResult.metrics`) are taken after the first
+leg's transient: from the moment the closest point of the path passes the mission's second
+way-point to the end of the path; the whole run's largest errors are reported beside them.
+A run that diverged or did not reach the end of the path has every error +inf.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from auvtrack.control.pathlaws import LOG_NAMES, LOG_SIZE, PATH_LAWS, path_law_command
+from auvtrack.control.pathlaws import LOG_NAMES, LOG_SIZE, PATH_LAWS, check_settings, law_settings, path_law_command
 from auvtrack.control.pathlaws.common import cruise_rpm, full_rudder_turn_rate, steering_fins
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.dynamics import model_arrays
@@ -49,8 +49,8 @@ class PathFollowingResult:
     commands, actuators (N, k + 1): the commanded and the interval-mean actual fin
     angles [rad] and rpm; log (N, len(LOG_NAMES)) the law's guidance figures
     (:data:`~auvtrack.control.pathlaws.LOG_NAMES`); path the guidance path; names the
-    actuators; first_leg_s the arc length of the second way-point [m]; final_stop_s where the profile's
-    speed falls for the last time below 90 % of its cruise (median) speed, braking to rest [m].
+    actuators; first_leg_s the arc length of the path where the reference passes the second
+    way-point [m].
     """
 
     law: str
@@ -65,7 +65,6 @@ class PathFollowingResult:
     names: list
     limits: np.ndarray
     first_leg_s: float
-    final_stop_s: float
     T: float
     steps: int
     diverged: bool
@@ -79,18 +78,25 @@ class PathFollowingResult:
         """One logged guidance figure per step (see :data:`~auvtrack.control.pathlaws.LOG_NAMES`)."""
         return self.log[:, LOG_NAMES.index(name)]
 
-    def metrics(self) -> dict:
-        """Cross-track, vertical-track and speed errors over the survey, and the fins' activity.
+    @property
+    def failed(self) -> bool:
+        """Whether the run diverged or stopped before the end of the path."""
+        return bool(self.diverged or not self.completed)
 
-        Errors in m (m/s for the speed), over the steps whose closest path point lies between
-        the second way-point and the start of the final stop (``window_m``, arc lengths: the
-        first leg's transient and the braking to rest at the end, where the fins lose their
-        authority, are left out; ``max_*_whole_run_m`` take every step); fin activity: the mean |rate| of each fin's actual angle
-        [deg/s] and the share of the whole run a fin spends at its angle limit (within 0.1 deg).
+    def metrics(self) -> dict:
+        """Cross-track, vertical-track and speed errors after the first leg, and the fins' activity.
+
+        Errors in m (m/s for the speed), over the steps whose closest path point lies beyond
+        the second way-point (``first_leg_m``, the arc length there: the first leg's transient
+        is left out) up to the end of the path; ``max_*_whole_run_m`` take every step.  A run
+        that diverged or stopped before the end of the path (``failed``) has every error +inf
+        (null in JSON): it did not follow the path.  Its errors up to the stop are in
+        ``errors_until_stop``.  Fin activity: the mean |rate| of each fin's actual angle
+        [deg/s] and the share of the run a fin spends at its angle limit (within 0.1 deg).
         """
         n = self.steps
         s_path = np.interp(self.series("path_index"), np.arange(len(self.path.s)), self.path.s)
-        after = (s_path >= self.first_leg_s) & (s_path <= self.final_stop_s)
+        after = s_path >= self.first_leg_s
 
         def stats(x, window=after):
             x = x[window]
@@ -98,8 +104,14 @@ class PathFollowingResult:
                 return math.inf, math.inf
             return float(np.abs(x).max()), float(np.sqrt(np.mean(x * x)))
         speed = np.linalg.norm(self.nu[:n, :3], axis=1)
-        ct, vt = stats(self.series("cross_track_m")), stats(self.series("vertical_track_m"))
-        sp = stats(speed - self.series("speed_d_m_s"))
+        errors = {}
+        for key, series in (("cross_track_m", self.series("cross_track_m")),
+                            ("vertical_track_m", self.series("vertical_track_m")),
+                            ("speed_error_m_s", speed - self.series("speed_d_m_s"))):
+            worst, rms = stats(series)
+            errors[f"max_{key}"], errors[f"rms_{key}"] = worst, rms
+        whole = {"max_cross_track_whole_run_m": stats(self.series("cross_track_m"), slice(None))[0],
+                 "max_vertical_track_whole_run_m": stats(self.series("vertical_track_m"), slice(None))[0]}
         k = len(self.names) - 1
         fins = {}
         for i in range(k):
@@ -109,18 +121,17 @@ class PathFollowingResult:
                 "mean_rate_deg_s": float(np.degrees(np.abs(np.diff(angle)).sum() / max(n * self.T, self.T))),
                 "at_limit_fraction": float(at_limit.mean()) if n else 0.0,
             }
-        return {
-            "law": self.law, "completed": bool(self.completed), "diverged": bool(self.diverged),
-            "simulation_seconds": float(n * self.T),
-            "max_cross_track_m": ct[0], "rms_cross_track_m": ct[1],
-            "max_vertical_track_m": vt[0], "rms_vertical_track_m": vt[1],
-            "max_speed_error_m_s": sp[0], "rms_speed_error_m_s": sp[1],
-            "max_cross_track_whole_run_m": stats(self.series("cross_track_m"), slice(None))[0],
-            "max_vertical_track_whole_run_m": stats(self.series("vertical_track_m"), slice(None))[0],
-            "window_m": [float(self.first_leg_s), float(self.final_stop_s)],
-            "fins": fins,
-            "mean_rpm": float(self.actuators[:n, k].mean()) if n else 0.0,
-        }
+        out = {"law": self.law, "completed": bool(self.completed), "diverged": bool(self.diverged),
+               "failed": self.failed, "message": self.message, "simulation_seconds": float(n * self.T)}
+        if self.failed:
+            out.update({key: math.inf for key in (*errors, *whole)})
+            out["errors_until_stop"] = {**errors, **whole}
+        else:
+            out.update(errors)
+            out.update(whole)
+        out.update({"first_leg_m": float(self.first_leg_s), "fins": fins,
+                    "mean_rpm": float(self.actuators[:n, k].mean()) if n else 0.0})
+        return out
 
 
 @njit(cache=True, error_model="numpy")
@@ -146,6 +157,15 @@ def _loop(law, record, model, actp, cur, eta, nu, tau, cmd, mean, log, act_state
             done = True
             break
     return k, status, done
+
+
+def _first_leg_length(reference) -> float:
+    """The arc length of the reference's positions up to where its path variable passes the second way-point [m]."""
+    theta = np.asarray(reference.theta, dtype=float)
+    passed = np.flatnonzero(np.nan_to_num(theta, nan=-1.0) >= 1.0)
+    k = int(passed[0]) if len(passed) else len(theta) - 1
+    pos = np.asarray(reference.position, dtype=float)[:k + 1]
+    return float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum())
 
 
 def simulate_path_following(reference, vehicle, *, law: str = "los-geso", plant: str = "rk4", substeps: int = 4,
@@ -176,6 +196,10 @@ def simulate_path_following(reference, vehicle, *, law: str = "los-geso", plant:
         The law's settings (its ``build``).
     """
     kind = PATH_LAWS.get(law)
+    check_settings(law, options)
+    for name, value in (("eta0", eta0), ("nu0", nu0)):
+        if value is not None and (np.shape(value) != (6,) or not np.all(np.isfinite(np.asarray(value, dtype=float)))):
+            raise ConfigurationError(f"{name} = {value!r}; allowed: 6 finite numbers", field=name)
     steering_fins(vehicle, law)                   # a torpedo, before anything is computed for it
     if controller_vehicle is not None:
         steering_fins(controller_vehicle, law)
@@ -185,7 +209,7 @@ def simulate_path_following(reference, vehicle, *, law: str = "los-geso", plant:
     ctl_vehicle = controller_vehicle if controller_vehicle is not None else vehicle
     cruise = float(np.median(path.speed))
     opts = dict(options)
-    if law == "autopilot" and "rpm" not in opts:
+    if "rpm" in law_settings(law) and "rpm" not in opts:
         opts["rpm"] = cruise_rpm(ctl_vehicle, cruise)
     k1 = len(vehicle.fins) + 1
     act_state = np.zeros(k1)
@@ -226,18 +250,14 @@ def simulate_path_following(reference, vehicle, *, law: str = "los-geso", plant:
     steps, status, done = _loop(record_law, record, model_arrays(vehicle), actp, cur, eta, nu, tau, cmd, mean, log,
                                 act_state, end_index, plant_work())
     wall = time.perf_counter() - t0
-    wp = np.asarray(reference.waypoints, dtype=float)
-    first_leg = float(path.s[int(np.argmin(np.linalg.norm(path.p - wp[min(1, len(wp) - 1)], axis=1)))])
-    fast = np.flatnonzero(path.speed >= 0.9 * cruise)
-    final_stop = float(path.s[fast[-1]]) if len(fast) else float(path.s[-1])
+    first_leg = _first_leg_length(reference)
     diverged = status != 0
     message = STATUS_TEXT.get(status, "") if diverged else ("path completed" if done else
                                                             f"time limit {limit:g} s reached before the path's end")
     return PathFollowingResult(
         law, np.arange(steps + 1) * T, eta[:steps + 1], nu[:steps + 1], tau[:steps], cmd[:steps], mean[:steps],
         log[:steps], path, [f.name for f in vehicle.fins] + ["propeller"],
-        np.array([f.max_angle for f in vehicle.fins] + [vehicle.propeller.max_rpm]), first_leg, final_stop, T, steps,
-        diverged,
+        np.array([f.max_angle for f in vehicle.fins] + [vehicle.propeller.max_rpm]), first_leg, T, steps, diverged,
         bool(done), message, wall, turn_warnings,
         {"law": law, "plant": plant, "substeps": substeps, "options": {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                                                                    for k, v in opts.items()}})

@@ -30,7 +30,8 @@ from numba.extending import overload
 
 from auvtrack.registry import Registry
 
-__all__ = ["PathLaw", "PATH_LAWS", "register_path_law", "path_law_command", "LOG_SIZE", "LOG_NAMES"]
+__all__ = ["PathLaw", "PATH_LAWS", "register_path_law", "path_law_command", "law_settings", "check_settings",
+           "LOG_SIZE", "LOG_NAMES"]
 
 #: what each law logs per step (NaN where a law has no such number)
 LOG_NAMES = ("along_track_m", "cross_track_m", "vertical_track_m", "psi_d_rad", "theta_d_rad", "speed_d_m_s",
@@ -56,6 +57,31 @@ PATH_LAWS: Registry[PathLaw] = Registry("path-following law", "law")
 def register_path_law(name: str, record: type, build: Callable, command: Callable, *, description: str) -> PathLaw:
     """Register a path-following law (see the module notes); returns its :class:`PathLaw`."""
     return PATH_LAWS.register(name, PathLaw(name, record, build, command, description), record)
+
+
+def law_settings(name: str) -> list[str]:
+    """The settings the path-following law ``name`` takes (the keyword arguments of its build)."""
+    import inspect
+
+    params = inspect.signature(PATH_LAWS.get(name).build).parameters
+    return [k for k, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY and k != "initial_actuators"]
+
+
+def check_settings(name: str, options) -> None:
+    """Raise for a setting the law ``name`` does not take, naming it and listing what it takes.
+
+    Raises
+    ------
+    ConfigurationError
+        ``field`` ``controller.path_following.<key>``.
+    """
+    from auvtrack.errors import ConfigurationError
+
+    allowed = law_settings(name)
+    for key in options:
+        if key not in allowed and key != "initial_actuators":
+            raise ConfigurationError(f"controller.path_following.{key}: not a setting of the path-following law "
+                                     f"{name!r}; allowed: {', '.join(allowed)}", field=f"controller.path_following.{key}")
 
 
 def path_law_command(law, eta, nu, cmd, log):

@@ -15,7 +15,8 @@ refModel3``), steered along the planner's path by ILOS (MSS ``ILOSpsi.m``):
 * **speed**: a constant propeller speed (the rpm that holds the mission's cruise speed).
 
 The gains are PVS's (K_pz = 0.1, T_z = 100 s, K_pθ = 5, K_dθ = 2, K_iθ = 0.3, K_w = 5;
-λ = 0.1, φ_b = 0.1, K_d = 0.5, K_σ = 0.05, K = 5/20, T = 1 s).
+λ = 0.1, φ_b = 0.1, K_d = 0.5, K_σ = 0.05, K = 5/20, T = 1 s); λ, the reference model's ω_d
+and rate limit and the depth filter can be set (PVS tuned them for set points, not paths).
 """
 
 from __future__ import annotations
@@ -49,23 +50,35 @@ class Autopilot(NamedTuple):
     state: np.ndarray
 
 
-def build(vehicle, path: GuidancePath, T: float, *, rpm: float, look_ahead: float = 20.0, ilos_kappa: float = 0.1,
-          **_ignored) -> Autopilot:
+def build(vehicle, path: GuidancePath, T: float, *, rpm: float, look_ahead=20.0, ilos_kappa: float = 0.1,
+          smc_lambda: float = 0.1, heading_omega: float = 0.1, max_turn_rate_deg: float = 5.0,
+          depth_filter_omega: float = 0.02, min_speed: float = 0.5, initial_actuators=None) -> Autopilot:
     """The autopilot for ``vehicle`` on ``path`` at sampling time T [s] and constant propeller speed ``rpm``.
 
     ``look_ahead`` [m] and ``ilos_kappa`` are ILOS's Δ_h and κ (MSS SIMremus100: Δ_h = 20 m;
-    κ is a choice of auvtrack).  Options of other laws are ignored.
+    κ is a choice of auvtrack).  The defaults of ``smc_lambda`` (λ), ``heading_omega`` (the
+    heading reference model's ω_d [rad/s]), ``max_turn_rate_deg`` (its |r_d| limit) and
+    ``depth_filter_omega`` (the depth command's low-pass [rad/s]) are PVS's, tuned for set
+    points; ``min_speed`` is the guidance path's speed floor (as for ``"los-geso"``).
+    ``initial_actuators`` is accepted for the common interface and not used (the commands
+    do not depend on the actuators' state).
     """
     rudder, stern = steering_fins(vehicle, "autopilot")
     g = np.zeros(G_SIZE)
     g[G_T] = check_gain("controller.T", T)
-    g[G_DH] = check_gain("controller.path_following.look_ahead", look_ahead[0] if isinstance(look_ahead, (tuple, list)) else look_ahead)
+    g[G_DH] = check_gain("controller.path_following.look_ahead[0]",
+                         look_ahead[0] if isinstance(look_ahead, (tuple, list)) else look_ahead)
     g[G_KAPPA] = check_gain("controller.path_following.ilos_kappa", ilos_kappa, strict=False)
-    g[G_WNZ], g[G_KPZ], g[G_TZ] = 0.02, 0.1, 100.0
+    check_gain("controller.path_following.min_speed", min_speed)
+    g[G_WNZ] = check_gain("controller.path_following.depth_filter_omega", depth_filter_omega)
+    g[G_KPZ], g[G_TZ] = 0.1, 100.0
     g[G_KPT], g[G_KDT], g[G_KIT], g[G_KW] = 5.0, 2.0, 0.3, 5.0
-    g[G_LAM], g[G_PHIB], g[G_KD], g[G_KS] = 0.1, 0.1, 0.5, 0.05
+    g[G_LAM] = check_gain("controller.path_following.smc_lambda", smc_lambda)
+    g[G_PHIB], g[G_KD], g[G_KS] = 0.1, 0.5, 0.05
     g[G_KN], g[G_TN] = 5.0 / 20.0, 1.0
-    g[G_WND], g[G_ZD], g[G_RMAX] = 0.1, 1.0, math.radians(5.0)
+    g[G_WND] = check_gain("controller.path_following.heading_omega", heading_omega)
+    g[G_ZD] = 1.0
+    g[G_RMAX] = math.radians(check_gain("controller.path_following.max_turn_rate_deg", max_turn_rate_deg))
     g[G_RPM] = check_gain("controller.path_following.rpm", rpm)
     g[G_RUD], g[G_STERN] = rudder, stern
     g[G_WINDOW] = 8 + math.ceil(3.0 * T / max(np.diff(path.s).min(), 1e-6))

@@ -9,7 +9,7 @@ The paper's design, carried over to a torpedo that steers with its fins:
    second-order filter (natural frequency ``reference_omega``, damping 1) gives
    ψ_d, θ_d with their first two derivatives.
 2. **Channels.** Surge u, pitch θ and yaw ψ are each given a desired acceleration:
-   a_u = U_d' + k_u (U_d - u) - d̂_u,
+   a_u = k_u (U_d - u) - d̂_u,
    a_θ = θ_d'' + 2 ζ ω_θ (θ_d' - θ') + ω_θ² ssa(θ_d - θ) - d̂_θ, the same for ψ,
    with θ' = q cos φ - r sin φ, ψ' = (q sin φ + r cos φ) / cos θ measured.
 3. **Linearised by the model** (the computed torque of eq. (30), on three channels):
