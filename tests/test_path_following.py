@@ -342,3 +342,67 @@ law = "{law}"
 def test_a_non_finite_start_is_refused(remus, straight):
     with pytest.raises(ConfigurationError, match="eta0"):
         simulate_path_following(straight, remus, eta0=[0, 0, np.nan, 0, 0, 0])
+
+
+class PublishedAutopilot:
+    """PVS remus100.depthHeadingAutopilot with lib/control.py integralSMC and lib/guidance.py refModel3, written
+    out again; psi_ref and z_ref are given per step (ILOS and the path's depth), the filters start at the vehicle."""
+
+    def __init__(self, z0, psi0, h):
+        self.h = h
+        self.z_d, self.z_int, self.theta_int = z0, 0.0, 0.0
+        self.psi_d, self.r_d, self.a_d, self.e_psi_int = psi0, 0.0, 0.0, 0.0
+
+    @staticmethod
+    def ssa(a):
+        return (a + math.pi) % (2 * math.pi) - math.pi
+
+    def step(self, eta, nu, z_ref, psi_ref):
+        h, ssa = self.h, self.ssa
+        z, theta, psi = eta[2], eta[4], eta[5]
+        w, q, r = nu[2], nu[4], nu[5]
+        e_psi, e_r = psi - self.psi_d, r - self.r_d
+        self.z_d = math.exp(-h * 0.02) * self.z_d + (1 - math.exp(-h * 0.02)) * z_ref
+        theta_d = 0.1 * ((z - self.z_d) + (1 / 100.0) * self.z_int)
+        delta_s = -5.0 * ssa(theta - theta_d) - 2.0 * q - 0.3 * self.theta_int - 5.0 * w
+        self.z_int += h * (z - self.z_d)
+        self.theta_int += h * ssa(theta - theta_d)
+        lam, phi_b, K_d, K_sigma, T_n, K_n = 0.1, 0.1, 0.5, 0.05, 1.0, 5.0 / 20.0
+        v_r_dot = self.a_d - 2 * lam * e_r - lam**2 * ssa(e_psi)
+        v_r = self.r_d - 2 * lam * ssa(e_psi) - lam**2 * self.e_psi_int
+        sigma = e_r + 2 * lam * ssa(e_psi) + lam**2 * self.e_psi_int
+        if abs(sigma / phi_b) > 1.0:
+            delta = (T_n * v_r_dot + v_r - K_d * sigma - K_sigma * np.sign(sigma)) / K_n
+        else:
+            delta = (T_n * v_r_dot + v_r - K_d * sigma - K_sigma * (sigma / phi_b)) / K_n
+        self.e_psi_int += h * ssa(e_psi)
+        wn, zeta, v_max = 0.1, 1.0, 5.0 * math.pi / 180
+        target = self.psi_d + ssa(psi_ref - self.psi_d)
+        j_d = wn**3 * (target - self.psi_d) - (2 * zeta + 1) * wn**2 * self.r_d - (2 * zeta + 1) * wn * self.a_d
+        self.psi_d += h * self.r_d
+        self.r_d = min(max(self.r_d + h * self.a_d, -v_max), v_max)
+        self.a_d += h * j_d
+        return delta, -delta_s
+
+
+def test_the_autopilot_is_the_published_one(remus, survey_runs):
+    """Replayed on the survey's recorded states, auvtrack's autopilot commands PVS's rudder and stern planes."""
+    from auvtrack.control.pathlaws import autopilot
+    from auvtrack.planning.guidance import locate
+    run = survey_runs["autopilot"]
+    law = PATH_LAWS.get("autopilot").build(remus, run.path, run.T, rpm=900.0)
+    ref = PublishedAutopilot(run.eta[0, 2], run.eta[0, 5], run.T)
+    where, y_int = np.array([-1.0]), 0.0
+    cmd, log = np.zeros(3), np.zeros(len(run.log[0]))
+    limit = math.radians(15)
+    for k in range(4000):
+        eta, nu = run.eta[k], run.nu[k]
+        autopilot.command(law, eta, nu, cmd, log)
+        j, f, _, y_e, _, pi_h, _, _ = locate(run.path, eta, where, 0, 50)
+        psi_ref = pi_h - math.atan((y_e + 0.1 * y_int) / 20.0)                  # MSS ILOSpsi, kappa 0.1, Delta 20 m
+        y_int += run.T * 20.0 * y_e / (20.0**2 + (y_e + 0.1 * y_int) ** 2)
+        z_ref = run.path.p[j, 2] + f * (run.path.p[j + 1, 2] - run.path.p[j, 2])
+        d_r, d_s = ref.step(eta, nu, z_ref, psi_ref)
+        assert cmd[0] == pytest.approx(min(max(d_r, -limit), limit), abs=1e-12)
+        assert cmd[1] == pytest.approx(min(max(d_s, -limit), limit), abs=1e-12)
+        assert cmd[2] == 900.0
