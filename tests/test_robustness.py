@@ -26,7 +26,7 @@ def test_divergence_message_is_printed_whole(tmp_path, capsys):
     out = capsys.readouterr().out
     assert f"PD + GESO: {whole}" in out.splitlines()
     row = next(line for line in out.splitlines() if line.startswith("PD + GESO "))
-    assert row.rstrip().endswith("DIVERGED")
+    assert row.split()[3] == "DIVERGED" and row.split()[4] == "failed"     # status first; its errors are no result
     data = json.loads(target.read_text())
     assert data["PD + GESO"]["message"] == whole and data["PD + GESO"]["diverged"] is True
     assert data["PD only"]["message"] == "completed" and data["PD only"]["diverged"] is False

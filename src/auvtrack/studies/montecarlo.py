@@ -38,6 +38,7 @@ from auvtrack.optional import require
 from auvtrack.plants import PLANTS
 from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.sim.realism import Distributions, Realism
+from auvtrack.studies.statistics import HEADER_NOTE, cell, percentiles_counting_failures, run_failed
 
 # Distributions lives with the realism options it draws (auvtrack.sim.realism); named here as well.
 __all__ = ["Distributions", "StudySpec", "run_one", "run_chunk", "run_montecarlo", "aggregate", "plot_distributions",
@@ -102,14 +103,18 @@ def _mission(vehicle: str):
 
 
 def _summary(res) -> dict:
-    m = res.metrics()
+    with np.errstate(over="ignore", invalid="ignore"):   # a diverged run's last torques: reported, not warned about
+        m = res.metrics()
+        rms_tau = float(np.sqrt(np.mean(np.sum(res.tau**2, axis=1)))) if len(res.tau) else 0.0
     return {
         "max_position_error_m": m["max_position_error_m"],
         "rms_position_error_m": m["rms_position_error_m"],
         "max_yaw_error_rad": m["max_orientation_error_rad"][2],
         "max_abs_tau": float(max(m["max_abs_tau"])),
-        "rms_tau": float(np.sqrt(np.mean(np.sum(res.tau**2, axis=1)))) if len(res.tau) else 0.0,
+        "rms_tau": rms_tau,
         "diverged": m["diverged"],
+        "tracking_lost": m["tracking_lost"],
+        "failed": run_failed(m),
         "steps": m["steps"],
     }
 
@@ -184,14 +189,25 @@ def aggregate(spec: StudySpec, seed: int, n_runs: int, runs: list[dict], wall: f
                      "vehicle_steps": int(sum(r[c]["steps"] for r in runs for c in ("pd", "geso"))),
                      "percentiles": list(PERCENTILES)},
            "summary": {}, "runs": runs}
+    out["study"]["statistics"] = HEADER_NOTE
     for c in ("pd", "geso"):
-        ok = [r[c] for r in runs if not r[c]["diverged"]]
-        entry = {"diverged": sum(r[c]["diverged"] for r in runs)}
+        failed = [_failed(r[c]) for r in runs]
+        n = len(runs)
+        entry = {"failure_rate": (sum(failed) / n) if n else math.nan, "failed": int(sum(failed)),
+                 "diverged": int(sum(bool(r[c]["diverged"]) for r in runs)),
+                 "tracking_lost": int(sum(bool(r[c].get("tracking_lost")) and not r[c]["diverged"] for r in runs)),
+                 "runs": n}
         for metric in METRICS:
-            values = np.array([r[metric] for r in ok]) if ok else np.array([np.nan])
-            entry[metric] = dict(zip((f"p{p}" for p in PERCENTILES), np.percentile(values, PERCENTILES).tolist()))
+            values = [r[c][metric] for r in runs]
+            entry[metric] = dict(zip((f"p{p}" for p in PERCENTILES),
+                                     percentiles_counting_failures(values, failed, PERCENTILES)))
         out["summary"][c] = entry
     return out
+
+
+def _failed(summary: dict) -> bool:
+    """A run's failure from its stored summary (files of earlier versions have no 'failed' key)."""
+    return bool(summary.get("failed", summary["diverged"]) or summary.get("tracking_lost"))
 
 
 def _chunks(n_runs: int, n_workers: int) -> list[list[int]]:
@@ -319,18 +335,24 @@ def plot_distributions(data: dict, target: Path) -> Path:
               ("rms_position_error_m", "RMS position error [m]"), ("max_abs_tau", "max |τ| [N, N m]")]
     fig, axes = plt.subplots(1, 4, figsize=(14, 4.5), constrained_layout=True)
     for ax, (metric, label) in zip(axes, panels):
+        # every run is drawn: a failed run sits on the 'failed' line above the largest finite value
+        finite = [r[c][metric] for r in data["runs"] for c in ("pd", "geso")
+                  if not _failed(r[c]) and np.isfinite(r[c][metric]) and r[c][metric] > 0]
+        ceiling = 10.0 * max(finite) if finite else 1.0
         series = []
         for c in ("pd", "geso"):
-            vals = [r[c][metric] for r in data["runs"] if not r[c]["diverged"]]
-            series.append(vals if vals else [np.nan])
+            vals = [ceiling if _failed(r[c]) or not np.isfinite(r[c][metric]) else r[c][metric] for r in data["runs"]]
+            series.append([max(v, 1e-300) for v in vals] if vals else [np.nan])
         ax.boxplot(series, tick_labels=["PD only", "PD + GESO"], showfliers=True)
+        ax.axhline(ceiling, color="tab:red", lw=0.8, ls="--")
+        ax.text(0.5, ceiling, " failed", color="tab:red", va="bottom", fontsize=8)
         ax.set_yscale("log")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3, which="both")
     s = data["study"]
-    div = {c: data["summary"][c]["diverged"] for c in ("pd", "geso")}
-    fig.suptitle(f"Monte Carlo: {s['runs_done']} runs, plant {s['spec']['plant']}, "
-                 f"diverged: PD {div['pd']}, GESO {div['geso']}")
+    fails = {c: data["summary"][c].get("failed", data["summary"][c]["diverged"]) for c in ("pd", "geso")}
+    fig.suptitle(f"Monte Carlo: {s['runs_done']} runs, plant {s['spec']['plant']}; failed (diverged or tracking "
+                 f"lost, drawn on the red line): PD {fails['pd']}, GESO {fails['geso']}")
     return save(fig, target)
 
 
@@ -415,10 +437,14 @@ def run(args: argparse.Namespace) -> int:
     origin = f"scenario {args.scenario}" if args.scenario is not None else "the paper's perturbed mission"
     print(f"{s['runs_done']} runs of {origin} on {s['engine']} in {s['wall_seconds']:.2f} s "
           f"({rate:,.0f} vehicle-steps/s)")
-    print(f"{'':10}{'diverged':>9}" + "".join(f"{m + ' p50 / p95':>34}" for m in ("max_position_error_m", "max_yaw_error_rad")))
+    print(f"({HEADER_NOTE})")
+    print(f"{'':10}{'failed':>16}{'diverged':>10}{'lost':>6}"
+          + "".join(f"{m + ' p50 / p95':>34}" for m in ("max_position_error_m", "max_yaw_error_rad")))
     for c, label in (("pd", "PD only"), ("geso", "PD + GESO")):
         e = data["summary"][c]
-        cells = "".join(f"{e[m]['p50']:>16.3g} / {e[m]['p95']:<15.3g}" for m in ("max_position_error_m", "max_yaw_error_rad"))
-        print(f"{label:10}{e['diverged']:>9}{cells}")
+        rate = f"{e['failed']}/{e['runs']} ({100 * e['failure_rate']:.0f} %)"
+        cells = "".join(f"{cell(e[m]['p50'], width=16)} / {cell(e[m]['p95']):<15}"
+                        for m in ("max_position_error_m", "max_yaw_error_rad"))
+        print(f"{label:10}{rate:>16}{e['diverged']:>10}{e['tracking_lost']:>6}{cells}")
     print(f"wrote {out_dir / 'montecarlo.json'}" + ("" if args.no_plot else f" and {out_dir / 'montecarlo.png'}"))
     return 0

@@ -8,6 +8,7 @@ limits and current (:mod:`auvtrack.sim.realism`), each drawn from one seed.
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
@@ -18,8 +19,9 @@ from auvtrack.errors import ConfigurationError
 from auvtrack.io.files import write_json
 from auvtrack.plants import PLANTS
 from auvtrack.sim.disturbances import paper_disturbance
-from auvtrack.sim.engine import SimulationResult, simulate
+from auvtrack.sim.engine import TRACKING_ANGLE_LIMIT, SimulationResult, simulate
 from auvtrack.sim.realism import MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation
+from auvtrack.studies.statistics import cell, run_failed
 
 __all__ = ["effort_table", "compare_with_and_without_geso", "add_parser", "run", "realism_from_args"]
 
@@ -37,23 +39,32 @@ def _one_line(message: str) -> str:
 
 
 def effort_table(runs: dict[str, SimulationResult]) -> str:
-    """Text table: max/RMS position error, max roll/pitch/yaw error, max and RMS |tau|.
+    """Text table: status first, then max/RMS position error, max roll/pitch/yaw error, max and RMS |tau|.
 
-    The status column says ``ok`` or ``DIVERGED``; below the table, each diverged run's
-    message is printed whole (when, why, and the last sound state).
+    The status is ``ok``, ``DIVERGED`` or ``LOST`` (an attitude error beyond
+    :data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`); the errors of a failed run read
+    ``failed`` (:mod:`auvtrack.studies.statistics`: a failed run's error counts as +inf), its
+    torques are those it applied before it failed.  Every column is at least one space
+    apart, whatever the magnitude.  Below the table, each failed run's message is printed
+    whole (when, why, and the last sound state).
     """
-    head = (f"{'run':<14}{'max pos [m]':>12}{'rms pos [m]':>12}{'max roll':>10}{'max pitch':>10}{'max yaw':>10}"
-            f"{'max|tau| [N, N m]':>44}{'rms tau':>9}  status")
+    head = (f"{'run':<14} {'status':<9}{'max pos [m]':>12} {'rms pos [m]':>12} {'max roll':>10} {'max pitch':>10} "
+            f"{'max yaw':>10} {'max|tau| [N, N m]':>62} {'rms tau':>10}")
     lines = [head, "-" * len(head)]
     for name, r in runs.items():
-        m = r.metrics()
-        rms_tau = float(np.sqrt(np.mean(np.sum(r.tau**2, axis=1)))) if len(r.tau) else 0.0
-        o = m["max_orientation_error_rad"]
-        tau = " ".join(f"{x:6.3g}" for x in m["max_abs_tau"])
-        lines.append(f"{name:<14}{m['max_position_error_m']:>12.3g}{m['rms_position_error_m']:>12.3g}"
-                     f"{o[0]:>10.3g}{o[1]:>10.3g}{o[2]:>10.3g}{tau:>44}{rms_tau:>9.3g}  "
-                     f"{'DIVERGED' if r.diverged else 'ok'}")
+        with np.errstate(over="ignore", invalid="ignore"):
+            m = r.metrics()
+            rms_tau = float(np.sqrt(np.mean(np.sum(r.tau**2, axis=1)))) if len(r.tau) else 0.0
+        failed = run_failed(m)
+        status = "DIVERGED" if m["diverged"] else ("LOST" if m["tracking_lost"] else "ok")
+        err = [math.inf if failed else x for x in (m["max_position_error_m"], m["rms_position_error_m"],
+                                                    *m["max_orientation_error_rad"])]
+        tau = " ".join(f"{x:>9.3g}" for x in m["max_abs_tau"])
+        lines.append(f"{name:<14} {status:<9}{cell(err[0], width=12)} {cell(err[1], width=12)} {cell(err[2], width=10)} "
+                     f"{cell(err[3], width=10)} {cell(err[4], width=10)} {tau:>62} {rms_tau:>10.3g}")
     lines += [f"{name}: {_one_line(r.message)}" for name, r in runs.items() if r.diverged]
+    lines += [f"{name}: tracking lost at t = {r.metrics()['tracking_lost_at_s']:g} s (an attitude error beyond "
+              f"{TRACKING_ANGLE_LIMIT:g} rad)" for name, r in runs.items() if r.tracking_lost and not r.diverged]
     return "\n".join(lines)
 
 
@@ -138,7 +149,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``auvtrack robustness``: PD alone and PD + GESO under the options; exit 1 if a run diverged."""
+    """``auvtrack robustness``: PD alone and PD + GESO under the options; exit 1 if a run diverged or lost track."""
     from auvtrack.model.vehicle import load_vehicle
     from auvtrack.planning import paper_reference
 
@@ -152,4 +163,4 @@ def run(args: argparse.Namespace) -> int:
     print(effort_table(runs))
     if args.json is not None:
         write_json(args.json, {name: {**r.metrics(), "message": _one_line(r.message)} for name, r in runs.items()})
-    return 0 if not any(r.diverged for r in runs.values()) else 1
+    return 0 if not any(r.diverged or r.tracking_lost for r in runs.values()) else 1
