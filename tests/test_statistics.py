@@ -72,3 +72,36 @@ def test_the_robustness_table_marks_failures_and_keeps_columns_apart():
     assert bad[2] == "DIVERGED" and bad[3:8] == ["failed"] * 5    # its 0.0 error is not a result
     assert lines[4].split()[2] == "LOST" and "failed" in lines[4]
     assert any("tracking lost at t = 5 s" in x for x in lines)
+
+
+def test_temporaries_are_hidden_part_files_and_stale_ones_are_swept(tmp_path):
+    import os
+    import time
+
+    from auvtrack.io.files import STALE_SECONDS, atomic_write, output_folder
+    seen = []
+    atomic_write(tmp_path / "result.nc", lambda p: (seen.append(p.name), p.write_bytes(b"x")))
+    assert seen[0].startswith(".result.nc.") and seen[0].endswith(".part")
+    assert not list(tmp_path.glob("*.nc.*")) and [p.name for p in tmp_path.glob("*.nc")] == ["result.nc"]
+    old, fresh, mine = (tmp_path / ".result.nc.abcd1234.part", tmp_path / ".result.csv.efgh5678.part",
+                        tmp_path / "notes.part")
+    for f in (old, fresh, mine):
+        f.write_text("left behind")
+    t = time.time() - 2 * STALE_SECONDS
+    os.utime(old, (t, t))
+    output_folder(tmp_path)
+    assert not old.exists() and fresh.exists() and mine.exists()   # a live writer's and the user's files stay
+
+
+def test_an_output_folder_that_cannot_take_a_file_is_refused_before_work(tmp_path, monkeypatch):
+    import tempfile
+
+    from auvtrack.errors import ConfigurationError
+    from auvtrack.io.files import output_folder
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    with pytest.raises(ConfigurationError, match="cannot write there") as err:
+        output_folder(tmp_path / "out")
+    assert err.value.field == "--out" and "\n" not in str(err.value)

@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -21,7 +23,8 @@ def atomic_write(target: str | Path, writer: Callable[[Path], None]) -> Path:
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)  # like `mkdir -p` for the file's folder
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part" + target.suffix, dir=target.parent)
+    # hidden, and ending in .part, so that no glob for the results (*.nc, *.png) ever takes one
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -74,4 +77,21 @@ def output_folder(path: str | Path, flag: str = "--out") -> Path:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigurationError(f"{flag} {path}: cannot create the folder ({exc.strerror})", field=flag) from None
+    try:                                   # a folder that cannot take a file is refused before any work
+        fd, probe = tempfile.mkstemp(prefix=".write-test.", suffix=".part", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ConfigurationError(f"{flag} {path}: cannot write there ({exc.strerror}); allowed: a folder you can "
+                                 "write to", field=flag) from None
+    now = time.time()
+    for stale in path.iterdir():           # temporaries of a writer killed before its rename (not a live one's)
+        if _STALE.match(stale.name) and stale.is_file() and now - stale.stat().st_mtime > STALE_SECONDS:
+            stale.unlink(missing_ok=True)
     return path
+
+
+#: age [s] after which a temporary file of :func:`atomic_write` counts as left behind by a killed writer
+STALE_SECONDS = 600.0
+#: the temporary files of :func:`atomic_write` (``.NAME.XXXXXXXX.part``, formerly ``.part.EXT``)
+_STALE = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.part(\.[A-Za-z0-9]+)?$")
