@@ -109,6 +109,9 @@ def test_metrics_agree_with_numpy(paper_auv):
                     "auvtrack.control.settings", fromlist=["ObserverSettings"]).ObserverSettings(eigenvalues=0.05),
                     disturbance=paper_disturbance())):
         m = res.metrics()
+        if res.diverged:                      # a diverged run did not track: +inf, the sound part apart
+            assert m["max_position_error_m"] == np.inf and m["failed"]
+            m = {**m, **m["errors_until_divergence"]}
         e = res.error
         e = e[np.all(np.isfinite(e), axis=1)]
         pos = np.linalg.norm(e[:, :3], axis=1)

@@ -14,7 +14,8 @@ from auvtrack.sim.engine import simulate
 from auvtrack.studies.paper import FIGURES, PaperSettings, run_study
 
 RUN_KEYS = {"max_position_error_m", "rms_position_error_m", "max_orientation_error_rad", "max_abs_tau",
-            "steps", "simulation_seconds", "diverged", "tracking_lost", "tracking_lost_at_s"}
+            "steps", "simulation_seconds", "diverged", "tracking_lost", "tracking_lost_at_s", "failed",
+            "sound_samples", "samples"}
 
 
 def assert_order_of_magnitude(value, printed, what):
@@ -170,4 +171,7 @@ def test_diverged_metrics_are_finite_or_null_in_strict_json(paper_law_on_rk4):
     text = (out / "metrics.json").read_text()
     assert "NaN" not in text and "Infinity" not in text
     geso = json.loads(text)["runs"]["perturbed_geso"]
-    assert geso["diverged"] is True and geso["max_position_error_m"] > 0
+    # a diverged run did not track: its errors are null (+inf), the figures up to the divergence kept apart
+    assert geso["diverged"] is True and geso["failed"] is True and geso["max_position_error_m"] is None
+    assert geso["errors_until_divergence"]["max_position_error_m"] > 0
+    assert geso["sound_samples"] < geso["samples"] or geso["diverged"]

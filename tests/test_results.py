@@ -584,10 +584,10 @@ def test_compare_metrics_table(geso_run, pd_run, diverged_run):
     assert table_row(text, "max |tau_N| [N m]")[0] == f"{np.abs(geso_run.tau[:, 5]).max():.4g}"
     assert table_row(text, "steps") == [str(geso_run.steps), str(pd_run.steps), str(diverged_run.steps)]
     assert table_row(text, "diverged") == ["no", "no", "yes"]
-    # a run that blew up reports its errors up to the last sound state, finite
+    # a run that blew up did not track: 'failed' in the table, its figures up to the last sound state apart
     md = diverged_run.metrics()
-    assert table_row(text, "max position error [m]")[2] == f"{md['max_position_error_m']:.4g}"
-    assert np.isfinite(md["max_position_error_m"])
+    assert table_row(text, "max position error [m]")[2] == "failed"
+    assert md["max_position_error_m"] == np.inf and np.isfinite(md["errors_until_divergence"]["max_position_error_m"])
     # the GESO removes most of the PD error under the disturbance (section VI)
     assert mg["max_position_error_m"] < 0.1 * mp["max_position_error_m"]
     with pytest.raises(ConfigurationError, match="at least one run"):

@@ -30,5 +30,7 @@ def test_divergence_message_is_printed_whole(tmp_path, capsys):
     data = json.loads(target.read_text())
     assert data["PD + GESO"]["message"] == whole and data["PD + GESO"]["diverged"] is True
     assert data["PD only"]["message"] == "completed" and data["PD only"]["diverged"] is False
-    # the table's numbers are the run's metrics
-    assert np.isclose(data["PD + GESO"]["max_position_error_m"], expected.metrics()["max_position_error_m"])
+    # the diverged run's errors are null (it did not track), the figures up to the divergence kept apart
+    assert data["PD + GESO"]["max_position_error_m"] is None and expected.metrics()["max_position_error_m"] == np.inf
+    assert np.isclose(data["PD + GESO"]["errors_until_divergence"]["max_position_error_m"],
+                      expected.metrics()["errors_until_divergence"]["max_position_error_m"])

@@ -105,3 +105,20 @@ def test_an_output_folder_that_cannot_take_a_file_is_refused_before_work(tmp_pat
     with pytest.raises(ConfigurationError, match="cannot write there") as err:
         output_folder(tmp_path / "out")
     assert err.value.field == "--out" and "\n" not in str(err.value)
+
+
+def test_a_run_that_diverges_at_once_is_not_a_zero_error():
+    """A diverged run's metrics skip no sample silently: its errors are +inf, its sound figures apart."""
+    from auvtrack.model.vehicle import load_vehicle
+    from auvtrack.planning import mission_reference
+    from auvtrack.sim.engine import simulate
+    ref = mission_reference(np.array([[0.0, 0, 0], [5.0, 0, 0], [10.0, 0, 0]]), np.array([0.0, 0.5, 0.0]), T=0.1)
+    run = simulate(ref, load_vehicle("paper-auv"), tail=1.0, disturbance=None,
+                   nu0=np.array([1e9, 0, 0, 0, 0, 0]))                 # absurd from the first step
+    m = run.metrics()
+    assert run.diverged and m["failed"]
+    assert m["max_position_error_m"] == math.inf and m["max_orientation_error_rad"] == [math.inf] * 3
+    assert m["sound_samples"] <= m["samples"] and "errors_until_divergence" in m
+    from auvtrack.io.results import compare_metrics
+    table = compare_metrics({"absurd": run}).splitlines()
+    assert next(line for line in table if line.startswith("max position error")).split()[-1] == "failed"

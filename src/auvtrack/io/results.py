@@ -792,7 +792,7 @@ def compare_metrics(results: dict[str, SimulationResult]) -> str:
     rows: list[tuple[str, list[str]]] = []
 
     def num(x: float) -> str:
-        return f"{x:.4g}"
+        return "failed" if x == math.inf else f"{x:.4g}"
 
     rows.append(("max position error [m]", [num(m["max_position_error_m"]) for m in metrics.values()]))
     rows.append(("RMS position error [m]", [num(m["rms_position_error_m"]) for m in metrics.values()]))

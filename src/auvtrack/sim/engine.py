@@ -330,9 +330,12 @@ class SimulationResult:
     def metrics(self) -> dict:
         """Error and effort figures over the whole run (errors are |eta - eta_d|).
 
-        For a diverged run, over the samples up to the last sound state.  ``tracking_lost``:
-        an attitude error beyond :data:`TRACKING_ANGLE_LIMIT`; ``tracking_lost_at_s``: the first
-        time it was [s] (None if never).
+        ``tracking_lost``: an attitude error beyond :data:`TRACKING_ANGLE_LIMIT`;
+        ``tracking_lost_at_s``: the first time it was [s] (None if never).  ``failed``: the
+        run diverged or lost track.  No sample is skipped silently: a run that diverged, or
+        has samples that are not finite, has its errors as +inf (null in JSON: it did not
+        track); the figures over its ``sound_samples`` of ``samples`` are kept apart in
+        ``errors_until_divergence``.
         """
         stats = np.zeros(6)
         _error_statistics(self.eta, self.eta_d, stats)
@@ -342,17 +345,29 @@ class SimulationResult:
             with np.errstate(invalid="ignore"):
                 beyond = np.abs((angles + np.pi) % (2 * np.pi) - np.pi).max(axis=1) > TRACKING_ANGLE_LIMIT
             lost_at = float(self.t[np.argmax(beyond)])
-        return {
-            "max_position_error_m": float(stats[0]),
-            "rms_position_error_m": float(stats[1]),
-            "max_orientation_error_rad": stats[2:5].tolist(),
-            "max_abs_tau": np.abs(self.tau).max(axis=0).tolist() if len(self.tau) else [0.0] * 6,
+        lost = bool(max(stats[2:5]) > TRACKING_ANGLE_LIMIT)
+        sound, samples = int(stats[5]), int(self.eta.shape[0])
+        errors = {"max_position_error_m": float(stats[0]), "rms_position_error_m": float(stats[1]),
+                  "max_orientation_error_rad": stats[2:5].tolist()}
+        broken = bool(self.diverged) or sound < samples
+        with np.errstate(over="ignore", invalid="ignore"):
+            max_tau = np.abs(self.tau).max(axis=0).tolist() if len(self.tau) else [0.0] * 6
+        out = {
+            **({"max_position_error_m": math.inf, "rms_position_error_m": math.inf,
+                "max_orientation_error_rad": [math.inf] * 3} if broken else errors),
+            "max_abs_tau": max_tau,
             "steps": int(self.steps),
             "simulation_seconds": float(self.steps * self.T),
             "diverged": bool(self.diverged),
-            "tracking_lost": bool(max(stats[2:5]) > TRACKING_ANGLE_LIMIT),
+            "tracking_lost": lost,
             "tracking_lost_at_s": lost_at,
+            "failed": bool(self.diverged) or lost or sound < samples,
+            "sound_samples": sound,
+            "samples": samples,
         }
+        if broken:
+            out["errors_until_divergence"] = errors
+        return out
 
     @property
     def tracking_lost(self) -> bool:
