@@ -733,3 +733,23 @@ def test_commands_report_bad_input_in_one_line(tmp_path, capsys, pd_run, main):
         assert "Traceback" not in err and err.count("\n") == 1
     assert not (tmp_path / "missing_figures").exists()
     assert sorted(os.listdir(tmp_path)) == ["garbage.nc", "good.nc"]
+
+
+def test_compare_says_when_the_missions_differ_and_refuses_an_out_that_is_a_file(tmp_path, capsys, pd_run, paper_auv,
+                                                                                 diverged_run, main):
+    from auvtrack.planning import mission_reference
+    other = simulate(mission_reference(np.array([[0.0, 0, 0], [5.0, 0, 0], [10.0, 0, 0]]), np.array([0.0, 0.5, 0.0]),
+                                       T=0.1), paper_auv, tail=1.0)
+    a = R.save_result(pd_run, tmp_path / "a.nc")
+    b = R.save_result(other, tmp_path / "b.nc")
+    c = R.save_result(diverged_run, tmp_path / "c.nc")
+    assert main(["compare", str(a), str(b), "--labels", "A", "B"]) == 0
+    assert "note: B follows a different mission from A" in capsys.readouterr().out
+    assert main(["compare", str(a), str(c), "--labels", "A", "C"]) == 0   # the same mission, stopped early: no note
+    assert "note:" not in capsys.readouterr().out
+    afile = tmp_path / "afile"
+    afile.write_text("keep me")
+    assert main(["compare", str(a), str(c), "--out", str(afile)]) == 2
+    err = [x for x in capsys.readouterr().err.strip().splitlines() if "compiling the kernels" not in x]
+    assert len(err) == 1 and "exists and is not a folder" in err[0] and afile.read_text() == "keep me"
+    assert main(["plot", str(a), "--out", str(afile)]) == 2

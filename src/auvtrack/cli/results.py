@@ -116,6 +116,13 @@ def _labels(paths: list[Path], labels: list[str] | None, scenarios: list | None 
     return out
 
 
+def output_folder(out: Path) -> Path:
+    """The figures' folder, created, or one line saying why it cannot be (a file of that name, no permission)."""
+    from auvtrack.io.files import output_folder as make
+
+    return make(out, "--out")
+
+
 def run_plot(args: argparse.Namespace) -> int:
     """``auvtrack plot``: the six figures of one saved run; prints the files and the metrics."""
     from auvtrack.io.results import compare_metrics, load_metadata, load_result, scenario_waypoints
@@ -128,7 +135,7 @@ def run_plot(args: argparse.Namespace) -> int:
     meta = load_metadata(path)
     waypoints = scenario_waypoints(meta.get("scenario"), source=f"scenario of {str(path)!r}")
     out: Path = args.out if args.out is not None else path.parent / f"{path.stem}_figures"
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     name = path.stem
     from auvtrack.cli.run import write_run_figures
 
@@ -164,6 +171,17 @@ def run_compare(args: argparse.Namespace) -> int:
     for label, p in zip(labels, paths):
         res = runs[label]
         print(f"{label}: {p} (plant {res.plant}, T = {res.T:g} s, {res.message})")
+    import numpy as np
+
+    first = loaded[0]
+    def same_mission(r) -> bool:             # over the samples both have (a run that stopped early has fewer)
+        n = min(len(r.eta_d), len(first.eta_d))
+        return abs(r.T - first.T) < 1e-12 and bool(np.allclose(r.eta_d[:n], first.eta_d[:n], rtol=0, atol=1e-9))
+    differ = [label for label, r in runs.items() if not same_mission(r)]
+    if differ:
+        print(f"note: {', '.join(differ)} {'follows' if len(differ) == 1 else 'follow'} a different mission from "
+              f"{labels[0]} (their references differ): the errors are each run's own, the overlay figures draw "
+              f"{labels[0]}'s reference")
     print(compare_metrics(runs))
     if args.out is not None:
         from auvtrack.plots import figures as F
@@ -172,7 +190,7 @@ def run_compare(args: argparse.Namespace) -> int:
             raise ConfigurationError(f"--out: overlay figures take at most {len(F.COLORS)} runs, got {len(runs)}; "
                                      "compare fewer files or leave out --out", field="--out")
         out: Path = args.out
-        out.mkdir(parents=True, exist_ok=True)
+        output_folder(out)
         pairs = list(runs.items())
         written = []
         for quantity, title in QUANTITY_TITLES.items():
@@ -209,7 +227,7 @@ def _plot_path_following(args, path: Path) -> int:
     result = load_path_result(path)
     waypoints = scenario_waypoints(load_metadata(path).get("scenario"), source=f"scenario of {str(path)!r}")
     out: Path = args.out if args.out is not None else path.parent / f"{path.stem}_figures"
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     written = write_path_figures(out, [result], waypoints, path.stem)
     print(f"{path}: path-following law {result.law}, T = {result.T:g} s, {result.steps} steps, {result.message}")
     print(f"wrote {len(written)} figures to {out}: {', '.join(f.name for f in written)}")
@@ -236,7 +254,7 @@ def _compare_path_following(args, paths: list, kinds: list) -> int:
     if args.out is not None:
         from auvtrack.plots.path_following import write_path_figures
         out: Path = args.out
-        out.mkdir(parents=True, exist_ok=True)
+        output_folder(out)
         waypoints = scenario_waypoints(load_metadata(paths[0]).get("scenario"), source=f"scenario of {str(paths[0])!r}")
         written = write_path_figures(out, loaded, waypoints, " vs ".join(labels))
         print(f"wrote {len(written)} figures to {out}: {', '.join(f.name for f in written)}")
