@@ -15,12 +15,11 @@ from auvtrack.plants import PLANTS, plant_step, plant_work
 
 
 @njit
-def _run(plant, model, n, work):
+def _run(plant, model, n, work, nu0=np.array([1.0, 0.05, 0.02, 0.01, 0.01, 0.02]), nu_c=np.zeros(6)):
     eta = np.array([0.0, 0.0, 5.0, 0.05, 0.02, 0.3])
-    nu = np.array([1.0, 0.05, 0.02, 0.01, 0.01, 0.02])
+    nu = nu0.copy()
     eta2, nu2 = np.empty(6), np.empty(6)
     tau = np.array([10.0, 1.0, 1.0, 0.1, 0.5, 0.5])
-    nu_c = np.zeros(6)
     for _ in range(n):
         plant_step(plant, model, trig(eta), eta, nu, tau, nu_c, eta2, nu2, work)
         eta, eta2 = eta2, eta

@@ -16,39 +16,25 @@ import tomllib
 import warnings
 
 import numpy as np
-from numba import njit
+from bench_plants import _run  # the same plant-step loop (run from benchmarks/)
 
 from auvtrack.io.scenario import find_scenario
 from auvtrack.model.dynamics import model_arrays
-from auvtrack.model.kinematics import trig
 from auvtrack.model.shipped import shipped_file
 from auvtrack.model.vehicle import load_vehicle, vehicle_from_dict
-from auvtrack.plants import PLANTS, plant_step, plant_work
+from auvtrack.plants import PLANTS, plant_work
 from auvtrack.sim.path_following import simulate_path_following
-
-
-@njit
-def _run(plant, model, n, work):
-    eta = np.array([0.0, 0.0, 5.0, 0.05, 0.02, 0.3])
-    nu = np.array([1.5, 0.05, 0.02, 0.01, 0.01, 0.02])
-    eta2, nu2 = np.empty(6), np.empty(6)
-    tau = np.array([10.0, 1.0, 1.0, 0.1, 0.5, 0.5])
-    nu_c = np.array([0.1, 0.2, 0.0, 0.0, 0.0, 0.0])
-    for _ in range(n):
-        plant_step(plant, model, trig(eta), eta, nu, tau, nu_c, eta2, nu2, work)
-        eta, eta2 = eta2, eta
-        nu, nu2 = nu2, nu
-    return eta[0]
 
 
 def _plant_rate(model, n=100_000):
     plant = PLANTS.get("rk4").build(0.05, 4)
     work = plant_work()
-    _run(plant, model, 10, work)
+    nu0, nu_c = np.array([1.5, 0.05, 0.02, 0.01, 0.01, 0.02]), np.array([0.1, 0.2, 0.0, 0.0, 0.0, 0.0])
+    _run(plant, model, 10, work, nu0, nu_c)
     best = np.inf
     for _ in range(3):
         t0 = time.perf_counter()
-        _run(plant, model, n, work)
+        _run(plant, model, n, work, nu0, nu_c)
         best = min(best, time.perf_counter() - t0)
     return n / best
 

@@ -82,8 +82,16 @@ def test_eso_gains_place_every_pole_at_the_eigenvalue(order):
     np.testing.assert_allclose(np.poly(A - np.outer(L, C)), np.poly(np.full(n, lam)), atol=1e-12)
 
 
+def _propeller_thrust(vehicle, rpm, U):
+    """The propeller's thrust X [N] (before the thrust deduction) at rpm and speed U, from the model's forces
+    (fins at zero: the surge force is (1 - t) X; the model is checked against the published one in test_remus100)."""
+    from auvtrack.model.dynamics import VehicleModel
+    nu = np.array([U, 0, 0, 0, 0, 0.0])
+    return VehicleModel(vehicle).actuator_forces(nu, [0.0, 0.0, rpm])[0] / (1.0 - vehicle.propeller.thrust_deduction)
+
+
 def test_rpm_for_thrust_inverts_the_propeller(remus):
-    ta = torpedo_arrays(remus.fins, remus.propeller, 1026.0)
+    ta = torpedo_arrays(remus)
     p = remus.propeller
     checked = 0
     for rpm in (-900.0, -100.0, 200.0, 800.0, 1500.0):
@@ -93,7 +101,7 @@ def test_rpm_for_thrust_inverts_the_propeller(remus):
                 continue             # beyond J_max the linearised KT(J) is not the published range
             if rpm < 0 and U > 0:
                 continue             # braking at speed: the forward branch gives the same thrust (next test)
-            X = p.thrust(1026.0, rpm, U)
+            X = _propeller_thrust(remus, rpm, U)
             assert rpm_for_thrust(ta, X, U) == pytest.approx(rpm, rel=1e-9)
             checked += 1
     assert checked == 8                                             # the (rpm, U) pairs in the published range
@@ -304,14 +312,14 @@ def test_a_run_that_stops_early_or_diverges_counts_as_failed(remus, straight):
 
 def test_rpm_for_thrust_is_continuous_through_zero_thrust(remus):
     """At speed the thrust curve dips below zero before it rises: the inverse keeps the forward branch there."""
-    ta = torpedo_arrays(remus.fins, remus.propeller, 1026.0)
+    ta = torpedo_arrays(remus)
     U = 1.5
     eps = 1e-6
     assert abs(rpm_for_thrust(ta, eps, U) - rpm_for_thrust(ta, -eps, U)) < 1e-3
     X = np.linspace(-2.0, 40.0, 400)
     n = np.array([rpm_for_thrust(ta, x, U) for x in X])
     assert np.all(np.diff(n) > 0)                                        # one rpm per thrust, increasing
-    back = np.array([remus.propeller.thrust(1026.0, r, U) for r in n])
+    back = np.array([_propeller_thrust(remus, r, U) for r in n])
     np.testing.assert_allclose(back, X, atol=1e-9)
 
 

@@ -340,8 +340,7 @@ class VehicleModel:
     def __init__(self, params: VehicleParameters):
         self.params = params
         self.arrays = model_arrays(params)
-        rho = float(params.inputs["rho"]["value"])
-        self.torpedo = torpedo_arrays(params.fins, params.propeller, rho) if params.torpedo else None
+        self.torpedo = torpedo_arrays(params) if params.torpedo else None
 
     @property
     def M(self) -> np.ndarray:

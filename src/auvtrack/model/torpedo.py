@@ -93,15 +93,6 @@ class Propeller:
     roll_moment_factor: float
     max_rate: float = math.inf
 
-    def thrust(self, rho: float, rpm: float, speed: float) -> float:
-        """Thrust X [N] at ``rpm`` and the speed over ground ``speed`` [m/s] (before the thrust deduction)."""
-        n = rpm / 60.0
-        D = self.diameter
-        if n > 0:
-            Va = (1.0 - self.wake_fraction) * speed
-            return rho * D**4 * (self.kt_0 * abs(n) * n + (self.kt_max - self.kt_0) / self.advance_ratio_max * (Va / D) * abs(n))
-        return rho * D**4 * self.kt_0 * abs(n) * n
-
 
 def fins_from_list(entries, origin: str = "<vehicle>") -> tuple[Fin, ...]:
     """Validate the ``[[fins]]`` tables (see the module notes).
@@ -177,9 +168,10 @@ class TorpedoArrays(NamedTuple):
     tc: np.ndarray
 
 
-def torpedo_arrays(fins, propeller: Propeller, rho: float) -> TorpedoArrays:
-    """Pack a torpedo's fins and propeller for the compiled kernels."""
-    p = propeller
+def torpedo_arrays(vehicle) -> TorpedoArrays:
+    """Pack a torpedo vehicle's fins and propeller, in the water of its file (``rho``), for the compiled kernels."""
+    fins, p = vehicle.fins, vehicle.propeller
+    rho = float(vehicle.inputs["rho"]["value"])
     prop = np.array([rho * p.diameter**4, rho * p.diameter**5, p.diameter, 1.0 - p.wake_fraction, 1.0 - p.thrust_deduction,
                      p.kt_0, p.kq_0, (p.kt_max - p.kt_0) / p.advance_ratio_max, (p.kq_max - p.kq_0) / p.advance_ratio_max,
                      p.roll_moment_factor])

@@ -41,7 +41,7 @@ from numba import njit
 
 from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning
 
-__all__ = ["GuidancePath", "guidance_path", "closest_point", "path_errors", "path_angle_rates", "locate", "alos_step", "ilos_step", "check_turns",
+__all__ = ["GuidancePath", "guidance_path", "closest_point", "path_errors", "path_angle_rates", "locate", "search_window", "alos_step", "ilos_step", "check_turns",
            "ssa"]
 
 
@@ -91,6 +91,15 @@ def guidance_path(reference, ds: float = 0.25, min_speed: float = 0.0) -> Guidan
     pi_h = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
     pi_v = np.arctan2(-d[:, 2], np.hypot(d[:, 0], d[:, 1]))
     return GuidancePath(p, pi_h, pi_v, np.maximum(speed, min_speed), s, np.gradient(pi_h, s), np.gradient(pi_v, s))
+
+
+def search_window(path: GuidancePath, T: float) -> int:
+    """Segments the closest-point search looks ahead (:func:`closest_point`'s ``window``).
+
+    The segments a vehicle at 3 m/s passes in one sampling interval T [s] on the path's
+    shortest segment, plus a margin of 8.
+    """
+    return 8 + math.ceil(3.0 * T / max(float(np.diff(path.s).min()), 1e-6))
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -44,7 +44,7 @@ def build_torpedo_plant(vehicle, T: float) -> TorpedoPlant:
     if not vehicle.torpedo:
         raise ConfigurationError(f"vehicle {vehicle.name!r} has no [[fins]] and [propeller]; allowed: a torpedo vehicle "
                                  "file (e.g. remus100)", field="vehicle")
-    return TorpedoPlant(torpedo_arrays(vehicle.fins, vehicle.propeller, float(vehicle.inputs["rho"]["value"])), float(T))
+    return TorpedoPlant(torpedo_arrays(vehicle), float(T))
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -30,7 +30,7 @@ from numba import njit
 from auvtrack.control.pathlaws import register_path_law
 from auvtrack.control.pathlaws.common import check_gain, steering_fins
 from auvtrack.model.torpedo import TorpedoArrays, torpedo_arrays
-from auvtrack.planning.guidance import GuidancePath, ilos_step, locate, ssa
+from auvtrack.planning.guidance import GuidancePath, ilos_step, locate, search_window, ssa
 
 __all__ = ["Autopilot", "build", "command"]
 
@@ -81,8 +81,8 @@ def build(vehicle, path: GuidancePath, T: float, *, rpm: float, look_ahead=20.0,
     g[G_RMAX] = math.radians(check_gain("controller.path_following.max_turn_rate_deg", max_turn_rate_deg))
     g[G_RPM] = check_gain("controller.path_following.rpm", rpm)
     g[G_RUD], g[G_STERN] = rudder, stern
-    g[G_WINDOW] = 8 + math.ceil(3.0 * T / max(np.diff(path.s).min(), 1e-6))
-    fins = torpedo_arrays(vehicle.fins, vehicle.propeller, float(vehicle.inputs["rho"]["value"]))
+    g[G_WINDOW] = search_window(path, T)
+    fins = torpedo_arrays(vehicle)
     return Autopilot(g, path, fins, np.zeros(S_SIZE))
 
 

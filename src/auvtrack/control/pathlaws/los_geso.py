@@ -44,7 +44,7 @@ from auvtrack.control.pathlaws.common import check_gain, eso_gains, steering_fin
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.dynamics import ModelArrays, forces_into, model_arrays
 from auvtrack.model.torpedo import TorpedoArrays, lag_rate_step, rpm_for_thrust, torpedo_arrays, torpedo_forces_into
-from auvtrack.planning.guidance import GuidancePath, alos_step, locate, path_angle_rates, ssa
+from auvtrack.planning.guidance import GuidancePath, alos_step, locate, path_angle_rates, search_window, ssa
 
 __all__ = ["LosGeso", "build", "command"]
 
@@ -137,8 +137,8 @@ def build(vehicle, path: GuidancePath, T: float, *, look_ahead=(20.0, 20.0), ada
         raise ConfigurationError(f"controller.path_following.turn_feedforward = {turn_feedforward!r}; allowed: true or "
                                  "false", field="controller.path_following.turn_feedforward")
     g[G_FEEDFORWARD] = 1.0 if turn_feedforward else 0.0
-    g[G_WINDOW] = 8 + math.ceil(3.0 * T / max(np.diff(path.s).min(), 1e-6))
-    fins = torpedo_arrays(vehicle.fins, vehicle.propeller, float(vehicle.inputs["rho"]["value"]))
+    g[G_WINDOW] = search_window(path, T)
+    fins = torpedo_arrays(vehicle)
     state = np.zeros(S_ACT + len(vehicle.fins) + 1)
     if initial_actuators is not None:
         state[S_ACT:] = np.asarray(initial_actuators, dtype=float)
