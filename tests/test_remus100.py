@@ -236,7 +236,7 @@ def test_model_options_change_only_what_they_name(remus):
     bare = copy.deepcopy(data)
     del bare["hydrodynamics"]
     plain = VehicleModel(vehicle_from_dict(bare))
-    assert plain.arrays.hydro[0] == 0.0
+    assert plain.arrays.hydro is None and plain.arrays.ca_keep is None   # the paper's kernels, no option code
     nu = np.array([1.5, 0.1, -0.05, 0.02, 0.03, -0.04])
     eta = np.array([0, 0, 5, 0.1, -0.05, 0.3])
     C = plain.coriolis(nu)

@@ -17,7 +17,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.hydrodynamics import (
@@ -36,7 +37,6 @@ from auvtrack.model.hydrodynamics import (
     H_LIFT_K,
     H_LIFT_RHO,
     H_LIFT_S,
-    H_ON,
     H_RELATIVE,
     pack_hydro,
 )
@@ -63,7 +63,9 @@ class ModelArrays(NamedTuple):
     N m s/rad] and d_quadratic [N s^2/m^2, N m s^2/rad^2] the diagonals of D(nu);
     ``restoring`` is (W, B, x_g, y_g, z_g, x_b, y_b, z_b) in N and m.  ``hydro`` and
     ``ca_keep`` are the vehicle file's hydrodynamic options
-    (:mod:`auvtrack.model.hydrodynamics`; zeros and ones: the paper's model).
+    (:mod:`auvtrack.model.hydrodynamics`), both None for a vehicle without them (the
+    paper's model): the kernels then compile without the options' code, chosen by the
+    field's type when they are compiled, not by a test at every step.
     """
 
     M_RB: np.ndarray
@@ -73,15 +75,15 @@ class ModelArrays(NamedTuple):
     d_linear: np.ndarray
     d_quadratic: np.ndarray
     restoring: np.ndarray
-    hydro: np.ndarray
-    ca_keep: np.ndarray
+    hydro: np.ndarray | None
+    ca_keep: np.ndarray | None
 
 
 def model_arrays(params: VehicleParameters) -> ModelArrays:
     """Pack a :class:`~auvtrack.model.vehicle.VehicleParameters` for the compiled kernels."""
     M = params.M_RB + params.M_A
     rest = np.concatenate([[params.weight, params.buoyancy], params.r_g, params.r_b])
-    hydro, keep = pack_hydro(params.hydrodynamics)
+    hydro, keep = pack_hydro(params.hydrodynamics) if params.hydrodynamics is not None else (None, None)
     return ModelArrays(
         np.ascontiguousarray(params.M_RB), np.ascontiguousarray(params.M_A), np.ascontiguousarray(M),
         np.ascontiguousarray(np.linalg.inv(M)), np.ascontiguousarray(params.d_linear, dtype=float),
@@ -152,23 +154,38 @@ def forces_into(model, eta, nu, nu_c, out):
     forces_trig_into(model, trig(eta), nu, nu_c, out)
 
 
-@njit(cache=True, error_model="numpy")
+def has_hydro(model) -> bool:
+    """Whether the numba type of a :class:`ModelArrays` carries hydrodynamic options (compile time)."""
+    return not isinstance(model.types[model.fields.index("hydro")], types.NoneType)
+
+
 def forces_trig_into(model, c, nu, nu_c, out):
     """out = C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta), nu_r = nu - nu_c.
 
     The terms of paper eq. (1) other than M nu_dot and tau.  nu_c is the ocean
     current in the body frame (zero in the paper); with nu_c = 0 this is
-    (C(nu) + D(nu)) nu + g(eta) exactly.  D(nu) = diag(d_lin + d_quad |nu|).
+    (C(nu) + D(nu)) nu + g(eta) exactly.  D(nu) = diag(d_lin + d_quad |nu|).  A vehicle
+    with hydrodynamic options gets :func:`hydro_forces_trig_into` instead, chosen when
+    the caller is compiled.  Compiled code only; :func:`forces_into` is callable from Python.
     """
-    if model.hydro[H_ON] != 0.0:
-        hydro_forces_trig_into(model, c, nu, nu_c, out)
-        return
-    restoring_trig_into(model.restoring, c, out)
-    coriolis_add_into(model.M_RB, nu, nu_c, 0.0, out)
-    coriolis_add_into(model.M_A, nu, nu_c, 1.0, out)
-    for i in range(6):
-        vr = nu[i] - nu_c[i]
-        out[i] += (model.d_linear[i] + model.d_quadratic[i] * abs(vr)) * vr
+    raise NotImplementedError("forces_trig_into is called from compiled code; use forces_into")
+
+
+@overload(forces_trig_into, jit_options={"cache": True, "error_model": "numpy"})
+def _forces_trig_into(model, c, nu, nu_c, out):
+    if has_hydro(model):
+        def with_options(model, c, nu, nu_c, out):
+            hydro_forces_trig_into(model, c, nu, nu_c, out)
+        return with_options
+
+    def paper(model, c, nu, nu_c, out):
+        restoring_trig_into(model.restoring, c, out)
+        coriolis_add_into(model.M_RB, nu, nu_c, 0.0, out)
+        coriolis_add_into(model.M_A, nu, nu_c, 1.0, out)
+        for i in range(6):
+            vr = nu[i] - nu_c[i]
+            out[i] += (model.d_linear[i] + model.d_quadratic[i] * abs(vr)) * vr
+    return paper
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -292,11 +309,31 @@ def acceleration_trig_into(model, c, nu, nu_c, tau, out, work):
         for j in range(6):
             s += Mi[i, j] * work[j]
         out[i] = s
-    if model.hydro[H_RELATIVE] != 0.0:
-        # a current constant in NED, seen from the rotating body: d/dt nu_c = nu_c x omega
-        out[0] += nu_c[1] * nu[5] - nu_c[2] * nu[4]
-        out[1] += nu_c[2] * nu[3] - nu_c[0] * nu[5]
-        out[2] += nu_c[0] * nu[4] - nu_c[1] * nu[3]
+    current_rate_add_into(model, nu, nu_c, out)
+
+
+def current_rate_add_into(model, nu, nu_c, out):
+    """out[:3] += d/dt nu_c = nu_c x omega with ``rigid_body_coriolis = "relative"``, else nothing (compiled code only).
+
+    A current constant in NED, seen from the rotating body; a vehicle without
+    hydrodynamic options compiles to no code here.
+    """
+    raise NotImplementedError("current_rate_add_into is called from compiled code")
+
+
+@overload(current_rate_add_into, jit_options={"cache": True, "error_model": "numpy"}, inline="always")
+def _current_rate_add_into(model, nu, nu_c, out):
+    if not has_hydro(model):
+        def paper(model, nu, nu_c, out):
+            pass
+        return paper
+
+    def with_options(model, nu, nu_c, out):
+        if model.hydro[H_RELATIVE] != 0.0:
+            out[0] += nu_c[1] * nu[5] - nu_c[2] * nu[4]
+            out[1] += nu_c[2] * nu[3] - nu_c[0] * nu[5]
+            out[2] += nu_c[0] * nu[4] - nu_c[1] * nu[3]
+    return with_options
 
 
 def _m2c(Mx: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -365,8 +402,11 @@ class VehicleModel:
         """
         nu = self._vec(nu, "nu")
         nu_r = nu - (np.zeros(6) if nu_c is None else self._vec(nu_c, "nu_c"))
-        rigid = nu_r if self.arrays.hydro[H_RELATIVE] != 0.0 else nu
-        return _m2c(self.arrays.M_RB, rigid) + _m2c(self.arrays.M_A, nu_r) * self.arrays.ca_keep
+        a = self.arrays
+        if a.hydro is None:
+            return _m2c(a.M_RB, nu) + _m2c(a.M_A, nu_r)
+        rigid = nu_r if a.hydro[H_RELATIVE] != 0.0 else nu
+        return _m2c(a.M_RB, rigid) + _m2c(a.M_A, nu_r) * a.ca_keep
 
     def damping(self, nu) -> np.ndarray:
         """D(nu) = diag(d_linear + d_quadratic |nu|) [N s/m, N m s/rad].
@@ -376,6 +416,8 @@ class VehicleModel:
         """
         nu = self._vec(nu, "nu")
         h = self.arrays.hydro
+        if h is None:
+            return np.diag(self.arrays.d_linear + self.arrays.d_quadratic * np.abs(nu))
         decay = np.where(h[H_DECAY_DOF:H_DECAY_DOF + 6] != 0.0, np.exp(-h[H_DECAY_RATE] * np.linalg.norm(nu[:3])), 1.0)
         return np.diag(self.arrays.d_linear * decay + self.arrays.d_quadratic * np.abs(nu))
 
@@ -403,7 +445,9 @@ class VehicleModel:
         """tau_lift + tau_crossflow [N, N m]: the vehicle file's hull lift and cross-flow forces (zero without)."""
         out = np.zeros(6)
         nu_c = np.zeros(6) if nu_c is None else self._vec(nu_c, "nu_c")
-        hull_forces_add_into(self.arrays.hydro, self._vec(nu, "nu"), nu_c, 1.0, out)
+        nu = self._vec(nu, "nu")
+        if self.arrays.hydro is not None:
+            hull_forces_add_into(self.arrays.hydro, nu, nu_c, 1.0, out)
         return out
 
     def actuator_forces(self, nu, u, nu_c=None) -> np.ndarray:
