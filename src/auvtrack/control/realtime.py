@@ -54,7 +54,7 @@ class RealtimeController:
         Start position [m] (way-point 0).
     T : float
         Controller period [s].
-    law, pd_eigenvalues, observer, tau_max, prediction_iterations
+    law, pd_eigenvalues, observer, tau_max, prediction_iterations, law_settings
         As :func:`auvtrack.control.settings.build_controller`; ``law`` defaults to
         ``"sampled"``, the law for a real (continuous) vehicle, with its GESO
         (``law="paper"`` runs the design as printed).
@@ -107,7 +107,7 @@ class RealtimeController:
                  max_pitch: float = DEFAULT_MAX_PITCH,
                  parameterisation: str = DEFAULT_PARAMETERISATION, max_cruise_turn_rate: float | None = None,
                  timing_tolerance: float = 0.2, max_tracking_error: float = 100.0, max_velocity: float = 50.0,
-                 thrusters: ThrusterSettings | None = None):
+                 thrusters: ThrusterSettings | None = None, law_settings: dict | None = None):
         if isinstance(timing_tolerance, bool) or not (isinstance(timing_tolerance, numbers.Real)
                                                       and 0.0 < timing_tolerance < 0.5):
             raise ConfigurationError(f"timing_tolerance = {timing_tolerance!r}; allowed: a number in (0, 0.5) "
@@ -136,7 +136,7 @@ class RealtimeController:
         self.thruster_names = [th.name for th in vehicle.thrusters]
         self.ctrl, self.design = build_controller(T, law=self.law, pd_eigenvalues=pd_eigenvalues, observer=observer,
                                                   tau_max=tau_max, prediction_iterations=prediction_iterations,
-                                                  actuators=drive)
+                                                  actuators=drive, law_settings=law_settings)
         self.model = model_arrays(vehicle)
         self.T = float(T)
         self._z = observer_state(self.ctrl.observer)

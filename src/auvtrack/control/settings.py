@@ -36,11 +36,12 @@ import numpy as np
 
 from auvtrack.control.actuators import DirectDrive
 from auvtrack.control.laws import LAWS
+from auvtrack.control.laws import law_settings as _law_settings
 from auvtrack.control.observers import OBSERVERS
 from auvtrack.control.observers.geso import GESODesign, design_geso
 from auvtrack.errors import ConfigurationError
 
-__all__ = ["ObserverSettings", "Controller", "build_controller", "default_law", "ONBOARD_LAW"]
+__all__ = ["ObserverSettings", "Controller", "build_controller", "build_law", "default_law", "ONBOARD_LAW"]
 
 #: The law of a controller on a real vehicle (continuous by nature), and of every continuous plant.
 ONBOARD_LAW = "sampled"
@@ -151,9 +152,30 @@ def _dof_limits(values) -> np.ndarray:
     return arr
 
 
+def build_law(law: str, T: float, pd_eigenvalues=0.95, law_settings: dict | None = None,
+              prediction_iterations: int | None = None, prediction_substeps: int = 4):
+    """The record of the registered law ``law`` with its own settings (see :func:`build_controller`).
+
+    Raises
+    ------
+    ConfigurationError
+        For a setting the law does not take (``field`` ``law_settings.<key>``), or a value it refuses.
+    """
+    kind = LAWS.get(law)
+    settings = dict(law_settings or {})
+    allowed = _law_settings(law)
+    for key in settings:
+        if key not in allowed:
+            raise ConfigurationError(f"law {law!r} has no setting {key!r}; it takes "
+                                     f"{', '.join(allowed) if allowed else 'none'}", field=f"law_settings.{key}")
+    return kind.build(T, pd_eigenvalues, prediction_iterations=prediction_iterations,
+                      prediction_substeps=prediction_substeps, **settings)
+
+
 def build_controller(T: float, *, law: str = "paper", pd_eigenvalues=0.95, observer: ObserverSettings | None = None,
                      disturbance_feedforward: bool = False, tau_max=None, prediction_iterations: int | None = None,
-                     prediction_substeps: int = 4, actuators=None) -> tuple[Controller, GESODesign | None]:
+                     prediction_substeps: int = 4, actuators=None,
+                     law_settings: dict | None = None) -> tuple[Controller, GESODesign | None]:
     """Validate controller settings once and pack them for the compiled step.
 
     Parameters
@@ -178,6 +200,8 @@ def build_controller(T: float, *, law: str = "paper", pd_eigenvalues=0.95, obser
     actuators : ThrusterDrive, optional
         The vehicle's thrusters as the controller knows them
         (:func:`~auvtrack.control.actuators.build_thruster_drive`); None: the generalized force directly.
+    law_settings : dict, optional
+        The law's own settings (:func:`~auvtrack.control.laws.law_settings` names them).
 
     Returns
     -------
@@ -192,8 +216,7 @@ def build_controller(T: float, *, law: str = "paper", pd_eigenvalues=0.95, obser
     if observer is not None and disturbance_feedforward:
         raise ConfigurationError("disturbance_feedforward (eq. (37)) and an observer exclude each other; choose one",
                                  field="disturbance_feedforward")
-    law_record = kind.build(T, pd_eigenvalues, prediction_iterations=prediction_iterations,
-                            prediction_substeps=prediction_substeps)
+    law_record = build_law(law, T, pd_eigenvalues, law_settings, prediction_iterations, prediction_substeps)
     name = observer.kind if observer is not None else ("measured" if disturbance_feedforward else "none")
     obs_record, design = OBSERVERS.get(name).build(observer, float(T), kind.observer_model)
     return Controller(law_record, obs_record, _dof_limits(tau_max),

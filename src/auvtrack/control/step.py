@@ -13,9 +13,11 @@ k, k+1, k+2:
    eq. (30)), then sent to the actuators (:func:`~auvtrack.control.actuators.actuate`):
    limited to |tau_i| <= tau_max_i, or allocated to the vehicle's thrusters and
    replaced by the generalized force their commands realise;
-5. the observer, eq. (41), is updated with the gamma that the applied tau
-   realises on the law's own model (:func:`~auvtrack.control.laws.law_applied`;
-   anti-windup: its states never integrate torque that was not applied).
+5. the law's own state, if it has one, is advanced with the applied tau
+   (:func:`~auvtrack.control.laws.law_update`), and the observer, eq. (41), with the
+   gamma that the applied tau realises on the law's own model
+   (:func:`~auvtrack.control.laws.law_applied`; anti-windup: its states never
+   integrate torque that was not applied).
 
 The law and the observer are records of registered parts; numba compiles this
 step once per pair of part classes that is used, never for the others.
@@ -31,7 +33,7 @@ from numba import njit
 
 from auvtrack.control.actuators import DirectDrive, actuate, actuator_state
 from auvtrack.control.computed_torque import TORQUE_WORK_ROWS
-from auvtrack.control.laws import law_applied, law_gamma, law_torque
+from auvtrack.control.laws import law_applied, law_gamma, law_start, law_torque, law_update
 from auvtrack.control.observers import observer_correct, observer_predict, observer_start, observer_update
 from auvtrack.model.kinematics import J_times_into, J_times_trig_into, trig
 
@@ -92,7 +94,8 @@ def control_work(actuators=DirectDrive()) -> tuple:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def control_start(law, obs, z, eta, nu, work):
-    """Start the observer ``obs`` from the first measurement eta(0), nu(0)."""
+    """Start the law's own state and the observer ``obs`` from the first measurement eta(0), nu(0)."""
+    law_start(law, eta, nu)
     v = work[1]
     J_times_into(eta, nu, v)
     observer_start(obs, z, eta, nu, v)
@@ -147,6 +150,7 @@ def control_step(law, obs, tau_max, act, model, z, t, eta, nu, ref_eta, ref_rate
     else:
         for i in range(6):
             gamma_a[i] = gamma[i]
+    law_update(law, model, eta, nu, tau)
     observer_update(obs, z, eta, v, gamma_a)
 
 

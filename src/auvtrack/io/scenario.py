@@ -494,6 +494,9 @@ class ControllerSection(_Section):
     disturbance_feedforward: bool = Field(
         False, description="true or false (true: compensate the known disturbance by eq. (37); not with an observer)")
     observer: ObserverSection | None = Field(None, description="a table (omitted: PD alone)")
+    law_settings: dict[str, Any] | None = Field(
+        None, description="a table: the control law's own settings (e.g. omega for 'pid'; "
+                          "auvtrack.control.laws.law_settings lists them)")
     path_following: PathFollowingSection | None = Field(
         None, description="a table: the settings of a path-following law ('los-geso', 'autopilot')")
 
@@ -907,6 +910,20 @@ def _check_controller(c: ControllerSection, law: str | None, found: list[_Found]
         pd_gains(c.pd_eigenvalues, c.T)       # the sampled law's gains are these too, eq. (35)-(36)
     except AuvtrackError as exc:
         found.append(_from_library("controller.pd_eigenvalues", c.pd_eigenvalues, exc, ("controller.T",)))
+    if law is not None and (c.law_settings or law not in ("paper", "sampled")):
+        from auvtrack.control.settings import build_law
+        try:
+            build_law(law, c.T, c.pd_eigenvalues, c.law_settings, c.prediction_iterations, c.prediction_substeps)
+        except AuvtrackError as exc:
+            if exc.field and exc.field.startswith("law_settings."):
+                key = exc.field.split(".", 1)[1]
+                found.append(_from_library(f"controller.{exc.field}", (c.law_settings or {}).get(key, MISSING), exc,
+                                           ("controller.law",)))
+            elif exc.field == "prediction_iterations":
+                found.append(_from_library("controller.prediction_iterations", c.prediction_iterations, exc,
+                                           ("controller.law",)))
+            elif exc.field != "pd_eigenvalues":          # reported above
+                found.append(_from_library("controller.law", law, exc))
     o = c.observer
     if o is None or not o.enabled:
         return None
@@ -1237,7 +1254,7 @@ class Scenario(_Section):
                     prediction_iterations=c.prediction_iterations, prediction_substeps=c.prediction_substeps,
                     pd_eigenvalues=c.pd_eigenvalues, observer=self._observer, disturbance=self._disturbance,
                     disturbance_feedforward=c.disturbance_feedforward, tail=self.tail, realism=self._realism,
-                    thrusters=self._thrusters)
+                    thrusters=self._thrusters, law_settings=c.law_settings)
 
     def to_dict(self) -> dict:
         """The validated scenario as a plain dict (str, numbers, bool, lists, dicts), without unset optional keys.

@@ -31,6 +31,8 @@ __all__ = [
     "trig",
     "J_times_trig_into",
     "J_inv_times_trig_into",
+    "J_transpose_times_trig_into",
+    "J_inv_transpose_times_trig_into",
     "wrap_angle",
 ]
 
@@ -79,6 +81,37 @@ def J_inv_times_trig_into(c, v, out):
     out[3] = dphi - sth * dpsi
     out[4] = cphi * dth + cth * sphi * dpsi
     out[5] = -sphi * dth + cth * cphi * dpsi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def J_transpose_times_trig_into(c, f, out):
+    """out = J(eta)^T f: an earth-frame generalized force f as the body-frame tau (tau = J^T tau_eta).
+
+    J^T = blockdiag(R^T, T(Theta)^T), T(Theta) = [[1, s_phi t_theta, c_phi t_theta],
+    [0, c_phi, -s_phi], [0, s_phi / c_theta, c_phi / c_theta]] (Fossen 2011, eq. (2.41)).
+    """
+    cphi, sphi, cth, sth = c[0], c[1], c[2], c[3]
+    J_inv_times_trig_into(c, f, out)                   # R^T for the first three; the rest is overwritten
+    a, b, cc = f[3], f[4], f[5]
+    tth = sth / cth
+    out[3] = a
+    out[4] = sphi * tth * a + cphi * b + sphi / cth * cc
+    out[5] = cphi * tth * a - sphi * b + cphi / cth * cc
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def J_inv_transpose_times_trig_into(c, tau, out):
+    """out = J(eta)^-T tau: a body-frame tau as the earth-frame generalized force (tau_eta = J^-T tau).
+
+    J^-T = blockdiag(R, T(Theta)^-T), T(Theta)^-1 = [[1, 0, -s_theta], [0, c_phi, c_theta s_phi],
+    [0, -s_phi, c_theta c_phi]].
+    """
+    cphi, sphi, cth, sth = c[0], c[1], c[2], c[3]
+    J_times_trig_into(c, tau, out)                     # R for the first three; the rest is overwritten
+    a, b, cc = tau[3], tau[4], tau[5]
+    out[3] = a
+    out[4] = cphi * b - sphi * cc
+    out[5] = -sth * a + cth * sphi * b + cth * cphi * cc
 
 
 @njit(cache=True, error_model="numpy", inline="always")

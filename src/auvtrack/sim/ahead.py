@@ -62,7 +62,8 @@ def _variant_key(T: float, kwargs: dict) -> tuple:
                                observer=kwargs.get("observer"),
                                disturbance_feedforward=kwargs.get("disturbance_feedforward", False),
                                prediction_iterations=kwargs.get("prediction_iterations"),
-                               prediction_substeps=kwargs.get("prediction_substeps", 4))
+                               prediction_substeps=kwargs.get("prediction_substeps", 4),
+                               law_settings=kwargs.get("law_settings"))
     return plant, str(numba.typeof(ctrl))
 
 

@@ -404,7 +404,8 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
              controller_vehicle: VehicleParameters | None = None, tail: float = 30.0,
              tau_max=None, noise_eta: np.ndarray | None = None, noise_nu: np.ndarray | None = None,
              current_ned: np.ndarray | None = None, eta0=None, nu0=None, realism=None,
-             thrusters: ThrusterSettings | None = None, progress: bool | None = None) -> SimulationResult:
+             thrusters: ThrusterSettings | None = None, progress: bool | None = None,
+             law_settings: dict | None = None) -> SimulationResult:
     """Simulate the closed loop along a reference trajectory.
 
     Parameters
@@ -423,7 +424,7 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         on the Euler plant, ``"sampled"`` on a continuous one.
     substeps : int
         RK4 sub-steps per sampling interval.
-    prediction_iterations, prediction_substeps, pd_eigenvalues, observer, disturbance_feedforward, tau_max
+    prediction_iterations, prediction_substeps, pd_eigenvalues, observer, disturbance_feedforward, tau_max, law_settings
         Controller settings, see :func:`~auvtrack.control.settings.build_controller`.
     disturbance : Disturbance or None
         Input disturbance d(t) in the body frame [N, N m], held over each interval.
@@ -480,7 +481,8 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     ctrl, design = build_controller(T, law=law, pd_eigenvalues=pd_eigenvalues, observer=observer,
                                     disturbance_feedforward=disturbance_feedforward, tau_max=tau_max,
                                     prediction_iterations=prediction_iterations,
-                                    prediction_substeps=prediction_substeps, actuators=drive)
+                                    prediction_substeps=prediction_substeps, actuators=drive,
+                                    law_settings=law_settings)
 
     ref_eta, ref_dot, ref_ddot = _padded_reference(reference, n_tail)
     t = np.arange(N + 1) * T + float(reference.t[0])
