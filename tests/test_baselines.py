@@ -25,7 +25,7 @@ from auvtrack.sim.engine import simulate
 BASELINES = ["pid", "cascaded-pid", "ismc", "adrc"]
 #: a bandwidth of 2 rad/s for the model-free laws: the paper's 0.51 rad/s leaves the slender hull's
 #: destabilising Munk moment to a PID without the model (docs/which-controller.md)
-TUNED = {"pid": {"omega": 2.0}, "cascaded-pid": {"shaper_gain": 4.0, "position_gain": 1.0, "velocity_p": 4.0},
+TUNED = {"pid": {"omega": 2.0}, "cascaded-pid": {"omega": 2.0},
          "ismc": {}, "adrc": {"controller_bandwidth": 2.0}}
 
 

@@ -24,6 +24,7 @@ COMMAND_MODULES = [
     "auvtrack.studies.stability",
     "auvtrack.studies.robustness",
     "auvtrack.studies.montecarlo",
+    "auvtrack.studies.benchmark",
     "auvtrack.cli.results",
     "auvtrack.cli.run",
     "auvtrack.cli.vehicle",

@@ -15,6 +15,8 @@ the same run, bit for bit, on any machine and in any process.
 * :class:`OceanCurrent`: a current constant in NED plus a first-order Gauss-Markov
   part; it enters the plant through the relative velocity nu_r = nu - nu_c in the
   damping and the added-mass Coriolis terms (Fossen 2011, section 10.3).
+* :class:`ParameterUncertainty`: a +- bound per model parameter, each drawn
+  independently (``auvtrack benchmark``, ``auvtrack tune``).
 * :class:`Distributions`: what a Monte Carlo study draws from run to run
   (:mod:`auvtrack.studies.montecarlo`): one :class:`Realism` per run.
 
@@ -35,7 +37,7 @@ from auvtrack.errors import ConfigurationError, describe
 from auvtrack.model.vehicle import VehicleParameters
 
 __all__ = ["ModelUncertainty", "MeasurementNoise", "Saturation", "OceanCurrent", "Realism", "Distributions",
-           "realize", "gauss_markov", "perturbed_vehicle"]
+           "realize", "gauss_markov", "perturbed_vehicle", "ParameterUncertainty"]
 
 
 def _invalid(option: str, field: str, value, allowed: str) -> ConfigurationError:
@@ -92,6 +94,78 @@ def perturbed_vehicle(vehicle: VehicleParameters, u: ModelUncertainty) -> Vehicl
         d_linear=vehicle.d_linear * u.damping, d_quadratic=vehicle.d_quadratic * u.damping,
         weight=vehicle.weight * u.restoring, buoyancy=vehicle.buoyancy * u.restoring,
         name=f"{vehicle.name} (controller model x{u.mass:g} M, x{u.damping:g} D, x{u.restoring:g} g)")
+
+
+@dataclass(frozen=True)
+class ParameterUncertainty:
+    """A +- bound per parameter of the controller's model, each factor drawn independently.
+
+    The fractions (``0.3``: the controller's value is the plant's times a factor in
+    [0.7, 1.3]) are on: ``mass`` (M_RB, mass and inertia together), ``added_mass`` (the
+    diagonal of M_A, per DOF; an off-diagonal entry scales with the square root of the
+    factors of its row and column, so M_A stays symmetric and positive definite),
+    ``linear_damping`` and ``quadratic_damping`` (per DOF), ``weight`` and ``buoyancy``
+    (apart: their difference, the net buoyancy, varies too).  ``cg_offset`` [m] moves the
+    centre of gravity of the restoring forces by up to that much along each axis (M_RB keeps
+    its own, a second-order effect).  Each fraction in [0, 1), the offset >= 0.
+    """
+
+    mass: float = 0.0
+    added_mass: float = 0.0
+    linear_damping: float = 0.0
+    quadratic_damping: float = 0.0
+    weight: float = 0.0
+    buoyancy: float = 0.0
+    cg_offset: float = 0.0
+
+    FRACTIONS = ("mass", "added_mass", "linear_damping", "quadratic_damping", "weight", "buoyancy")
+
+    def __post_init__(self):
+        for name in self.FRACTIONS:
+            value = getattr(self, name)
+            if not (_is_real(value) and 0.0 <= value < 1.0):
+                raise _invalid("uncertainty", name, value, "a fraction in [0, 1) (0.3: +-30 %; 1 or more would "
+                                                           "let a factor reach 0 or below)")
+        if not (_is_real(self.cg_offset) and math.isfinite(self.cg_offset) and self.cg_offset >= 0.0):
+            raise _invalid("uncertainty", "cg_offset", self.cg_offset, "a finite number >= 0 [m]")
+
+    def draw(self, rng: np.random.Generator) -> dict:
+        """Independent uniform factors (and the CG offset [m]) of one draw, by parameter."""
+        def u(bound, n):
+            return rng.uniform(1.0 - bound, 1.0 + bound, n)
+        return {"mass": float(u(self.mass, 1)[0]), "added_mass": u(self.added_mass, 6),
+                "linear_damping": u(self.linear_damping, 6), "quadratic_damping": u(self.quadratic_damping, 6),
+                "weight": float(u(self.weight, 1)[0]), "buoyancy": float(u(self.buoyancy, 1)[0]),
+                "cg_offset": rng.uniform(-self.cg_offset, self.cg_offset, 3)}
+
+    def vertices(self) -> list[dict]:
+        """The corners of the set that matter most for the linearised loop: every fraction at +-, all at once (2 draws)
+        and each alone at its two ends."""
+        out = []
+        one = {"mass": 1.0, "added_mass": np.ones(6), "linear_damping": np.ones(6), "quadratic_damping": np.ones(6),
+               "weight": 1.0, "buoyancy": 1.0, "cg_offset": np.zeros(3)}
+        for sign in (1.0, -1.0):
+            out.append({k: (v * 0 + 1.0 + sign * getattr(self, k)) if k != "cg_offset" else
+                        np.full(3, sign * self.cg_offset) for k, v in one.items()})
+            for k in self.FRACTIONS:
+                if getattr(self, k) > 0:
+                    alone = {kk: (vv.copy() if isinstance(vv, np.ndarray) else vv) for kk, vv in one.items()}
+                    alone[k] = one[k] * 0 + 1.0 + sign * getattr(self, k)
+                    out.append(alone)
+        return out
+
+    @staticmethod
+    def apply(vehicle: VehicleParameters, factors: dict) -> VehicleParameters:
+        """The controller's belief about ``vehicle`` for the factors of one draw (:meth:`draw`)."""
+        fa = np.asarray(factors["added_mass"], dtype=float)
+        root = np.sqrt(fa)
+        return dataclasses.replace(
+            vehicle, M_RB=vehicle.M_RB * factors["mass"], M_A=vehicle.M_A * np.outer(root, root),
+            d_linear=vehicle.d_linear * factors["linear_damping"],
+            d_quadratic=vehicle.d_quadratic * factors["quadratic_damping"],
+            weight=vehicle.weight * factors["weight"], buoyancy=vehicle.buoyancy * factors["buoyancy"],
+            r_g=np.asarray(vehicle.r_g, dtype=float) + factors["cg_offset"],
+            name=f"{vehicle.name} (controller model, drawn parameters)")
 
 
 def gauss_markov(rng: np.random.Generator, n: int, dim: int, std, tau: float, T: float) -> np.ndarray:

@@ -32,13 +32,13 @@ import numpy as np
 
 from auvtrack.control.laws import LAWS
 from auvtrack.control.settings import ObserverSettings, default_law
-from auvtrack.errors import ConfigurationError, SimulationError
+from auvtrack.errors import ConfigurationError
 from auvtrack.io.files import output_folder, write_json
-from auvtrack.optional import require
 from auvtrack.plants import PLANTS
 from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.sim.realism import Distributions, Realism
 from auvtrack.studies.statistics import HEADER_NOTE, cell, percentiles_counting_failures, run_failed
+from auvtrack.studies.tasks import connect
 
 # Distributions lives with the realism options it draws (auvtrack.sim.realism); named here as well.
 __all__ = ["Distributions", "StudySpec", "run_one", "run_chunk", "run_montecarlo", "aggregate", "plot_distributions",
@@ -254,7 +254,7 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: st
     client = None
     try:
         if scheduler is not None:
-            client = _connect(scheduler, connect_timeout)
+            client = connect(scheduler, connect_timeout)
             engine = f"dask {scheduler}"
             n_workers = max(1, len(client.scheduler_info().get("workers", {})))
             from dask.distributed import as_completed as dask_completed
@@ -301,25 +301,6 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: st
     if out is not None:
         write_json(out, data)
     return data
-
-
-def _connect(address: str, timeout: float):
-    Client = require("dask.distributed", "cluster", "Dask clusters").Client
-
-    try:
-        # not the default client: the global dask configuration (which xarray reads) stays untouched
-        client = Client(address, timeout=f"{timeout}s", set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise SimulationError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({exc}); "
-                              "start one with `dask scheduler` and workers with `dask worker ADDRESS`, "
-                              "or leave out --scheduler to use the local cores", field="--scheduler") from None
-    try:
-        client.wait_for_workers(1, timeout=timeout)
-    except (TimeoutError, OSError):
-        client.close()
-        raise SimulationError(f"the Dask scheduler at {address} has no workers after {timeout:g} s; "
-                              "start some with `dask worker ADDRESS`", field="--scheduler") from None
-    return client
 
 
 def plot_distributions(data: dict, target: Path) -> Path:

@@ -18,7 +18,8 @@ velocity loop
 thrust
     tau = J(eta)^T M_diag a: no model beyond the diagonal of M (the mixer's scaling).
 
-Defaults from the bandwidth omega of ``pd_eigenvalues`` (:func:`~auvtrack.control.laws.common.bandwidth`):
+Defaults from the bandwidth omega (the setting ``omega``, or that of ``pd_eigenvalues``,
+:func:`~auvtrack.control.laws.common.bandwidth`):
 K_pos = omega / 2 and K_vp = 2 omega place the P-P cascade on a double integrator at a
 double pole -omega; K_vi = K_vp omega / 10, K_vd = 0 (ArduSub's defaults have no D);
 K_s = 2 omega.  The limits default to 2 m/s, 1 m/s^2, 5 m/s^3 in translation and 1 rad/s,
@@ -41,6 +42,7 @@ from numba import njit
 from auvtrack.control.laws import register_law
 from auvtrack.control.laws.common import bandwidth, check_iterations_unused, per_dof
 from auvtrack.control.laws.pid import diagonal_input_inverse_into
+from auvtrack.errors import ConfigurationError
 from auvtrack.model.kinematics import J_transpose_times_trig_into, trig, wrap_angle
 
 __all__ = ["CascadedPid", "build"]
@@ -70,12 +72,20 @@ def _limits(value, translation: float, rotation: float):
 
 
 def build(T: float, pd_eigenvalues=0.95, *, prediction_iterations=None, prediction_substeps: int = 4,
-          shaper_gain=None, position_gain=None, velocity_p=None, velocity_i=None, velocity_d=0.0,
+          omega=None, shaper_gain=None, position_gain=None, velocity_p=None, velocity_i=None, velocity_d=0.0,
           max_velocity=None, max_acceleration=None, max_jerk=None, integral_limit=1.0) -> CascadedPid:
-    """The cascade for sampling time T [s]; every gain and limit one number or 6 (see the module notes)."""
+    """The cascade for sampling time T [s]; every gain and limit one number or 6 (see the module notes).
+
+    ``omega`` [rad/s] is the bandwidth the gains derive from (default: that of ``pd_eigenvalues``).
+    """
     check_iterations_unused("cascaded-pid", prediction_iterations)
-    w, _ = bandwidth(pd_eigenvalues, T)
+    w0, _ = bandwidth(pd_eigenvalues, T)
+    w = per_dof("omega", omega, w0)
     K_s = per_dof("shaper_gain", shaper_gain, 2.0 * w)
+    if np.any(K_s * T > 0.5):
+        raise ConfigurationError(f"shaper_gain = {np.asarray(shaper_gain).tolist()} with T = {T:g} s; allowed: at most "
+                                 f"{0.5 / T:g} (shaper_gain T <= 0.5: the shaper's discrete loop, poles at "
+                                 "sqrt(2) shaper_gain, stays well inside the unit circle)", field="law_settings.shaper_gain")
     K_pos = per_dof("position_gain", position_gain, w / 2.0)
     K_vp = per_dof("velocity_p", velocity_p, 2.0 * w)
     K_vi = per_dof("velocity_i", velocity_i, K_vp * w / 10.0, strict=False)
@@ -94,7 +104,7 @@ def _clip(x, m):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def start(law, eta, nu):
-    """The shaper starts at the measured pose at rest, the integral at zero."""
+    """The shaper starts at the measured pose at rest (the set-point of step 0), the integral at zero."""
     st = law.state
     for i in range(6):
         st[_PS, i] = eta[i]
@@ -107,10 +117,18 @@ def start(law, eta, nu):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
-    """Shaper, position P, velocity PID: out = the earth-frame acceleration command a."""
+    """Position P and velocity PID on the set-point of step k: out = the acceleration command a; then the
+    shaper advances its set-point to step k + 1."""
     st = law.state
     T = law.T
     for i in range(6):
+        ep = st[_PS, i] - eta[i]
+        if i >= 3:
+            ep = wrap_angle(ep)
+        e_v = st[_VS, i] + law.K_pos[i] * ep - v[i]
+        de_v = (e_v - st[_EV, i]) / T
+        st[_EV, i] = e_v
+        out[i] = st[_AS, i] + law.K_vp[i] * e_v + law.K_vi[i] * st[_INT, i] + law.K_vd[i] * de_v
         p_d = ref_eta[0, i]
         v_d = ref_rate[0, i]
         a_d = (ref_rate[1, i] - ref_rate[0, i]) / T
@@ -123,14 +141,6 @@ def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
         st[_AS, i] += T * j
         st[_VS, i] += T * st[_AS, i]
         st[_PS, i] += T * st[_VS, i]
-        ep = st[_PS, i] - eta[i]
-        if i >= 3:
-            ep = wrap_angle(ep)
-        e_v = st[_VS, i] + law.K_pos[i] * ep - v[i]
-        de_v = (e_v - st[_EV, i]) / T
-        st[_EV, i] = e_v
-        a = st[_AS, i] + law.K_vp[i] * e_v + law.K_vi[i] * st[_INT, i] + law.K_vd[i] * de_v
-        out[i] = a
 
 
 @njit(cache=True, error_model="numpy", inline="always")
