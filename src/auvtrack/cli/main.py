@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 import warnings
 
@@ -62,20 +63,27 @@ def _show_planning_warning(command: str):
 def main(argv: list[str] | None = None) -> int:
     """Run ``auvtrack`` with ``argv`` (default: the process's arguments); returns the exit status.
 
-    0 on success, 1 when a study reports a diverged run, 2 for bad input (one line on stderr).
+    0 on success, 1 when a run failed (diverged, or lost track), 2 for bad input or an
+    error that stopped the command (one line on stderr), 128 + the signal's number when
+    stopped by SIGINT (130) or SIGTERM (143).
     """
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    from auvtrack.studies.tasks import Stopped, stop_on_signals
+
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), stop_on_signals():
             warnings.showwarning = _show_planning_warning(args.command)
             return int(args.func(args) or 0)
     except AuvtrackError as exc:
         print(f"auvtrack {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Stopped as exc:        # SIGINT (Ctrl-C) or SIGTERM: what finished is written, marked incomplete
+        print(f"auvtrack {args.command}: stopped by {signal.Signals(exc.signum).name}", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print(f"auvtrack {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -44,7 +44,7 @@ from auvtrack.io.files import output_folder, write_json, write_text
 from auvtrack.model.shipped import shipped_file, shipped_names
 from auvtrack.sim.realism import ParameterUncertainty
 from auvtrack.studies.statistics import HEADER_NOTE, cell, percentiles_counting_failures
-from auvtrack.studies.tasks import run_tasks
+from auvtrack.studies.tasks import JOURNAL, Journal, run_study, study_folder
 
 __all__ = ["Suite", "load_suite", "find_suite", "shipped_suites", "METRICS", "run_draw", "run_benchmark",
            "summarise", "leaderboard_markdown", "add_parser", "run"]
@@ -370,11 +370,15 @@ def _suite_json(suite: Suite) -> str:
 
 def run_benchmark(suite: Suite, *, draws: int | None = None, seed: int | None = None, workers: int | None = None,
                   scheduler=None, out: Path | None = None, progress: bool | None = None,
-                  connect_timeout: float = 10.0, figures: bool = True) -> dict:
-    """Run the suite; returns the summary (and writes every output to ``out``, also after a failure).
+                  connect_timeout: float = 10.0, stall_timeout: float = 60.0, figures: bool = True,
+                  resume: bool = False) -> dict:
+    """Run the suite; returns the summary (and writes every output to ``out``, also after a failure or a stop).
 
     ``draws`` and ``seed`` replace the suite's.  ``scheduler``: a Dask scheduler address
-    or client; else ``workers`` local processes (default every core).
+    or client; else ``workers`` local processes (default every core).  With ``out``,
+    each finished draw is recorded in ``out/journal.jsonl``; ``resume=True`` continues
+    the study recorded there (the same suite, draws and seed), running only the draws
+    it lacks, and ends with the result of an uninterrupted study.
     """
     from auvtrack.sim.engine import progress_bar
 
@@ -383,21 +387,27 @@ def run_benchmark(suite: Suite, *, draws: int | None = None, seed: int | None = 
         if isinstance(value, bool) or not isinstance(value, int) or value < (1 if key == "draws" else 0):
             raise ConfigurationError(f"--{key} {value!r}; allowed: an integer >= {1 if key == 'draws' else 0}",
                                      field=f"--{key}")
+    if resume and out is None:
+        raise ConfigurationError("resume needs the output folder of the interrupted study", field="--resume")
     suite = suite.model_copy(update=updates)
     text = _suite_json(suite)
     tasks = [(text, s, i) for s in range(len(suite.scenarios)) for i in range(suite.draws)]
-    results: list[dict] = []
+    done: dict[int, dict] = {}
     start = time.perf_counter()
     engine = f"dask {scheduler}" if isinstance(scheduler, str) else ("dask" if scheduler is not None else "local")
     complete = False
+    if out is not None and not resume:
+        clear_outputs(Path(out))
+    journal = Journal(Path(out) / JOURNAL, json.loads(text), resume=resume) if out is not None else None
     try:
         with progress_bar(len(tasks), progress, unit="draw", desc="benchmark") as bar:
-            for _, result in run_tasks(run_draw, tasks, workers=workers, scheduler=scheduler,
-                                       connect_timeout=connect_timeout):
-                results.append(result)
-                bar.update(1)
+            run_study(run_draw, tasks, done, journal=journal, bar=bar, workers=workers, scheduler=scheduler,
+                      connect_timeout=connect_timeout, stall_timeout=stall_timeout)
         complete = True
     finally:
+        if journal is not None:
+            journal.close()
+        results = [done[i] for i in sorted(done)]
         if out is not None and (results or complete):
             write_outputs(suite, results, out, time.perf_counter() - start, engine, complete, figures)
     return summarise(suite, results, time.perf_counter() - start, engine, complete)
@@ -523,10 +533,26 @@ def runs_dataset(suite: Suite, results: list[dict], complete: bool):
     return ds
 
 
+#: the files a study writes into its folder (figures: :func:`write_figures`)
+OUTPUTS = ("leaderboard.md", "leaderboard.csv", "benchmark.json", "runs.nc")
+
+
+def clear_outputs(out: Path) -> None:
+    """Remove an earlier study's outputs from ``out``: a new study's folder holds only its own files."""
+    for old in [*(out / name for name in OUTPUTS), *out.glob("boxplots-*.png"), *out.glob("median-run-*.png")]:
+        old.unlink(missing_ok=True)
+
+
 def write_outputs(suite: Suite, results: list[dict], out: Path, wall: float, engine: str, complete: bool,
                   figures: bool = True) -> list[Path]:
-    """Write leaderboard.md, leaderboard.csv, runs.nc, benchmark.json and the figures (each atomically)."""
+    """Write leaderboard.md, leaderboard.csv, runs.nc, benchmark.json and the figures (each atomically).
+
+    The figures of an earlier study in ``out`` are removed first, so that none passes for
+    this one's; an incomplete study (stopped) gets no figures, only its tables and runs.
+    """
     from auvtrack.io.files import atomic_write
+
+    clear_outputs(out)
 
     data = summarise(suite, results, wall, engine, complete)
     written = [write_text(out / "leaderboard.md", leaderboard_markdown(data)),
@@ -534,7 +560,7 @@ def write_outputs(suite: Suite, results: list[dict], out: Path, wall: float, eng
                write_json(out / "benchmark.json", {**data, "suite_file": json.loads(_suite_json(suite))})]
     ds = runs_dataset(suite, results, complete)
     written.append(atomic_write(out / "runs.nc", lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf")))
-    if figures and results:
+    if figures and results and complete:
         written += write_figures(suite, results, data, out)
     return written
 
@@ -630,17 +656,22 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help="base seed (default: the suite's)")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="Dask scheduler address")
-    p.add_argument("--out", type=Path, default=Path("results/benchmark"), help="output folder (default results/benchmark)")
-    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default results/benchmark)")
+    p.add_argument("--resume", type=Path, default=None, metavar="DIR",
+                   help="continue the interrupted study in DIR (give the same suite, --draws and --seed)")
+    p.add_argument("--stall-timeout", type=float, default=60.0, metavar="S",
+                   help="on Dask: give up after S seconds with no run finished and no worker (default 60)")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures (and remove earlier ones)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """``auvtrack benchmark``: print the leaderboard; exit 0, or 1 when a run failed (the table says which)."""
     suite = find_suite(args.suite)
-    out = output_folder(args.out)
+    out = output_folder(study_folder(args.out, args.resume, Path("results/benchmark")))
     data = run_benchmark(suite, draws=args.draws, seed=args.seed, workers=args.workers, scheduler=args.scheduler,
-                         out=out, figures=not args.no_figures)
+                         out=out, figures=not args.no_figures, resume=args.resume is not None,
+                         stall_timeout=args.stall_timeout)
     print(leaderboard_markdown(data))
     print(f"{data['runs_done']} runs ({data['vehicle_steps']:,} vehicle-steps) on {data['engine']} in "
           f"{data['wall_seconds']:.1f} s; written to {out}/ (leaderboard.md, leaderboard.csv, runs.nc, benchmark.json"

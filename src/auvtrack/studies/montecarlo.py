@@ -2,13 +2,15 @@
 
 Each run i draws its options from ``numpy.random.default_rng([seed, i])`` and
 simulates the scenario twice, with PD alone and with PD + GESO, so a run is
-reproducible on its own, in any process, on any worker.  Runs go in chunks to
+reproducible on its own, in any process, on any worker.  Runs go one by one to
 the local cores (a process pool) or to a Dask distributed cluster given its
-scheduler address; results stream back as they finish, with a progress bar on a
-terminal, and are aggregated into one JSON file (every run's metrics, the
-percentiles of each metric, the divergence counts) and a plot of their
-distributions.  If the study is interrupted or a worker fails, the runs already
-finished are written (``"complete": false``) before the error is raised.
+scheduler address (:mod:`auvtrack.studies.tasks`); results stream back as they
+finish, with a progress bar on a terminal, are recorded in the study's journal
+(``--resume DIR`` continues from it), and are aggregated into one JSON file
+(every run's metrics, the percentiles of each metric counting every run, the
+failure counts) and a plot of their distributions.  If the study is stopped or
+fails, the runs already finished are written (``"complete": false``) before the
+error is raised; the run of a worker that died is run again.
 
 The scenario is the paper's perturbed mission, or any scenario file
 (``auvtrack montecarlo SCENARIO.toml``, :meth:`StudySpec.from_scenario`): then
@@ -22,9 +24,7 @@ import argparse
 import functools
 import json
 import math
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -32,16 +32,16 @@ import numpy as np
 
 from auvtrack.control.laws import LAWS
 from auvtrack.control.settings import ObserverSettings, default_law
-from auvtrack.errors import ConfigurationError
+from auvtrack.errors import ConfigurationError, plain_value
 from auvtrack.io.files import output_folder, write_json
 from auvtrack.plants import PLANTS
 from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.sim.realism import Distributions, Realism
 from auvtrack.studies.statistics import HEADER_NOTE, cell, percentiles_counting_failures, run_failed
-from auvtrack.studies.tasks import connect
+from auvtrack.studies.tasks import JOURNAL, Journal, check_workers, run_study, study_folder
 
 # Distributions lives with the realism options it draws (auvtrack.sim.realism); named here as well.
-__all__ = ["Distributions", "StudySpec", "run_one", "run_chunk", "run_montecarlo", "aggregate", "plot_distributions",
+__all__ = ["Distributions", "StudySpec", "run_one", "run_montecarlo", "aggregate", "plot_distributions",
            "add_parser", "run"]
 
 PERCENTILES = (5, 25, 50, 75, 95)
@@ -175,11 +175,6 @@ def run_one(spec: StudySpec, seed: int, index: int) -> dict:
     }
 
 
-def run_chunk(spec: StudySpec, seed: int, indices: list[int]) -> list[dict]:
-    """Several runs in one task (the reference is built once per process)."""
-    return [run_one(spec, seed, i) for i in indices]
-
-
 def aggregate(spec: StudySpec, seed: int, n_runs: int, runs: list[dict], wall: float, engine: str,
               complete: bool) -> dict:
     """The study file: settings, every run, percentiles and divergence counts."""
@@ -210,21 +205,19 @@ def _failed(summary: dict) -> bool:
     return bool(summary.get("failed", summary["diverged"]) or summary.get("tracking_lost"))
 
 
-def _chunks(n_runs: int, n_workers: int) -> list[list[int]]:
-    size = max(1, min(50, math.ceil(n_runs / (4 * max(1, n_workers)))))
-    return [list(range(i, min(i + size, n_runs))) for i in range(0, n_runs, size)]
-
-
 def _progress(total: int, enabled: bool | None):
     from auvtrack.sim.engine import progress_bar
 
     return progress_bar(total, enabled, unit="run", desc="monte carlo")
 
 
-def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: str | None = None,
+def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler=None,
                    workers: int | None = None, out: Path | None = None, progress: bool | None = None,
-                   connect_timeout: float = 10.0) -> dict:
+                   connect_timeout: float = 10.0, stall_timeout: float = 60.0, resume: bool = False) -> dict:
     """Run the study; returns the aggregated results (and writes them to ``out`` if given).
+
+    Each run is one task (:func:`auvtrack.studies.tasks.run_tasks`): the progress is
+    live, a stop loses at most the runs in flight, a run of a worker that died is run again.
 
     Parameters
     ----------
@@ -233,73 +226,54 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler: st
         N >= 1.
     seed : int
         Base seed >= 0; run i uses default_rng([seed, i]).
-    scheduler : str, optional
-        Dask scheduler address (``tcp://HOST:PORT``); default: the local cores.
+    scheduler : str or distributed.Client, optional
+        Dask scheduler address (``tcp://HOST:PORT``) or client; default: the local cores.
     workers : int, optional
         Local processes (default: the number of cores; 1 runs in this process).
     out : Path, optional
-        Where to write the JSON results (atomically, also after a failure).
+        Where to write the JSON results (atomically, also after a failure or a stop).
+        Each finished run is recorded in ``journal.jsonl`` beside it.
     progress : bool, optional
         Progress bar (default: only on a terminal).
-    connect_timeout : float
-        Seconds to wait for the scheduler before failing.
+    connect_timeout, stall_timeout : float
+        Seconds to wait for the scheduler before failing; on Dask, seconds with no run
+        finished and no worker before the study gives up.
+    resume : bool
+        Continue the study recorded in the journal beside ``out`` (the same spec, runs
+        and seed): only the missing runs are run, and the result is that of an
+        uninterrupted study.
     """
     if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
         raise ConfigurationError(f"--runs {n_runs!r}; allowed: an integer >= 1", field="--runs")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigurationError(f"seed = {seed!r}; allowed: an integer >= 0", field="seed")
-    results: list[dict] = []
+    if resume and out is None:
+        raise ConfigurationError("resume needs the output of the interrupted study", field="--resume")
+    n_runs, seed = int(n_runs), int(seed)
+    n_workers = check_workers(workers) if scheduler is None else None
+    engine = (f"dask {scheduler}" if isinstance(scheduler, str) else "dask") if scheduler is not None else (
+        "serial" if n_workers == 1 or n_runs == 1 else f"local processes x{n_workers}")
+    done: dict[int, dict] = {}
     start = time.perf_counter()
-    engine = "serial"
-    client = None
-    try:
-        if scheduler is not None:
-            client = connect(scheduler, connect_timeout)
-            engine = f"dask {scheduler}"
-            n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-            from dask.distributed import as_completed as dask_completed
-
-            chunks = _chunks(n_runs, n_workers)
-            futures = client.map(run_chunk, [spec] * len(chunks), [seed] * len(chunks), chunks, pure=False)
-            with _progress(n_runs, progress) as bar:
-                for fut in dask_completed(futures, loop=client.loop):
-                    part = fut.result()
-                    results.extend(part)
-                    bar.update(len(part))
-        else:
-            if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-                raise ConfigurationError(f"--workers {workers!r}; allowed: an integer >= 1", field="--workers")
-            n_workers = workers or os.cpu_count() or 1
-            if n_workers <= 1 or n_runs == 1:
-                with _progress(n_runs, progress) as bar:
-                    for i in range(n_runs):
-                        results.append(run_one(spec, seed, i))
-                        bar.update(1)
-            else:
-                import multiprocessing
-
-                engine = f"local processes x{n_workers}"
-                with _progress(n_runs, progress) as bar:
-                    # run 0 here first: it loads the compiled kernels, which the forked workers then share
-                    results.append(run_one(spec, seed, 0))
-                    bar.update(1)
-                    with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("fork")) as pool:
-                        chunks = [[i + 1 for i in c] for c in _chunks(n_runs - 1, n_workers)]
-                        futures = [pool.submit(run_chunk, spec, seed, c) for c in chunks]
-                        for fut in as_completed(futures):
-                            part = fut.result()
-                            results.extend(part)
-                            bar.update(len(part))
-    except BaseException:
-        if out is not None and results:
-            write_json(out, aggregate(spec, seed, n_runs, results, time.perf_counter() - start, engine, False))
-        raise
-    finally:
-        if client is not None:
-            client.close()
-    data = aggregate(spec, seed, n_runs, results, time.perf_counter() - start, engine, True)
+    definition = {"study": "montecarlo", "spec": plain_value(asdict(spec)), "runs": n_runs, "seed": seed}
+    journal = None
     if out is not None:
-        write_json(out, data)
+        if not resume:
+            Path(out).unlink(missing_ok=True)
+        journal = Journal(Path(out).parent / JOURNAL, definition, resume=resume)
+    complete = False
+    try:
+        with _progress(n_runs, progress) as bar:
+            run_study(run_one, [(spec, seed, i) for i in range(n_runs)], done, journal=journal, bar=bar,
+                      workers=workers, scheduler=scheduler, connect_timeout=connect_timeout,
+                      stall_timeout=stall_timeout)
+        complete = True
+    finally:
+        if journal is not None:
+            journal.close()
+        data = aggregate(spec, seed, n_runs, list(done.values()), time.perf_counter() - start, engine, complete)
+        if out is not None and (done or complete):
+            write_json(out, data)
     return data
 
 
@@ -351,8 +325,11 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help="base seed (default: the scenario's, else 0)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="Dask scheduler address")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
-    p.add_argument("--out", type=Path, default=Path("results/montecarlo"),
-                   help="output folder (default results/montecarlo)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default results/montecarlo)")
+    p.add_argument("--resume", type=Path, default=None, metavar="DIR",
+                   help="continue the interrupted study in DIR (give the same scenario and options)")
+    p.add_argument("--stall-timeout", type=float, default=60.0, metavar="S",
+                   help="on Dask: give up after S seconds with no run finished and no worker (default 60)")
     p.add_argument("--plant", choices=PLANTS.names(), default=None, help="plant (default: euler, or the scenario's)")
     p.add_argument("--law", choices=LAWS.names(), default=None,
                    help="control law (default: paper on euler, sampled on rk4, or the scenario's)")
@@ -407,10 +384,11 @@ def run(args: argparse.Namespace) -> int:
         where = f"{args.scenario} has no [montecarlo] runs" if args.scenario is not None else "no scenario file"
         raise ConfigurationError(f"--runs is missing ({where}); allowed: --runs N with an integer N >= 1",
                                  field="--runs")
-    out_dir: Path = args.out
-    output_folder(out_dir)
+    out_dir = output_folder(study_folder(args.out, args.resume, Path("results/montecarlo")))
+    (out_dir / "montecarlo.png").unlink(missing_ok=True)     # an earlier study's plot never passes for this one's
     data = run_montecarlo(spec, runs, seed=seed, scheduler=args.scheduler, workers=args.workers,
-                          out=out_dir / "montecarlo.json")
+                          out=out_dir / "montecarlo.json", resume=args.resume is not None,
+                          stall_timeout=args.stall_timeout)
     if not args.no_plot:
         plot_distributions(data, out_dir / "montecarlo.png")
     s = data["study"]

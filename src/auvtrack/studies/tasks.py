@@ -1,24 +1,90 @@
-"""Running a study's independent tasks on the local cores or a Dask cluster, results streamed back.
+"""Running a study's independent tasks on the local cores or a Dask cluster: streamed, stoppable, resumable.
 
-A study (``auvtrack benchmark``) is many small tasks, each a pure function of its
-arguments (seeded): where one runs does not change its result, so a study gives the
-same numbers in one process, on local processes and on Dask.  Tasks go out one by one
-(each a few seconds of work), so the progress bar moves as they finish and an
-interruption loses at most the tasks in flight; the caller gets each result as it
-arrives and keeps what it has if the study stops.
+A study (``auvtrack montecarlo``, ``auvtrack benchmark``) is many small tasks, each a
+pure function of its arguments (seeded): where or how often one runs does not change
+its result.  So
+
+- tasks go out one by one (each a fraction of a second to a few seconds of work): the
+  progress bar moves as they finish, and a stop loses at most the tasks in flight;
+- a task whose worker died (a local process killed, a Dask worker lost) is simply run
+  again, and the study ends with the result it would have had undisturbed;
+- the :class:`Journal` of a study (one JSON line per finished task, in its output
+  folder) lets ``--resume DIR`` run only what is missing, with the same result as an
+  uninterrupted study;
+- a stop (Ctrl-C, SIGINT or SIGTERM: :func:`stop_on_signals`) ends the local workers at
+  once (they also die with their parent, whatever kills it), and the caller writes
+  what finished, marked incomplete.
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import ctypes
+import hashlib
+import json
+import logging
 import multiprocessing
 import os
+import signal
+import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 
 from auvtrack.errors import ConfigurationError, SimulationError
 from auvtrack.optional import require
 
-__all__ = ["run_tasks", "connect", "check_workers"]
+__all__ = ["run_tasks", "run_study", "study_folder", "connect", "check_workers", "Journal", "Stopped", "stop_on_signals",
+           "MAX_POOL_RESTARTS", "JOURNAL"]
+
+#: the journal file of a study, in its output folder
+JOURNAL = "journal.jsonl"
+
+#: times the local pool is restarted after a worker died, before the study gives up
+MAX_POOL_RESTARTS = 5
+
+
+class Stopped(KeyboardInterrupt):
+    """The study was stopped by a signal (SIGINT or SIGTERM); ``signum`` says which."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """Within the block, SIGINT and SIGTERM raise :class:`Stopped` in the main thread (elsewhere: no change)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Stopped(signum)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def study_folder(out: Path | None, resume: Path | None, default: Path) -> Path:
+    """The output folder of a study from ``--out`` and ``--resume`` (which names the folder to continue)."""
+    if resume is None:
+        return default if out is None else out
+    if out is not None and Path(out).resolve() != Path(resume).resolve():
+        raise ConfigurationError(f"--out {out} and --resume {resume}: a resumed study writes into its own folder; "
+                                 "allowed: --resume DIR alone (or --out DIR with the same folder)", field="--resume")
+    if not Path(resume).is_dir():
+        raise ConfigurationError(f"--resume {resume}: no such folder; allowed: the --out folder of an interrupted "
+                                 "study", field="--resume")
+    return Path(resume)
 
 
 def check_workers(workers) -> int:
@@ -27,6 +93,146 @@ def check_workers(workers) -> int:
         raise ConfigurationError(f"--workers {workers!r}; allowed: an integer >= 1", field="--workers")
     return workers or os.cpu_count() or 1
 
+
+# ---------------------------------------------------------------------------------------------- journal
+
+class Journal:
+    """The finished tasks of a study, one JSON line each, in ``path`` (appended and flushed as they finish).
+
+    The first line records the study (``definition``, any JSON value): ``resume=True``
+    continues a journal of the same study and refuses one of another; ``resume=False``
+    starts a new one (an earlier journal at ``path`` is replaced).  A line cut short by
+    a kill is ignored on resume (that task runs again).  Results go through JSON: Python
+    floats, infinities and NaN come back exactly.
+    """
+
+    def __init__(self, path: str | Path, definition, *, resume: bool = False):
+        self.path = Path(path)
+        self.fingerprint = hashlib.sha256(json.dumps(definition, sort_keys=True).encode()).hexdigest()[:16]
+        self.done: dict[int, object] = {}
+        if resume:
+            self._read(definition)
+            self._file = open(self.path, "a", encoding="utf-8")
+        else:
+            self._file = open(self.path, "w", encoding="utf-8")
+            self._line({"study": self.fingerprint, "definition": definition})
+
+    def _read(self, definition) -> None:
+        flag = "--resume"
+        try:
+            lines = self.path.read_text(encoding="utf-8").split("\n")
+        except FileNotFoundError:
+            raise ConfigurationError(f"--resume {self.path.parent}: no study to resume there (no {self.path.name}); "
+                                     "allowed: the --out folder of an interrupted study", field=flag) from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigurationError(f"--resume {self.path.parent}: cannot read {self.path.name} ({exc})",
+                                     field=flag) from None
+        try:
+            head = json.loads(lines[0])
+            recorded = head["study"]
+        except (ValueError, KeyError, TypeError, IndexError):
+            raise ConfigurationError(f"--resume {self.path.parent}: {self.path.name} is not a study journal",
+                                     field=flag) from None
+        if recorded != self.fingerprint:
+            changed = _differences(head.get("definition"), definition)
+            raise ConfigurationError(f"--resume {self.path.parent}: that folder holds another study (it differs in "
+                                     f"{changed}); allowed: the same suite and options as the interrupted study",
+                                     field=flag)
+        for line in lines[1:]:
+            try:
+                entry = json.loads(line)
+                self.done[int(entry["task"])] = entry["result"]
+            except (ValueError, KeyError, TypeError):
+                continue            # the line a kill cut short (or the empty tail): its task runs again
+        # a cut line would join the next append: end the file on a newline first
+        if self.path.stat().st_size and not self.path.read_bytes().endswith(b"\n"):
+            with open(self.path, "a", encoding="utf-8") as fh:
+                fh.write("\n")
+
+    def _line(self, entry) -> None:
+        self._file.write(json.dumps(entry, sort_keys=True) + "\n")
+        self._file.flush()
+
+    def add(self, index: int, result) -> None:
+        """Record that task ``index`` finished with ``result``."""
+        self.done[index] = result
+        self._line({"task": index, "result": result})
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _differences(old, new) -> str:
+    if isinstance(old, dict) and isinstance(new, dict):
+        keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        if keys:
+            return ", ".join(repr(k) for k in keys)
+    return "its settings"
+
+
+# ------------------------------------------------------------------------------------------ local pool
+
+def _worker_start() -> None:
+    """In each local worker: Ctrl-C is the parent's to handle, and the worker dies with its parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() == 1:          # the parent died before prctl took effect
+        os._exit(1)
+
+
+def _kill(pool: ProcessPoolExecutor) -> None:
+    """End a pool's workers now (a running task is not waited for) and release the pool."""
+    processes = list(getattr(pool, "_processes", {}).values())
+    for p in processes:
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            p.kill()
+    for p in processes:
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            p.join(2.0)
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _on_local(function, tasks, pending: list[int], n_workers: int):
+    restarts = 0
+    context = multiprocessing.get_context("fork")
+    while pending:
+        pool = ProcessPoolExecutor(n_workers, mp_context=context, initializer=_worker_start)
+        futures = {pool.submit(function, *tasks[i]): i for i in pending}
+        broken = False
+        try:
+            waiting = set(futures)
+            while waiting:
+                finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    try:
+                        result = fut.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    pending.remove(futures[fut])
+                    yield futures[fut], result
+                if broken:
+                    break
+        finally:
+            _kill(pool)
+        if broken:
+            restarts += 1
+            if restarts > MAX_POOL_RESTARTS:
+                raise SimulationError(f"local worker processes died {restarts} times ({len(pending)} tasks left); "
+                                      "is the machine short of memory? try fewer --workers", field="--workers")
+
+
+# ------------------------------------------------------------------------------------------------ Dask
 
 def connect(address: str, timeout: float):
     """A Dask client of the scheduler at ``address`` that has at least one worker (one-line errors otherwise)."""
@@ -48,47 +254,101 @@ def connect(address: str, timeout: float):
     return client
 
 
+def _on_dask(function, tasks, pending: list[int], scheduler, connect_timeout: float, stall_timeout: float):
+    own = isinstance(scheduler, str)
+    client = connect(scheduler, connect_timeout) if own else scheduler
+    where = scheduler if own else "of the client"
+    # a lost scheduler is reported once, below, not as the client's own tracebacks of every retry
+    quiet = [logging.getLogger(name) for name in ("distributed.client", "distributed.comm", "distributed.core")]
+    levels = [log.level for log in quiet]
+    if own:
+        for log in quiet:
+            log.setLevel(logging.CRITICAL)
+    try:
+        # the task of a worker that is lost is run again on another (Dask's own rescheduling)
+        futures = client.map(function, *zip(*(tasks[i] for i in pending)), pure=False)
+        index = {fut.key: i for fut, i in zip(futures, pending)}
+        waiting = set(futures)
+        last = time.monotonic()
+        while waiting:
+            finished = [fut for fut in waiting if fut.done()]
+            if finished:
+                last = time.monotonic()
+            else:
+                time.sleep(0.05)
+            for fut in finished:
+                waiting.discard(fut)
+                yield index[fut.key], fut.result()
+            if not finished and time.monotonic() - last > stall_timeout:
+                if not client.scheduler_info().get("workers"):
+                    raise SimulationError(f"the Dask scheduler {where} has had no worker for {stall_timeout:g} s "
+                                          f"({len(waiting)} tasks left); start workers with `dask worker ADDRESS` "
+                                          "and continue with --resume", field="--scheduler")
+    except (OSError, CancelledError, asyncio.CancelledError) as exc:   # CommClosedError is an OSError
+        raise SimulationError(f"lost the Dask scheduler {where} ({type(exc).__name__}); continue with --resume "
+                              "once it is back", field="--scheduler") from None
+    finally:
+        if own:
+            with contextlib.suppress(Exception):
+                client.close(timeout=2)
+            for log, level in zip(quiet, levels):
+                log.setLevel(level)
+
+
+# --------------------------------------------------------------------------------------------- run_tasks
+
 def run_tasks(function: Callable, tasks: Sequence[tuple], *, workers: int | None = None, scheduler=None,
-              connect_timeout: float = 10.0) -> Iterator[tuple[int, object]]:
+              connect_timeout: float = 10.0, stall_timeout: float = 60.0,
+              skip: Sequence[int] = ()) -> Iterator[tuple[int, object]]:
     """Yield (task index, ``function(*task)``) as the tasks finish, in any order.
 
     ``scheduler``: a Dask scheduler address or a ``distributed.Client``; else ``workers``
     local processes (default: every core; 1, or a single task, runs here).  With local
     processes the first task runs here first: it loads (or compiles) the kernels, which
-    the forked workers then share.
+    the forked workers then share.  ``skip``: indices already done (a resumed study).
+    ``stall_timeout``: on Dask, seconds with no task finished and no worker before the
+    study gives up (a :class:`~auvtrack.errors.SimulationError`).
+
+    Closing the iterator early (an exception in the caller, a stop) ends the local
+    workers at once.
     """
-    if not tasks:
+    if isinstance(stall_timeout, bool) or not stall_timeout > 0:
+        raise ConfigurationError(f"stall timeout {stall_timeout!r} s; allowed: a number > 0", field="stall_timeout")
+    done = set(skip)
+    pending = [i for i in range(len(tasks)) if i not in done]
+    if not pending:
         return
     if scheduler is not None:
-        yield from _on_dask(function, tasks, scheduler, connect_timeout)
+        yield from _on_dask(function, tasks, pending, scheduler, connect_timeout, stall_timeout)
         return
     n_workers = check_workers(workers)
-    if n_workers <= 1 or len(tasks) == 1:
-        for i, task in enumerate(tasks):
-            yield i, function(*task)
+    if n_workers <= 1 or len(pending) == 1:
+        for i in pending:
+            yield i, function(*tasks[i])
         return
-    yield 0, function(*tasks[0])
-    with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("fork")) as pool:
-        futures = {pool.submit(function, *task): i for i, task in enumerate(tasks) if i > 0}
-        try:
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
+    first = pending.pop(0)
+    yield first, function(*tasks[first])
+    yield from _on_local(function, tasks, pending, n_workers)
 
 
-def _on_dask(function, tasks, scheduler, connect_timeout):
-    own = isinstance(scheduler, str)
-    client = connect(scheduler, connect_timeout) if own else scheduler
-    from dask.distributed import as_completed as dask_completed
+def run_study(function: Callable, tasks: Sequence[tuple], results: dict, *, journal: Journal | None = None,
+              bar=None, **engine) -> dict:
+    """Fill ``results`` (task index -> result) with every task's result; returns it.
 
-    try:
-        futures = client.map(function, *zip(*tasks), pure=False)
-        index = {fut.key: i for i, fut in enumerate(futures)}
-        for fut in dask_completed(futures):
-            yield index[fut.key], fut.result()
-    finally:
-        if own:
-            client.close()
+    Tasks already in ``journal`` (a resumed study) are taken from it, the others run with
+    :func:`run_tasks` (``engine``: its keyword arguments) and are recorded in it as they
+    finish.  ``results`` is the caller's: after an exception or a stop it holds what
+    finished, for the caller to write.  ``bar``: a progress bar (``update(n)``).
+    """
+    if journal is not None:
+        results.update((i, r) for i, r in journal.done.items() if 0 <= i < len(tasks))
+    if bar is not None and results:
+        bar.update(len(results))
+    with contextlib.closing(run_tasks(function, tasks, skip=list(results), **engine)) as stream:
+        for i, result in stream:
+            if journal is not None:
+                journal.add(i, result)
+            results[i] = result
+            if bar is not None:
+                bar.update(1)
+    return results
