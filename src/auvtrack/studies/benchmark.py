@@ -34,7 +34,7 @@ import math
 import time
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -117,14 +117,15 @@ class Suite(_Strict):
 
     name: str = Field(min_length=1)
     description: str = ""
-    draws: int = Field(100, ge=1, description="Monte Carlo draws per scenario, an integer >= 1")
-    seed: int = Field(0, ge=0)
+    draws: int = Field(100, ge=1, strict=True, description="Monte Carlo draws per scenario, an integer >= 1")
+    seed: int = Field(0, ge=0, strict=True)
     lost_position_m: float = Field(10.0, gt=0, allow_inf_nan=False,
                                    description="a run whose position error exceeds this [m] is lost (a failure)")
     metrics: list[str] | None = Field(None, description="metrics to report (default: all)")
     scenarios: list[SuiteScenario] = Field(min_length=1)
     controllers: list[SuiteController] = Field(min_length=1)
-    uncertainty: dict[str, float] = Field(default_factory=dict, description="+- fraction per model parameter")
+    uncertainty: dict[str, Annotated[float, Field(strict=True)]] = Field(
+        default_factory=dict, description="+- fraction per model parameter")
     draw: SuiteDraws = Field(default_factory=SuiteDraws, alias="random")
 
     @field_validator("metrics")
@@ -144,7 +145,6 @@ class Suite(_Strict):
         for key in value:
             if key not in allowed:
                 raise ValueError(f"unknown parameter {key!r}; allowed: {', '.join(allowed)}")
-        ParameterUncertainty(**value)
         return value
 
     @property
@@ -175,6 +175,13 @@ def suite_from_dict(data: dict, source: str = "suite", base_dir: Path | None = N
         suite = Suite.model_validate(data)
     except ValidationError as exc:
         raise _one_line(source, exc) from None
+    for key, bound in suite.uncertainty.items():
+        try:
+            ParameterUncertainty(**{key: bound})
+        except ConfigurationError as exc:
+            allowed = str(exc).split("; allowed: ", 1)[-1]
+            raise ConfigurationError(f"{source}: uncertainty.{key} = {bound!r}; allowed: {allowed}",
+                                     field=f"uncertainty.{key}") from None
     names = [s.name for s in suite.scenarios]
     if len(set(names)) != len(names) or len({c.name for c in suite.controllers}) != len(suite.controllers):
         raise ConfigurationError(f"{source}: scenarios and controllers need distinct names", field="name")
@@ -211,8 +218,10 @@ def _resolve_scenario(name: str | dict, base: Path, where: str):
             return load_scenario(path)
         return find_scenario(name)
     except ConfigurationError as exc:
-        raise ConfigurationError(f"{where} = {name!r}: {exc} (shipped: {', '.join(shipped_scenarios())})",
-                                 field="scenario") from None
+        text = str(exc)
+        if "shipped" not in text:
+            text += f" (shipped: {', '.join(shipped_scenarios())})"
+        raise ConfigurationError(f"{where} = {name!r}: {text}", field="scenario") from None
 
 
 def _controller_updates(c: SuiteController) -> dict:
@@ -299,7 +308,7 @@ def _draw(suite: Suite, inputs, s: int, i: int) -> dict:
 
 
 def _saturated_steps(res, tau_max: np.ndarray | None, vehicle) -> int:
-    if vehicle.thrusters and res.pwm.size:
+    if vehicle is not None and vehicle.thrusters and res.pwm.size:
         lo = np.array([th.pwm_min for th in vehicle.thrusters])
         hi = np.array([th.pwm_max for th in vehicle.thrusters])
         with np.errstate(invalid="ignore"):
@@ -396,8 +405,10 @@ def run_benchmark(suite: Suite, *, draws: int | None = None, seed: int | None = 
     start = time.perf_counter()
     engine = f"dask {scheduler}" if isinstance(scheduler, str) else ("dask" if scheduler is not None else "local")
     complete = False
+    if out is not None:
+        out = output_folder(out)
     if out is not None and not resume:
-        clear_outputs(Path(out))
+        clear_outputs(out)
     journal = Journal(Path(out) / JOURNAL, json.loads(text), resume=resume) if out is not None else None
     try:
         with progress_bar(len(tasks), progress, unit="draw", desc="benchmark") as bar:

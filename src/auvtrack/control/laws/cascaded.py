@@ -22,7 +22,7 @@ Defaults from the bandwidth omega (the setting ``omega``, or that of ``pd_eigenv
 :func:`~auvtrack.control.laws.common.bandwidth`):
 K_pos = omega / 2 and K_vp = 2 omega place the P-P cascade on a double integrator at a
 double pole -omega; K_vi = K_vp omega / 10, K_vd = 0 (ArduSub's defaults have no D);
-K_s = 2 omega.  The limits default to 2 m/s, 1 m/s^2, 5 m/s^3 in translation and 1 rad/s,
+K_s = 2 omega (at most 0.5 / T).  The limits default to 2 m/s, 1 m/s^2, 5 m/s^3 in translation and 1 rad/s,
 1 rad/s^2, 5 rad/s^3 in rotation, i_max to 1 m/s^2 (rad/s^2).
 
 References
@@ -81,7 +81,8 @@ def build(T: float, pd_eigenvalues=0.95, *, prediction_iterations=None, predicti
     check_iterations_unused("cascaded-pid", prediction_iterations)
     w0, _ = bandwidth(pd_eigenvalues, T)
     w = per_dof("omega", omega, w0)
-    K_s = per_dof("shaper_gain", shaper_gain, 2.0 * w)
+    # the default shaper gain 2 omega, at most 0.5 / T (a faster shaper would leave its discrete loop's margin)
+    K_s = per_dof("shaper_gain", shaper_gain, np.minimum(2.0 * w, 0.5 / T))
     if np.any(K_s * T > 0.5):
         raise ConfigurationError(f"shaper_gain = {np.asarray(shaper_gain).tolist()} with T = {T:g} s; allowed: at most "
                                  f"{0.5 / T:g} (shaper_gain T <= 0.5: the shaper's discrete loop, poles at "
