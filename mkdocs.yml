@@ -19,6 +19,7 @@ nav:
   - 'Planning: limits and options': planning.md
   - BlueROV2 Heavy: bluerov2.md
   - 'REMUS 100: a torpedo AUV': remus100.md
+  - Which controller?: which-controller.md
   - Command line: cli.md
   - API reference:
       - Model and plants: api/model.md

@@ -149,7 +149,9 @@ def test_the_real_time_controller_sends_the_pulse_widths_the_simulator_flies(hea
         pwms.append(pwm)
         _plant_side(actp, k * T, tau, pwm, f_state, thrust, tau_d)
         eta, nu = plant.step(eta, nu, tau_d)
-    np.testing.assert_allclose(np.array(pwms), batch.pwm, rtol=0, atol=1e-6)
+    # the two loops are the same step compiled at two call sites: rounding differs at 1e-16 and grows along
+    # ~1000 closed-loop steps to ~1e-5 us at most; 1e-3 us is a thousandth of an ESC's 1 us resolution
+    np.testing.assert_allclose(np.array(pwms), batch.pwm, rtol=0, atol=1e-3)
     np.testing.assert_allclose(eta, batch.eta[-1], rtol=0, atol=1e-7)
 
 

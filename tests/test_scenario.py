@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import shutil
 from importlib import resources
 from pathlib import Path
@@ -453,7 +454,10 @@ def test_run_writes_results_that_reload(main, tmp_path, capsys):
     meta = R.load_metadata(out / "result.nc")
     assert meta["scenario"] == load_scenario(path).to_dict()
     assert Scenario.from_dict(meta["scenario"]).summary() == load_scenario(path).summary()
-    assert json.loads((out / "metrics.json").read_text()) == expected.metrics()
+    m = json.loads((out / "metrics.json").read_text())
+    # the file's stamps: a fresh run id (uuid4 hex) and the lost bound it was judged by (the default, 10 m)
+    assert re.fullmatch(r"[0-9a-f]{32}", m.pop("run_id")) and m.pop("lost_position_m") == 10.0
+    assert m == expected.metrics()
     header = (out / "result.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "t [s]" and len((out / "result.csv").read_text().splitlines()) == expected.steps + 2
     for name in ("position.png", "orientation.png", "translational_velocity.png", "angular_velocity.png",
@@ -470,7 +474,9 @@ def test_run_of_the_example_equals_the_paper_study(main, tmp_path):
         out = tmp_path / name
         assert main(["run", str(EXAMPLES / fname), "--out", str(out), "--no-figures"]) == 0
         assert not (out / "path.png").exists()
-        assert json.loads((out / "metrics.json").read_text()) == study[name], name
+        m = json.loads((out / "metrics.json").read_text())
+        assert re.fullmatch(r"[0-9a-f]{32}", m.pop("run_id")) and m.pop("lost_position_m") == 10.0
+        assert m == study[name], name
     geso, pd = study["perturbed_geso"], study["perturbed_pd"]
     assert geso["max_position_error_m"] < 1e-3 and pd["max_position_error_m"] > 0.1
 

@@ -26,6 +26,7 @@ COMMAND_MODULES = [
     "auvtrack.studies.robustness",
     "auvtrack.studies.montecarlo",
     "auvtrack.studies.benchmark",
+    "auvtrack.studies.tune",
     "auvtrack.cli.results",
     "auvtrack.cli.run",
     "auvtrack.cli.vehicle",
@@ -79,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
             warnings.showwarning = _show_planning_warning(args.command)
             return int(args.func(args) or 0)
     except AuvtrackError as exc:
-        print(f"auvtrack {args.command}: error: {exc}", file=sys.stderr)
+        # a path with bytes that are not UTF-8 is printed with them as \xNN, not a UnicodeEncodeError
+        line = f"auvtrack {args.command}: error: {exc}".encode("utf-8", "backslashreplace").decode("utf-8")
+        print(line, file=sys.stderr)
         return 2
     except Stopped as exc:        # SIGINT (Ctrl-C) or SIGTERM: what finished is written, marked incomplete
         print(f"auvtrack {args.command}: stopped by {signal.Signals(exc.signum).name}", file=sys.stderr)

@@ -13,7 +13,13 @@
     by its file name; runs of the same name get the end of their paths added.
 
 Both read the files with :func:`auvtrack.io.results.load_result`; a missing or
-malformed file is reported as one line naming it (exit status 2).
+malformed file (an attribute or variable that is not what the layout says, too) is reported as
+one line naming it (exit status 2).  A run is judged lost by the bound on the position error it
+was written with (its attribute ``lost_position_m``; default
+:data:`auvtrack.sim.engine.LOST_POSITION_M`).  A results file written by ``auvtrack run`` whose
+folder holds another run's files (run.json or metrics.json with another run id), or no
+run.json beside its metrics.json (a run stopped before it finished), gets one warning line on
+stderr naming it.  File names are printed with any byte that is not UTF-8 as ``\\xNN``.
 """
 
 from __future__ import annotations
@@ -72,11 +78,13 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_name(path: Path, scenario) -> str:
     """The name of one run: its scenario's ``name``, else the folder it is in, else the file name without suffix."""
+    from auvtrack.cli.run import shown
+
     if isinstance(scenario, dict):
         name = scenario.get("name")
         if isinstance(name, str) and name.strip():
-            return name.strip()
-    return path.parent.name or path.stem
+            return shown(name.strip())
+    return shown(path.parent.name or path.stem)
 
 
 def _labels(paths: list[Path], labels: list[str] | None, scenarios: list | None = None) -> list[str]:
@@ -86,6 +94,7 @@ def _labels(paths: list[Path], labels: list[str] | None, scenarios: list | None 
     apart (``table-i (a/result.nc)``, ``table-i (b/result.nc)``); the same file
     given twice is numbered (``#1``, ``#2``).
     """
+    from auvtrack.cli.run import shown
     from auvtrack.errors import ConfigurationError
 
     if labels is not None:
@@ -105,7 +114,7 @@ def _labels(paths: list[Path], labels: list[str] | None, scenarios: list | None 
         parts = [paths[i].parts for i in group]
         tails = None
         for k in range(1, max(len(p) for p in parts) + 1):
-            candidate = [str(Path(*p[-k:])) for p in parts]
+            candidate = [shown(Path(*p[-k:])) for p in parts]
             if len(set(candidate)) == len(candidate):
                 tails = candidate
                 break
@@ -118,17 +127,82 @@ def _labels(paths: list[Path], labels: list[str] | None, scenarios: list | None 
 
 def output_folder(out: Path) -> Path:
     """The figures' folder, created, or one line saying why it cannot be (a file of that name, no permission)."""
+    from auvtrack.cli.run import shown
+    from auvtrack.errors import ConfigurationError
     from auvtrack.io.files import output_folder as make
 
-    return make(out, "--out")
+    try:
+        return make(out, "--out")
+    except ConfigurationError as exc:      # the message names the folder: printable, whatever its bytes
+        raise ConfigurationError(shown(str(exc)), field=exc.field) from None
+
+
+def _set_problems(path: Path, run_id: str | None) -> list[str]:
+    """Why the files beside the results file ``path`` are not one complete set with it (none: they are).
+
+    Only a file that belongs to a run's set is checked: one with a ``run_id`` (``auvtrack run``
+    wrote it), or one that the folder's run.json names.
+    """
+    import json
+
+    from auvtrack.cli.run import MANIFEST, read_manifest
+
+    folder = path.parent
+    manifest = read_manifest(folder)
+    listed = manifest is not None and path.name in manifest.get("files", [])
+    if run_id is None and not listed:
+        return []
+    problems = []
+    metrics_file = folder / "metrics.json"
+    if manifest is None:
+        if metrics_file.is_file():
+            problems.append(f"the folder has metrics.json but no {MANIFEST}: the run that wrote them did not finish, "
+                            "or the files are of different runs")
+    elif "unreadable" in manifest:
+        problems.append(f"its {MANIFEST} cannot be read ({manifest['unreadable']})")
+    elif manifest["run_id"] != run_id:
+        problems.append(f"{MANIFEST} there is of run {manifest['run_id']}, the file "
+                        + (f"of run {run_id}" if run_id is not None else "has no run id"))
+    elif not listed:
+        problems.append(f"{MANIFEST} there does not list it")
+    if run_id is not None and metrics_file.is_file():
+        try:
+            other = json.loads(metrics_file.read_text(encoding="utf-8")).get("run_id")
+        except (OSError, ValueError, AttributeError):
+            other = "unreadable"
+        if other != run_id:
+            whose = "unreadable" if other == "unreadable" else (f"of run {other}" if other else "of a run without an id")
+            problems.append(f"metrics.json there is {whose}")
+    return problems
+
+
+def _warn_if_not_one_set(path: Path, run_id: str | None, command: str) -> None:
+    """One warning line on stderr when the files beside ``path`` are not one run's set with it."""
+    import sys
+
+    from auvtrack.cli.run import shown
+
+    problems = _set_problems(path, run_id)
+    if problems:
+        print(f"auvtrack {command}: warning: results file {shown(path)!r} and the files beside it are not one run's "
+              f"set: {'; '.join(problems)}", file=sys.stderr)
+
+
+def _lost_bound(attributes: dict) -> float:
+    """The bound on the position error a run was judged by (its file's), else the default."""
+    from auvtrack.sim.engine import LOST_POSITION_M
+
+    bound = attributes.get("lost_position_m")
+    return LOST_POSITION_M if bound is None else bound
 
 
 def run_plot(args: argparse.Namespace) -> int:
     """``auvtrack plot``: the six figures of one saved run; prints the files and the metrics."""
+    from auvtrack.cli.run import shown, write_run_figures
+    from auvtrack.io.path_results import is_path_result
     from auvtrack.io.results import compare_metrics, load_metadata, load_result, scenario_waypoints
 
     path: Path = args.results
-    from auvtrack.io.path_results import is_path_result
     if is_path_result(path):
         return _plot_path_following(args, path)
     result = load_result(path)
@@ -136,25 +210,24 @@ def run_plot(args: argparse.Namespace) -> int:
     waypoints = scenario_waypoints(meta.get("scenario"), source=f"scenario of {str(path)!r}")
     out: Path = args.out if args.out is not None else path.parent / f"{path.stem}_figures"
     output_folder(out)
-    name = path.stem
-    from auvtrack.cli.run import write_run_figures
-
+    name = shown(path.stem)
+    _warn_if_not_one_set(path, meta.get("run_id"), getattr(args, "command", None) or "plot")
     written = write_run_figures(out, result, waypoints, name)
 
-    print(f"{path}: plant {result.plant}, T = {result.T:g} s, {result.steps} steps, {result.message}")
-    print(f"wrote {len(written)} figures to {out}:")
+    print(f"{shown(path)}: plant {result.plant}, T = {result.T:g} s, {result.steps} steps, {result.message}")
+    print(f"wrote {len(written)} figures to {shown(out)}:")
     for f in written:
         print(f"  {f.name}")
     if waypoints.shape[0] == 0:
         print("  (path.png: the file has no scenario way-points; reference and vehicle only)")
-    print(compare_metrics({name: result}))
+    print(compare_metrics({name: result}, _lost_bound(meta)))
     return 0
 
 
 def run_compare(args: argparse.Namespace) -> int:
     """``auvtrack compare``: the metrics table of several runs; overlay figures with ``--out``."""
     from auvtrack.errors import ConfigurationError
-    from auvtrack.io.results import compare_metrics, load_metadata, load_result
+    from auvtrack.io.results import compare_metrics, load_metadata, load_result, same_mission
 
     paths: list[Path] = list(args.results)
     if len(paths) < 2:
@@ -164,25 +237,26 @@ def run_compare(args: argparse.Namespace) -> int:
     kinds = [is_path_result(p) for p in paths]
     if any(kinds):
         return _compare_path_following(args, paths, kinds)
+    from auvtrack.cli.run import shown
+
     loaded = [load_result(p) for p in paths]
-    scenarios = [load_metadata(p).get("scenario") if args.labels is None else None for p in paths]
+    metas = [load_metadata(p) for p in paths]
+    scenarios = [meta.get("scenario") if args.labels is None else None for meta in metas]
     labels = _labels(paths, args.labels, scenarios)
     runs = dict(zip(labels, loaded))
+    command = getattr(args, "command", None) or "compare"
+    for p, meta in zip(paths, metas):
+        _warn_if_not_one_set(p, meta.get("run_id"), command)
     for label, p in zip(labels, paths):
         res = runs[label]
-        print(f"{label}: {p} (plant {res.plant}, T = {res.T:g} s, {res.message})")
-    import numpy as np
-
+        print(f"{label}: {shown(p)} (plant {res.plant}, T = {res.T:g} s, {res.message})")
     first = loaded[0]
-    def same_mission(r) -> bool:             # over the samples both have (a run that stopped early has fewer)
-        n = min(len(r.eta_d), len(first.eta_d))
-        return abs(r.T - first.T) < 1e-12 and bool(np.allclose(r.eta_d[:n], first.eta_d[:n], rtol=0, atol=1e-9))
-    differ = [label for label, r in runs.items() if not same_mission(r)]
+    differ = [label for label, r in runs.items() if not same_mission(r, first)]
     if differ:
         print(f"note: {', '.join(differ)} {'follows' if len(differ) == 1 else 'follow'} a different mission from "
-              f"{labels[0]} (their references differ): the errors are each run's own, the overlay figures draw "
-              f"{labels[0]}'s reference")
-    print(compare_metrics(runs))
+              f"{labels[0]} (their references differ): the errors are each run's own, and the overlay figures "
+              "draw each run's own reference")
+    print(compare_metrics(runs, {label: _lost_bound(meta) for label, meta in zip(labels, metas)}))
     if args.out is not None:
         from auvtrack.plots import figures as F
 
@@ -196,7 +270,7 @@ def run_compare(args: argparse.Namespace) -> int:
         for quantity, title in QUANTITY_TITLES.items():
             fig = F.plot_quantity(quantity, pairs, f"{' vs '.join(labels)}: {title}")
             written.append(F.save(fig, out / f"compare_{quantity}.png"))
-        print(f"wrote {len(written)} figures to {out}: {', '.join(f.name for f in written)}")
+        print(f"wrote {len(written)} figures to {shown(out)}: {', '.join(f.name for f in written)}")
     return 0
 
 
@@ -220,18 +294,22 @@ def _path_metrics_table(runs: dict) -> str:
 
 def _plot_path_following(args, path: Path) -> int:
     """``auvtrack plot`` of a path-following results file: path, tracking and actuator figures."""
+    from auvtrack.cli.run import shown
     from auvtrack.io.path_results import load_path_result
     from auvtrack.io.results import load_metadata, scenario_waypoints
     from auvtrack.plots.path_following import write_path_figures
 
     result = load_path_result(path)
-    waypoints = scenario_waypoints(load_metadata(path).get("scenario"), source=f"scenario of {str(path)!r}")
+    meta = load_metadata(path)
+    waypoints = scenario_waypoints(meta.get("scenario"), source=f"scenario of {str(path)!r}")
     out: Path = args.out if args.out is not None else path.parent / f"{path.stem}_figures"
     output_folder(out)
-    written = write_path_figures(out, [result], waypoints, path.stem)
-    print(f"{path}: path-following law {result.law}, T = {result.T:g} s, {result.steps} steps, {result.message}")
-    print(f"wrote {len(written)} figures to {out}: {', '.join(f.name for f in written)}")
-    print(_path_metrics_table({path.stem: result}))
+    _warn_if_not_one_set(path, meta.get("run_id"), getattr(args, "command", None) or "plot")
+    name = shown(path.stem)
+    written = write_path_figures(out, [result], waypoints, name)
+    print(f"{shown(path)}: path-following law {result.law}, T = {result.T:g} s, {result.steps} steps, {result.message}")
+    print(f"wrote {len(written)} figures to {shown(out)}: {', '.join(f.name for f in written)}")
+    print(_path_metrics_table({name: result}))
     return 0
 
 
@@ -246,9 +324,13 @@ def _compare_path_following(args, paths: list, kinds: list) -> int:
         raise ConfigurationError(f"compare: {', '.join(mixed)} {'is' if len(mixed) == 1 else 'are'} not path-following "
                                  "results; allowed: all files of one kind (path following, or trajectory tracking)",
                                  field="results")
+    from auvtrack.cli.run import shown
+
     loaded = [load_path_result(p) for p in paths]
-    labels = _labels(paths, args.labels, [load_metadata(p).get("scenario") if args.labels is None else None
-                                          for p in paths])
+    metas = [load_metadata(p) for p in paths]
+    labels = _labels(paths, args.labels, [meta.get("scenario") if args.labels is None else None for meta in metas])
+    for p, meta in zip(paths, metas):
+        _warn_if_not_one_set(p, meta.get("run_id"), getattr(args, "command", None) or "compare")
     runs = dict(zip(labels, loaded))
     print(_path_metrics_table(runs))
     if args.out is not None:
@@ -257,5 +339,5 @@ def _compare_path_following(args, paths: list, kinds: list) -> int:
         output_folder(out)
         waypoints = scenario_waypoints(load_metadata(paths[0]).get("scenario"), source=f"scenario of {str(paths[0])!r}")
         written = write_path_figures(out, loaded, waypoints, " vs ".join(labels))
-        print(f"wrote {len(written)} figures to {out}: {', '.join(f.name for f in written)}")
+        print(f"wrote {len(written)} figures to {shown(out)}: {', '.join(f.name for f in written)}")
     return 0

@@ -1,15 +1,26 @@
 """``auvtrack run`` and ``auvtrack check``: scenario files from the command line.
 
-``auvtrack run SCENARIO.toml --out DIR [--no-figures]``
+``auvtrack run SCENARIO.toml --out DIR [--no-figures] [--lost-position M]``
     Validates and runs the scenario (:func:`auvtrack.io.scenario.run_scenario`) and writes
     ``DIR/result.nc`` (the run and the validated scenario,
     :func:`auvtrack.io.results.save_result`), ``DIR/result.csv``, ``DIR/metrics.json``
-    (the run's metrics, the layout of one run of ``auvtrack paper``'s metrics.json)
-    and the figures position, orientation, translational and angular velocity,
-    control input and 3D path as PNGs (and the thrusters' thrust and pulse widths, for a
-    vehicle with thrusters); prints the metrics table at the end.  Exit
-    status 0, or 1 if the run diverged or lost track (an attitude error beyond
-    1 rad, :data:`auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`).
+    (the run's metrics, the layout of one run of ``auvtrack paper``'s metrics.json, with
+    ``run_id`` and ``lost_position_m``) and the figures position, orientation, translational
+    and angular velocity, control input and 3D path as PNGs (and the thrusters' thrust and
+    pulse widths, for a vehicle with thrusters), then, last, the manifest ``DIR/run.json``;
+    prints the metrics table at the end.  Exit status 0, or 1 if the run diverged or lost
+    track (a position error beyond ``--lost-position`` metres, default
+    :data:`auvtrack.sim.engine.LOST_POSITION_M`, or an attitude error beyond 1 rad,
+    :data:`auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`).
+
+    **The files of a run are one set.**  Before it writes, the run removes the earlier run's
+    outputs from DIR (the manifest first, then the files it names and every file name a run
+    writes, :func:`run_output_names`), so that none of them passes for the new run's, and
+    ``--no-figures`` leaves no old figure.  Each run has an id (a UUID4 in hex) stored in
+    result.nc (global attribute ``run_id``) and in metrics.json (``"run_id"``); the manifest
+    run.json (run_id, the files written, the auvtrack version) is written after every other
+    file.  A folder without run.json, or whose run.json names another run than its result.nc,
+    holds no complete set: ``auvtrack plot`` and ``compare`` say so in a warning.
 ``auvtrack check SCENARIO.toml``
     Validates the scenario without running it: prints ``SCENARIO.toml: ok`` and a
     one-line summary (exit status 0), or every problem of the scenario, one line
@@ -26,10 +37,87 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["add_parser", "run", "run_run", "run_check", "write_run_figures", "RUN_FILES"]
+__all__ = ["add_parser", "run", "run_run", "run_check", "write_run_figures", "RUN_FILES", "MANIFEST",
+           "run_output_names", "remove_earlier_run", "read_manifest", "shown"]
 
 #: the files ``auvtrack run`` writes besides the figures
 RUN_FILES = ("result.nc", "result.csv", "metrics.json")   # with the shipped output formats
+#: the manifest of a run's files, written after all of them
+MANIFEST = "run.json"
+#: the figures of a vehicle with thrusters and of a path-following run, besides those of ``auvtrack plot``
+_OTHER_FIGURES = ("thrusters.png", "tracking.png", "actuators.png")
+
+
+def shown(path) -> str:
+    """A path as a terminal can print it: a byte that is not UTF-8 (a Linux file name) as ``\\xff``."""
+    import os
+
+    return os.fsencode(path).decode("utf-8", "backslashreplace")
+
+
+def run_output_names() -> tuple[str, ...]:
+    """Every file name ``auvtrack run`` may write into its folder: each output format's, metrics.json, the figures
+    of either kind of run, and the manifest."""
+    from auvtrack.cli.results import PLOT_FIGURES
+    from auvtrack.io.path_results import PATH_RUN_FILES
+    from auvtrack.io.writers import output_filenames
+
+    names = (MANIFEST, *RUN_FILES, *PATH_RUN_FILES, *output_filenames(), *PLOT_FIGURES, *_OTHER_FIGURES)
+    return tuple(dict.fromkeys(names))
+
+
+def read_manifest(folder: Path) -> dict | None:
+    """The manifest run.json of ``folder`` as written by ``auvtrack run`` (None if there is none).
+
+    A manifest that cannot be read, or is not a JSON object with a text ``run_id`` and a list of
+    file names ``files``, is returned as ``{"unreadable": "why"}``.
+    """
+    import json
+
+    target = Path(folder) / MANIFEST
+    if not (target.is_file() or target.is_symlink()):
+        return None
+    try:
+        data = json.loads(target.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        return {"unreadable": f"{type(exc).__name__}: {exc}"}
+    if not (isinstance(data, dict) and isinstance(data.get("run_id"), str) and isinstance(data.get("files"), list)
+            and all(isinstance(f, str) for f in data["files"])):
+        return {"unreadable": "not a JSON object with a text 'run_id' and a list of file names 'files'"}
+    return data
+
+
+def _plain_name(name: str) -> bool:
+    """Whether ``name`` is a file name in the folder itself (not a path, not hidden)."""
+    return bool(name) and Path(name).name == name and not name.startswith(".") and "/" not in name and "\\" not in name
+
+
+def remove_earlier_run(folder: Path) -> list[str]:
+    """Remove the outputs of an earlier ``auvtrack run`` from ``folder``; returns the names removed.
+
+    The manifest goes first (a folder caught half-way has no manifest, so it is no complete set),
+    then the files it names (a format registered then, as long as it is a plain name in the
+    folder) and every name of :func:`run_output_names`.  Folders and hidden files are left alone.
+    """
+    folder = Path(folder)
+    manifest = read_manifest(folder)
+    listed = [n for n in (manifest or {}).get("files", []) if _plain_name(n)]
+    removed = []
+    for name in dict.fromkeys([MANIFEST, *listed, *run_output_names()]):
+        target = folder / name
+        if target.is_symlink() or target.is_file():
+            target.unlink(missing_ok=True)
+            removed.append(name)
+    return removed
+
+
+def _write_manifest(folder: Path, run_id: str, written: list[str], scenario: Path) -> Path:
+    """run.json: the id of the run, the files it wrote, the version; written last (atomically)."""
+    from auvtrack import __version__
+    from auvtrack.io.files import write_json
+
+    return write_json(Path(folder) / MANIFEST, {"run_id": run_id, "files": list(dict.fromkeys(written)),
+                                               "auvtrack_version": __version__, "scenario": shown(scenario)})
 
 
 def add_parser(sub) -> None:
@@ -43,7 +131,10 @@ def add_parser(sub) -> None:
                    help="a scenario file (see examples/), or the name of a shipped one (bluerov2_survey, ...)")
     r.add_argument("--out", type=Path, default=None,
                    help="output folder (default: results/SCENARIO, after the file's name)")
-    r.add_argument("--no-figures", action="store_true", help="skip the figures")
+    r.add_argument("--no-figures", action="store_true", help="skip the figures (an earlier run's are removed)")
+    r.add_argument("--lost-position", type=float, default=None, metavar="M",
+                   help="a run whose position error exceeds M metres has lost track: a failure, exit status 1 "
+                        "(default 10; inf: only an attitude error beyond 1 rad counts); trajectory tracking only")
     r.add_argument("--formats", nargs="+", choices=WRITERS.names(), default=None, metavar="FORMAT",
                    help=f"output formats to write (default: all: {', '.join(WRITERS.names())})")
     r.set_defaults(func=run_run, scenario_command="run")
@@ -95,59 +186,79 @@ def write_run_figures(out: Path, result, waypoints, name: str) -> list[Path]:
 
 
 def run_run(args: argparse.Namespace) -> int:
-    """``auvtrack run``: simulate the scenario, write results, metrics and figures, print the metrics."""
+    """``auvtrack run``: simulate the scenario, write results, metrics and figures as one set, print the metrics."""
+    import uuid
+
     import numpy as np
 
+    from auvtrack.errors import ConfigurationError
     from auvtrack.io.files import output_folder, write_json
     from auvtrack.io.results import compare_metrics
     from auvtrack.io.scenario import find_scenario, run_scenario
     from auvtrack.io.writers import check_formats, write_outputs
-    from auvtrack.sim.engine import TRACKING_ANGLE_LIMIT
+    from auvtrack.sim.engine import LOST_POSITION_M, check_lost_position, lost_reason
 
     path: Path = args.scenario
+    given = getattr(args, "lost_position", None)
+    lost_position = check_lost_position(LOST_POSITION_M if given is None else given, "--lost-position")
     check_formats(args.formats)             # a missing package is reported before the run, not after
     scenario = find_scenario(path)
     out: Path = args.out if args.out is not None else Path("results") / path.stem
     label = scenario.name or path.stem
+    if scenario.path_following and given is not None:
+        raise ConfigurationError(f"--lost-position {given:g}: {shown(path)} is a path-following scenario, judged by "
+                                 "its cross-track error and by reaching the path's end; allowed: --lost-position "
+                                 "with a trajectory-tracking scenario", field="--lost-position")
     output_folder(out)
-    print(f"{path}: {label}")
+    print(f"{shown(path)}: {label}")
     print(f"  {scenario.summary()}")
     start = time.perf_counter()
+    run_id = uuid.uuid4().hex
     if scenario.path_following:
-        return _run_path_following(scenario, out, label, args, start)
+        return _run_path_following(scenario, out, label, args, start, run_id)
     result = run_scenario(scenario)
-    written = [p.name for p in write_outputs(result, out, scenario.to_dict(), args.formats)]
-    write_json(out / "metrics.json", result.metrics())
+    removed = remove_earlier_run(out)       # after the run: one that fails before writing keeps the earlier set
+    written = [p.name for p in write_outputs(result, out, scenario.to_dict(), args.formats, run_id=run_id,
+                                             lost_position_m=lost_position)]
+    metrics = result.metrics(lost_position_m=lost_position)
+    write_json(out / "metrics.json", {"run_id": run_id, "lost_position_m": lost_position, **metrics})
     written.append("metrics.json")
     if not args.no_figures:
         waypoints = np.array(scenario.mission.waypoints)[:, :3]
         written += [p.name for p in write_run_figures(out, result, waypoints, label)]
+    _write_manifest(out, run_id, written, path)
     elapsed = time.perf_counter() - start
     print(f"{result.message}; {result.steps} steps of T = {result.T:g} s, plant {result.plant}, "
           f"law {result.settings['law']}")
-    print(compare_metrics({label: result}))
-    print(f"wrote {', '.join(written)} to {out} in {elapsed:.1f} s")
-    if result.tracking_lost and not result.diverged:
-        worst = max(result.metrics()["max_orientation_error_rad"])
-        print(f"{path}: tracking lost: an attitude error reached {worst:.3g} rad (> {TRACKING_ANGLE_LIMIT:g} rad)",
-              file=sys.stderr)
-    return 1 if result.diverged or result.tracking_lost else 0
+    print(compare_metrics({label: result}, lost_position))
+    if removed:
+        print(f"removed the {len(removed)} files of the earlier run from {shown(out)} first")
+    print(f"wrote {', '.join(written)} and {MANIFEST} (run {run_id}) to {shown(out)} in {elapsed:.1f} s")
+    if metrics["tracking_lost"] and not result.diverged:
+        at = metrics["tracking_lost_at_s"]
+        print(f"{shown(path)}: tracking lost" + (f" at t = {at:g} s" if at is not None else "")
+              + f": {lost_reason(metrics, lost_position)}", file=sys.stderr)
+    return 1 if metrics["failed"] else 0
 
 
-def _run_path_following(scenario, out: Path, label: str, args, start: float) -> int:
-    """``auvtrack run`` for a path-following law: result.nc, result.csv, metrics.json, path/tracking/actuator figures."""
+def _run_path_following(scenario, out: Path, label: str, args, start: float, run_id: str) -> int:
+    """``auvtrack run`` for a path-following law: result.nc, result.csv, metrics.json, path/tracking/actuator
+    figures, then run.json; the earlier run's files removed first."""
     import numpy as np
 
     from auvtrack.io.files import write_json
     from auvtrack.io.path_results import save_path_csv, save_path_result
 
     result = scenario.build().run()
-    written = [save_path_result(result, out / "result.nc", scenario.to_dict()).name,
-               save_path_csv(result, out / "result.csv").name, write_json(out / "metrics.json", result.metrics()).name]
+    removed = remove_earlier_run(out)
+    written = [save_path_result(result, out / "result.nc", scenario.to_dict(), run_id=run_id).name,
+               save_path_csv(result, out / "result.csv").name,
+               write_json(out / "metrics.json", {"run_id": run_id, **result.metrics()}).name]
     if not args.no_figures:
         from auvtrack.plots.path_following import write_path_figures
         waypoints = np.array(scenario.mission.waypoints)[:, :3]
         written += [p.name for p in write_path_figures(out, [result], waypoints, label)]
+    _write_manifest(out, run_id, written, args.scenario)
     m = result.metrics()
     print(f"{result.message}; {result.steps} steps of T = {result.T:g} s, law {result.law}")
     if m["failed"]:
@@ -160,5 +271,8 @@ def _run_path_following(scenario, out: Path, label: str, args, start: float) -> 
               f"speed error RMS {m['rms_speed_error_m_s']:.3f} m/s")
     for name, f in m["fins"].items():
         print(f"  {name}: at its limit {100 * f['at_limit_fraction']:.1f} % of the run, mean rate {f['mean_rate_deg_s']:.2f} deg/s")
-    print(f"wrote {', '.join(written)} to {out} in {time.perf_counter() - start:.1f} s")
+    if removed:
+        print(f"removed the {len(removed)} files of the earlier run from {shown(out)} first")
+    print(f"wrote {', '.join(written)} and {MANIFEST} (run {run_id}) to {shown(out)} in "
+          f"{time.perf_counter() - start:.1f} s")
     return 1 if result.diverged or not result.completed else 0

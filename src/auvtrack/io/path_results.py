@@ -45,8 +45,13 @@ def _log_unit(name: str) -> str:
     return "m/s^2" if name == "d_hat_surge" else ("rad/s^2" if name.startswith("d_hat") else "1")
 
 
-def path_dataset(result, scenario: dict | None = None):
-    """The run as an :class:`xarray.Dataset` (dimensions sample, step, actuator, path_point)."""
+def path_dataset(result, scenario: dict | None = None, *, run_id: str | None = None):
+    """The run as an :class:`xarray.Dataset` (dimensions sample, step, actuator, path_point).
+
+    ``run_id``: the id of the run's set of files (``auvtrack run``), stored as the attribute ``run_id``.
+    """
+    from auvtrack.io.results import _run_attributes
+
     xr = require("xarray", "netcdf", "NetCDF results")
     n = result.steps
     dv = {
@@ -73,15 +78,18 @@ def path_dataset(result, scenario: dict | None = None):
              "plant": str(result.settings.get("plant", "")), "steps": result.steps, "diverged": int(result.diverged),
              "completed": int(result.completed),
              "first_leg_s": result.first_leg_s,
-             "metrics": json.dumps(_json_safe(result.metrics())), "settings": json.dumps(_json_safe(result.settings))}
+             "metrics": json.dumps(_json_safe({**({"run_id": run_id} if run_id is not None else {}), **result.metrics()})),
+             "settings": json.dumps(_json_safe(result.settings))}
     if scenario is not None:
         attrs["scenario"] = json.dumps(_json_safe(scenario))
+    attrs.update(_run_attributes(run_id, None))
     return xr.Dataset(dv, coords=coords, attrs=attrs)
 
 
-def save_path_result(result, path: str | Path, scenario: dict | None = None) -> Path:
-    """Write the run as a NetCDF-4 file, atomically (a failed write leaves nothing behind)."""
-    ds = path_dataset(result, scenario)
+def save_path_result(result, path: str | Path, scenario: dict | None = None, *, run_id: str | None = None) -> Path:
+    """Write the run as a NetCDF-4 file, atomically (a failed write leaves nothing behind); ``run_id``: see
+    :func:`path_dataset`."""
+    ds = path_dataset(result, scenario, run_id=run_id)
     encoding = _encoding(ds)
     return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding))
 
@@ -119,7 +127,16 @@ def load_path_result(path: str | Path):
     ResultsFileError
         For a file that is not a path-following results file, naming what is missing.
     """
-    from auvtrack.io.results import ResultsFileError, _missing, _open
+    from auvtrack.io.results import (
+        ResultsFileError,
+        _attr_json,
+        _attr_number,
+        _attr_text,
+        _flag,
+        _missing,
+        _open,
+        _values,
+    )
     from auvtrack.planning.guidance import GuidancePath
     from auvtrack.sim.path_following import PathFollowingResult
 
@@ -129,13 +146,26 @@ def load_path_result(path: str | Path):
         raise ResultsFileError(f"{source} is not a path-following results file (kind = {ds.attrs.get('kind')!r})")
     _missing(ds, ["eta", "nu", "tau", "command", "actuator", "path", "path_s", "path_pi_h", "path_pi_v", "path_speed",
                   "path_dpi_h", "path_dpi_v", "limit", *LOG_NAMES], source)
-    v = lambda name: np.asarray(ds[name].values, dtype=float)  # noqa: E731
+    v = lambda name: _values(ds, name, source)  # noqa: E731
     path_ = GuidancePath(v("path"), v("path_pi_h"), v("path_pi_v"), v("path_speed"), v("path_s"), v("path_dpi_h"),
                          v("path_dpi_v"))
     log = np.column_stack([v(name) for name in LOG_NAMES])
+    for name in ("law", "first_leg_s", "T", "steps", "diverged", "completed", "message", "settings"):
+        if name not in ds.attrs:
+            raise ResultsFileError(f"{source} is not a complete path-following results file: missing the global "
+                                   f"attribute {name!r}")
+    if "t" not in ds.variables or "actuator_name" not in ds.variables:
+        raise ResultsFileError(f"{source} is not a complete path-following results file: missing the variable "
+                               f"{'t' if 't' not in ds.variables else 'actuator_name'!r}")
+    settings = _attr_json(ds, "settings", source)
+    if not isinstance(settings, dict):
+        raise ResultsFileError(f"{source}: global attribute 'settings' must be a JSON object, got "
+                               f"{type(settings).__name__}")
     return PathFollowingResult(
-        str(ds.attrs["law"]), np.asarray(ds["t"].values, dtype=float), v("eta"), v("nu"), v("tau"), v("command"),
-        v("actuator"), log, path_, [str(x) for x in ds["actuator_name"].values], v("limit"),
-        float(ds.attrs["first_leg_s"]), float(ds.attrs["T"]), int(ds.attrs["steps"]),
-        bool(ds.attrs["diverged"]), bool(ds.attrs["completed"]), str(ds.attrs["message"]), 0.0, [],
-        json.loads(ds.attrs["settings"]))
+        _attr_text(ds, "law", source, "the name of a path-following law"), v("t"), v("eta"), v("nu"), v("tau"),
+        v("command"), v("actuator"), log, path_, [str(x) for x in ds["actuator_name"].values], v("limit"),
+        _attr_number(ds, "first_leg_s", source, "the end of the first leg [s], a number"),
+        _attr_number(ds, "T", source, "the sampling time [s], a number > 0"),
+        _attr_number(ds, "steps", source, "the number of steps, an integer", integer=True),
+        _flag(ds, "diverged", source), _flag(ds, "completed", source),
+        _attr_text(ds, "message", source, "the run's status message"), 0.0, [], settings)

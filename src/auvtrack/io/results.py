@@ -63,7 +63,11 @@ thruster's mean thrust over the interval, and ``pwm`` (step, thruster) [us], its
 commanded pulse width; tau is then the generalized force they produced.
 
 ``diverged`` (0/1), ``message``, ``wall_seconds``, ``settings`` (JSON),
-``observer`` (JSON, or ``"none"``) and, if given, ``scenario`` (JSON).  JSON is
+``observer`` (JSON, or ``"none"``) and, if given, ``scenario`` (JSON), ``run_id`` (the run's id,
+which ``auvtrack run`` also writes into metrics.json and its manifest run.json) and
+``lost_position_m`` [m] (the bound on the position error the run was judged by; ``auvtrack plot``
+and ``compare`` judge it by the same).  A number attribute that is not a number, or a text
+attribute that is not a text, is refused with one line naming it.  JSON is
 written as Python's :mod:`json` writes it: non-finite numbers (tau_max = inf)
 appear as ``Infinity``/``NaN``.  The observer JSON holds order, last_row,
 model, T, the eigenvalues (real and imaginary parts) and the placed matrices,
@@ -103,7 +107,7 @@ import numpy as np
 
 from auvtrack import __version__
 from auvtrack.control.observers.geso import GESODesign
-from auvtrack.errors import AuvtrackError, ConfigurationError
+from auvtrack.errors import AuvtrackError, ConfigurationError, format_value
 from auvtrack.io.files import atomic_write
 from auvtrack.optional import require
 from auvtrack.sim.engine import SimulationResult
@@ -122,6 +126,8 @@ __all__ = [
     "save_csv",
     "compare_metrics",
     "scenario_waypoints",
+    "run_attributes",
+    "same_mission",
 ]
 
 #: version of the file layout described in the module notes (``auvtrack_results_format``)
@@ -274,7 +280,8 @@ def _observer_from_json(text: str, source: str) -> GESODesign | None:
 # ---------------------------------------------------------------------------------------------
 
 
-def to_dataset(result: SimulationResult, scenario: dict | None = None):
+def to_dataset(result: SimulationResult, scenario: dict | None = None, *, run_id: str | None = None,
+               lost_position_m: float | None = None):
     """The result as an :class:`xarray.Dataset` in the layout of the module notes (results format 2).
 
     Parameters
@@ -285,6 +292,11 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None):
         The scenario the run came from, stored as the JSON attribute
         ``scenario`` (way-points under the key ``"waypoints"`` are drawn by
         ``auvtrack plot``; its ``"name"`` labels the run in ``auvtrack compare``).
+    run_id : str or None
+        The id of the run's set of files (``auvtrack run``), stored as the attribute ``run_id``.
+    lost_position_m : float or None
+        The bound [m] on the position error the run was judged by, stored as the attribute
+        ``lost_position_m`` (:meth:`~auvtrack.sim.engine.SimulationResult.metrics`).
 
     Returns
     -------
@@ -372,6 +384,7 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None):
         if not isinstance(scenario, dict):
             raise ConfigurationError(f"scenario must be a dict or None, got {type(scenario).__name__}", field="scenario")
         attrs["scenario"] = _to_json(scenario, "the scenario", "scenario")
+    attrs.update(_run_attributes(run_id, lost_position_m))
     names = list(getattr(result, "thruster_names", []) or [])
     if names:
         for var, (units, long_name) in _THRUSTER_VARIABLES.items():
@@ -396,7 +409,8 @@ def _encoding(ds) -> dict:
     return enc
 
 
-def save_result(result: SimulationResult, path: str | Path, scenario: dict | None = None) -> Path:
+def save_result(result: SimulationResult, path: str | Path, scenario: dict | None = None, *,
+                run_id: str | None = None, lost_position_m: float | None = None) -> Path:
     """Write a run as a NetCDF-4 file, atomically.
 
     The file is written to a temporary file in the target's folder and renamed
@@ -410,13 +424,15 @@ def save_result(result: SimulationResult, path: str | Path, scenario: dict | Non
         Target file (conventionally ``.nc``); parent folders are created.
     scenario : dict or None
         Stored as the ``scenario`` attribute, see :func:`to_dataset`.
+    run_id, lost_position_m
+        Stored as attributes of those names, see :func:`to_dataset`.
 
     Returns
     -------
     Path
         ``path``.
     """
-    ds = to_dataset(result, scenario)
+    ds = to_dataset(result, scenario, run_id=run_id, lost_position_m=lost_position_m)
     encoding = _encoding(ds)
     return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding))
 
@@ -458,15 +474,111 @@ def _missing(ds, variables, source: str) -> None:
         raise ResultsFileError(f"{source} is not an auvtrack results file: missing {' and '.join(parts)}")
 
 
+def _run_attributes(run_id: str | None, lost_position_m: float | None) -> dict:
+    """The attributes ``run_id`` and ``lost_position_m`` of a results file, those given."""
+    from auvtrack.sim.engine import check_lost_position
+
+    attrs = {}
+    if run_id is not None:
+        if not isinstance(run_id, str) or not run_id:
+            raise ConfigurationError(field="run_id", value=run_id, allowed="a non-empty text")
+        attrs["run_id"] = run_id
+    if lost_position_m is not None:
+        attrs["lost_position_m"] = check_lost_position(lost_position_m)
+    return attrs
+
+
+def _scalar(value):
+    """An attribute as a Python scalar: a one-element array (how HDF5 may store one) as its element."""
+    if isinstance(value, np.ndarray) and value.size == 1:
+        value = value.reshape(()).item()
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _attr_number(ds, name: str, source: str, expected: str, *, integer: bool = False, default=None):
+    """The global attribute ``name`` as a float (an int with ``integer``), or one line saying it is not one.
+
+    ``default`` is returned for a missing attribute (None: it is required, and :func:`_missing`
+    has checked that it is there).
+    """
+    if name not in ds.attrs:
+        return default
+    raw = ds.attrs[name]
+    value = _scalar(raw)
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if ok and integer:
+        ok = math.isfinite(value) and value == int(value)
+    if not ok:
+        raise ResultsFileError(f"{source}: global attribute {name!r} = {format_value(raw, 60)} is not "
+                               f"{'an integer' if integer else 'a number'}; expected {expected}")
+    return int(value) if integer else float(value)
+
+
+def _attr_text(ds, name: str, source: str, expected: str) -> str:
+    """The global attribute ``name`` as a text, or one line saying it is not one."""
+    value = _scalar(ds.attrs[name])
+    if not isinstance(value, str):
+        raise ResultsFileError(f"{source}: global attribute {name!r} = {format_value(ds.attrs[name], 60)} is not "
+                               f"a text; expected {expected}")
+    return value
+
+
+def _values(ds, name: str, source: str) -> np.ndarray:
+    """The variable ``name`` as floats, or one line saying it does not hold numbers."""
+    try:
+        return np.asarray(ds[name].values, dtype=float)
+    except (TypeError, ValueError):
+        raise ResultsFileError(f"{source}: variable {name!r} does not hold numbers (its type: "
+                               f"{ds[name].dtype}); expected floating-point values") from None
+
+
+def _flag(ds, name: str, source: str) -> bool:
+    """A 0/1 global attribute as a bool."""
+    value = _attr_number(ds, name, source, "0 or 1", integer=True)
+    if value not in (0, 1):
+        raise ResultsFileError(f"{source}: global attribute {name!r} = {value}; expected 0 or 1")
+    return bool(value)
+
+
+def run_attributes(path: str | Path) -> dict:
+    """The ``run_id`` (None if the file has none) and ``lost_position_m`` [m] (None) of a results file.
+
+    Raises
+    ------
+    ResultsFileError
+        If the file cannot be read, its ``run_id`` is not a text or its ``lost_position_m``
+        not a number > 0.
+    """
+    meta = load_metadata(path)
+    return {"run_id": meta.get("run_id"), "lost_position_m": meta.get("lost_position_m")}
+
+
+def _read_run_attributes(ds, source: str) -> dict:
+    """``run_id`` (a text) and ``lost_position_m`` (a number > 0) of a dataset, those it has."""
+    out = {}
+    if "run_id" in ds.attrs:
+        out["run_id"] = _attr_text(ds, "run_id", source, "the id of the run (a text)")
+    bound = _attr_number(ds, "lost_position_m", source, "the bound [m] on the position error, a number > 0")
+    if bound is not None:
+        if not bound > 0:
+            raise ResultsFileError(f"{source}: global attribute 'lost_position_m' = {bound!r}; expected a number "
+                                   "> 0 [m]")
+        out["lost_position_m"] = bound
+    return out
+
+
 def _format_version(ds, source: str) -> int:
     """The results format of ``ds``: its attribute, or (files without one) 1 if it has the 6-vector ``eta``."""
     fmt = ds.attrs.get("auvtrack_results_format")
     if fmt is None:
         return 1 if "eta" in ds.variables else FORMAT_VERSION
-    try:
+    fmt = _scalar(fmt)
+    if isinstance(fmt, str) and fmt.strip().isdigit():     # a text of digits, as some tools write integers
         fmt = int(fmt)
-    except (TypeError, ValueError):
-        raise ResultsFileError(f"{source}: attribute auvtrack_results_format = {fmt!r} is not an integer") from None
+    if isinstance(fmt, bool) or not isinstance(fmt, (int, float)) or not math.isfinite(fmt) or fmt != int(fmt):
+        raise ResultsFileError(f"{source}: attribute auvtrack_results_format = {format_value(fmt, 60)} is not an "
+                               "integer") from None
+    fmt = int(fmt)
     if fmt > FORMAT_VERSION:
         raise ResultsFileError(f"{source}: results format {fmt} is newer than this auvtrack "
                                f"({__version__}) reads (format <= {FORMAT_VERSION})")
@@ -485,7 +597,7 @@ def _time_axis(ds, name: str, source: str) -> np.ndarray:
     if ds[name].dims != (name,) or ds[name].size < 1:
         raise ResultsFileError(f"{source}: variable {name!r} has dimensions {ds[name].dims} and size "
                                f"{ds[name].size}, expected ({name!r},) with at least one sample")
-    return np.asarray(ds[name].values, dtype=float)
+    return _values(ds, name, source)
 
 
 def _read_vectors_v2(ds, n: int, source: str) -> dict[str, np.ndarray]:
@@ -497,7 +609,7 @@ def _read_vectors_v2(ds, n: int, source: str) -> dict[str, np.ndarray]:
             var = ds[name]
             if var.dims != (dim,):
                 raise ResultsFileError(f"{source}: variable {name!r} has dimensions {var.dims}, expected {(dim,)}")
-            col = np.asarray(var.values, dtype=float)
+            col = _values(ds, name, source)
             if col.shape != (rows,):
                 raise ResultsFileError(f"{source}: variable {name!r} has shape {col.shape}, expected {(rows,)} "
                                        f"for {n + 1} time samples")
@@ -513,7 +625,7 @@ def _read_vectors_v1(ds, n: int, source: str) -> dict[str, np.ndarray]:
         var = ds[name]
         if var.dims != (dim, "dof"):
             raise ResultsFileError(f"{source}: variable {name!r} has dimensions {var.dims}, expected {(dim, 'dof')}")
-        arr = np.asarray(var.values, dtype=float)
+        arr = _values(ds, name, source)
         if arr.shape != expected[dim]:
             raise ResultsFileError(f"{source}: variable {name!r} has shape {arr.shape}, expected {expected[dim]} "
                                    f"for {n + 1} time samples")
@@ -536,7 +648,7 @@ def _read_thrusters(ds, n: int, source: str) -> dict:
     out = {"thruster_names": names}
     for var in _THRUSTER_VARIABLES:
         _missing(ds, (var,), source)
-        arr = np.asarray(ds[var].values, dtype=float)
+        arr = _values(ds, var, source)
         if ds[var].dims != ("step", "thruster") or arr.shape != (n, len(names)):
             raise ResultsFileError(f"{source}: variable {var!r} has dimensions {ds[var].dims} and shape {arr.shape}, "
                                    f"expected ('step', 'thruster') and {(n, len(names))}")
@@ -581,26 +693,28 @@ def from_dataset(ds, source: str = "dataset") -> SimulationResult:
         n = t.size - 1
         arrays = _read_vectors_v2(ds, n, source)
     for name in _GAINS:
-        arr = np.asarray(ds[name].values, dtype=float)
+        arr = _values(ds, name, source)
         if arr.shape != (6,):
             raise ResultsFileError(f"{source}: variable {name!r} has shape {arr.shape}, expected (6,)")
         arrays[name] = arr
-    steps = int(ds.attrs["steps"])
+    steps = _attr_number(ds, "steps", source, "the number of steps, an integer", integer=True)
     if steps != n:
         raise ResultsFileError(f"{source}: attribute steps = {steps} but time has {n + 1} samples (steps + 1 expected)")
     settings = _attr_json(ds, "settings", source)
     if not isinstance(settings, dict):
         raise ResultsFileError(f"{source}: global attribute 'settings' must be a JSON object, got {type(settings).__name__}")
     observer = _observer_from_json(str(ds.attrs.get("observer", "none")), source)
-    T = float(ds.attrs["T"])
+    T = _attr_number(ds, "T", source, "the sampling time [s], a finite number > 0")
     if not (math.isfinite(T) and T > 0):
         raise ResultsFileError(f"{source}: attribute T = {T!r} s; expected a finite number > 0")
     return SimulationResult(
         t=t, eta=arrays["eta"], nu=arrays["nu"], eta_d=arrays["eta_d"], eta_d_dot=arrays["eta_d_dot"],
         eta_d_ddot=arrays["eta_d_ddot"], tau=arrays["tau"], d=arrays["d"], d_hat=arrays["d_hat"], T=T,
-        plant=str(ds.attrs["plant"]), K_P=arrays["K_P"], K_D=arrays["K_D"], observer=observer, steps=steps,
-        diverged=bool(int(ds.attrs["diverged"])), message=str(ds.attrs["message"]),
-        wall_seconds=float(ds.attrs.get("wall_seconds", math.nan)), settings=settings,
+        plant=_attr_text(ds, "plant", source, "the name of a plant"), K_P=arrays["K_P"], K_D=arrays["K_D"],
+        observer=observer, steps=steps, diverged=_flag(ds, "diverged", source),
+        message=_attr_text(ds, "message", source, "the run's status message"),
+        wall_seconds=_attr_number(ds, "wall_seconds", source, "the run's wall time [s]", default=math.nan),
+        settings=settings,
         **_read_thrusters(ds, n, source))
 
 
@@ -637,7 +751,8 @@ def load_metadata(path: str | Path) -> dict:
     dict
         Every global attribute; ``settings``, ``scenario`` and ``observer``
         decoded from JSON (``scenario`` None if the file has none, ``observer``
-        None for ``"none"``), ``diverged`` as bool.
+        None for ``"none"``), ``diverged`` as bool, ``run_id`` and ``lost_position_m``
+        (if the file has them) checked to be a text and a number > 0.
 
     Raises
     ------
@@ -654,10 +769,14 @@ def load_metadata(path: str | Path) -> dict:
         if key in meta:
             meta[key] = _attr_json(ds, key, source)
     meta.setdefault("scenario", None)
+    if not isinstance(meta["scenario"], (dict, type(None))):
+        raise ResultsFileError(f"{source}: global attribute 'scenario' is a JSON {type(meta['scenario']).__name__}; "
+                               "expected a JSON object (the validated scenario)")
     obs = meta.get("observer", "none")
     meta["observer"] = None if obs == "none" else _attr_json(ds, "observer", source)
     if "diverged" in meta:
-        meta["diverged"] = bool(int(meta["diverged"]))
+        meta["diverged"] = _flag(ds, "diverged", source)
+    meta.update(_read_run_attributes(ds, source))
     return meta
 
 
@@ -676,6 +795,9 @@ def scenario_waypoints(scenario: dict | None, source: str = "scenario") -> np.nd
     """
     if not scenario:
         return np.zeros((0, 3))
+    if not isinstance(scenario, dict):
+        raise ConfigurationError(f"{source}: the scenario is a {type(scenario).__name__}, not a table of entries; "
+                                 "expected a dict with 'mission.waypoints' or 'waypoints'", field="scenario")
     mission = scenario.get("mission")
     raw = mission.get("waypoints") if isinstance(mission, dict) else None
     key = "mission.waypoints"
@@ -764,17 +886,28 @@ def save_csv(result: SimulationResult, path: str | Path) -> Path:
 # ---------------------------------------------------------------------------------------------
 
 
-def compare_metrics(results: dict[str, SimulationResult]) -> str:
+def same_mission(a: SimulationResult, b: SimulationResult, atol: float = 1e-9) -> bool:
+    """Whether two runs follow the same mission: the same T and the same reference eta_d (to ``atol``, m and
+    rad) over the samples both have (a run that stopped early has fewer)."""
+    n = min(len(a.eta_d), len(b.eta_d))
+    return abs(float(a.T) - float(b.T)) < 1e-12 and bool(np.allclose(a.eta_d[:n], b.eta_d[:n], rtol=0, atol=atol))
+
+
+def compare_metrics(results: dict[str, SimulationResult], lost_position_m=None) -> str:
     """A text table of the error and effort figures of several runs, one column per run.
 
     Rows: max and RMS position error [m], max roll, pitch and yaw error [rad],
-    max |tau| per DOF [N, N m], steps, simulated time [s], diverged, tracking lost (an
-    attitude error beyond :data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`).
+    max |tau| per DOF [N, N m], steps, simulated time [s], diverged, tracking lost (a
+    position error beyond the bound, or an attitude error beyond
+    :data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`).
 
     Parameters
     ----------
     results : dict of str to SimulationResult
         Run label -> run, in the order of the columns.
+    lost_position_m : float, dict of str to float, or None
+        The bound [m] on the position error of a run that tracks: one for every run, or one per
+        label (a label left out, or None: :data:`~auvtrack.sim.engine.LOST_POSITION_M`).
 
     Returns
     -------
@@ -788,7 +921,11 @@ def compare_metrics(results: dict[str, SimulationResult]) -> str:
     """
     if not results:
         raise ConfigurationError("compare_metrics needs at least one run, got none", field="results")
-    metrics = {name: res.metrics() for name, res in results.items()}
+    from auvtrack.sim.engine import LOST_POSITION_M
+
+    bounds = lost_position_m if isinstance(lost_position_m, dict) else dict.fromkeys(results, lost_position_m)
+    metrics = {name: res.metrics(lost_position_m=LOST_POSITION_M if bounds.get(name) is None else bounds[name])
+               for name, res in results.items()}
     rows: list[tuple[str, list[str]]] = []
 
     def num(x: float) -> str:

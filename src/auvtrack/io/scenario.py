@@ -124,6 +124,7 @@ from auvtrack.sim.realism import (
 )
 
 __all__ = [
+    "scenario_toml",
     "Scenario",
     "ScenarioError",
     "SimulationInputs",
@@ -1633,3 +1634,21 @@ def run_scenario(scenario: Scenario):
         ``diverged`` and ``message`` say if and when the loop stopped early.
     """
     return scenario.build().run()
+
+
+def scenario_toml(data: dict, header: str = "") -> str:
+    """A scenario dict (:meth:`Scenario.to_dict`) as the text of a scenario file (entries that are None left out).
+
+    The text loads back (:func:`load_scenario`) to the same scenario.
+    """
+    import tomli_w
+
+    def clean(value):
+        if isinstance(value, dict):
+            return {k: clean(v) for k, v in value.items() if v is not None}
+        if isinstance(value, (list, tuple)):
+            return [clean(v) for v in value if v is not None]
+        return plain_value(value)
+
+    lines = "".join(f"# {line}\n" for line in header.splitlines())
+    return lines + ("\n" if lines else "") + tomli_w.dumps(clean(data))

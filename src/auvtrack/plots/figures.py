@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 from auvtrack.io.files import atomic_write  # noqa: E402
 from auvtrack.sim.engine import SimulationResult  # noqa: E402
 
-__all__ = ["QUANTITIES", "ERROR_FLOOR", "plot_quantity", "plot_control_input", "plot_path", "save"]
+__all__ = ["QUANTITIES", "ERROR_FLOOR", "mission_groups", "plot_quantity", "plot_control_input", "plot_path", "save"]
 
 #: quantity -> (array picker for actual, for reference, labels, unit per component)
 QUANTITIES = {
@@ -102,21 +102,52 @@ def _error_panel(ax, lines: Sequence[tuple[str, np.ndarray, np.ndarray, str]], l
                 ha="center", va="center", fontsize=9)
 
 
+def mission_groups(runs: Sequence[tuple[str, SimulationResult]]) -> list[list[int]]:
+    """The runs grouped by mission (:func:`auvtrack.io.results.same_mission`): lists of indices into ``runs``,
+    in the order of each group's first run."""
+    from auvtrack.io.results import same_mission
+
+    groups: list[list[int]] = []
+    for k, (_, res) in enumerate(runs):
+        for group in groups:
+            if same_mission(res, runs[group[0]][1]):
+                group.append(k)
+                break
+        else:
+            groups.append([k])
+    return groups
+
+
 def plot_quantity(quantity: str, runs: Sequence[tuple[str, SimulationResult]], title: str):
     """Reference vs actual for one quantity (3 components), and the magnitude of the error of each run.
 
-    The error column has a log y-axis whose bottom is :data:`ERROR_FLOOR`; errors below it are
-    drawn at it.  The value column has a legend (reference and each run); the error column has
-    one only when it shows more than one run.
+    Each run is drawn against its own reference: runs of one mission share one reference line
+    (``reference``, black: that of the run of the group with the most samples); where the runs
+    follow different missions, each mission's reference is drawn in the colour of its first run
+    and named after the runs that follow it (``reference (A)``, ``reference (B, C)``).  The
+    errors are each run's own, against its own reference.  The error column has a log y-axis
+    whose bottom is :data:`ERROR_FLOOR`; errors below it are drawn at it.  The value column has a
+    legend (the references and each run); the error column has one only when it shows more
+    than one run.
     """
     actual, ref, labels, units = QUANTITIES[quantity]
     fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex=True, constrained_layout=True)
-    base = runs[0][1]
-    reference = ref(base)
+    groups = mission_groups(runs)
+    drawn = []                                 # (label, colour, t, reference) of each mission
+    for group in groups:
+        longest = max(group, key=lambda k: len(runs[k][1].t))
+        res = runs[longest][1]
+        if len(groups) == 1:
+            label, color = "reference", "black"
+        else:
+            label, color = f"reference ({', '.join(runs[k][0] for k in group)})", COLORS[group[0] % len(COLORS)]
+        drawn.append((label, color, res.t, ref(res)))
     for i in range(3):
         ax, ax_e = axes[i]
-        ax.plot(base.t, reference[:, i], color="black", lw=2.2, alpha=0.45, label="reference")
-        shown = [reference[:, i]]
+        shown = []
+        for label, color, t, reference in drawn:
+            ax.plot(t, reference[:, i], color=color, lw=2.2, alpha=0.45, label=label)
+            shown.append(reference[:, i])
         errors = []
         for (name, res), color in zip(runs, COLORS):
             values = actual(res)[:, i]
@@ -133,7 +164,7 @@ def plot_quantity(quantity: str, runs: Sequence[tuple[str, SimulationResult]], t
         ax_e.grid(alpha=0.3)
     _legend_if_several_lines(axes[0, 0], loc="best", fontsize=8)
     _legend_if_several_lines(axes[0, 1], loc="best", fontsize=8)
-    axes[0, 0].set_title("reference and actual")
+    axes[0, 0].set_title("reference and actual" if len(groups) == 1 else "each run's reference and actual")
     axes[0, 1].set_title("magnitude of the tracking error (log scale)")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")

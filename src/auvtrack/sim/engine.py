@@ -50,6 +50,9 @@ __all__ = [
     "POSITION_LIMIT",
     "VELOCITY_LIMIT",
     "TRACKING_ANGLE_LIMIT",
+    "LOST_POSITION_M",
+    "check_lost_position",
+    "lost_reason",
 ]
 
 #: |position| [m] and |nu| [m/s, rad/s] beyond which a run counts as diverged
@@ -64,6 +67,11 @@ COMPILE_SECONDS = 30.0
 #: largest attitude error [rad] of a run that still tracks its reference: beyond it (57 deg) the run
 #: has lost track, even if its state stayed finite (a path too steep for the vehicle gave 3 rad)
 TRACKING_ANGLE_LIMIT = 1.0
+#: default bound [m] on the position error |p - p_d| of a run that still tracks: beyond it the run has
+#: lost track (the default ``lost_position_m`` of a benchmark suite, :mod:`auvtrack.studies.benchmark`).
+#: 15 N of thrust on the paper's mission leaves the vehicle 68 m behind its reference with its attitude
+#: error within 0.62 rad: the attitude bound alone reported that run as fine
+LOST_POSITION_M = 10.0
 #: |cos(theta)| below which the Euler angles are treated as singular
 PITCH_COS_LIMIT = 1.0e-3
 _PITCH_ANGLE_LIMIT = math.acos(PITCH_COS_LIMIT)  # |theta - n pi| beyond which |cos theta| < PITCH_COS_LIMIT
@@ -74,6 +82,42 @@ STATUS_TEXT = {
     2: f"state absurd (|position| > {POSITION_LIMIT:g} m or |nu| > {VELOCITY_LIMIT:g})",
     3: "pitch reached the Euler-angle singularity |theta| = 90 deg",
 }
+
+
+def check_lost_position(value, field: str = "lost_position_m") -> float:
+    """``value`` as the bound [m] on the position error of a run that tracks: a number > 0 (``inf``: none).
+
+    Raises
+    ------
+    ConfigurationError
+        Naming ``field`` (a keyword, or the flag ``--lost-position``), for anything else.
+    """
+    if not isinstance(value, bool):
+        with contextlib.suppress(TypeError, ValueError):
+            bound = float(value)
+            if bound > 0:                      # NaN fails the comparison
+                return bound
+    raise ConfigurationError(field=field, value=value, allowed="a position error [m] > 0 (inf: never lost by "
+                                                               "its position)")
+
+
+def lost_reason(metrics: dict, lost_position_m: float = LOST_POSITION_M) -> str:
+    """Why the run of these :meth:`SimulationResult.metrics` lost track, in words ('' if it did not).
+
+    Its largest position error beyond ``lost_position_m``, its largest attitude error beyond
+    :data:`TRACKING_ANGLE_LIMIT`, or both; for a run that diverged, the figures up to its
+    last sound state.
+    """
+    if not metrics.get("tracking_lost"):
+        return ""
+    m = metrics.get("errors_until_divergence", metrics)
+    position, attitude = m["max_position_error_m"], max(m["max_orientation_error_rad"])
+    parts = []
+    if position > lost_position_m:
+        parts.append(f"the position error reached {position:.3g} m (> {lost_position_m:g} m)")
+    if attitude > TRACKING_ANGLE_LIMIT:
+        parts.append(f"an attitude error reached {attitude:.3g} rad (> {TRACKING_ANGLE_LIMIT:g} rad)")
+    return " and ".join(parts) or "tracking lost"
 
 
 @njit(cache=True, error_model="numpy")
@@ -327,25 +371,47 @@ class SimulationResult:
             J_inv_times_into(self.eta_d[k], self.eta_d_dot[k], out[k])
         return out
 
-    def metrics(self) -> dict:
+    def metrics(self, lost_position_m: float = LOST_POSITION_M) -> dict:
         """Error and effort figures over the whole run (errors are |eta - eta_d|).
 
-        ``tracking_lost``: an attitude error beyond :data:`TRACKING_ANGLE_LIMIT`;
-        ``tracking_lost_at_s``: the first time it was [s] (None if never).  ``failed``: the
-        run diverged or lost track.  No sample is skipped silently: a run that diverged, or
-        has samples that are not finite, has its errors as +inf (null in JSON: it did not
-        track); the figures over its ``sound_samples`` of ``samples`` are kept apart in
-        ``errors_until_divergence``.
+        Parameters
+        ----------
+        lost_position_m : float
+            Bound [m] on the position error norm |p - p_d| (default :data:`LOST_POSITION_M`):
+            beyond it the run has lost track; ``inf``: the position error never decides.
+
+        Returns
+        -------
+        dict
+            ``tracking_lost``: the position error norm exceeded ``lost_position_m``, or an
+            attitude error exceeded :data:`TRACKING_ANGLE_LIMIT`; ``tracking_lost_at_s``: the
+            first time either did [s] (None if never).  ``failed``: the run diverged or lost
+            track.  No sample is skipped silently: a run that diverged, or has samples that are
+            not finite, has its errors as +inf (null in JSON: it did not track); the figures
+            over its ``sound_samples`` of ``samples`` are kept apart in
+            ``errors_until_divergence``.
+
+        Raises
+        ------
+        ConfigurationError
+            If ``lost_position_m`` is not a number > 0.
         """
+        bound = check_lost_position(lost_position_m)
         stats = np.zeros(6)
         _error_statistics(self.eta, self.eta_d, stats)
+        attitude_lost = bool(max(stats[2:5]) > TRACKING_ANGLE_LIMIT)
+        position_lost = bool(stats[0] > bound)
         lost_at = None
-        if max(stats[2:5]) > TRACKING_ANGLE_LIMIT:
-            angles = self.eta[:, 3:] - self.eta_d[:, 3:]
-            with np.errstate(invalid="ignore"):
-                beyond = np.abs((angles + np.pi) % (2 * np.pi) - np.pi).max(axis=1) > TRACKING_ANGLE_LIMIT
+        if attitude_lost or position_lost:
+            beyond = np.zeros(len(self.t), dtype=bool)
+            with np.errstate(invalid="ignore", over="ignore"):
+                if attitude_lost:
+                    angles = self.eta[:, 3:] - self.eta_d[:, 3:]
+                    beyond |= np.abs((angles + np.pi) % (2 * np.pi) - np.pi).max(axis=1) > TRACKING_ANGLE_LIMIT
+                if position_lost:
+                    beyond |= np.linalg.norm(self.eta[:, :3] - self.eta_d[:, :3], axis=1) > bound
             lost_at = float(self.t[np.argmax(beyond)])
-        lost = bool(max(stats[2:5]) > TRACKING_ANGLE_LIMIT)
+        lost = attitude_lost or position_lost
         sound, samples = int(stats[5]), int(self.eta.shape[0])
         errors = {"max_position_error_m": float(stats[0]), "rms_position_error_m": float(stats[1]),
                   "max_orientation_error_rad": stats[2:5].tolist()}
@@ -371,7 +437,8 @@ class SimulationResult:
 
     @property
     def tracking_lost(self) -> bool:
-        """Whether an attitude error exceeded :data:`TRACKING_ANGLE_LIMIT` (the run is not fine, diverged or not)."""
+        """Whether the run lost track under the default bounds (:meth:`metrics`: the position error beyond
+        :data:`LOST_POSITION_M`, or an attitude error beyond :data:`TRACKING_ANGLE_LIMIT`), diverged or not."""
         return self.metrics()["tracking_lost"]
 
 

@@ -42,6 +42,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from auvtrack.errors import ConfigurationError
 from auvtrack.io.files import output_folder, write_json, write_text
 from auvtrack.model.shipped import shipped_file, shipped_names
+from auvtrack.sim.engine import LOST_POSITION_M
 from auvtrack.sim.realism import ParameterUncertainty
 from auvtrack.studies.statistics import HEADER_NOTE, cell, percentiles_counting_failures
 from auvtrack.studies.tasks import JOURNAL, Journal, run_study, study_folder
@@ -54,6 +55,7 @@ METRICS = {
     "max_position_error_m": ("maximum position error |p - p_d|", "m"),
     "rms_position_error_m": ("RMS position error", "m"),
     "max_attitude_error_rad": ("maximum attitude error |Theta - Theta_d| (angles wrapped)", "rad"),
+    "max_yaw_error_rad": ("maximum yaw error |psi - psi_d| (wrapped)", "rad"),
     "rms_attitude_error_rad": ("RMS attitude error", "rad"),
     "iae_position_m_s": ("integral of the absolute position error", "m s"),
     "control_energy": ("control energy, integral of |tau|^2", "N^2 s"),
@@ -119,7 +121,7 @@ class Suite(_Strict):
     description: str = ""
     draws: int = Field(100, ge=1, strict=True, description="Monte Carlo draws per scenario, an integer >= 1")
     seed: int = Field(0, ge=0, strict=True)
-    lost_position_m: float = Field(10.0, gt=0, allow_inf_nan=False,
+    lost_position_m: float = Field(LOST_POSITION_M, gt=0, allow_inf_nan=False,
                                    description="a run whose position error exceeds this [m] is lost (a failure)")
     metrics: list[str] | None = Field(None, description="metrics to report (default: all)")
     scenarios: list[SuiteScenario] = Field(min_length=1)
@@ -322,7 +324,7 @@ def _saturated_steps(res, tau_max: np.ndarray | None, vehicle) -> int:
 def run_metrics(res, lost_position_m: float, tau_max=None, vehicle=None) -> dict:
     """The metrics of :data:`METRICS` of one run, its failure flags, and its steps."""
     T = float(res.T)
-    m = res.metrics()
+    m = res.metrics(lost_position_m=lost_position_m)
     with np.errstate(all="ignore"):
         err = res.eta - res.eta_d
         ang = (err[:, 3:] + np.pi) % (2 * np.pi) - np.pi
@@ -333,6 +335,7 @@ def run_metrics(res, lost_position_m: float, tau_max=None, vehicle=None) -> dict
             "max_position_error_m": float(np.max(pos)) if len(pos) else 0.0,
             "rms_position_error_m": float(np.sqrt(np.mean(pos ** 2))) if len(pos) else 0.0,
             "max_attitude_error_rad": float(np.max(att)) if len(att) else 0.0,
+            "max_yaw_error_rad": float(np.max(np.abs(ang[:, 2]))) if len(ang) else 0.0,
             "rms_attitude_error_rad": float(np.sqrt(np.mean(att ** 2))) if len(att) else 0.0,
             "iae_position_m_s": float(np.sum(pos[1:]) * T),
             "control_energy": float(np.sum(tau ** 2) * T),

@@ -21,6 +21,7 @@ its mission, vehicle, plant, controller and disturbances are used, and its
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import math
@@ -103,9 +104,18 @@ def _mission(vehicle: str):
 
 
 def _summary(res) -> dict:
+    """The figures of one run that the study keeps, judged by the default bounds of ``metrics``.
+
+    ``attitude_lost`` (an attitude error beyond :data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`)
+    is kept apart, so that ``auvtrack montecarlo --lost-position M`` judges the stored runs by its
+    own position bound (:func:`_judged`) without running them again.
+    """
+    from auvtrack.sim.engine import TRACKING_ANGLE_LIMIT
+
     with np.errstate(over="ignore", invalid="ignore"):   # a diverged run's last torques: reported, not warned about
         m = res.metrics()
         rms_tau = float(np.sqrt(np.mean(np.sum(res.tau**2, axis=1)))) if len(res.tau) else 0.0
+    sound = m.get("errors_until_divergence", m)
     return {
         "max_position_error_m": m["max_position_error_m"],
         "rms_position_error_m": m["rms_position_error_m"],
@@ -114,9 +124,36 @@ def _summary(res) -> dict:
         "rms_tau": rms_tau,
         "diverged": m["diverged"],
         "tracking_lost": m["tracking_lost"],
+        "attitude_lost": bool(max(sound["max_orientation_error_rad"]) > TRACKING_ANGLE_LIMIT),
         "failed": run_failed(m),
         "steps": m["steps"],
     }
+
+
+def _judge(summary: dict, lost_position_m: float) -> dict:
+    """One controller's stored summary with ``tracking_lost`` and ``failed`` under the position bound given.
+
+    A run that did not diverge has lost track when its position error exceeds ``lost_position_m``
+    or its attitude error exceeded 1 rad (``attitude_lost``; in files without it, the
+    ``tracking_lost`` of earlier versions, which was the attitude alone); a diverged run failed
+    in any case and keeps its flags.
+    """
+    if summary["diverged"]:
+        return summary
+    attitude = bool(summary.get("attitude_lost", summary.get("tracking_lost", False)))
+    position = summary["max_position_error_m"]
+    lost = attitude or not (position is not None and position <= lost_position_m)
+    return {**summary, "tracking_lost": lost, "failed": lost}
+
+
+def _judged(data: dict, spec: StudySpec, lost_position_m: float) -> dict:
+    """The study ``data`` with every run judged by ``lost_position_m``, and its summary computed again."""
+    s = data["study"]
+    runs = [{**r, "pd": _judge(r["pd"], lost_position_m), "geso": _judge(r["geso"], lost_position_m)}
+            for r in data["runs"]]
+    out = aggregate(spec, s["seed"], s["runs_requested"], runs, s["wall_seconds"], s["engine"], s["complete"])
+    out["study"]["lost_position_m"] = lost_position_m
+    return out
 
 
 @functools.lru_cache(maxsize=4)
@@ -342,6 +379,9 @@ def add_parser(sub) -> None:
     p.add_argument("--noise-nu", type=float, default=None, help="max velocity noise std [m/s] (rates a tenth)")
     p.add_argument("--tau-max", type=float, default=None, help="actuator limit on every DOF (default: none)")
     p.add_argument("--observer", type=float, default=None, help="observer eigenvalue (default: the paper's)")
+    p.add_argument("--lost-position", type=float, default=None, metavar="M",
+                   help="a run whose position error exceeds M metres has lost track: a failure in the table "
+                        "(default 10; inf: only an attitude error beyond 1 rad)")
     p.add_argument("--no-plot", action="store_true", help="skip the plot of the distributions")
     p.set_defaults(func=run)
 
@@ -379,6 +419,10 @@ def _study_from_args(args: argparse.Namespace) -> tuple[StudySpec, int | None, i
 
 def run(args: argparse.Namespace) -> int:
     """``auvtrack montecarlo``: run the study, write montecarlo.json and the plot, print the summary."""
+    from auvtrack.sim.engine import LOST_POSITION_M, check_lost_position
+
+    lost_position = check_lost_position(LOST_POSITION_M if args.lost_position is None else args.lost_position,
+                                        "--lost-position")
     spec, runs, seed = _study_from_args(args)
     if runs is None:
         where = f"{args.scenario} has no [montecarlo] runs" if args.scenario is not None else "no scenario file"
@@ -386,9 +430,19 @@ def run(args: argparse.Namespace) -> int:
                                  field="--runs")
     out_dir = output_folder(study_folder(args.out, args.resume, Path("results/montecarlo")))
     (out_dir / "montecarlo.png").unlink(missing_ok=True)     # an earlier study's plot never passes for this one's
-    data = run_montecarlo(spec, runs, seed=seed, scheduler=args.scheduler, workers=args.workers,
-                          out=out_dir / "montecarlo.json", resume=args.resume is not None,
-                          stall_timeout=args.stall_timeout)
+    target = out_dir / "montecarlo.json"
+    start = time.time()
+    try:
+        data = run_montecarlo(spec, runs, seed=seed, scheduler=args.scheduler, workers=args.workers,
+                              out=target, resume=args.resume is not None, stall_timeout=args.stall_timeout)
+    except BaseException:
+        # the runs finished so far (written marked incomplete), judged by the same bound as a finished study's
+        if target.is_file() and target.stat().st_mtime >= start - 1.0:
+            with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
+                write_json(target, _judged(json.loads(target.read_text()), spec, lost_position))
+        raise
+    data = _judged(data, spec, lost_position)
+    write_json(target, data)
     if not args.no_plot:
         plot_distributions(data, out_dir / "montecarlo.png")
     s = data["study"]
@@ -396,14 +450,26 @@ def run(args: argparse.Namespace) -> int:
     origin = f"scenario {args.scenario}" if args.scenario is not None else "the paper's perturbed mission"
     print(f"{s['runs_done']} runs of {origin} on {s['engine']} in {s['wall_seconds']:.2f} s "
           f"({rate:,.0f} vehicle-steps/s)")
-    print(f"({HEADER_NOTE})")
-    print(f"{'':10}{'failed':>16}{'diverged':>10}{'lost':>6}"
-          + "".join(f"{m + ' p50 / p95':>34}" for m in ("max_position_error_m", "max_yaw_error_rad")))
+    print(f"({HEADER_NOTE}; lost: a position error beyond {lost_position:g} m or an attitude error beyond 1 rad)")
+    print(_summary_table(data))
+    print(f"wrote {target}" + ("" if args.no_plot else f" and {out_dir / 'montecarlo.png'}"))
+    return 0
+
+
+def _summary_table(data: dict) -> str:
+    """The failure counts and the p50 / p95 of the max position and yaw errors, one row per controller.
+
+    Each column is as wide as its widest cell and columns are two spaces apart: no figure runs
+    into the next, whatever its size.
+    """
+    metrics = ("max_position_error_m", "max_yaw_error_rad")
+    head = ["", "failed", "diverged", "lost", *(f"{m} p50 / p95" for m in metrics)]
+    rows = []
     for c, label in (("pd", "PD only"), ("geso", "PD + GESO")):
         e = data["summary"][c]
-        rate = f"{e['failed']}/{e['runs']} ({100 * e['failure_rate']:.0f} %)"
-        cells = "".join(f"{cell(e[m]['p50'], width=16)} / {cell(e[m]['p95']):<15}"
-                        for m in ("max_position_error_m", "max_yaw_error_rad"))
-        print(f"{label:10}{rate:>16}{e['diverged']:>10}{e['tracking_lost']:>6}{cells}")
-    print(f"wrote {out_dir / 'montecarlo.json'}" + ("" if args.no_plot else f" and {out_dir / 'montecarlo.png'}"))
-    return 0
+        rate = f"{e['failed']}/{e['runs']} ({100 * e['failure_rate']:.0f} %)" if e["runs"] else "0/0"
+        rows.append([label, rate, str(e["diverged"]), str(e["tracking_lost"]),
+                     *(f"{cell(e[m]['p50'])} / {cell(e[m]['p95'])}" for m in metrics)])
+    widths = [max(len(r[j]) for r in [head, *rows]) for j in range(len(head))]
+    return "\n".join("  ".join(f"{x:<{w}}" if j == 0 else f"{x:>{w}}" for j, (x, w) in enumerate(zip(r, widths)))
+                     for r in [head, *rows])

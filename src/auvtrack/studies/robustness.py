@@ -19,7 +19,14 @@ from auvtrack.errors import ConfigurationError
 from auvtrack.io.files import write_json
 from auvtrack.plants import PLANTS
 from auvtrack.sim.disturbances import paper_disturbance
-from auvtrack.sim.engine import TRACKING_ANGLE_LIMIT, SimulationResult, simulate
+from auvtrack.sim.engine import (
+    LOST_POSITION_M,
+    TRACKING_ANGLE_LIMIT,
+    SimulationResult,
+    check_lost_position,
+    lost_reason,
+    simulate,
+)
 from auvtrack.sim.realism import MeasurementNoise, ModelUncertainty, OceanCurrent, Realism, Saturation
 from auvtrack.studies.statistics import cell, run_failed
 
@@ -38,34 +45,55 @@ def _one_line(message: str) -> str:
     return " ".join(message.split())
 
 
-def effort_table(runs: dict[str, SimulationResult]) -> str:
-    """Text table: status first, then max/RMS position error, max roll/pitch/yaw error, max and RMS |tau|.
+def _metrics(r, lost_position_m: float | None) -> dict:
+    """The run's metrics under the bound ``lost_position_m`` (None: the default of ``metrics``)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return r.metrics() if lost_position_m is None else r.metrics(lost_position_m=lost_position_m)
 
-    The status is ``ok``, ``DIVERGED`` or ``LOST`` (an attitude error beyond
-    :data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`); the errors of a failed run read
-    ``failed`` (:mod:`auvtrack.studies.statistics`: a failed run's error counts as +inf), its
-    torques are those it applied before it failed.  Every column is at least one space
-    apart, whatever the magnitude.  Below the table, each failed run's message is printed
-    whole (when, why, and the last sound state).
+
+#: the columns of :func:`effort_table`: header, and whether the column is text (left-aligned)
+_COLUMNS = (("run", True), ("status", True), ("max pos [m]", False), ("rms pos [m]", False), ("max roll", False),
+            ("max pitch", False), ("max yaw", False), ("|X| [N]", False), ("|Y| [N]", False), ("|Z| [N]", False),
+            ("|K| [N m]", False), ("|M| [N m]", False), ("|N| [N m]", False), ("rms |tau|", False))
+
+
+def effort_table(runs: dict[str, SimulationResult], lost_position_m: float | None = None) -> str:
+    """Text table: status first, then max/RMS position error, max roll/pitch/yaw error, max |tau| per DOF, RMS |tau|.
+
+    The status is ``ok``, ``DIVERGED`` or ``LOST`` (a position error beyond ``lost_position_m``,
+    default :data:`~auvtrack.sim.engine.LOST_POSITION_M`, or an attitude error beyond
+    :data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`); the errors of a failed run read ``failed``
+    (:mod:`auvtrack.studies.statistics`: a failed run's error counts as +inf), its torques are those
+    it applied before it failed.  Each column is as wide as its widest cell and columns are two
+    spaces apart, so that no number runs into the next whatever its magnitude or sign (``inf``,
+    ``nan`` included).  Below the table, each failed run's message is printed whole (when, why,
+    and the last sound state).
     """
-    head = (f"{'run':<14} {'status':<9}{'max pos [m]':>12} {'rms pos [m]':>12} {'max roll':>10} {'max pitch':>10} "
-            f"{'max yaw':>10} {'max|tau| [N, N m]':>62} {'rms tau':>10}")
-    lines = [head, "-" * len(head)]
+    rows, notes = [], []
     for name, r in runs.items():
+        m = _metrics(r, lost_position_m)
         with np.errstate(over="ignore", invalid="ignore"):
-            m = r.metrics()
             rms_tau = float(np.sqrt(np.mean(np.sum(r.tau**2, axis=1)))) if len(r.tau) else 0.0
         failed = run_failed(m)
         status = "DIVERGED" if m["diverged"] else ("LOST" if m["tracking_lost"] else "ok")
         err = [math.inf if failed else x for x in (m["max_position_error_m"], m["rms_position_error_m"],
                                                     *m["max_orientation_error_rad"])]
-        tau = " ".join(f"{x:>9.3g}" for x in m["max_abs_tau"])
-        lines.append(f"{name:<14} {status:<9}{cell(err[0], width=12)} {cell(err[1], width=12)} {cell(err[2], width=10)} "
-                     f"{cell(err[3], width=10)} {cell(err[4], width=10)} {tau:>62} {rms_tau:>10.3g}")
-    lines += [f"{name}: {_one_line(r.message)}" for name, r in runs.items() if r.diverged]
-    lines += [f"{name}: tracking lost at t = {r.metrics()['tracking_lost_at_s']:g} s (an attitude error beyond "
-              f"{TRACKING_ANGLE_LIMIT:g} rad)" for name, r in runs.items() if r.tracking_lost and not r.diverged]
-    return "\n".join(lines)
+        rows.append([" ".join(name.split()) or "-", status, *(cell(x) for x in err),
+                     *(format(x, ".3g") for x in m["max_abs_tau"]), format(rms_tau, ".3g")])
+        if r.diverged:
+            notes.append(f"{name}: {_one_line(r.message)}")
+        elif m["tracking_lost"]:
+            bound = LOST_POSITION_M if lost_position_m is None else lost_position_m
+            at = m.get("tracking_lost_at_s")
+            notes.append(f"{name}: tracking lost" + (f" at t = {at:g} s" if at is not None else "")
+                         + (f": {lost_reason(m, bound)}" if "max_position_error_m" in m else ""))
+    widths = [max([len(head)] + [len(row[j]) for row in rows]) for j, (head, _) in enumerate(_COLUMNS)]
+
+    def line(cells) -> str:
+        return "  ".join(f"{c:<{w}}" if text else f"{c:>{w}}"
+                         for c, w, (_, text) in zip(cells, widths, _COLUMNS)).rstrip()
+    head = line([h for h, _ in _COLUMNS])
+    return "\n".join([head, "-" * len(head), *(line(row) for row in rows), *notes])
 
 
 def compare_with_and_without_geso(reference, vehicle, *, realism: Realism | None, plant="euler", law=None,
@@ -144,6 +172,9 @@ def add_parser(sub) -> None:
     p.add_argument("--vehicle", default="paper-auv", help="vehicle name or file (default paper-auv)")
     p.add_argument("--json", type=Path, default=None,
                    help="also write the metrics of each run, and its status message, as JSON")
+    p.add_argument("--lost-position", type=float, default=LOST_POSITION_M, metavar="M",
+                   help=f"a run whose position error exceeds M metres has lost track (LOST, a failure; default "
+                        f"{LOST_POSITION_M:g}; inf: only an attitude error beyond 1 rad)")
     add_realism_arguments(p)
     p.set_defaults(func=run)
 
@@ -153,14 +184,18 @@ def run(args: argparse.Namespace) -> int:
     from auvtrack.model.vehicle import load_vehicle
     from auvtrack.planning import paper_reference
 
+    lost_position = check_lost_position(args.lost_position, "--lost-position")
     realism = realism_from_args(args)
     observer = ObserverSettings() if args.observer is None else ObserverSettings(
         eigenvalues=args.observer if len(args.observer) > 1 else args.observer[0])
     runs = compare_with_and_without_geso(paper_reference(), load_vehicle(args.vehicle), realism=realism,
                                          plant=args.plant, law=args.law, observer=observer,
                                          disturbance=None if args.no_disturbance else paper_disturbance())
-    print(f"paper mission, plant {args.plant}, {realism}")
-    print(effort_table(runs))
+    print(f"paper mission, plant {args.plant}, {realism}; lost beyond {lost_position:g} m of position error "
+          f"or {TRACKING_ANGLE_LIMIT:g} rad of attitude error")
+    print(effort_table(runs, lost_position))
+    metrics = {name: _metrics(r, lost_position) for name, r in runs.items()}
     if args.json is not None:
-        write_json(args.json, {name: {**r.metrics(), "message": _one_line(r.message)} for name, r in runs.items()})
-    return 0 if not any(r.diverged or r.tracking_lost for r in runs.values()) else 1
+        write_json(args.json, {name: {**m, "lost_position_m": lost_position, "message": _one_line(r.message)}
+                               for (name, m), r in zip(metrics.items(), runs.values())})
+    return 1 if any(run_failed(m) for m in metrics.values()) else 0

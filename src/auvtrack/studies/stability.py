@@ -25,6 +25,7 @@ Controllers: ``"paper"`` (PD law (31), GESO (40)-(41) on eta) and ``"sampled"``
 from __future__ import annotations
 
 import argparse
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -66,34 +67,49 @@ def channel_plants(vehicle) -> list[ChannelPlant]:
     return [ChannelPlant(DOF_NAMES[i], float(d[i] / M[i]), float(stiffness[i] / M[i])) for i in range(6)]
 
 
+@functools.lru_cache(maxsize=4096)
 def _zoh(channel: ChannelPlant, T: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact ZOH discretization (Phi, Gamma) of x'' = -a x' - b x + u."""
+    """Exact ZOH discretization (Phi, Gamma) of x'' = -a x' - b x + u (read-only: cached, a sweep reuses each)."""
     A = np.array([[0.0, 1.0], [-channel.b, -channel.a]])
     aug = np.zeros((3, 3))
     aug[:2, :2] = A
     aug[1, 2] = 1.0
     E = expm(aug * T)
-    return E[:2, :2], E[:2, 2]
+    Phi, Gam = E[:2, :2].copy(), E[:2, 2].copy()
+    Phi.flags.writeable = Gam.flags.writeable = False
+    return Phi, Gam
 
 
-def plant_matrices(plant: str, channel: ChannelPlant, T: float, prediction: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(P, G): state (x, v) -> (x, v)(k+1) = P (x, v) + G gamma, under the compensator."""
-    if plant == "euler":
-        return np.array([[1.0, T], [0.0, 1.0]]), np.array([0.0, T])
+def plant_matrices(plant: str, channel: ChannelPlant, T: float, prediction: bool,
+                   controller: ChannelPlant | None = None, mass_factor: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(P, G): state (x, v) -> (x, v)(k+1) = P (x, v) + G gamma, under the compensator.
+
+    ``controller``: the channel as the controller's model has it (default: ``channel``,
+    an exact model).  With a model, the compensator's force is that model's, and the
+    plant ``channel`` realises it divided by its own inertia: its acceleration is
+    ``mass_factor`` (the model's inertia over the plant's) times the model's.
+    """
+    if plant == "euler":     # the compensator cancels the discrete model's terms: only the inertia error is left
+        return np.array([[1.0, T], [0.0, 1.0]]), np.array([0.0, T]) * (mass_factor if controller is not None else 1.0)
     Phi, Gam = _zoh(channel, T)
+    own = controller or channel
     if prediction:
-        # u chosen so that v(k+1) = v(k) + T gamma: u = (v + T gamma - Phi[1] (x, v)) / Gam[1]
-        Fu_x = (np.array([0.0, 1.0]) - Phi[1]) / Gam[1]
-        Fu_g = T / Gam[1]
+        # u chosen, on the model, so that v(k+1) = v(k) + T gamma: u = (v + T gamma - Phi_c[1] (x, v)) / Gam_c[1]
+        Phi_c, Gam_c = _zoh(own, T) if controller is not None else (Phi, Gam)
+        Fu_x = (np.array([0.0, 1.0]) - Phi_c[1]) / Gam_c[1]
+        Fu_g = T / Gam_c[1]
     else:
-        Fu_x = np.array([channel.b, channel.a])  # u = gamma + b x + a v
+        Fu_x = np.array([own.b, own.a])  # u = gamma + b x + a v
         Fu_g = 1.0
+    if controller is not None:
+        Fu_x, Fu_g = mass_factor * Fu_x, mass_factor * Fu_g
     return Phi + np.outer(Gam, Fu_x), Gam * Fu_g
 
 
 def closed_loop_matrix(T: float, pd_eigenvalues, order: int | None, observer_eigenvalues, *,
                        plant: str = "euler", law: str = "paper", channel: ChannelPlant = ChannelPlant("double integrator"),
-                       prediction: bool = False, last_row: str = "integrator", mass_factor: float = 1.0) -> np.ndarray:
+                       prediction: bool = False, last_row: str = "integrator", mass_factor: float = 1.0,
+                       controller_channel: ChannelPlant | None = None) -> np.ndarray:
     """The linear closed loop of one channel: state (x, v, observer states).
 
     Parameters
@@ -115,13 +131,18 @@ def closed_loop_matrix(T: float, pd_eigenvalues, order: int | None, observer_eig
     mass_factor : float
         The controller's inertia over the plant's (model uncertainty): the realised
         acceleration is mass_factor * gamma, a gain error the observer must absorb.
+    controller_channel : ChannelPlant, optional
+        The channel's damping and stiffness as the controller's model has them (ZOH
+        plant).  Then ``mass_factor`` scales the whole compensating force, the model's
+        damping and stiffness terms as well as gamma (:func:`plant_matrices`).
     """
     if plant not in ("euler", "zoh"):
         raise ConfigurationError(f"plant {plant!r}; allowed: 'euler', 'zoh'", field="plant")
     if law not in ("paper", "sampled"):
         raise ConfigurationError(f"law {law!r}; allowed: 'paper', 'sampled'", field="law")
-    P, G = plant_matrices(plant, channel, T, prediction)
-    G = mass_factor * G
+    P, G = plant_matrices(plant, channel, T, prediction, controller_channel, mass_factor)
+    if controller_channel is None:
+        G = mass_factor * G
     if law == "paper":
         K_P, K_D = pd_gains(pd_eigenvalues, T)
         # gamma_bar = -K_P x - K_D / T (eta(k+1)_predicted - eta) = -K_P x - K_D v
@@ -133,7 +154,7 @@ def closed_loop_matrix(T: float, pd_eigenvalues, order: int | None, observer_eig
         model, measured = "velocity", np.array([0.0, 1.0])
     if order is None:
         return P + np.outer(G, Fx)
-    d = design_geso(order, observer_eigenvalues, T, last_row, model)
+    d = _design(order, _hashable(observer_eigenvalues), float(T), last_row, model)
     n = d.A_s.shape[0]
     Fz = np.zeros(n)
     Fz[d.q_index] = -1.0 / d.q_scale               # gamma = gamma_bar - q1_hat
@@ -143,6 +164,18 @@ def closed_loop_matrix(T: float, pd_eigenvalues, order: int | None, observer_eig
     bottom = np.hstack([np.outer(d.B_s, Fx) + np.outer(d.L_s, measured),
                         d.A_s + np.outer(d.B_s, Fz) - np.outer(d.L_s, C0)])
     return np.vstack([top, bottom])
+
+
+def _hashable(eigenvalues):
+    return None if eigenvalues is None else tuple(np.atleast_1d(np.asarray(eigenvalues)).tolist())
+
+
+@functools.lru_cache(maxsize=256)
+def _design(order, eigenvalues, T, last_row, model):
+    """Observer designs are pure functions of their settings: placed once per process (a sweep asks for each many times)."""
+    if eigenvalues is not None:
+        eigenvalues = eigenvalues[0] if len(eigenvalues) == 1 else list(eigenvalues)
+    return design_geso(order, eigenvalues, T, last_row, model)
 
 
 def spectral_radius(matrix: np.ndarray) -> float:

@@ -1,7 +1,8 @@
 """Statistics that count every run: a failed run is a result, never dropped.
 
-A run *fails* when it diverged (the state left the sound range) or lost track (an attitude
-error beyond :data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`).  In every table of the
+A run *fails* when it diverged (the state left the sound range) or lost track (a position
+error beyond a bound, :data:`~auvtrack.sim.engine.LOST_POSITION_M` = 10 m unless the study sets
+another, or an attitude error beyond :data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`).  In every table of the
 studies (Monte Carlo, robustness) its errors count as +inf: a percentile is an order
 statistic over *all* runs (``method="inverted_cdf"``, the value of one run), so a percentile
 that falls on a failed run is "failed" in the tables and ``null`` in JSON, and the failure
