@@ -186,7 +186,7 @@ def test_no_dask_worker_left_is_one_error_not_a_hang(tmp_path):
                     workers[0].kill()
                     killed = time.monotonic()
     waited = time.monotonic() - killed
-    assert "no worker for 3 s" in str(exc.value) and "\n" not in str(exc.value)
+    assert "no worker" in str(exc.value) and "for 3 s" in str(exc.value) and "\n" not in str(exc.value)
     assert 3 <= waited < 30, waited          # the stall bound, then the message (a worker's task is 0.3 s)
     assert all(r == i * i for i, r in got.items()) and len(got) >= 3
 

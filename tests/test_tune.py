@@ -13,7 +13,7 @@ from auvtrack.errors import ConfigurationError
 from auvtrack.io.scenario import Scenario, find_scenario, scenario_toml
 from auvtrack.sim.realism import ParameterUncertainty
 from auvtrack.studies.stability import ChannelPlant, _zoh, closed_loop_matrix, plant_matrices, spectral_radius
-from auvtrack.studies.tune import TuneProblem, robust_eigenvalues, tune, tuned_scenario_dict
+from auvtrack.studies.tune import TuneProblem, box_corners, robust_eigenvalues, tune, tuned_scenario_dict
 
 T = 0.1
 
@@ -74,7 +74,7 @@ def test_the_choice_is_the_best_of_the_grid_over_the_models_it_tried(paper_rk4):
     from auvtrack.studies.tune import channel_models
 
     plant, models = channel_models(paper_rk4.build().vehicle, unc, 3, 0)
-    assert result.models == len(models) == len(unc.vertices()) + 3
+    assert result.models == len(models) == len(box_corners(unc)) + 3 == 2 ** 4 + 3   # mass, damping, W, B
 
     def worst(pd, obs, j):
         return max(spectral_radius(closed_loop_matrix(T, pd, 4, obs, plant="zoh", law="sampled", channel=plant[j],
@@ -131,3 +131,27 @@ def test_the_tuned_scenario_is_written_and_reads_back_with_the_choice(paper_rk4,
     assert (obs.clutch_q, obs.clutch_eps) == (result.clutch_q, result.clutch_eps)
     # the rest of the scenario is the one tuned for
     assert back.plant.kind == "rk4" and back.mission == paper_rk4.mission
+
+
+def test_the_euler_channel_under_a_wrong_model_is_one_forward_euler_step():
+    plant, model, mf = ChannelPlant("p", a=0.3, b=2.0), ChannelPlant("m", a=0.39, b=1.4), 1.25
+    P, G = plant_matrices("euler", plant, T, False, model, mf)
+    x, v, gamma = 0.7, -0.4, 0.9
+    u = mf * (gamma + model.a * v + model.b * x)          # the model's compensating force over the plant's inertia
+    expected = [x + T * v, v + T * (-plant.a * v - plant.b * x + u)]
+    np.testing.assert_allclose(P @ [x, v] + G * gamma, expected, rtol=1e-14)
+
+
+def test_the_box_corners_are_every_sign_of_what_the_channels_depend_on():
+    unc = ParameterUncertainty(mass=0.3, added_mass=0.2, quadratic_damping=0.5, weight=0.1, cg_offset=0.002)
+    corners = box_corners(unc)
+    assert len(corners) == 2 ** 3 * 2           # mass, added mass, weight; the CG's height up and down
+    seen = {(c["mass"], c["added_mass"][0], c["weight"], c["cg_offset"][2]) for c in corners}
+    assert seen == {(m, a, w, z) for m in (0.7, 1.3) for a in (0.8, 1.2) for w in (0.9, 1.1) for z in (-0.002, 0.002)}
+    assert all(np.all(c["quadratic_damping"] == 1.0) for c in corners)      # nothing of it at rest
+
+
+def test_tuning_for_a_discrete_plant_is_refused(paper_rk4):
+    with pytest.raises(ConfigurationError) as exc:
+        TuneProblem(paper_rk4.replace({"plant.kind": "euler"}), ParameterUncertainty(mass=0.1))
+    assert exc.value.field == "plant" and "rk4" in str(exc.value)

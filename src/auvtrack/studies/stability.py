@@ -89,8 +89,13 @@ def plant_matrices(plant: str, channel: ChannelPlant, T: float, prediction: bool
     plant ``channel`` realises it divided by its own inertia: its acceleration is
     ``mass_factor`` (the model's inertia over the plant's) times the model's.
     """
-    if plant == "euler":     # the compensator cancels the discrete model's terms: only the inertia error is left
-        return np.array([[1.0, T], [0.0, 1.0]]), np.array([0.0, T]) * (mass_factor if controller is not None else 1.0)
+    if plant == "euler":
+        if controller is None:
+            return np.array([[1.0, T], [0.0, 1.0]]), np.array([0.0, T])
+        # forward Euler of the plant under u = mf (gamma + a_c v + b_c x): what the model's terms leave uncancelled
+        mf = mass_factor
+        return (np.array([[1.0, T], [T * (mf * controller.b - channel.b), 1.0 + T * (mf * controller.a - channel.a)]]),
+                np.array([0.0, T * mf]))
     Phi, Gam = _zoh(channel, T)
     own = controller or channel
     if prediction:

@@ -63,7 +63,12 @@ def stop_on_signals():
         yield
         return
 
+    stopping = []
+
     def handler(signum, frame):
+        if stopping:      # a second Ctrl-C while the first stop writes what finished: that writing goes on
+            return
+        stopping.append(signum)
         raise Stopped(signum)
 
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -91,7 +96,12 @@ def check_workers(workers) -> int:
     """The number of local processes: ``workers`` (an integer >= 1) or every core."""
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ConfigurationError(f"--workers {workers!r}; allowed: an integer >= 1", field="--workers")
-    return workers or os.cpu_count() or 1
+    if workers:
+        return workers
+    try:
+        return len(os.sched_getaffinity(0)) or 1       # the cores this process may use (affinity, cgroups' cpusets)
+    except AttributeError:                              # not on every platform
+        return os.cpu_count() or 1
 
 
 # ---------------------------------------------------------------------------------------------- journal
@@ -178,7 +188,7 @@ def _differences(old, new) -> str:
 
 # ------------------------------------------------------------------------------------------ local pool
 
-def _worker_start() -> None:
+def _worker_start(parent: int) -> None:
     """In each local worker: Ctrl-C is the parent's to handle, and the worker dies with its parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -186,7 +196,7 @@ def _worker_start() -> None:
         libc = ctypes.CDLL(None, use_errno=True)
         PR_SET_PDEATHSIG = 1
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    if os.getppid() == 1:          # the parent died before prctl took effect
+    if os.getppid() != parent:     # the parent died before prctl took effect (its pid may be 1 in a container)
         os._exit(1)
 
 
@@ -204,12 +214,16 @@ def _kill(pool: ProcessPoolExecutor) -> None:
 
 def _on_local(function, tasks, pending: list[int], n_workers: int):
     restarts = 0
-    context = multiprocessing.get_context("fork")
+    # fork shares the kernels the first task loaded; where there is no fork (Windows), spawn
+    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    context = multiprocessing.get_context(method)
     while pending:
-        pool = ProcessPoolExecutor(n_workers, mp_context=context, initializer=_worker_start)
-        futures = {pool.submit(function, *tasks[i]): i for i in pending}
+        pool = None
         broken = False
         try:
+            pool = ProcessPoolExecutor(n_workers, mp_context=context, initializer=_worker_start,
+                                       initargs=(os.getpid(),))
+            futures = {pool.submit(function, *tasks[i]): i for i in pending}
             waiting = set(futures)
             while waiting:
                 finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
@@ -224,7 +238,8 @@ def _on_local(function, tasks, pending: list[int], n_workers: int):
                 if broken:
                     break
         finally:
-            _kill(pool)
+            if pool is not None:
+                _kill(pool)
         if broken:
             restarts += 1
             if restarts > MAX_POOL_RESTARTS:
@@ -270,6 +285,7 @@ def _on_dask(function, tasks, pending: list[int], scheduler, connect_timeout: fl
         index = {fut.key: i for fut, i in zip(futures, pending)}
         waiting = set(futures)
         last = time.monotonic()
+        no_worker_since, checked = None, 0.0
         while waiting:
             finished = [fut for fut in waiting if fut.done()]
             if finished:
@@ -278,12 +294,25 @@ def _on_dask(function, tasks, pending: list[int], scheduler, connect_timeout: fl
                 time.sleep(0.05)
             for fut in finished:
                 waiting.discard(fut)
+                if fut.status == "error":       # the task's own error, not the cluster's
+                    exc = fut.exception()
+                    if type(exc).__name__ == "KilledWorker":
+                        raise SimulationError(f"task {index[fut.key]} killed every Dask worker it ran on ({exc}); "
+                                              "is a worker short of memory?", field="--scheduler") from None
+                    raise exc
                 yield index[fut.key], fut.result()
-            if not finished and time.monotonic() - last > stall_timeout:
-                if not client.scheduler_info().get("workers"):
-                    raise SimulationError(f"the Dask scheduler {where} has had no worker for {stall_timeout:g} s "
-                                          f"({len(waiting)} tasks left); start workers with `dask worker ADDRESS` "
-                                          "and continue with --resume", field="--scheduler")
+            now = time.monotonic()
+            if not finished and now - last > stall_timeout and now - checked > 1.0:
+                checked = now
+                if client.scheduler_info().get("workers"):
+                    no_worker_since = None
+                else:
+                    no_worker_since = no_worker_since or now
+                # a worker that is only restarting (a nanny, an autoscaler) is back within the bound
+                if no_worker_since is not None and now - no_worker_since >= min(stall_timeout, 5.0):
+                    raise SimulationError(f"the Dask scheduler {where} has had no worker, and no task has finished, "
+                                          f"for {stall_timeout:g} s ({len(waiting)} tasks left); start workers with "
+                                          "`dask worker ADDRESS` and continue with --resume", field="--scheduler")
     except (OSError, CancelledError, asyncio.CancelledError) as exc:   # CommClosedError is an OSError
         raise SimulationError(f"lost the Dask scheduler {where} ({type(exc).__name__}); continue with --resume "
                               "once it is back", field="--scheduler") from None
@@ -346,6 +375,8 @@ def run_study(function: Callable, tasks: Sequence[tuple], results: dict, *, jour
         bar.update(len(results))
     with contextlib.closing(run_tasks(function, tasks, skip=list(results), **engine)) as stream:
         for i, result in stream:
+            # as a journal gives it back (JSON types, keys sorted): a resumed study's results are the same objects
+            result = json.loads(json.dumps(result, sort_keys=True))
             if journal is not None:
                 journal.add(i, result)
             results[i] = result

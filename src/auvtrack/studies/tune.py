@@ -9,8 +9,8 @@ eigenvalue and its clutch (q, eps):
    (:mod:`auvtrack.studies.stability`: the ZOH channel of the plant's damping and
    stiffness, the compensator of the controller's model, the sampled law with its
    one-interval prediction, the GESO on the velocity) is built for every model of the
-   set that is tried: the vertices of :meth:`ParameterUncertainty.vertices` and
-   ``samples`` random draws.  A choice is *robust* when the largest spectral radius over
+   set that is tried: every corner of the box as the channels see it (:func:`box_corners`)
+   and ``samples`` random draws.  A choice is *robust* when the largest spectral radius over
    all those models and channels is at most ``1 - margin``.  Among the robust choices
    the *fastest* is taken: the one whose slowest mode, over every model and channel,
    decays fastest (the smallest worst-case spectral radius).  The channels are
@@ -19,8 +19,9 @@ eigenvalue and its clutch (q, eps):
 2. **Clutch and start, by simulation.**  The clutch holds the observer back at the
    start, when a current already acts: the largest error of a run is often set then.
    Each (q, eps) of the grid flies the scenario under the current from two headings
-   (along x and along y) with the exact model and the model at each vertex of the set;
-   the clutch with the smallest worst maximum position error is taken.
+   (along x and along y) with the exact model and the model at each vertex of the set
+   (:meth:`ParameterUncertainty.vertices`); the clutch with the smallest worst maximum
+   position error over the run is taken.
 3. **Confirmation, by Monte Carlo.**  ``runs`` draws of the whole set (every parameter
    independently), the current (random heading) and the noise, through
    :mod:`auvtrack.studies.benchmark` (every run counted: a failed run is a failure,
@@ -45,7 +46,7 @@ from auvtrack.errors import ConfigurationError
 from auvtrack.sim.realism import ParameterUncertainty
 
 __all__ = ["TuneProblem", "TuneResult", "channel_models", "robust_eigenvalues", "choose_clutch", "confirm",
-           "tune", "tuned_scenario_dict", "add_parser", "run"]
+           "tune", "tuned_scenario_dict", "box_corners", "add_parser", "run"]
 
 #: PD double eigenvalues tried per DOF (T = 0.1 s: 0.95 is the paper's 0.51 rad/s, 0.3 is 12 rad/s)
 PD_GRID = (0.95, 0.92, 0.9, 0.87, 0.85, 0.82, 0.8, 0.77, 0.75, 0.7, 0.65, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3)
@@ -106,6 +107,13 @@ class TuneProblem:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ConfigurationError(f"{name} = {value!r}; allowed: a finite number >= 0", field=name)
+        from auvtrack.plants import PLANTS
+
+        kind = self.scenario.plant.kind
+        if not PLANTS.get(kind).continuous:
+            raise ConfigurationError(f"plant {kind!r}: the tuning is of the sampled law on a continuous plant; "
+                                     f"allowed: {', '.join(n for n in PLANTS.names() if PLANTS.get(n).continuous)}",
+                                     field="plant")
         for name in ("pd_grid", "observer_grid"):
             grid = np.asarray(getattr(self, name), dtype=float)
             if grid.size == 0 or not np.all((grid > 0) & (grid < 1)):
@@ -136,12 +144,31 @@ def channel_models(vehicle, uncertainty: ParameterUncertainty, samples: int, see
     plant = channel_plants(vehicle)
     M_p = np.diag(_mass(vehicle))
     rng = np.random.default_rng([seed, 7])
-    factors = uncertainty.vertices() + [uncertainty.draw(rng) for _ in range(samples)]
+    factors = box_corners(uncertainty) + [uncertainty.draw(rng) for _ in range(samples)]
     out = []
     for f in factors:
         model = ParameterUncertainty.apply(vehicle, f)
         out.append((channel_plants(model), np.diag(_mass(model)) / M_p))
     return plant, out
+
+
+def box_corners(uncertainty: ParameterUncertainty) -> list[dict]:
+    """Every corner of the set as the linearised channels see it: a channel depends on the mass, its own added
+    mass and linear damping, the weight, the buoyancy and the CG's height (quadratic damping is 0 at rest), so
+    every sign of those six (the same sign on every DOF's added mass and damping) covers every channel's corners."""
+    import itertools
+
+    keys = [k for k in ("mass", "added_mass", "linear_damping", "weight", "buoyancy") if getattr(uncertainty, k) > 0]
+    corners = []
+    offsets = (-uncertainty.cg_offset, uncertainty.cg_offset) if uncertainty.cg_offset > 0 else (0.0,)
+    for signs in itertools.product((-1.0, 1.0), repeat=len(keys)):
+        for dz in offsets:
+            f = {"mass": 1.0, "added_mass": np.ones(6), "linear_damping": np.ones(6), "quadratic_damping": np.ones(6),
+                 "weight": 1.0, "buoyancy": 1.0, "cg_offset": np.array([0.0, 0.0, dz])}
+            for key, sign in zip(keys, signs):
+                f[key] = f[key] * (1.0 + sign * getattr(uncertainty, key))
+            corners.append(f)
+    return corners
 
 
 def _mass(vehicle) -> np.ndarray:
@@ -155,6 +182,8 @@ def robust_eigenvalues(problem: TuneProblem) -> TuneResult:
     start = time.perf_counter()
     scenario = problem.scenario
     T = float(scenario.controller.T)
+    prediction = scenario.controller.prediction_iterations != 0
+    last_row = _last_row(scenario)
     plant, models = channel_models(scenario.build().vehicle, problem.uncertainty, problem.samples, problem.seed)
     best = None
     for lam_o in problem.observer_grid:
@@ -163,8 +192,9 @@ def robust_eigenvalues(problem: TuneProblem) -> TuneResult:
             choices = []
             for lam in problem.pd_grid:
                 rho = max(spectral_radius(closed_loop_matrix(
-                    T, lam, problem.order, lam_o, plant="zoh", law="sampled", channel=plant[j], prediction=True,
-                    controller_channel=channels[j], mass_factor=float(mf[j]))) for channels, mf in models)
+                    T, lam, problem.order, lam_o, plant="zoh", law="sampled", channel=plant[j], prediction=prediction,
+                    last_row=last_row, controller_channel=channels[j], mass_factor=float(mf[j])))
+                    for channels, mf in models)
                 choices.append((rho, lam))
             per_channel.append(min(choices))
         worst = max(r for r, _ in per_channel)
@@ -177,15 +207,23 @@ def robust_eigenvalues(problem: TuneProblem) -> TuneResult:
                       seconds=time.perf_counter() - start)
 
 
-def _controller_updates(result: TuneResult, order: int, q: float, eps: float) -> dict:
+def _last_row(scenario) -> str:
+    obs = scenario.observer_settings
+    return obs.last_row if obs is not None else "integrator"
+
+
+def _controller_updates(result: TuneResult, order: int, q: float, eps: float, last_row: str = "integrator") -> dict:
     return {"controller.law": "sampled", "controller.pd_eigenvalues": list(result.pd_eigenvalues),
-            "controller.observer": {"order": order, "eigenvalues": result.observer_eigenvalue,
+            "controller.observer": {"order": order, "eigenvalues": result.observer_eigenvalue, "last_row": last_row,
                                     "clutch_q": float(q), "clutch_eps": float(eps)},
             "controller.disturbance_feedforward": None}
 
 
 def choose_clutch(problem: TuneProblem, result: TuneResult) -> TuneResult:
-    """Step 2: the clutch (q, eps) of the grid with the smallest worst maximum position error at the start."""
+    """Step 2: the clutch (q, eps) of the grid with the smallest worst maximum position error over the run.
+
+    The start is where the clutch matters: a current acts from t = 0 while the clutch holds the observer back.
+    """
     from auvtrack.sim.engine import simulate
 
     inputs = problem.scenario.build()
@@ -194,7 +232,8 @@ def choose_clutch(problem: TuneProblem, result: TuneResult) -> TuneResult:
     n = len(inputs.reference.eta) - 1 + int(round(inputs.kwargs.get("tail", 30.0) / float(inputs.reference.T)))
     trials = []
     for q, eps in problem.clutch_grid:
-        kwargs = problem.scenario.replace(_controller_updates(result, problem.order, q, eps)).simulate_kwargs()
+        kwargs = problem.scenario.replace(_controller_updates(result, problem.order, q, eps,
+                                                              _last_row(problem.scenario))).simulate_kwargs()
         worst = 0.0
         for model in models:
             for heading in (0.0, 0.5 * math.pi):
@@ -213,7 +252,7 @@ def choose_clutch(problem: TuneProblem, result: TuneResult) -> TuneResult:
 
 def tuned_scenario_dict(problem: TuneProblem, result: TuneResult) -> dict:
     """The scenario with the tuned controller, as a dict a scenario file holds."""
-    updates = _controller_updates(result, problem.order, result.clutch_q, result.clutch_eps)
+    updates = _controller_updates(result, problem.order, result.clutch_q, result.clutch_eps, _last_row(problem.scenario))
     return problem.scenario.replace(updates).to_dict()
 
 
@@ -231,6 +270,7 @@ def confirm(problem: TuneProblem, result: TuneResult, *, workers=None, scheduler
         "scenarios": [{"name": "scenario", "scenario": tuned_scenario_dict(problem, result)}],
         "controllers": [{"name": "tuned", "law": "sampled", "pd_eigenvalues": list(result.pd_eigenvalues),
                          "observer": {"order": problem.order, "eigenvalues": result.observer_eigenvalue,
+                                      "last_row": _last_row(problem.scenario),
                                       "clutch_q": result.clutch_q, "clutch_eps": result.clutch_eps}}],
         "uncertainty": unc,
         "random": {"current_speed": problem.current_speed, "noise_position": problem.noise_position,
@@ -287,8 +327,8 @@ def add_parser(sub) -> None:
     p.add_argument("--uncertainty", type=float, default=0.3,
                    help="+- fraction of every model parameter (default 0.3)")
     p.add_argument("--bound", default=None, metavar="KEY=VALUE,...",
-                   help="per-parameter bounds replacing --uncertainty: mass, added_mass, linear_damping, "
-                        "quadratic_damping, weight, buoyancy (fractions) and cg_offset [m]")
+                   help="per-parameter bounds, in place of --uncertainty for the keys given: mass, added_mass, "
+                        "linear_damping, quadratic_damping, weight, buoyancy (fractions) and cg_offset [m, default 0]")
     p.add_argument("--current", type=float, default=0.1, help="current speed [m/s], any heading (default 0.1)")
     p.add_argument("--noise-position", type=float, default=0.001, help="position noise std [m] (default 0.001)")
     p.add_argument("--noise-angle", type=float, default=0.0001, help="angle noise std [rad] (default 0.0001)")
@@ -318,10 +358,17 @@ def run(args: argparse.Namespace) -> int:
     problem = TuneProblem(scenario, _uncertainty(args.bound, args.uncertainty), current_speed=args.current,
                           noise_position=args.noise_position, noise_angle=args.noise_angle, samples=args.samples,
                           margin=args.margin, runs=args.runs, seed=args.seed)
+    from auvtrack.studies.tasks import check_workers
+
+    check_workers(args.workers)            # a bad option is reported now, not after the work
+    if args.write is not None:
+        from auvtrack.io.files import output_folder
+
+        output_folder(args.write.parent, flag="--write")
     result = robust_eigenvalues(problem)
     names = ("x", "y", "z", "roll", "pitch", "yaw")
     print(f"{args.scenario} on plant {args.plant}, T = {scenario.controller.T:g} s; {result.models} models of the set "
-          f"({len(problem.uncertainty.vertices())} vertices, {problem.samples} random); margin {problem.margin:g}")
+          f"({len(box_corners(problem.uncertainty))} corners, {problem.samples} random); margin {problem.margin:g}")
     if result.robust:
         print(f"robust and fastest: worst-case spectral radius {result.worst_radius:.4f} <= {1 - problem.margin:g}")
     else:
@@ -336,6 +383,10 @@ def run(args: argparse.Namespace) -> int:
         mark = " <-" if (t["clutch_q"], t["clutch_eps"]) == (result.clutch_q, result.clutch_eps) else ""
         print(f"  q {t['clutch_q']:>4g}, eps {t['clutch_eps']:>4g}: {_fmt(t['worst_max_position_error_m'])} m{mark}")
     ok = result.robust
+    if args.write is not None:             # written before the Monte Carlo: a stop there keeps the choice
+        write_text(args.write, scenario_toml(tuned_scenario_dict(problem, result),
+                                             header=f"tuned by auvtrack tune from {args.scenario}"))
+        print(f"wrote {args.write}")
     if problem.runs > 0:
         row = confirm(problem, result, workers=args.workers, scheduler=args.scheduler)
         pos, yaw = row["max_position_error_m"]["p95"], row["max_yaw_error_rad"]["p95"]
@@ -347,8 +398,4 @@ def run(args: argparse.Namespace) -> int:
               f"p95 max yaw error {_fmt(yaw)} rad (target {args.target_yaw:g}): "
               f"{'targets met' if meets else 'targets NOT met'}")
         ok = ok and meets
-    if args.write is not None:
-        write_text(args.write, scenario_toml(tuned_scenario_dict(problem, result),
-                                             header=f"tuned by auvtrack tune from {args.scenario}"))
-        print(f"wrote {args.write}")
     return 0 if ok else 1
