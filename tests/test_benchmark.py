@@ -134,7 +134,7 @@ def fake_run(T, eta, eta_d=None, tau=None, pwm=None, diverged=False, tracking_lo
     pwm = np.zeros((len(tau), 0)) if pwm is None else np.asarray(pwm, dtype=float)
     metrics = {"diverged": diverged, "tracking_lost": tracking_lost, "steps": n}
     return SimpleNamespace(T=T, t=T * np.arange(n + 1), eta=eta, eta_d=eta_d, tau=tau, pwm=pwm,
-                           metrics=lambda: dict(metrics))
+                           metrics=lambda lost_position_m=None: dict(metrics))   # the engine's judgement, fixed
 
 
 def test_control_energy_of_a_constant_force_is_N_T_c_squared(paper_auv):
