@@ -69,8 +69,13 @@ def position_errors(eta, eta_d) -> np.ndarray:
 
 
 def stderr_lines(text: str) -> list[str]:
-    """The lines of stderr, without the one-time compilation notice."""
-    return [x for x in text.splitlines() if x.strip() and not x.startswith("auvtrack: compiling")]
+    """The lines of stderr, without the one-time compilation notice and matplotlib's font-cache notes.
+
+    A font cache that another installation of matplotlib wrote (one per user) makes matplotlib log
+    'findfont: Font family [...] not found. Falling back to ...': its lines, not auvtrack's.
+    """
+    return [x for x in text.splitlines()
+            if x.strip() and not x.startswith("auvtrack: compiling") and not x.startswith("findfont:")]
 
 
 @pytest.fixture(scope="module")
