@@ -30,9 +30,8 @@ def warm(draws: int) -> None:
         data = run_benchmark(suite, draws=draws, progress=False, out=Path(tmp))
         wall = time.perf_counter() - t0
     runs = data["runs_done"]
-    print(f"warm: {runs} runs ({len(suite.controllers)} controllers x {draws} draws) in {wall:.1f} s "
-          f"({data['wall_seconds']:.1f} s of runs, {wall - data['wall_seconds']:.1f} s writing the outputs); "
-          f"{runs / data['wall_seconds']:.1f} runs/s, {data['vehicle_steps'] / data['wall_seconds']:,.0f} "
+    print(f"warm: {runs} runs ({len(suite.controllers)} controllers x {draws} draws) in {wall:.1f} s, the outputs "
+          f"(tables, runs.nc, figures) included; {runs / wall:.1f} runs/s, {data['vehicle_steps'] / wall:,.0f} "
           f"vehicle-steps/s; target <= {TARGET_S:.0f} s: {'met' if wall <= TARGET_S else 'NOT met'}")
 
 
