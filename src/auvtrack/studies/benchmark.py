@@ -286,6 +286,11 @@ def _inputs(suite_json: str, s: int):
     return suite, inputs, kwargs
 
 
+def run_steps(inputs) -> int:
+    """The steps a run of these simulation inputs takes: the reference's, then its tail (30 s unless set)."""
+    return len(inputs.reference.eta) - 1 + int(round(inputs.kwargs.get("tail", 30.0) / float(inputs.reference.T)))
+
+
 def _draw(suite: Suite, inputs, s: int, i: int) -> dict:
     """The random inputs of draw i of scenario s (the same for every controller)."""
     from auvtrack.sim.realism import realize
@@ -293,8 +298,7 @@ def _draw(suite: Suite, inputs, s: int, i: int) -> dict:
     rng = np.random.default_rng([suite.seed, s, i])
     vehicle, reference = inputs.vehicle, inputs.reference
     T = float(reference.T)
-    tail = inputs.kwargs.get("tail", 30.0)
-    n = len(reference.eta) - 1 + int(round(tail / T))
+    n = run_steps(inputs)
     factors = suite.parameter_uncertainty().draw(rng)
     d = suite.draw
     speed, heading = rng.uniform(0.0, d.current_speed), rng.uniform(-math.pi, math.pi)

@@ -225,11 +225,12 @@ def choose_clutch(problem: TuneProblem, result: TuneResult) -> TuneResult:
     The start is where the clutch matters: a current acts from t = 0 while the clutch holds the observer back.
     """
     from auvtrack.sim.engine import simulate
+    from auvtrack.studies.benchmark import run_steps
 
     inputs = problem.scenario.build()
     vehicle = inputs.vehicle
     models = [vehicle] + [ParameterUncertainty.apply(vehicle, f) for f in problem.uncertainty.vertices()]
-    n = len(inputs.reference.eta) - 1 + int(round(inputs.kwargs.get("tail", 30.0) / float(inputs.reference.T)))
+    n = run_steps(inputs)
     trials = []
     for q, eps in problem.clutch_grid:
         kwargs = problem.scenario.replace(_controller_updates(result, problem.order, q, eps,
