@@ -133,7 +133,7 @@ def fake_run(T, eta, eta_d=None, tau=None, pwm=None, diverged=False, tracking_lo
     tau = np.zeros((n, 6)) if tau is None else np.asarray(tau, dtype=float)
     pwm = np.zeros((len(tau), 0)) if pwm is None else np.asarray(pwm, dtype=float)
     metrics = {"diverged": diverged, "tracking_lost": tracking_lost, "steps": n}
-    return SimpleNamespace(T=T, t=T * np.arange(n + 1), eta=eta, eta_d=eta_d, tau=tau, pwm=pwm,
+    return SimpleNamespace(T=T, t=T * np.arange(n + 1), eta=eta, eta_d=eta_d, tau=tau, pwm=pwm, hold={},
                            metrics=lambda lost_position_m=None: dict(metrics))   # the engine's judgement, fixed
 
 

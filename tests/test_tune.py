@@ -129,8 +129,16 @@ def test_the_tuned_scenario_is_written_and_reads_back_with_the_choice(paper_rk4,
     obs = back.observer_settings
     assert obs.eigenvalues == result.observer_eigenvalue
     assert (obs.clutch_q, obs.clutch_eps) == (result.clutch_q, result.clutch_eps)
+    # the start hold lets the worst mode tried decay a thousandfold (radius^n <= 1e-3 < radius^(n-1))
+    n = round(result.start_hold / T)
+    assert result.start_hold > 0 and back.mission.start_hold == pytest.approx(result.start_hold)
+    assert result.worst_radius ** n <= 1e-3 < result.worst_radius ** (n - 1)
     # the rest of the scenario is the one tuned for
-    assert back.plant.kind == "rk4" and back.mission == paper_rk4.mission
+    assert back.plant.kind == "rk4" and back.mission.model_copy(update={"start_hold": None}) == paper_rk4.mission
+    # asked for no hold, the tuned scenario has none
+    none = tune(TuneProblem(paper_rk4, unc, samples=0, runs=0, pd_grid=(0.8,), observer_grid=(0.7,),
+                            clutch_grid=((1.0, 0.5),), start_hold=0.0))
+    assert none.start_hold == 0.0 and "start_hold" not in tuned_scenario_dict(problem, none)["mission"]
 
 
 def test_the_euler_channel_under_a_wrong_model_is_one_forward_euler_step():

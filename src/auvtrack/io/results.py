@@ -66,7 +66,8 @@ commanded pulse width; tau is then the generalized force they produced.
 ``observer`` (JSON, or ``"none"``) and, if given, ``scenario`` (JSON), ``run_id`` (the run's id,
 which ``auvtrack run`` also writes into metrics.json and its manifest run.json) and
 ``lost_position_m`` [m] (the bound on the position error the run was judged by; ``auvtrack plot``
-and ``compare`` judge it by the same).  A number attribute that is not a number, or a text
+and ``compare`` judge it by the same) and, after a start hold, ``start_hold`` (JSON: the hold's
+figures, :attr:`~auvtrack.sim.engine.SimulationResult.hold`; the variables hold the mission).  A number attribute that is not a number, or a text
 attribute that is not a text, is refused with one line naming it.  JSON is
 written as Python's :mod:`json` writes it: non-finite numbers (tau_max = inf)
 appear as ``Infinity``/``NaN``.  The observer JSON holds order, last_row,
@@ -380,6 +381,9 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None, *, run_id
         "settings": _to_json(dict(result.settings), "result.settings"),
         "observer": _observer_json(result.observer),
     }
+    hold = getattr(result, "hold", None)
+    if hold:
+        attrs["start_hold"] = _to_json(dict(hold), "result.hold", "result.hold")
     if scenario is not None:
         if not isinstance(scenario, dict):
             raise ConfigurationError(f"scenario must be a dict or None, got {type(scenario).__name__}", field="scenario")
@@ -704,6 +708,10 @@ def from_dataset(ds, source: str = "dataset") -> SimulationResult:
     if not isinstance(settings, dict):
         raise ResultsFileError(f"{source}: global attribute 'settings' must be a JSON object, got {type(settings).__name__}")
     observer = _observer_from_json(str(ds.attrs.get("observer", "none")), source)
+    hold = _attr_json(ds, "start_hold", source) if "start_hold" in ds.attrs else {}
+    if not isinstance(hold, dict):
+        raise ResultsFileError(f"{source}: global attribute 'start_hold' must be a JSON object, got "
+                               f"{type(hold).__name__}")
     T = _attr_number(ds, "T", source, "the sampling time [s], a finite number > 0")
     if not (math.isfinite(T) and T > 0):
         raise ResultsFileError(f"{source}: attribute T = {T!r} s; expected a finite number > 0")
@@ -714,7 +722,7 @@ def from_dataset(ds, source: str = "dataset") -> SimulationResult:
         observer=observer, steps=steps, diverged=_flag(ds, "diverged", source),
         message=_attr_text(ds, "message", source, "the run's status message"),
         wall_seconds=_attr_number(ds, "wall_seconds", source, "the run's wall time [s]", default=math.nan),
-        settings=settings,
+        settings=settings, hold=hold,
         **_read_thrusters(ds, n, source))
 
 
@@ -942,6 +950,11 @@ def compare_metrics(results: dict[str, SimulationResult], lost_position_m=None) 
     rows.append(("diverged", ["yes" if m["diverged"] else "no" for m in metrics.values()]))
     rows.append(("tracking lost", [("yes" if m.get("tracking_lost_at_s") is None else f"yes, at {m['tracking_lost_at_s']:g} s")
                                    if m["tracking_lost"] else "no" for m in metrics.values()]))
+    if any("start_hold" in m for m in metrics.values()):      # the engagement before the mission, apart
+        holds = [m.get("start_hold", {}) for m in metrics.values()]
+        rows.append(("start hold [s]", [f"{h.get('seconds', 0.0):g}" for h in holds]))
+        rows.append(("max position error in the hold [m]",
+                     [num(h["max_position_error_m"]) if h else "-" for h in holds]))
     names = list(metrics)
     w0 = max(len("metric"), *(len(r[0]) for r in rows))
     widths = [max(len(name), *(len(r[1][j]) for r in rows)) for j, name in enumerate(names)]

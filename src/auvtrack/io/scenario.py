@@ -32,6 +32,7 @@ Example (the paper's perturbed case with the GESO, ``examples/paper_perturbed_ge
     w_max = 0.4                     # peak heave speed of a vertical leg [m/s]
     until_rest = true               # run until the vehicle rests at the last way-point ...
     tail = 30.0                     # ... plus this settling time [s]; or: duration = 600.0 [s]
+    # start_hold = 10.0             # hold the start pose this long [s] before the mission (default 0)
 
     [controller]
     T = 0.1                         # sampling time [s]
@@ -398,6 +399,10 @@ class MissionSection(_Section):
                                                       "plus tail (the default when no duration is given)")
     tail: float | None = Field(None, ge=0, description=f"time [s] simulated after the vehicle is at rest, "
                                                        f">= 0 (default {DEFAULT_TAIL:g}; only with until_rest)")
+    start_hold: float | None = Field(None, ge=0, description="time [s] the vehicle holds its start pose under control "
+                                                     "before the mission starts, >= 0 (default 0: the controller "
+                                                     "engages at t = 0); the observer learns the standing "
+                                                     "disturbance meanwhile, the hold's errors are reported apart")
 
 
 class ObserverSection(_Section):
@@ -835,6 +840,9 @@ def _check_mission(m: MissionSection, T: float | None, found: list[_Found]) -> N
     elif m.tail is not None and T is not None and m.tail / T > MAX_STEPS:
         found.append(_Found("mission.tail", m.tail, f"{m.tail / T:.3g} steps of T = {T:g} s",
                             f"at most {MAX_STEPS:,} steps in a run: tail <= {MAX_STEPS * T:g} s", ("controller.T",)))
+    if T is not None and m.start_hold is not None and m.start_hold / T > MAX_STEPS:
+        found.append(_Found("mission.start_hold", m.start_hold, f"{m.start_hold / T:.3g} steps of T = {T:g} s",
+                            f"at most {MAX_STEPS:,} steps: start_hold <= {MAX_STEPS * T:g} s", ("controller.T",)))
     W = m.waypoints
     if len(W) < 2:
         found.append(_Found("mission.waypoints", W, f"at least 2 way-points, got {len(W)}",
@@ -1020,6 +1028,9 @@ def _check_sections(sections: Mapping[str, Any]) -> tuple[dict, list[_Found]]:
     if sections.get("thrusters") is not None:
         built["thrusters"] = _check_thrusters(sections["thrusters"], built.get("vehicle"), found)
     v, r = built.get("vehicle"), built.get("realism")
+    if controller is not None and controller.law in PATH_LAWS and mission is not None and mission.start_hold:
+        found.append(_Found("mission.start_hold", mission.start_hold, "not taken by the path-following law "
+                            f"{controller.law!r} yet", "0 (or a tracking law)", ("controller.law",)))
     if controller is not None and controller.law in PATH_LAWS and sections.get("disturbances"):
         found.append(_Found("disturbances", f"{len(sections['disturbances'])} tables", "not taken by the "
                             f"path-following law {controller.law!r} yet", "no [[disturbances]] (a current: "
@@ -1255,7 +1266,7 @@ class Scenario(_Section):
                     prediction_iterations=c.prediction_iterations, prediction_substeps=c.prediction_substeps,
                     pd_eigenvalues=c.pd_eigenvalues, observer=self._observer, disturbance=self._disturbance,
                     disturbance_feedforward=c.disturbance_feedforward, tail=self.tail, realism=self._realism,
-                    thrusters=self._thrusters, law_settings=c.law_settings)
+                    thrusters=self._thrusters, law_settings=c.law_settings, start_hold=self.mission.start_hold or 0.0)
 
     def to_dict(self) -> dict:
         """The validated scenario as a plain dict (str, numbers, bool, lists, dicts), without unset optional keys.
@@ -1301,6 +1312,8 @@ class Scenario(_Section):
             span = f"{self.simulated_seconds:g} s (duration)"
         else:
             span = f"{ref.t[-1]:.1f} s until rest + {self.tail:g} s tail"
+        if m.start_hold:
+            span = f"{m.start_hold:g} s start hold, then {span}"
         observer = "PD alone"
         if self._observer is not None:
             o = self._observer

@@ -151,19 +151,21 @@ class _NoBar:
 _PADDED: dict = {}
 
 
-def _padded_reference(reference, n_tail: int):
-    """eta_d, its rates and accelerations extended by n_tail + 2 rest samples (cached per reference).
+def _padded_reference(reference, n_tail: int, n_hold: int = 0):
+    """eta_d, its rates and accelerations after n_hold rest samples at the first one, extended by n_tail + 2
+    rest samples at the last (cached per reference).
 
     Studies run the same reference many times (Monte Carlo); the padded copies are
     made once.  The cache holds the reference itself, so its id cannot be reused.
     """
-    key = (id(reference), n_tail)
+    key = (id(reference), n_tail, n_hold)
     hit = _PADDED.get(key)
     if hit is not None and hit[0] is reference:
         return hit[1]
-    zeros = np.zeros((n_tail + 2, 6))
-    arrays = (np.vstack([reference.eta, np.repeat(reference.eta[-1:], n_tail + 2, axis=0)]),
-              np.vstack([reference.eta_dot, zeros]), np.vstack([reference.eta_ddot, zeros]))
+    zeros, before = np.zeros((n_tail + 2, 6)), np.zeros((n_hold, 6))
+    arrays = (np.vstack([np.repeat(reference.eta[:1], n_hold, axis=0), reference.eta,
+                         np.repeat(reference.eta[-1:], n_tail + 2, axis=0)]),
+              np.vstack([before, reference.eta_dot, zeros]), np.vstack([before, reference.eta_ddot, zeros]))
     for a in arrays:
         a.setflags(write=False)
     if len(_PADDED) >= 8:
@@ -330,7 +332,10 @@ class SimulationResult:
     M J^-1(eta(k+1)) q1_hat [N, N m] (zero without observer; d itself with eq. (37)).
     For a vehicle with thrusters, ``thrust`` [N] and ``pwm`` [us] (steps, n) are each
     thruster's mean thrust over the interval and its commanded pulse width, and ``tau``
-    is the generalized force they produced, B thrust.
+    is the generalized force they produced, B thrust.  After a start hold
+    (``simulate(start_hold=...)``) the arrays hold the mission from t = 0 and ``hold``
+    the hold's figures (its seconds, whether the run diverged in it, its largest
+    errors, the disturbance estimate the mission starts with); empty without a hold.
     """
 
     t: np.ndarray
@@ -355,6 +360,7 @@ class SimulationResult:
     thrust: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     pwm: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     thruster_names: list = field(default_factory=list)
+    hold: dict = field(default_factory=dict)
 
     @property
     def error(self) -> np.ndarray:
@@ -389,7 +395,8 @@ class SimulationResult:
             track.  No sample is skipped silently: a run that diverged, or has samples that are
             not finite, has its errors as +inf (null in JSON: it did not track); the figures
             over its ``sound_samples`` of ``samples`` are kept apart in
-            ``errors_until_divergence``.
+            ``errors_until_divergence``.  ``start_hold``: the figures of the hold before
+            the mission (:attr:`hold`), when there was one; the other figures are the mission's.
 
         Raises
         ------
@@ -433,6 +440,8 @@ class SimulationResult:
         }
         if broken:
             out["errors_until_divergence"] = errors
+        if self.hold:
+            out["start_hold"] = dict(self.hold)
         return out
 
     @property
@@ -472,7 +481,7 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
              tau_max=None, noise_eta: np.ndarray | None = None, noise_nu: np.ndarray | None = None,
              current_ned: np.ndarray | None = None, eta0=None, nu0=None, realism=None,
              thrusters: ThrusterSettings | None = None, progress: bool | None = None,
-             law_settings: dict | None = None) -> SimulationResult:
+             law_settings: dict | None = None, start_hold: float = 0.0) -> SimulationResult:
     """Simulate the closed loop along a reference trajectory.
 
     Parameters
@@ -499,10 +508,22 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         The model the controller believes in (default: the plant's).
     tail : float
         Time [s] simulated after the reference ends, holding its final rest state.
+    start_hold : float
+        Time [s] the vehicle holds its start pose under control before the mission
+        starts (default 0: the controller and the observer engage at t = 0).  The
+        hold runs from t = -start_hold with the reference at rest at its first
+        sample, under the same disturbance d(t), current, noise and model as the
+        mission; the observer (and its clutch) start with it, so the mission begins
+        with the standing disturbance (a net buoyancy the model does not know, a
+        current) already estimated, as a vehicle that station-keeps at its launch
+        point before it is tasked.  The result holds the mission (t >= 0); the
+        hold's figures are in ``SimulationResult.hold`` and ``metrics()["start_hold"]``.
+        A run that diverges during the hold returns the hold's rows (t < 0).
     noise_eta, noise_nu : ndarray (N, 6), optional
-        Measurement noise added to eta and nu at each step.
+        Measurement noise added to eta and nu at each step (N: the steps of the
+        hold, then of the mission).
     current_ned : ndarray (N, 3), optional
-        Ocean current velocity in NED [m/s] at each step.
+        Ocean current velocity in NED [m/s] at each step (the hold's, then the mission's).
     eta0, nu0 : array_like, optional
         Initial state (default: the reference's first sample, at rest).
     realism : Realism, optional
@@ -528,9 +549,13 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         raise ConfigurationError(f"substeps = {substeps!r}; allowed: an integer >= 1", field="substeps")
     if not (math.isfinite(tail) and tail >= 0):
         raise ConfigurationError(f"tail = {tail!r} s; allowed: a finite number >= 0", field="tail")
+    if isinstance(start_hold, bool) or not isinstance(start_hold, (int, float, np.integer, np.floating)) \
+            or not (math.isfinite(start_hold) and start_hold >= 0):
+        raise ConfigurationError(f"start_hold = {start_hold!r} s; allowed: a finite number >= 0", field="start_hold")
     T = float(reference.T)
     n_tail = int(round(tail / T))
-    N = len(reference.eta) - 1 + n_tail            # control steps
+    n_hold = int(round(start_hold / T))
+    N = n_hold + len(reference.eta) - 1 + n_tail   # control steps: the hold, the mission, its tail
     if realism is not None:
         drawn = realize(realism, vehicle, N, T)
         controller_vehicle = controller_vehicle if controller_vehicle is not None else drawn.get("controller_vehicle")
@@ -551,8 +576,8 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
                                     prediction_substeps=prediction_substeps, actuators=drive,
                                     law_settings=law_settings)
 
-    ref_eta, ref_dot, ref_ddot = _padded_reference(reference, n_tail)
-    t = np.arange(N + 1) * T + float(reference.t[0])
+    ref_eta, ref_dot, ref_ddot = _padded_reference(reference, n_tail, n_hold)
+    t = (np.arange(N + 1) - n_hold) * T + float(reference.t[0])
     d = sample(disturbance, t[:-1])
 
     def grid(arr, name, cols):
@@ -560,7 +585,9 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
             return np.zeros((N, cols))
         arr = np.asarray(arr, dtype=float)
         if arr.shape != (N, cols) or not np.all(np.isfinite(arr)):
-            raise ConfigurationError(f"{name} must be a finite array of shape ({N}, {cols}), got shape {arr.shape}", field=name)
+            steps = f"{N} steps: {n_hold} of the start hold, then {N - n_hold}" if n_hold else f"{N} steps"
+            raise ConfigurationError(f"{name} must be a finite array of shape ({N}, {cols}) ({steps}), got shape "
+                                     f"{arr.shape}", field=name)
         return arr
 
     noise_eta, noise_nu = grid(noise_eta, "noise_eta", 6), grid(noise_nu, "noise_nu", 6)
@@ -613,19 +640,36 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
                    f"nu = {np.array2string(v, precision=4, max_line_width=10_000)}")
     else:
         message = STATUS_TEXT[0]
-    s = slice(0, steps + 1)
+    before = diverged and steps <= n_hold       # stopped before the mission began: the hold's rows are the result
+    first = 0 if before else n_hold
+    hold = _hold_figures(eta_out, ref_eta, dhat_out, n_hold, steps, before, T) if n_hold else {}
+    if before:
+        message = f"during the start hold of {n_hold * T:g} s: {message}"
+    s = slice(first, steps + 1)
     gains = _gains(ctrl.law)
     iterations = int(getattr(ctrl.law, "prediction_iterations", 0))
     return SimulationResult(
         t=t[s], eta=eta_out[s], nu=nu_out[s], eta_d=ref_eta[s], eta_d_dot=ref_dot[s], eta_d_ddot=ref_ddot[s],
-        tau=tau_out[:steps], d=d[:steps], d_hat=dhat_out[:steps], T=T, plant=plant, K_P=gains[0], K_D=gains[1],
-        observer=design, steps=int(steps), diverged=diverged, message=message, wall_seconds=wall,
+        tau=tau_out[first:steps], d=d[first:steps], d_hat=dhat_out[first:steps], T=T, plant=plant, K_P=gains[0],
+        K_D=gains[1], observer=design, steps=int(steps - first), diverged=diverged, message=message, wall_seconds=wall,
         settings={"law": law, "prediction_iterations": iterations,
                   "prediction_substeps": int(prediction_substeps) if iterations else 0,
                   "substeps": int(substeps), "pd_eigenvalues": repr(pd_eigenvalues),
                   "observer": repr(observer), "disturbance": repr(disturbance),
                   "disturbance_feedforward": bool(disturbance_feedforward), "tail_s": tail,
+                  "start_hold_s": n_hold * T,
                   "tau_max": ctrl.tau_max.tolist(), "realism": str(realism) if realism is not None else "none",
                   "thrusters": repr(thrusters) if vehicle.thrusters else "none"},
-        thrust=thrust_out[:steps], pwm=pwm_out[:steps], thruster_names=[th.name for th in vehicle.thrusters],
+        thrust=thrust_out[first:steps], pwm=pwm_out[first:steps], thruster_names=[th.name for th in vehicle.thrusters],
+        hold=hold,
     )
+
+
+def _hold_figures(eta, eta_d, d_hat, n_hold: int, steps: int, before: bool, T: float) -> dict:
+    """The start hold's figures: its length, whether the run diverged in it, its largest errors, the final estimate."""
+    end = min(n_hold, steps)
+    stats = np.zeros(6)
+    _error_statistics(eta[:end + 1], eta_d[:end + 1], stats)
+    return {"seconds": n_hold * T, "diverged": bool(before), "max_position_error_m": float(stats[0]),
+            "rms_position_error_m": float(stats[1]), "max_orientation_error_rad": stats[2:5].tolist(),
+            "d_hat_at_start": d_hat[end - 1].tolist() if end else [0.0] * 6}

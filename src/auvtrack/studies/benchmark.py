@@ -61,6 +61,8 @@ METRICS = {
     "control_energy": ("control energy, integral of |tau|^2", "N^2 s"),
     "tau_total_variation": ("total variation of tau, sum of |tau(k+1) - tau(k)|_1", "N"),
     "saturation_time_s": ("time with an actuator at its limit", "s"),
+    "start_hold_max_position_error_m": ("maximum position error during the start hold before the mission "
+                                        "(mission.start_hold; 0 without one)", "m"),
 }
 PERCENTILES = (50, 95)
 #: the leaderboard's columns (the CSV has every metric)
@@ -287,8 +289,11 @@ def _inputs(suite_json: str, s: int):
 
 
 def run_steps(inputs) -> int:
-    """The steps a run of these simulation inputs takes: the reference's, then its tail (30 s unless set)."""
-    return len(inputs.reference.eta) - 1 + int(round(inputs.kwargs.get("tail", 30.0) / float(inputs.reference.T)))
+    """The steps a run of these simulation inputs takes: its start hold (none unless set), the reference's, then
+    its tail (30 s unless set)."""
+    T = float(inputs.reference.T)
+    return (int(round(inputs.kwargs.get("start_hold", 0.0) / T)) + len(inputs.reference.eta) - 1
+            + int(round(inputs.kwargs.get("tail", 30.0) / T)))
 
 
 def _draw(suite: Suite, inputs, s: int, i: int) -> dict:
@@ -345,6 +350,7 @@ def run_metrics(res, lost_position_m: float, tau_max=None, vehicle=None) -> dict
             "control_energy": float(np.sum(tau ** 2) * T),
             "tau_total_variation": float(np.sum(np.abs(np.diff(tau, axis=0)))) if len(tau) > 1 else 0.0,
             "saturation_time_s": _saturated_steps(res, None if tau_max is None else np.asarray(tau_max), vehicle) * T,
+            "start_hold_max_position_error_m": float(res.hold.get("max_position_error_m", 0.0)),
         }
     lost = bool(m["tracking_lost"]) or not (values["max_position_error_m"] <= lost_position_m)
     broken = bool(m["diverged"]) or not all(math.isfinite(v) for v in values.values())
