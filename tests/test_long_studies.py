@@ -103,6 +103,33 @@ def test_journal_resumes_skips_a_cut_line_and_refuses_another_study(tmp_path):
         Journal(tmp_path / "junk.jsonl", {}, resume=True)
 
 
+def test_a_new_study_never_replaces_an_interrupted_one(tmp_path):
+    path = tmp_path / JOURNAL
+    with Journal(path, {"runs": 4}) as j:             # interrupted: two runs finished, never marked finished
+        j.add(0, 1.0)
+        j.add(1, 2.0)
+    kept = path.read_bytes()
+    with pytest.raises(ConfigurationError) as exc:
+        Journal(path, {"runs": 5})
+    assert exc.value.field == "--out" and "2 runs finished" in str(exc.value) and f"--resume {tmp_path}" in str(exc.value)
+    assert path.read_bytes() == kept                  # nothing of it was touched
+    # the study's own API refuses the folder too, before it removes anything
+    out = tmp_path / "montecarlo.json"
+    out.write_text("{}")
+    with pytest.raises(ConfigurationError, match="interrupted study"):
+        run_montecarlo(StudySpec(plant="rk4"), 4, seed=0, workers=1, out=out)
+    assert path.read_bytes() == kept and out.read_text() == "{}"
+    # resumed to its end, it is marked finished, and a new study may then take the folder
+    with Journal(path, {"runs": 4}, resume=True) as j:
+        j.add(2, 3.0)
+        j.add(3, 4.0)
+        j.finish()
+    Journal(path, {"runs": 5}).close()
+    # a journal with no finished run holds nothing to lose
+    Journal(path, {"runs": 6}).close()
+    Journal(path, {"runs": 7}).close()
+
+
 def test_study_folder_of_out_and_resume(tmp_path):
     assert study_folder(None, None, Path("results/x")) == Path("results/x")
     assert study_folder(tmp_path, None, Path("results/x")) == tmp_path
@@ -189,6 +216,22 @@ def test_no_dask_worker_left_is_one_error_not_a_hang(tmp_path):
     assert "no worker" in str(exc.value) and "for 3 s" in str(exc.value) and "\n" not in str(exc.value)
     assert 3 <= waited < 30, waited          # the stall bound, then the message (a worker's task is 0.3 s)
     assert all(r == i * i for i, r in got.items()) and len(got) >= 3
+    assert "continue with --resume" in str(exc.value)
+
+
+@pytest.mark.timeout(60)
+def test_a_study_without_a_journal_is_not_told_to_resume(tmp_path):
+    # tune's confirmation keeps no journal: --resume could not continue it, so the message says to run it again
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cl, \
+            distributed.Client(cl, set_as_default=False) as client:
+        for journal, advice in ((None, "run it again"), (Journal(tmp_path / JOURNAL, "s"), "continue with --resume")):
+            with pytest.raises(SimulationError, match="no worker") as exc:
+                run_study(task_functions.square, [(1,), (2,)], {}, journal=journal, scheduler=client,
+                          stall_timeout=0.5)
+            assert advice in str(exc.value) and "\n" not in str(exc.value)
+            if journal is not None:
+                journal.close()
 
 
 @pytest.mark.timeout(300)

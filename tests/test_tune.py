@@ -163,3 +163,14 @@ def test_tuning_for_a_discrete_plant_is_refused(paper_rk4):
     with pytest.raises(ConfigurationError) as exc:
         TuneProblem(paper_rk4.replace({"plant.kind": "euler"}), ParameterUncertainty(mass=0.1))
     assert exc.value.field == "plant" and "rk4" in str(exc.value)
+
+
+@pytest.mark.parametrize("argv, flag", [(["--samples", "-1"], "--samples"), (["--margin", "1.5"], "--margin"),
+                                        (["--current", "nan"], "--current"), (["--start-hold", "-2"], "--start-hold"),
+                                        (["--plant", "euler"], "--plant")])
+def test_the_cli_names_the_flag_that_was_wrong(argv, flag, capsys):
+    from auvtrack.cli.main import main
+
+    assert main(["tune", *argv, "--runs", "0"]) == 2
+    err = [x for x in capsys.readouterr().err.strip().splitlines() if "compiling the kernels" not in x]
+    assert len(err) == 1 and err[0].startswith(f"auvtrack tune: error: {flag}")

@@ -420,14 +420,17 @@ def run_benchmark(suite: Suite, *, draws: int | None = None, seed: int | None = 
     complete = False
     if out is not None:
         out = output_folder(out)
+    # the journal first: it refuses a folder whose interrupted study would be lost, before anything is removed
+    journal = Journal(Path(out) / JOURNAL, json.loads(text), resume=resume) if out is not None else None
     if out is not None and not resume:
         clear_outputs(out)
-    journal = Journal(Path(out) / JOURNAL, json.loads(text), resume=resume) if out is not None else None
     try:
         with progress_bar(len(tasks), progress, unit="draw", desc="benchmark") as bar:
             run_study(run_draw, tasks, done, journal=journal, bar=bar, workers=workers, scheduler=scheduler,
                       connect_timeout=connect_timeout, stall_timeout=stall_timeout)
         complete = True
+        if journal is not None:
+            journal.finish()
     finally:
         if journal is not None:
             journal.close()

@@ -295,9 +295,10 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler=Non
     definition = {"study": "montecarlo", "spec": plain_value(asdict(spec)), "runs": n_runs, "seed": seed}
     journal = None
     if out is not None:
+        # the journal first: it refuses a folder whose interrupted study would be lost, before anything is removed
+        journal = Journal(Path(out).parent / JOURNAL, definition, resume=resume)
         if not resume:
             Path(out).unlink(missing_ok=True)
-        journal = Journal(Path(out).parent / JOURNAL, definition, resume=resume)
     complete = False
     try:
         with _progress(n_runs, progress) as bar:
@@ -305,6 +306,8 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler=Non
                       workers=workers, scheduler=scheduler, connect_timeout=connect_timeout,
                       stall_timeout=stall_timeout)
         complete = True
+        if journal is not None:
+            journal.finish()
     finally:
         if journal is not None:
             journal.close()

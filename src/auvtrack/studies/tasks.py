@@ -111,9 +111,11 @@ class Journal:
 
     The first line records the study (``definition``, any JSON value): ``resume=True``
     continues a journal of the same study and refuses one of another; ``resume=False``
-    starts a new one (an earlier journal at ``path`` is replaced).  A line cut short by
-    a kill is ignored on resume (that task runs again).  Results go through JSON: Python
-    floats, infinities and NaN come back exactly.
+    starts a new one.  An earlier journal at ``path`` is replaced only if its study
+    finished (:meth:`finish` marked it so) or finished no task: the runs of an interrupted
+    study are never thrown away by starting another one in its folder (the error says
+    how to continue it).  A line cut short by a kill is ignored on resume (that task runs
+    again).  Results go through JSON: Python floats, infinities and NaN come back exactly.
     """
 
     def __init__(self, path: str | Path, definition, *, resume: bool = False):
@@ -124,8 +126,34 @@ class Journal:
             self._read(definition)
             self._file = open(self.path, "a", encoding="utf-8")
         else:
+            self._refuse_interrupted()
             self._file = open(self.path, "w", encoding="utf-8")
             self._line({"study": self.fingerprint, "definition": definition})
+
+    def _refuse_interrupted(self) -> None:
+        """Raise if ``path`` holds the journal of a study that finished tasks but did not finish."""
+        try:
+            lines = self.path.read_text(encoding="utf-8").split("\n")
+        except (OSError, UnicodeDecodeError):
+            return                  # none, or not a journal this class wrote: nothing of a study to keep
+        tasks, finished = 0, False
+        for line in lines[1:]:
+            try:
+                entry = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(entry, dict):
+                tasks += "task" in entry
+                finished = finished or entry.get("complete") is True
+        if tasks and not finished:
+            folder = self.path.parent
+            raise ConfigurationError(f"--out {folder}: it holds an interrupted study ({tasks} runs finished, in "
+                                     f"{self.path.name}); allowed: --resume {folder} to continue it, another --out, "
+                                     f"or remove {self.path} to start over", field="--out")
+
+    def finish(self) -> None:
+        """Mark the study finished: a new study may then replace this journal."""
+        self._line({"complete": True})
 
     def _read(self, definition) -> None:
         flag = "--resume"
@@ -269,8 +297,10 @@ def connect(address: str, timeout: float):
     return client
 
 
-def _on_dask(function, tasks, pending: list[int], scheduler, connect_timeout: float, stall_timeout: float):
+def _on_dask(function, tasks, pending: list[int], scheduler, connect_timeout: float, stall_timeout: float,
+             resumable: bool = True):
     own = isinstance(scheduler, str)
+    again = "continue with --resume" if resumable else "run it again"    # a study without a journal starts over
     client = connect(scheduler, connect_timeout) if own else scheduler
     where = scheduler if own else "of the client"
     # a lost scheduler is reported once, below, not as the client's own tracebacks of every retry
@@ -312,10 +342,10 @@ def _on_dask(function, tasks, pending: list[int], scheduler, connect_timeout: fl
                 if no_worker_since is not None and now - no_worker_since >= min(stall_timeout, 5.0):
                     raise SimulationError(f"the Dask scheduler {where} has had no worker, and no task has finished, "
                                           f"for {stall_timeout:g} s ({len(waiting)} tasks left); start workers with "
-                                          "`dask worker ADDRESS` and continue with --resume", field="--scheduler")
+                                          f"`dask worker ADDRESS` and {again}", field="--scheduler")
     except (OSError, CancelledError, asyncio.CancelledError) as exc:   # CommClosedError is an OSError
-        raise SimulationError(f"lost the Dask scheduler {where} ({type(exc).__name__}); continue with --resume "
-                              "once it is back", field="--scheduler") from None
+        raise SimulationError(f"lost the Dask scheduler {where} ({type(exc).__name__}); {again} once it is back",
+                              field="--scheduler") from None
     finally:
         if own:
             with contextlib.suppress(Exception):
@@ -328,7 +358,7 @@ def _on_dask(function, tasks, pending: list[int], scheduler, connect_timeout: fl
 
 def run_tasks(function: Callable, tasks: Sequence[tuple], *, workers: int | None = None, scheduler=None,
               connect_timeout: float = 10.0, stall_timeout: float = 60.0,
-              skip: Sequence[int] = ()) -> Iterator[tuple[int, object]]:
+              skip: Sequence[int] = (), resumable: bool = True) -> Iterator[tuple[int, object]]:
     """Yield (task index, ``function(*task)``) as the tasks finish, in any order.
 
     ``scheduler``: a Dask scheduler address or a ``distributed.Client``; else ``workers``
@@ -336,7 +366,8 @@ def run_tasks(function: Callable, tasks: Sequence[tuple], *, workers: int | None
     processes the first task runs here first: it loads (or compiles) the kernels, which
     the forked workers then share.  ``skip``: indices already done (a resumed study).
     ``stall_timeout``: on Dask, seconds with no task finished and no worker before the
-    study gives up (a :class:`~auvtrack.errors.SimulationError`).
+    study gives up (a :class:`~auvtrack.errors.SimulationError`, which tells the user to
+    continue with ``--resume`` if ``resumable``, else to run the study again).
 
     Closing the iterator early (an exception in the caller, a stop) ends the local
     workers at once.
@@ -348,7 +379,7 @@ def run_tasks(function: Callable, tasks: Sequence[tuple], *, workers: int | None
     if not pending:
         return
     if scheduler is not None:
-        yield from _on_dask(function, tasks, pending, scheduler, connect_timeout, stall_timeout)
+        yield from _on_dask(function, tasks, pending, scheduler, connect_timeout, stall_timeout, resumable)
         return
     n_workers = check_workers(workers)
     if n_workers <= 1 or len(pending) == 1:
@@ -373,6 +404,7 @@ def run_study(function: Callable, tasks: Sequence[tuple], results: dict, *, jour
         results.update((i, r) for i, r in journal.done.items() if 0 <= i < len(tasks))
     if bar is not None and results:
         bar.update(len(results))
+    engine.setdefault("resumable", journal is not None)
     with contextlib.closing(run_tasks(function, tasks, skip=list(results), **engine)) as stream:
         for i, result in stream:
             # as a journal gives it back (JSON types, keys sorted): a resumed study's results are the same objects

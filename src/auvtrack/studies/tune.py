@@ -386,6 +386,12 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+#: TuneProblem's fields and the flags that set them
+_FLAGS = {"current_speed": "--current", "noise_position": "--noise-position", "noise_angle": "--noise-angle",
+          "samples": "--samples", "margin": "--margin", "runs": "--runs", "seed": "--seed",
+          "start_hold": "--start-hold", "plant": "--plant"}
+
+
 def _fmt(value) -> str:
     return "failed" if value is None or not math.isfinite(value) else f"{value:.4g}"
 
@@ -396,9 +402,15 @@ def run(args: argparse.Namespace) -> int:
     from auvtrack.io.scenario import find_scenario, scenario_toml
 
     scenario = find_scenario(args.scenario).replace({"plant.kind": args.plant, "controller.law": "sampled"})
-    problem = TuneProblem(scenario, _uncertainty(args.bound, args.uncertainty), current_speed=args.current,
-                          noise_position=args.noise_position, noise_angle=args.noise_angle, samples=args.samples,
-                          margin=args.margin, runs=args.runs, seed=args.seed, start_hold=args.start_hold)
+    try:
+        problem = TuneProblem(scenario, _uncertainty(args.bound, args.uncertainty), current_speed=args.current,
+                              noise_position=args.noise_position, noise_angle=args.noise_angle, samples=args.samples,
+                              margin=args.margin, runs=args.runs, seed=args.seed, start_hold=args.start_hold)
+    except ConfigurationError as exc:      # named by the flag the user typed, not by the library's field
+        flag = _FLAGS.get(exc.field)
+        if flag is None:
+            raise
+        raise ConfigurationError(f"{flag}: {exc}", field=flag) from None
     from auvtrack.studies.tasks import check_workers
 
     check_workers(args.workers)            # a bad option is reported now, not after the work
