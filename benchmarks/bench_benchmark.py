@@ -1,4 +1,4 @@
-"""The shipped paper-auv benchmark suite end to end: 6 controllers x 200 draws on the continuous plant.
+"""The shipped paper-auv benchmark suite end to end: its 7 controllers x 200 draws on the continuous plant.
 
 Target: <= 5 minutes on this 2-core machine (issue 13), with the compiled kernels cached
 (warm: the usual case after the first run).  ``--cold`` also times it from an empty
@@ -42,7 +42,9 @@ def cold(draws: int) -> None:
         subprocess.run([sys.executable, "-m", "auvtrack", "benchmark", "paper-auv", "--draws", str(draws),
                         "--out", out], env=env, check=False, stdout=subprocess.DEVNULL)
         wall = time.perf_counter() - t0
-    print(f"cold (empty kernel cache, a new process): {6 * draws} runs in {wall:.1f} s, compilation included")
+    runs = len(find_suite("paper-auv").controllers) * draws
+    print(f"cold (empty kernel cache, a new process): {runs} runs in {wall:.1f} s, compilation of every law's "
+          f"kernels included")
 
 
 if __name__ == "__main__":
