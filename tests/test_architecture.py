@@ -24,13 +24,14 @@ ALLOWED = {
     "optional": {"errors"},
     "model": {"errors", "compiled"},
     "planning": {"errors", "compiled", "model"},
+    "navigation": {"errors", "compiled", "model"},
     "plants": {"errors", "compiled", "registry", "model"},
     "control": {"errors", "compiled", "registry", "model", "planning", "plants"},
-    "sim": {"errors", "compiled", "registry", "model", "planning", "plants", "control"},
-    "io": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "sim"},
-    "plots": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "sim", "io"},
-    "studies": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "sim", "io", "plots"},
-    "cli": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "sim", "io", "plots", "studies"},
+    "sim": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation"},
+    "io": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim"},
+    "plots": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io"},
+    "studies": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots"},
+    "cli": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots", "studies"},
 }
 
 

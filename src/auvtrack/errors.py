@@ -25,6 +25,7 @@ from typing import Any
 __all__ = [
     "AuvtrackError",
     "VehicleFileError",
+    "SensorFileError",
     "SingularityError",
     "PlanningError",
     "PlanningWarning",
@@ -143,6 +144,10 @@ class AuvtrackError(Exception):
 
 class VehicleFileError(AuvtrackError, ValueError):
     """A vehicle parameter file is missing, malformed or holds an invalid value."""
+
+
+class SensorFileError(AuvtrackError, ValueError):
+    """A sensor file is missing, malformed or holds an invalid value."""
 
 
 class SingularityError(AuvtrackError, ValueError):
