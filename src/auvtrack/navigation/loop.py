@@ -18,7 +18,7 @@ history as it goes (so that a later fix builds on this one).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -40,7 +40,7 @@ from auvtrack.navigation.ekf import (
 )
 from auvtrack.navigation.sensors import NavigationNoise, SensorSuite, realize
 
-__all__ = ["FilterSettings", "NavigationFilter", "build_filter", "run_navigation", "NavigationRun",
+__all__ = ["Navigation", "FilterSettings", "NavigationFilter", "build_filter", "run_navigation", "NavigationRun",
            "navigation_step", "navigation_start", "SENSOR_NAMES"]
 
 SENSOR_NAMES = ("ahrs", "depth", "dvl", "usbl")
@@ -77,6 +77,19 @@ class FilterSettings:
             if isinstance(v, bool) or not (math.isfinite(float(v)) and float(v) > 0):
                 raise ConfigurationError(f"navigation.{name} = {v!r}; allowed: a finite number > 0",
                                          field=f"navigation.{name}")
+
+
+@dataclass(frozen=True)
+class Navigation:
+    """Navigation in the loop: the controller flies on the filter's estimate from these sensors.
+
+    suite : the sensors; filter : the filter's settings; seed : the seed of the sensors'
+    noise, biases, dropouts and outliers (any value :func:`numpy.random.default_rng` takes).
+    """
+
+    suite: SensorSuite = field(default_factory=SensorSuite)
+    filter: FilterSettings = field(default_factory=FilterSettings)
+    seed: object = 0
 
 
 @dataclass
@@ -142,16 +155,16 @@ def build_filter(suite: SensorSuite, settings: FilterSettings, T: float, gravity
 # ------------------------------------------------------------------------------------------ compiled
 
 @njit(cache=True, error_model="numpy")
-def _imu_sample(eta0, nu0, eta1, nu1, T, g, bias_g, bias_a, noise_g, noise_a, R0, R1, q0, q1, dq, out):
-    """out = (f_m, w_m): the IMU's mean specific force and rate over [k-1, k] from the true states."""
+def _imu_sample(eta0, nu0, eta1, nu1, T, g, bias_g, bias_a, noise_g, noise_a, R0, R1, q0, q1, dq, conj, w, out):
+    """out = (f_m, w_m): the IMU's mean specific force and rate over [k-1, k] from the true states.
+
+    conj (4,), w (3,): scratch (the loop allocates nothing)."""
     quat_from_euler(eta0[3], eta0[4], eta0[5], q0)
     quat_from_euler(eta1[3], eta1[4], eta1[5], q1)
     rotation_from_quat(q0, R0)
     rotation_from_quat(q1, R1)
-    conj = np.empty(4)
     conj[0], conj[1], conj[2], conj[3] = q0[0], -q0[1], -q0[2], -q0[3]
     quat_multiply(conj, q1, dq)
-    w = np.empty(3)
     rotation_log(dq, w)
     for i in range(3):
         v0 = R0[i, 0] * nu0[0] + R0[i, 1] * nu0[1] + R0[i, 2] * nu0[2]
@@ -205,7 +218,7 @@ def _fix(eta, k, noise, sp, out):
 @njit(cache=True, error_model="numpy")
 def _apply(x, P, m, sp, gates, uw, step_nis):
     """The on-time updates of one step (AHRS, depth, DVL) with the measurements m; NIS into step_nis (NaN: none)."""
-    H, y, Rd, R, Tm, eul = uw[8], uw[9], uw[10], uw[11], uw[12], uw[13]
+    H, y, Rd, R, Tm, eul, vb = uw[8], uw[9], uw[10], uw[11], uw[12], uw[13], uw[14]
     work = (uw[0], uw[1], uw[2], uw[3], uw[4], uw[5], uw[6], uw[7])
     for s in range(3):
         step_nis[s] = np.nan
@@ -234,7 +247,6 @@ def _apply(x, P, m, sp, gates, uw, step_nis):
         step_nis[1] = filter_update(x, P, y, H, Rd, 1, gates[0], work)
     if m[10] != 0.0:
         rotation_from_quat(x[6:10], R)
-        vb = np.empty(3)
         for i in range(3):
             vb[i] = R[0, i] * x[3] + R[1, i] * x[4] + R[2, i] * x[5]      # R^T v
         # [vb]x
@@ -332,9 +344,9 @@ def navigation_step(k, eta0, nu0, eta1, nu1, filt, noise, x, P, state, work, eta
     T, g = params[1], params[0]
     avail = noise[10]
     if k > 0:
-        R0, R1, q0, q1, dq = work[0], work[1], work[2][0], work[2][1], work[2][2]
+        R0, R1, q0, q1, dq, conj = work[0], work[1], work[2][0], work[2][1], work[2][2], work[2][3]
         _imu_sample(eta0, nu0, eta1, nu1, T, g, noise[0][k - 1], noise[1][k - 1], noise[2][k - 1], noise[3][k - 1],
-                    R0, R1, q0, q1, dq, imu)
+                    R0, R1, q0, q1, dq, conj, uw[15], imu)
         for i in range(6):
             himu[(k - 1) % Hn, i] = imu[i]
         filter_predict(x, P, imu, params, pw)
@@ -371,8 +383,8 @@ def _work():
     predict = (np.zeros((3, 3)), np.zeros((NE, NE)), np.zeros((NE, NE)), np.zeros(4), np.zeros(4), np.zeros((3, 3)))
     update = (np.zeros((NE, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((NE, 3)), np.zeros(NE), np.zeros(4),
               np.zeros(4), np.zeros((NE, NE)), np.zeros((3, NE)), np.zeros(3), np.zeros(3), np.zeros((3, 3)),
-              np.zeros((3, 3)), np.zeros(3))
-    return (np.zeros((3, 3)), np.zeros((3, 3)), (np.zeros(4), np.zeros(4), np.zeros(4)), predict, update)
+              np.zeros((3, 3)), np.zeros(3), np.zeros(3), np.zeros(3))
+    return (np.zeros((3, 3)), np.zeros((3, 3)), (np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)), predict, update)
 
 
 def _state(H: int):

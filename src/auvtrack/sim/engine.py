@@ -40,6 +40,7 @@ from auvtrack.plants import PLANTS, plant_step
 from auvtrack.plants.thrusters import DirectInput, apply_actuators, build_thruster_plant
 from auvtrack.sim.disturbances import Disturbance, sample
 from auvtrack.sim.realism import realize
+from auvtrack.sim.sensing import navigation_record, sense, sense_end, sense_start
 
 __all__ = [
     "ObserverSettings",
@@ -211,7 +212,7 @@ def state_status(eta, nu):
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def closed_loop_kernel(ctl, model_c, plant, actp, model_p, reference, inputs, state0, z, start_observer, t0, outputs,
-                       work):
+                       work, nav):
     """Run the closed loop for N = len(d) steps; return (steps done, status code).
 
     Parameters
@@ -242,6 +243,10 @@ def closed_loop_kernel(ctl, model_c, plant, actp, model_p, reference, inputs, st
     work : (control work, plant work, loop work, thrust state)
         Scratch (:func:`~auvtrack.control.step.control_work`, :func:`~auvtrack.model.integrators.plant_work`,
         :data:`LOOP_WORK_ROWS` rows of 6) and the plant's thrust per thruster (n).
+    nav : None or a navigation record
+        What the controller measures (:mod:`auvtrack.sim.sensing`): None, the state plus
+        noise_eta, noise_nu; a record (:func:`~auvtrack.sim.sensing.navigation_record`), the
+        navigation filter's estimate, made from its sensors' measurements of the true state.
 
     Notes
     -----
@@ -273,20 +278,12 @@ def closed_loop_kernel(ctl, model_c, plant, actp, model_p, reference, inputs, st
         eta_out[0, i] = eta[i]
         nu_out[0, i] = nu[i]
     if start_observer:
-        for i in range(6):
-            eta_m[i] = eta[i] + noise_eta[0, i]
-            nu_m[i] = nu[i] + noise_nu[0, i]
+        sense_start(nav, eta, nu, noise_eta[0], noise_nu[0], eta_m, nu_m)
         control_start(law, obs, z, eta_m, nu_m, c_work)
     status = 0
     k = 0
     while k < N:
-        if noisy:
-            for i in range(6):
-                eta_m[i] = eta[i] + noise_eta[k, i]
-                nu_m[i] = nu[i] + noise_nu[k, i]
-            measured_eta, measured_nu = eta_m, nu_m
-        else:                                 # no noise in this run: the state is the measurement
-            measured_eta, measured_nu = eta, nu
+        measured_eta, measured_nu, true_angles = sense(nav, k, eta, nu, noise_eta[k], noise_nu[k], noisy, eta_m, nu_m)
         tau = tau_out[k]
         control_step(law, obs, tau_max, act, model_c, z, t0 + k * T, measured_eta, measured_nu, eta_d[k:k + 3],
                      eta_d_dot[k:k + 3], dist[k], tau, dhat_out[k], c_work)
@@ -304,7 +301,7 @@ def closed_loop_kernel(ctl, model_c, plant, actp, model_p, reference, inputs, st
         else:
             for i in range(6):
                 nu_c[i] = 0.0
-        if not noisy or (noise_eta[k, 3] == 0.0 and noise_eta[k, 4] == 0.0 and noise_eta[k, 5] == 0.0):
+        if true_angles:
             c = c_measured                    # the measured angles are the true ones: their sines and cosines too
         else:
             trig_into(eta, c_true)
@@ -319,6 +316,8 @@ def closed_loop_kernel(ctl, model_c, plant, actp, model_p, reference, inputs, st
         nu, nu_next = nu_next, nu
         if status != 0:
             break
+    if status == 0:
+        sense_end(nav, k, eta, nu, eta_m, nu_m)
     return k, status
 
 
@@ -336,6 +335,12 @@ class SimulationResult:
     (``simulate(start_hold=...)``) the arrays hold the mission from t = 0 and ``hold``
     the hold's figures (its seconds, whether the run diverged in it, its largest
     errors, the disturbance estimate the mission starts with); empty without a hold.
+    With navigation in the loop (``simulate(navigation=...)``), ``eta_hat``, ``nu_hat``
+    (one row per sample) are the estimate the controller flew on, ``nav_std`` the std
+    of the filter's error state (dp, dv in NED, dtheta in the body frame, the biases,
+    the compass error: :mod:`auvtrack.navigation.ekf`) and ``nis`` the normalized
+    innovations of the AHRS, depth, DVL and USBL per step (NaN: no measurement); all
+    empty (zero rows) without.
     """
 
     t: np.ndarray
@@ -361,6 +366,10 @@ class SimulationResult:
     pwm: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     thruster_names: list = field(default_factory=list)
     hold: dict = field(default_factory=dict)
+    eta_hat: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    nu_hat: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    nav_std: np.ndarray = field(default_factory=lambda: np.zeros((0, 16)))
+    nis: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
 
     @property
     def error(self) -> np.ndarray:
@@ -442,7 +451,35 @@ class SimulationResult:
             out["errors_until_divergence"] = errors
         if self.hold:
             out["start_hold"] = dict(self.hold)
+        if len(self.eta_hat):
+            out["navigation"] = self.navigation_metrics()
         return out
+
+    def navigation_metrics(self) -> dict:
+        """The estimate against the truth: largest and RMS position error, largest heading and velocity error,
+        and the measurements the filter's gate rejected, per sensor (empty without navigation)."""
+        if not len(self.eta_hat):
+            return {}
+        from scipy.stats import chi2
+
+        with np.errstate(invalid="ignore", over="ignore"):
+            pos = np.linalg.norm(self.eta[:, :3] - self.eta_hat[:, :3], axis=1)
+            yaw = np.abs((self.eta[:, 5] - self.eta_hat[:, 5] + np.pi) % (2 * np.pi) - np.pi)
+            vel = np.linalg.norm(self.nu[:, :3] - self.nu_hat[:, :3], axis=1)
+        finite = np.isfinite(pos)
+        gate = self.settings.get("navigation_gate") or 0.999
+        rejected, measured = {}, {}
+        for i, (name, dim) in enumerate({"ahrs": 3, "depth": 1, "dvl": 3, "usbl": 3}.items()):
+            v = self.nis[:, i]
+            v = v[np.isfinite(v)]
+            measured[name] = int(len(v))
+            rejected[name] = int(np.sum(v > chi2.ppf(gate, dim)))      # what the filter's gate refused
+        return {"max_position_estimate_error_m": float(pos[finite].max()) if finite.any() else math.inf,
+                "rms_position_estimate_error_m": float(np.sqrt(np.mean(pos[finite] ** 2))) if finite.any()
+                else math.inf,
+                "max_heading_estimate_error_rad": float(np.nanmax(yaw)) if finite.any() else math.inf,
+                "max_velocity_estimate_error_m_s": float(np.nanmax(vel)) if finite.any() else math.inf,
+                "measurements": measured, "rejected": rejected}
 
     @property
     def tracking_lost(self) -> bool:
@@ -481,7 +518,7 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
              tau_max=None, noise_eta: np.ndarray | None = None, noise_nu: np.ndarray | None = None,
              current_ned: np.ndarray | None = None, eta0=None, nu0=None, realism=None,
              thrusters: ThrusterSettings | None = None, progress: bool | None = None,
-             law_settings: dict | None = None, start_hold: float = 0.0) -> SimulationResult:
+             law_settings: dict | None = None, start_hold: float = 0.0, navigation=None) -> SimulationResult:
     """Simulate the closed loop along a reference trajectory.
 
     Parameters
@@ -521,7 +558,14 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         A run that diverges during the hold returns the hold's rows (t < 0).
     noise_eta, noise_nu : ndarray (N, 6), optional
         Measurement noise added to eta and nu at each step (N: the steps of the
-        hold, then of the mission).
+        hold, then of the mission).  Not with ``navigation``.
+    navigation : Navigation, optional
+        Navigation in the loop (:class:`~auvtrack.navigation.loop.Navigation`): the
+        controller and the observer fly on the navigation filter's estimate eta_hat,
+        nu_hat, made from its sensors' measurements of the true state (an IMU, an AHRS,
+        depth, DVL, acoustic fixes: :mod:`auvtrack.navigation.sensors`), instead of the
+        state itself.  The result keeps both: ``eta``, ``nu`` are the truth, and the
+        metrics are against the truth.
     current_ned : ndarray (N, 3), optional
         Ocean current velocity in NED [m/s] at each step (the hold's, then the mission's).
     eta0, nu0 : array_like, optional
@@ -598,6 +642,21 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         if arr.shape != (6,) or not np.all(np.isfinite(arr)):
             raise ConfigurationError(f"{name} must be 6 finite numbers, got {arr.tolist()}", field=name)
     check_pitch(eta_init[4])
+    nav = None
+    if navigation is not None:
+        from auvtrack.navigation.loop import Navigation, build_filter
+        from auvtrack.navigation.sensors import realize as realize_sensors
+
+        if not isinstance(navigation, Navigation):
+            raise ConfigurationError(f"navigation = {navigation!r}; allowed: a Navigation (sensors, filter, seed) "
+                                     "or None", field="navigation")
+        if np.any(noise_eta) or np.any(noise_nu):
+            raise ConfigurationError("measurement noise and navigation exclude each other: with navigation the "
+                                     "controller measures through its sensors; allowed: one of them",
+                                     field="navigation")
+        nav_filter = build_filter(navigation.suite, navigation.filter, T, float(vehicle.gravity))
+        nav = navigation_record(nav_filter, realize_sensors(navigation.suite, N + 1, T, navigation.seed,
+                                                            nav_filter.initial_std), N + 1)
 
     model_p = model_arrays(vehicle)
     model_c = model_arrays(controller_vehicle) if controller_vehicle is not None else model_p
@@ -622,10 +681,13 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         for a in range(0, N, chunk):
             b = min(a + chunk, N)
             state0 = _read_only(eta_out[a].copy(), nu_out[a].copy()) if a else _read_only(eta_init, nu_init)
+            if nav is not None:
+                nav[10][0] = a                                 # the run's step of the chunk's first
             done, status = closed_loop_kernel(
                 ctrl, model_c, plant_record, actp, model_p, tuple(r[a:b + 2] for r in reference_rows),
                 tuple(x[a:b] for x in inputs), state0, z, a == 0, a * T,
-                (eta_out[a:b + 1], nu_out[a:b + 1], tau_out[a:b], dhat_out[a:b], thrust_out[a:b], pwm_out[a:b]), work)
+                (eta_out[a:b + 1], nu_out[a:b + 1], tau_out[a:b], dhat_out[a:b], thrust_out[a:b], pwm_out[a:b]), work,
+                nav)
             steps = a + done
             bar.update(done)
             if status != 0:
@@ -658,11 +720,22 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
                   "observer": repr(observer), "disturbance": repr(disturbance),
                   "disturbance_feedforward": bool(disturbance_feedforward), "tail_s": tail,
                   "start_hold_s": n_hold * T,
+                  "navigation": repr(navigation) if navigation is not None else "none",
+                  "navigation_gate": float(navigation.filter.gate) if navigation is not None else None,
                   "tau_max": ctrl.tau_max.tolist(), "realism": str(realism) if realism is not None else "none",
                   "thrusters": repr(thrusters) if vehicle.thrusters else "none"},
         thrust=thrust_out[first:steps], pwm=pwm_out[first:steps], thruster_names=[th.name for th in vehicle.thrusters],
-        hold=hold,
+        hold=hold, **(_navigation_outputs(nav, s, diverged) if nav is not None else {}),
     )
+
+
+def _navigation_outputs(nav, rows: slice, diverged: bool) -> dict:
+    """The estimate, its std and the innovations of the result's samples (NaN where the run left none)."""
+    eta_hat, nu_hat, std, nis = (a[rows].copy() for a in nav[11])
+    if diverged:                       # the state that stopped the loop was never measured
+        for a in (eta_hat, nu_hat, std):
+            a[-1] = np.nan
+    return {"eta_hat": eta_hat, "nu_hat": nu_hat, "nav_std": std, "nis": nis}
 
 
 def _hold_figures(eta, eta_d, d_hat, n_hold: int, steps: int, before: bool, T: float) -> dict:

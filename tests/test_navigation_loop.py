@@ -1,0 +1,99 @@
+"""Navigation in the closed loop: the controller flies on the filter's estimate.  Checked against the filter run
+offline along the loop's own true trajectory, against the perfect-state run for near-perfect sensors, across the
+loop's chunks, and for bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import smooth_reference
+
+from auvtrack.errors import ConfigurationError
+from auvtrack.navigation.loop import FilterSettings, Navigation, run_navigation
+from auvtrack.navigation.sensors import AHRS, DVL, USBL, DepthSensor, SensorSuite
+from auvtrack.sim import engine
+from auvtrack.sim.engine import simulate
+
+GESO = dict(order=4, eigenvalues=0.9)
+
+
+def _fly(vehicle, navigation=None, duration=60.0, tail=5.0, **kw):
+    from auvtrack.control.settings import ObserverSettings
+
+    return simulate(smooth_reference(duration=duration), vehicle, plant="rk4", law="sampled", pd_eigenvalues=0.9,
+                    observer=ObserverSettings(**GESO), tail=tail, navigation=navigation, progress=False, **kw)
+
+
+def test_the_loop_flies_on_the_estimate_the_filter_makes_of_its_own_truth(paper_auv):
+    suite = SensorSuite().replace({"usbl": {"noise": 0.5, "noise_per_range": 0.0}})
+    nav = Navigation(suite=suite, seed=7)
+    res = _fly(paper_auv, nav)
+    assert not res.diverged and res.eta_hat.shape == res.eta.shape == res.nu_hat.shape
+    # the same filter, run offline along the true trajectory the loop produced, with the same draws
+    offline = run_navigation(res.eta, res.nu, res.T, suite, seed=7)
+    np.testing.assert_allclose(res.eta_hat, offline.eta_hat, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(res.nu_hat, offline.nu_hat, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(res.nav_std, np.sqrt(np.einsum("kii->ki", offline.P)), rtol=1e-9)
+    np.testing.assert_array_equal(np.isnan(res.nis), np.isnan(offline.nis))
+    # the controller saw the estimate, not the truth: its errors are the estimate's, and the metrics the truth's
+    m = res.metrics()
+    err = np.linalg.norm(res.eta[:, :3] - res.eta_d[:, :3], axis=1)
+    assert m["max_position_error_m"] == pytest.approx(err.max(), rel=1e-12)
+    n = m["navigation"]
+    assert n["max_position_estimate_error_m"] == pytest.approx(
+        np.linalg.norm(res.eta[:, :3] - res.eta_hat[:, :3], axis=1).max(), rel=1e-12)
+    assert n["measurements"]["usbl"] > 50 and n["rejected"]["usbl"] <= n["measurements"]["usbl"]
+
+
+def test_precise_sensors_fly_the_perfect_state_run(paper_auv):
+    # sensors 100 to 1000 times better than the typical suite: the run on the estimate is the run on the truth,
+    # within the estimate's own error (a filter with far smaller noises still would meet its one-interval position
+    # step's error, ~1e-6 m here, as a model error and gate its good measurements out)
+    precise = SensorSuite(
+        ahrs=AHRS(gyro_noise=1e-7, gyro_bias_walk=0.0, gyro_bias=1e-7, accel_noise=1e-4, accel_bias_walk=0.0,
+                  accel_bias=1e-6, attitude_noise=1e-5, heading_noise=1e-5, heading_error=1e-7),
+        depth=DepthSensor(noise=1e-4, resolution=0.0), dvl=DVL(noise=1e-4, noise_proportional=0.0, rate=10.0,
+                                                              dropout_probability=0.0),
+        usbl=USBL(noise=1e-3, noise_per_range=0.0, latency=0.0, outlier_probability=0.0))
+    settings = FilterSettings(position_std=1e-3, velocity_std=1e-4, attitude_std=1e-5)
+    # no tail: the test reference is still moving at its end, and its jump to rest jerks the vehicle (15 m/s^3)
+    perfect = _fly(paper_auv, tail=0.0)
+    near = _fly(paper_auv, Navigation(suite=precise, filter=settings, seed=1), tail=0.0)
+    nav = near.metrics()["navigation"]
+    assert nav["max_position_estimate_error_m"] < 2e-3
+    assert sum(nav["rejected"].values()) <= 0.01 * sum(nav["measurements"].values())
+    d = np.abs(near.eta - perfect.eta).max(axis=0)
+    assert d[:3].max() < 2e-3 and d[3:].max() < 1e-3, d
+    assert near.metrics()["max_position_error_m"] == pytest.approx(perfect.metrics()["max_position_error_m"], abs=2e-3)
+
+
+def test_a_run_in_chunks_is_the_run_in_one_go(paper_auv, monkeypatch):
+    nav = Navigation(suite=SensorSuite(), seed=3)
+    whole = _fly(paper_auv, nav, duration=30.0)
+    monkeypatch.setattr(engine, "PROGRESS_CHUNK", 97)       # the loop restarts every 97 steps
+    chunked = _fly(paper_auv, nav, duration=30.0)
+    np.testing.assert_array_equal(chunked.eta, whole.eta)
+    np.testing.assert_array_equal(chunked.eta_hat, whole.eta_hat)
+    np.testing.assert_array_equal(chunked.nis, whole.nis)
+
+
+def test_navigation_with_a_start_hold_keeps_the_mission_rows(paper_auv):
+    nav = Navigation(suite=SensorSuite(), seed=3)
+    held = _fly(paper_auv, nav, duration=30.0, start_hold=5.0)
+    assert held.eta_hat.shape == held.eta.shape and held.t[0] == 0.0
+    assert np.linalg.norm(held.eta[0, :3] - held.eta_hat[0, :3]) < 1.0
+
+
+def test_noise_and_navigation_exclude_each_other_and_a_bad_navigation_is_named(paper_auv):
+    n = len(smooth_reference(duration=60.0).t) - 1 + 50
+    with pytest.raises(ConfigurationError, match="exclude each other") as exc:
+        _fly(paper_auv, Navigation(), noise_eta=np.full((n, 6), 1e-3))
+    assert exc.value.field == "navigation"
+    with pytest.raises(ConfigurationError) as exc:
+        _fly(paper_auv, "typical")
+    assert exc.value.field == "navigation"
+    with pytest.raises(ConfigurationError, match="above the control rate") as exc:
+        _fly(paper_auv, Navigation(suite=SensorSuite(dvl=dataclasses.replace(DVL(), rate=50.0))))
+    assert exc.value.field == "dvl.rate"
