@@ -97,3 +97,89 @@ def test_noise_and_navigation_exclude_each_other_and_a_bad_navigation_is_named(p
     with pytest.raises(ConfigurationError, match="above the control rate") as exc:
         _fly(paper_auv, Navigation(suite=SensorSuite(dvl=dataclasses.replace(DVL(), rate=50.0))))
     assert exc.value.field == "dvl.rate"
+
+
+def test_a_scenario_flies_on_navigation_and_its_result_file_keeps_the_estimate(tmp_path):
+    from auvtrack.io.results import load_result, save_result
+    from auvtrack.io.scenario import find_scenario
+
+    base = find_scenario("paper_perturbed_geso").replace({
+        "plant.kind": "rk4", "controller.law": "sampled", "controller.observer": {"order": 4, "eigenvalues": 0.9},
+        "mission.duration": 60.0, "mission.until_rest": None, "mission.tail": None})
+    sc = base.replace({"navigation": {"seed": 4, "usbl": {"noise": 0.5, "noise_per_range": 0.0},
+                                      "depth": {"enabled": False}}})
+    nav = sc.simulate_kwargs()["navigation"]
+    assert nav.suite.usbl.noise == 0.5 and nav.suite.depth is None and nav.seed == 4
+    assert "navigation" in sc.summary() and "navigation" not in base.summary()
+    inputs = sc.build()
+    res = simulate(inputs.reference, inputs.vehicle, **{**inputs.kwargs, "progress": False})
+    assert res.metrics()["navigation"]["measurements"]["depth"] == 0
+    save_result(res, tmp_path / "r.nc")
+    back = load_result(tmp_path / "r.nc")
+    for name in ("eta_hat", "nu_hat", "nav_std", "nis"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(res, name))
+    assert back.metrics()["navigation"] == res.metrics()["navigation"]
+    no_nav = simulate(inputs.reference, inputs.vehicle, **{**base.build().kwargs, "progress": False})
+    save_result(no_nav, tmp_path / "plain.nc")
+    assert load_result(tmp_path / "plain.nc").eta_hat.shape == (0, 6)
+
+
+@pytest.mark.parametrize("updates, field", [
+    ({"dvl": {"rate": 50.0}}, "navigation.dvl.rate"),
+    ({"usbl": {"latency": 9.0}}, "navigation.usbl.latency"),
+    ({"dvl": {"pings": 1}}, "navigation.dvl.pings"),
+    ({"dvl": {"noise": -1.0}}, "navigation.dvl.noise"),
+    ({"dvl": {"mounting": [[1, 0, 0], [0, 1, 0], [0, 0.5, 1]]}}, "navigation.dvl.mounting"),
+    ({"gate": 1.5}, "navigation.gate"),
+    ({"sensors": "nosuch"}, "navigation.sensors"),
+    ({"ahrs": {"enabled": False}}, "navigation.ahrs.enabled"),
+    ({"depth": {"enabled": False, "noise": 1.0}}, "navigation.depth"),
+])
+def test_a_bad_navigation_table_names_its_key(updates, field):
+    from auvtrack.io.scenario import ScenarioError, find_scenario
+
+    with pytest.raises(ScenarioError) as exc:
+        find_scenario("paper_perturbed_geso").replace({"navigation": updates})
+    assert exc.value.field == field and "\n" not in str(exc.value)
+    with pytest.raises(ScenarioError, match="exclude each other"):
+        find_scenario("paper_perturbed_geso").replace({"navigation": {}, "realism": {"noise": {"eta_std": 0.001}}})
+
+
+def test_auvtrack_run_of_a_scenario_on_navigation_writes_the_estimate_and_its_figure(tmp_path, capsys):
+    import json
+
+    from auvtrack.cli.main import main
+    from auvtrack.io.results import load_result
+
+    scenario = tmp_path / "nav.toml"
+    scenario.write_text("""
+[vehicle]
+name = "paper-auv"
+[mission]
+waypoints = [[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 3.0, 0.0], [20.0, 10.0, 3.0, 1.0]]
+until_rest = true
+tail = 5.0
+[controller]
+T = 0.1
+law = "sampled"
+pd_eigenvalues = 0.9
+[controller.observer]
+order = 4
+eigenvalues = 0.9
+[plant]
+kind = "rk4"
+[navigation]
+seed = 2
+[navigation.usbl]
+noise = 0.5
+noise_per_range = 0.0
+""")
+    out = tmp_path / "out"
+    assert main(["run", str(scenario), "--out", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "max position estimate error [m]" in table and "USBL fixes rejected" in table
+    metrics = json.loads((out / "metrics.json").read_text())
+    res = load_result(out / "result.nc")
+    err = np.linalg.norm(res.eta[:, :3] - res.eta_hat[:, :3], axis=1).max()
+    assert metrics["navigation"]["max_position_estimate_error_m"] == pytest.approx(err, rel=1e-12)
+    assert (out / "navigation.png").stat().st_size > 10_000

@@ -45,7 +45,7 @@ RUN_FILES = ("result.nc", "result.csv", "metrics.json")   # with the shipped out
 #: the manifest of a run's files, written after all of them
 MANIFEST = "run.json"
 #: the figures of a vehicle with thrusters and of a path-following run, besides those of ``auvtrack plot``
-_OTHER_FIGURES = ("thrusters.png", "tracking.png", "actuators.png")
+_OTHER_FIGURES = ("thrusters.png", "tracking.png", "actuators.png", "navigation.png")
 
 
 def shown(path) -> str:
@@ -182,6 +182,9 @@ def write_run_figures(out: Path, result, waypoints, name: str) -> list[Path]:
     written.append(F.save(F.plot_path(result, waypoints, f"{name}: path in 3D (NED, z down)"), out / "path.png"))
     if getattr(result, "thruster_names", None):
         written.append(F.save(F.plot_thrusters(result, f"{name}: thrusters"), out / "thrusters.png"))
+    if len(getattr(result, "eta_hat", ())):
+        written.append(F.save(F.plot_navigation(result, f"{name}: navigation error (truth − estimate) and the "
+                                                        "filter's 3σ"), out / "navigation.png"))
     return written
 
 

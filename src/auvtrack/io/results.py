@@ -57,6 +57,11 @@ decoding, so NaN and inf of a diverged run come back where they were.
 Global attributes: ``Conventions`` (CF-1.10), ``title``, ``history``,
 ``source``, ``references``, ``comment``, ``auvtrack_version``,
 ``auvtrack_results_format`` (2), ``T`` [s], ``plant``, ``steps``,
+A run with navigation in the loop adds the estimate the controller flew on, ``eta_hat_*`` and
+``nu_hat_*`` (on t, like eta and nu), ``nav_std`` (t, error_state), the std of the filter's
+error state, and ``nis`` (t, sensor), each sensor's normalized innovation squared
+(:data:`NAV_ERROR_STATE`, :data:`NAV_SENSORS`).
+
 A vehicle with thrusters adds the dimension ``thruster`` with the coordinate
 ``thruster_name`` and the variables ``thrust`` (step, thruster) [N], each
 thruster's mean thrust over the interval, and ``pwm`` (step, thruster) [us], its
@@ -168,6 +173,15 @@ _STANDARD_NAMES = {
     "eta_theta": "platform_pitch_fore_up",
     "eta_psi": "platform_orientation",
 }
+#: a run with navigation in the loop adds the estimate the controller flew on, component by component
+_NAV_VECTORS = {
+    "eta_hat": ("t", DOF, ("m", "rad"), "navigation estimate of the vehicle {}", _ETA_WORDS),
+    "nu_hat": ("t", NU_LABELS, ("m s-1", "rad s-1"), "navigation estimate of the vehicle {}, body frame", _NU_WORDS),
+}
+#: ... and the std of the filter's error state (dimension error_state) and each sensor's NIS (dimension sensor)
+NAV_ERROR_STATE = ("dp_n", "dp_e", "dp_d", "dv_n", "dv_e", "dv_d", "dtheta_x", "dtheta_y", "dtheta_z",
+                   "db_a_x", "db_a_y", "db_a_z", "db_g_x", "db_g_y", "db_g_z", "dc")
+NAV_SENSORS = ("ahrs", "depth", "dvl", "usbl")
 _GAINS = {
     "K_P": ("s-2", "proportional gain K_P of the discrete PD law, eq. (31)"),
     "K_D": ("s-1", "derivative gain K_D of the discrete PD law, eq. (31)"),
@@ -177,7 +191,7 @@ _REQUIRED_ATTRS = ("T", "plant", "steps", "diverged", "message", "settings")
 
 def _component_variables(vector: str) -> list[tuple[str, str, str, str | None]]:
     """(variable name, units, long name, standard name or None) of the six components of ``vector``."""
-    _dim, labels, (lin, ang), pattern, words = _VECTORS[vector]
+    _dim, labels, (lin, ang), pattern, words = {**_VECTORS, **_NAV_VECTORS}[vector]
     out = []
     for i, (label, word) in enumerate(zip(labels, words)):
         name = f"{vector}_{label}"
@@ -345,6 +359,7 @@ def to_dataset(result: SimulationResult, scenario: dict | None = None, *, run_id
             data_vars[name] = ((dim,), arrays[vector][:, i].copy(), attrs)
     for name, (units, long_name) in _GAINS.items():
         data_vars[name] = (("dof",), arrays[name], {"long_name": long_name, "units": units})
+    data_vars.update(_navigation_variables(result, n))
     # cell bounds share the metadata of their coordinate (CF 7.1): units only, the same as step's
     data_vars["step_bounds"] = (("step", "nv"), np.column_stack([t[:-1], t[1:]]), {"units": "s"})
     coords = {
@@ -604,6 +619,56 @@ def _time_axis(ds, name: str, source: str) -> np.ndarray:
     return _values(ds, name, source)
 
 
+def _navigation_variables(result, n: int) -> dict:
+    """The estimate, its std and the NIS of a run with navigation (none without)."""
+    if not len(getattr(result, "eta_hat", ())):
+        return {}
+    out = {}
+    for vector in _NAV_VECTORS:
+        arr = np.asarray(getattr(result, vector), dtype=float)
+        if arr.shape != (n + 1, 6):
+            raise ConfigurationError(f"result.{vector} must have shape ({n + 1}, 6), got {arr.shape}",
+                                     field=f"result.{vector}")
+        for i, (name, units, long_name, _standard) in enumerate(_component_variables(vector)):
+            out[name] = (("t",), arr[:, i].copy(), {"long_name": long_name, "units": units})
+    std, nis = np.asarray(result.nav_std, dtype=float), np.asarray(result.nis, dtype=float)
+    if std.shape != (n + 1, len(NAV_ERROR_STATE)) or nis.shape != (n + 1, len(NAV_SENSORS)):
+        raise ConfigurationError(f"result.nav_std and result.nis must have shapes ({n + 1}, 16) and ({n + 1}, 4), got "
+                                 f"{std.shape} and {nis.shape}", field="result.nav_std")
+    out["nav_std"] = (("t", "error_state"), std.copy(),
+                      {"long_name": "std of the navigation filter's error state (dp, dv in NED, dtheta in the body "
+                                    "frame, accelerometer and gyro biases, compass error), in the SI unit of each",
+                       "comment": "labels: " + ", ".join(NAV_ERROR_STATE)})
+    out["nis"] = (("t", "sensor"), nis.copy(),
+                  {"long_name": "normalized innovation squared of each sensor's measurement (NaN: none at that "
+                                "sample; a late acoustic fix's at the sample it was measured)", "units": "1",
+                   "comment": "sensors: " + ", ".join(NAV_SENSORS)})
+    return out
+
+
+def _read_navigation(ds, n: int, source: str) -> dict:
+    """The navigation arrays of a dataset (none for a run without navigation)."""
+    if "nav_std" not in ds.variables:
+        return {}
+    out = {}
+    for vector in _NAV_VECTORS:
+        cols = []
+        for name, *_meta in _component_variables(vector):
+            _missing(ds, (name,), source)
+            col = _values(ds, name, source)
+            if col.shape != (n + 1,):
+                raise ResultsFileError(f"{source}: variable {name!r} has shape {col.shape}, expected {(n + 1,)}")
+            cols.append(col)
+        out[vector] = np.ascontiguousarray(np.stack(cols, axis=1))
+    for var, width in (("nav_std", len(NAV_ERROR_STATE)), ("nis", len(NAV_SENSORS))):
+        _missing(ds, (var,), source)
+        arr = _values(ds, var, source)
+        if arr.shape != (n + 1, width):
+            raise ResultsFileError(f"{source}: variable {var!r} has shape {arr.shape}, expected {(n + 1, width)}")
+        out[var] = arr
+    return out
+
+
 def _read_vectors_v2(ds, n: int, source: str) -> dict[str, np.ndarray]:
     arrays = {}
     for vector, (dim, *_rest) in _VECTORS.items():
@@ -723,7 +788,7 @@ def from_dataset(ds, source: str = "dataset") -> SimulationResult:
         message=_attr_text(ds, "message", source, "the run's status message"),
         wall_seconds=_attr_number(ds, "wall_seconds", source, "the run's wall time [s]", default=math.nan),
         settings=settings, hold=hold,
-        **_read_thrusters(ds, n, source))
+        **_read_thrusters(ds, n, source), **_read_navigation(ds, n, source))
 
 
 def load_result(path: str | Path) -> SimulationResult:
@@ -955,6 +1020,14 @@ def compare_metrics(results: dict[str, SimulationResult], lost_position_m=None) 
         rows.append(("start hold [s]", [f"{h.get('seconds', 0.0):g}" for h in holds]))
         rows.append(("max position error in the hold [m]",
                      [num(h["max_position_error_m"]) if h else "-" for h in holds]))
+    if any("navigation" in m for m in metrics.values()):       # the estimate the controller flew on, against the truth
+        navs = [m.get("navigation", {}) for m in metrics.values()]
+        rows.append(("max position estimate error [m]",
+                     [num(n["max_position_estimate_error_m"]) if n else "-" for n in navs]))
+        rows.append(("max heading estimate error [rad]",
+                     [num(n["max_heading_estimate_error_rad"]) if n else "-" for n in navs]))
+        rows.append(("USBL fixes rejected", [f"{n['rejected']['usbl']} of {n['measurements']['usbl']}" if n else "-"
+                                             for n in navs]))
     names = list(metrics)
     w0 = max(len("metric"), *(len(r[0]) for r in rows))
     widths = [max(len(name), *(len(r[1][j]) for r in rows)) for j, name in enumerate(names)]

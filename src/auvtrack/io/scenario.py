@@ -623,6 +623,39 @@ class ThrustersSection(_Section):
     faults: list[FaultSection] = Field(default_factory=list, description="an array of tables [[thrusters.faults]]")
 
 
+class NavigationSection(_Section):
+    """``[navigation]``: the controller flies on a navigation filter's estimate (:mod:`auvtrack.navigation`).
+
+    ``[navigation.ahrs]``, ``.depth``, ``.dvl``, ``.usbl``: settings of the suite's sensors to
+    change (their names in the sensor file), and ``enabled = false`` for a sensor the vehicle
+    does not have (all but the AHRS).
+    """
+
+    sensors: str = Field("typical", description="a shipped sensor suite (typical) or a sensor TOML file, relative "
+                                                 "to the scenario file")
+    seed: int = Field(0, ge=0, description="the seed of the sensors' noise, biases, dropouts and outliers, an "
+                                           "integer >= 0")
+    gate: float = Field(0.999, description="the filter's outlier gate: the chi-square probability a measurement's "
+                                           "normalized innovation must stay within, in [0.5, 1)")
+    history: float = Field(5.0, description="time [s] the filter keeps to apply a late acoustic fix at its "
+                                            "measurement time, longer than the fix's latency")
+    position_std: float = Field(1.0, description="the initial position error's std [m], > 0")
+    velocity_std: float = Field(0.05, description="the initial velocity error's std [m/s], > 0")
+    attitude_std: float = Field(0.02, description="the initial attitude error's std [rad], > 0")
+    ahrs: dict[str, Any] | None = Field(None, description="settings of the AHRS/IMU (gyro_noise, ...)")
+    depth: dict[str, Any] | None = Field(None, description="settings of the depth sensor, or enabled = false")
+    dvl: dict[str, Any] | None = Field(None, description="settings of the DVL, or enabled = false")
+    usbl: dict[str, Any] | None = Field(None, description="settings of the acoustic fix, or enabled = false")
+
+    @field_validator("sensors")
+    @classmethod
+    def _relative_to_scenario(cls, value: str, info: ValidationInfo) -> str:
+        base = (info.context or {}).get("base_dir")
+        if not value.endswith(".toml") or base is None or Path(value).is_absolute():
+            return value
+        return str((Path(base) / value).resolve())
+
+
 class MonteCarloSection(_Section):
     """``[montecarlo]``: the study of ``auvtrack montecarlo SCENARIO.toml``."""
 
@@ -744,6 +777,62 @@ def _each(build: Callable[..., Any], values: Mapping[str, Any], prefix: str, fou
     for name, exc in bad:
         found.append(_from_library(f"{prefix}.{name}", values[name], exc, depends))
     return None
+
+
+def _check_navigation(n: NavigationSection, T: float | None, found: list[_Found]):
+    """``[navigation]``: the sensor suite, its changed settings and the filter's; a :class:`Navigation` or None."""
+    from auvtrack.navigation.loop import FilterSettings, Navigation, build_filter
+    from auvtrack.navigation.sensors import SensorSuite, load_sensors
+
+    bad = len(found)
+    try:
+        suite = load_sensors(n.sensors)
+    except AuvtrackError as exc:
+        found.append(_from_library("navigation.sensors", n.sensors, exc))
+        return None
+    for key in ("ahrs", "depth", "dvl", "usbl"):
+        table = getattr(n, key)
+        if table is None:
+            continue
+        table = dict(table)
+        enabled = table.pop("enabled", True)
+        if enabled is False:
+            if key == "ahrs":
+                found.append(_Found("navigation.ahrs.enabled", False, "the filter's prediction needs the IMU",
+                                    "true (or leave it out)"))
+                continue
+            suite = suite.replace({key: None})
+            if table:
+                found.append(_Found(f"navigation.{key}", table, "settings of a sensor that is not enabled",
+                                    "enabled = false alone, or the settings without it"))
+            continue
+        if enabled is not True:
+            found.append(_Found(f"navigation.{key}.enabled", enabled, "not a boolean", "true or false"))
+            continue
+        try:
+            suite = suite.replace({key: {name: tuple(map(tuple, v)) if name == "mounting" and isinstance(v, list)
+                                         else tuple(v) if isinstance(v, list) else v for name, v in table.items()}})
+        except AuvtrackError as exc:
+            name = (exc.field or key).split(".")[-1]
+            found.append(_from_library(f"navigation.{exc.field or key}", table.get(name, table), exc))
+    settings = _each(FilterSettings, dict(gate=n.gate, history=n.history, position_std=n.position_std,
+                                          velocity_std=n.velocity_std, attitude_std=n.attitude_std), "navigation",
+                     found)
+    if len(found) > bad or settings is None or not isinstance(suite, SensorSuite):
+        return None
+    if T is not None:
+        from auvtrack.navigation.sensors import _check_rates
+
+        try:
+            _check_rates(suite, T)
+            build_filter(suite, settings, T)
+        except AuvtrackError as exc:
+            key = exc.field or "navigation"
+            sensor, _, name = key.partition(".")
+            value = getattr(getattr(suite, sensor, None), name, None)
+            found.append(_from_library(f"navigation.{key}", value, exc, ("controller.T",)))
+            return None
+    return Navigation(suite=suite, filter=settings, seed=n.seed)
 
 
 def _check_thrusters(t: ThrustersSection, vehicle: VehicleParameters | None, found: list[_Found]) -> ThrusterSettings | None:
@@ -1052,6 +1141,16 @@ def _check_sections(sections: Mapping[str, Any]) -> tuple[dict, list[_Found]]:
     if sections.get("montecarlo") is not None:
         built["distributions"] = _each(Distributions, sections["montecarlo"].distributions.model_dump(),
                                        "montecarlo.distributions", found)
+    if sections.get("navigation") is not None:
+        built["navigation"] = _check_navigation(sections["navigation"], controller.T if controller is not None
+                                                else None, found)
+        if r is not None and r.noise is not None:
+            found.append(_Found("navigation", "a table", "[realism.noise] and [navigation] exclude each other: with "
+                                "navigation the controller measures through its sensors", "one of them",
+                                ("realism.noise",)))
+        if controller is not None and controller.law in PATH_LAWS:
+            found.append(_Found("navigation", "a table", f"not taken by the path-following law {controller.law!r} "
+                                "yet", "a tracking law, or no [navigation]", ("controller.law",)))
     return built, found
 
 
@@ -1077,6 +1176,9 @@ class Scenario(_Section):
     thrusters: ThrustersSection | None = Field(None, description="a table: voltage, controller_voltage, "
                                                                  "compensate_lag, hysteresis, priorities, faults "
                                                                  "(for a vehicle with [[thrusters]])")
+    navigation: NavigationSection | None = Field(None, description="a table: sensors, seed, gate, history, the "
+                                                                   "initial std, and [navigation.ahrs], .depth, "
+                                                                   ".dvl, .usbl")
 
     _source: str = PrivateAttr("scenario")
     _vehicle: VehicleParameters | None = PrivateAttr(None)
@@ -1086,6 +1188,7 @@ class Scenario(_Section):
     _realism: Realism | None = PrivateAttr(None)
     _distributions: Distributions | None = PrivateAttr(None)
     _thrusters: ThrusterSettings | None = PrivateAttr(None)
+    _navigation: Any = PrivateAttr(None)
 
     @model_validator(mode="after")
     def _check_with_library(self):
@@ -1098,6 +1201,7 @@ class Scenario(_Section):
         self._realism = built.get("realism")
         self._distributions = built.get("distributions")
         self._thrusters = built.get("thrusters")
+        self._navigation = built.get("navigation")
         return self
 
     @property
@@ -1266,7 +1370,8 @@ class Scenario(_Section):
                     prediction_iterations=c.prediction_iterations, prediction_substeps=c.prediction_substeps,
                     pd_eigenvalues=c.pd_eigenvalues, observer=self._observer, disturbance=self._disturbance,
                     disturbance_feedforward=c.disturbance_feedforward, tail=self.tail, realism=self._realism,
-                    thrusters=self._thrusters, law_settings=c.law_settings, start_hold=self.mission.start_hold or 0.0)
+                    thrusters=self._thrusters, law_settings=c.law_settings, start_hold=self.mission.start_hold or 0.0,
+                    navigation=self._navigation)
 
     def to_dict(self) -> dict:
         """The validated scenario as a plain dict (str, numbers, bool, lists, dicts), without unset optional keys.
@@ -1340,6 +1445,11 @@ class Scenario(_Section):
                          f"{', lag compensated' if t.compensate_lag else ''}, {n_f} fault{'' if n_f == 1 else 's'}")
         if self._realism is not None:
             parts.append(str(self._realism))
+        if self._navigation is not None:
+            su = self._navigation.suite
+            have = [k for k in ("depth", "dvl", "usbl") if getattr(su, k) is not None]
+            parts.append(f"navigation: the filter's estimate from {su.name} sensors (AHRS/IMU"
+                         f"{', ' + ', '.join(k.upper() if k != 'depth' else k for k in have) if have else ''})")
         if self._vehicle is not None and self._vehicle.torpedo:
             parts.append("fins and propeller unused: the law applies tau as if the vehicle were fully actuated "
                          "(law = 'los-geso' flies it with its fins)")

@@ -212,6 +212,39 @@ def plot_thrusters(res: SimulationResult, title: str):
     return fig
 
 
+def plot_navigation(res: SimulationResult, title: str):
+    """The navigation estimate's error against the truth with the filter's own 3-sigma band: position (north,
+    east, down), heading, and the surge and sway velocity; a run flown on navigation only."""
+    fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex=True, constrained_layout=True)
+    t = res.t
+    err = np.empty((len(t), 6))
+    err[:, :3] = res.eta[:, :3] - res.eta_hat[:, :3]
+    err[:, 3] = (res.eta[:, 5] - res.eta_hat[:, 5] + np.pi) % (2 * np.pi) - np.pi
+    err[:, 4:6] = res.nu[:, :2] - res.nu_hat[:, :2]
+    # the std of each: position from the filter's dp; heading from its dtheta about the body z axis (level
+    # vehicle); the body velocity from dv in NED rotated by the estimated heading
+    std = np.empty((len(t), 6))
+    std[:, :3] = res.nav_std[:, :3]
+    std[:, 3] = res.nav_std[:, 8]
+    psi = res.eta_hat[:, 5]
+    c, s = np.cos(psi), np.sin(psi)
+    vn, ve = res.nav_std[:, 3] ** 2, res.nav_std[:, 4] ** 2
+    std[:, 4] = np.sqrt(c * c * vn + s * s * ve)
+    std[:, 5] = np.sqrt(s * s * vn + c * c * ve)
+    labels = ("north error [m]", "east error [m]", "down error [m]", "heading error [rad]", "surge error [m/s]",
+              "sway error [m/s]")
+    for i, ax in enumerate(axes.T.ravel()):
+        ax.fill_between(t, -3 * std[:, i], 3 * std[:, i], color="tab:blue", alpha=0.15, lw=0, label="±3σ (filter)")
+        ax.plot(t, err[:, i], color="tab:red", lw=0.8, label="truth − estimate")
+        ax.set_ylabel(labels[i])
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(title)
+    return fig
+
+
 def plot_path(res: SimulationResult, waypoints: np.ndarray, title: str):
     """3D path (NED, z down) with way-points, reference and actual."""
     fig = plt.figure(figsize=(9, 7), constrained_layout=True)
