@@ -20,12 +20,14 @@ nav:
   - BlueROV2 Heavy: bluerov2.md
   - 'REMUS 100: a torpedo AUV': remus100.md
   - Which controller?: which-controller.md
+  - Navigation: navigation.md
   - Command line: cli.md
   - API reference:
       - Model and plants: api/model.md
       - Planning: api/planning.md
       - Controller and observer: api/controller.md
       - Simulation and studies: api/simulation.md
+      - Navigation: api/navigation.md
       - Results, I/O and errors: api/results.md
       - Command-line modules: api/cli.md
 

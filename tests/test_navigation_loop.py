@@ -183,3 +183,80 @@ noise_per_range = 0.0
     err = np.linalg.norm(res.eta[:, :3] - res.eta_hat[:, :3], axis=1).max()
     assert metrics["navigation"]["max_position_estimate_error_m"] == pytest.approx(err, rel=1e-12)
     assert (out / "navigation.png").stat().st_size > 10_000
+
+
+def test_a_benchmark_flies_its_draws_on_navigation_with_a_seed_per_draw():
+    from auvtrack.io.scenario import find_scenario
+    from auvtrack.studies.benchmark import _suite_json, run_draw, suite_from_dict
+
+    sc = find_scenario("paper_perturbed_geso").replace({
+        "plant.kind": "rk4", "controller.law": "sampled", "mission.duration": 20.0, "mission.until_rest": None,
+        "mission.tail": None, "navigation": {"seed": 1}}).to_dict()
+    spec = {"name": "nav", "draws": 3, "seed": 5, "scenarios": [{"name": "s", "scenario": sc}],
+            "controllers": [{"name": "PD", "law": "sampled", "observer": None},
+                            {"name": "PD + GESO", "law": "sampled", "observer": {"order": 4, "eigenvalues": 0.9}}],
+            "uncertainty": {"mass": 0.1}}
+    suite = suite_from_dict(spec, source="test")
+    text = _suite_json(suite)
+    a, b, again = run_draw(text, 0, 0), run_draw(text, 0, 1), run_draw(text, 0, 0)
+    assert a == again                                          # a draw is reproducible
+    assert a["controllers"][0]["max_position_error_m"] != b["controllers"][0]["max_position_error_m"]
+    assert all(not c["failed"] for c in a["controllers"] + b["controllers"])
+    from auvtrack.studies.benchmark import run_benchmark
+    with pytest.raises(ConfigurationError) as exc:
+        run_benchmark(suite_from_dict({**spec, "random": {"noise_position": 0.001}}, source="test"), workers=1)
+    assert exc.value.field == "random.noise_position"
+
+
+def _paper_mission_on_navigation(seed, navigation, hold=None):
+    from auvtrack.io.scenario import find_scenario
+
+    changes = {"plant.kind": "rk4", "controller.law": "sampled",
+               "controller.observer": {"order": 4, "eigenvalues": 0.9}, "navigation": {**navigation, "seed": seed}}
+    if hold:
+        changes["mission.start_hold"] = hold
+    inputs = find_scenario("paper_perturbed_geso").replace(changes).build()
+    return simulate(inputs.reference, inputs.vehicle, **{**inputs.kwargs, "progress": False})
+
+
+USBL_05 = {"usbl": {"noise": 0.5, "noise_per_range": 0.0}}      # the case: a 1 Hz USBL of 0.5 m noise
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_paper_mission_completes_on_typical_sensors_and_the_estimate_stays_consistent(seed):
+    res = _paper_mission_on_navigation(seed, USBL_05)
+    m = res.metrics()
+    # completes: never lost (the navigation suite's bound, 5 m), although it starts on an estimate off by the
+    # filter's initial std (1 m per axis); once the filter has had 30 fixes, within the USBL's own noise, 0.5 m
+    assert not res.diverged and m["max_position_error_m"] < 5.0
+    err = np.linalg.norm(res.eta[:, :3] - res.eta_d[:, :3], axis=1)
+    assert err[res.t >= 30.0].max() <= 0.5
+    # the controller's feedback does not break the filter: along the closed loop's own truth, the horizontal
+    # estimate error lies within 3 sigma of the filter's std in about 99.7 % of the steps (a Gaussian's share)
+    e = res.eta[:, :2] - res.eta_hat[:, :2]
+    inside = np.mean(np.abs(e) <= 3 * res.nav_std[:, :2])
+    assert inside > 0.98
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_navigation_grade_heading_and_a_start_hold_meet_the_10_cm_target(seed):
+    # the target, max position error vs truth <= 10 cm with the 1 Hz USBL of 0.5 m: not met with a MEMS
+    # compass (docs/navigation.md), met with a 0.01 deg heading, a 1 mm/s DVL and a 180 s hold at the start in which
+    # the filter averages the fixes down (sigma of N fixes: 0.5 m / sqrt(N))
+    nav = {**USBL_05, "ahrs": {"heading_error": 1.75e-4, "heading_noise": 1.75e-4}, "dvl": {"noise": 0.001}}
+    res = _paper_mission_on_navigation(seed, nav, hold=180.0)
+    assert not res.diverged and res.metrics()["max_position_error_m"] <= 0.10
+
+
+def test_the_shipped_navigation_scenario_is_its_example_and_flies_on_the_estimate():
+    from importlib import resources
+    from pathlib import Path
+
+    from auvtrack.io.scenario import find_scenario
+
+    shipped = (resources.files("auvtrack") / "data" / "scenarios" / "paper_navigation.toml").read_bytes()
+    assert (Path(__file__).resolve().parents[1] / "examples" / "paper_navigation.toml").read_bytes() == shipped
+    kwargs = find_scenario("paper_navigation").build().kwargs
+    nav = kwargs["navigation"]
+    assert nav.seed == 1 and (nav.suite.usbl.noise, nav.suite.usbl.noise_per_range) == (0.5, 0.0)
+    assert nav.suite.dvl == SensorSuite().dvl                  # the rest is the typical suite

@@ -19,6 +19,10 @@ propagates with dx' = F dx + G n:
     dv' = dv - T R_hat [f]x dtheta - T R_hat db_a
     dtheta' = Exp(w T)^T dtheta - T db_g,   db' = db,   dc' = phi dc
 
+(the gyro-bias block is -T J_r(wT) exactly, J_r the right Jacobian of SO(3): -T I leaves out a
+term of order |w| T^2, 2e-3 of it at |w T| = 0.045; the attitude-error reset after an update,
+I - [dtheta/2]x, is left out too, as usual: it matters only for large corrections)
+
 and the noise covariance Q of the discrete IMU noise (accelerometer and gyro noise
 densities sigma_a, sigma_g: variance sigma^2 / T of a mean over T), the bias random walks
 (sigma_b^2 T) and the compass error's driving noise (sigma_c^2 (1 - phi^2)).
@@ -257,7 +261,7 @@ def filter_update(x, P, y, H, Rdiag, m, gate, work):
 
     Returns the normalized innovation squared y^T S^-1 y; the update is applied only if it
     is at most ``gate`` (a NaN innovation is rejected).  work: (PHt (16, 3), S (3, 3),
-    Sinv (3, 3), K (16, 3), dx (16,), dq (4,), qn (4,), KHP (16, 16)).
+    Sinv (3, 3), K (16, 3), dx (16,), dq (4,), qn (4,), KHP (16, 16): scratch, K S in its first m columns).
     """
     PHt, S, Sinv, K, dx, dq, qn, KHP = work
     for i in range(NE):
@@ -310,16 +314,20 @@ def filter_update(x, P, y, H, Rdiag, m, gate, work):
         for a in range(m):
             s += K[i, a] * y[a]
         dx[i] = s
-    # P <- P - K (H P) = P - K PHt^T, kept symmetric
+    # the Joseph form (I - K H) P (I - K H)^T + K R K^T, written out for H P = PHt^T and H P H^T = S - R:
+    # P - K PHt^T - PHt K^T + K S K^T, symmetric and positive semi-definite for any K (rounding included)
+    for i in range(NE):
+        for a in range(m):
+            s = 0.0
+            for c in range(m):
+                s += K[i, c] * S[c, a]
+            KHP[i, a] = s                              # (K S)[i, a]
     for i in range(NE):
         for j in range(i, NE):
             s = 0.0
             for a in range(m):
-                s += K[i, a] * PHt[j, a]
-            KHP[i, j] = s
-    for i in range(NE):
-        for j in range(i, NE):
-            v = P[i, j] - KHP[i, j]          # K PHt^T = PHt S^-1 PHt^T is symmetric
+                s += -K[i, a] * PHt[j, a] - PHt[i, a] * K[j, a] + KHP[i, a] * K[j, a]
+            v = P[i, j] + s
             P[i, j] = v
             P[j, i] = v
     # inject

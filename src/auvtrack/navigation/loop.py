@@ -69,12 +69,12 @@ class FilterSettings:
     attitude_std: float = 0.02
 
     def __post_init__(self):
-        if isinstance(self.gate, bool) or not (0.5 <= float(self.gate) < 1.0):
+        if isinstance(self.gate, bool) or not isinstance(self.gate, (int, float)) or not (0.5 <= self.gate < 1.0):
             raise ConfigurationError(f"navigation.gate = {self.gate!r}; allowed: a probability in [0.5, 1)",
                                      field="navigation.gate")
         for name in ("history", "position_std", "velocity_std", "attitude_std"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not (math.isfinite(float(v)) and float(v) > 0):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise ConfigurationError(f"navigation.{name} = {v!r}; allowed: a finite number > 0",
                                          field=f"navigation.{name}")
 
@@ -141,7 +141,7 @@ def build_filter(suite: SensorSuite, settings: FilterSettings, T: float, gravity
         latency = int(round(u.latency / T))
         if latency >= history:
             raise ConfigurationError(f"usbl.latency = {u.latency:g} s is not shorter than the filter's history "
-                                     f"navigation.history = {settings.history:g} s; allowed: a latency < "
+                                     f"navigation.history = {settings.history:g} s; allowed: a latency <= "
                                      f"{(history - 1) * T:g} s, or a longer history", field="usbl.latency")
     s = settings
     initial = np.concatenate([[s.position_std] * 3, [s.velocity_std] * 3, [s.attitude_std] * 3,
@@ -199,7 +199,9 @@ def _measure(eta, nu, k, noise, sp, m):
         for i in range(3):                     # v_dvl = R_m^T v_body
             m[6 + i] = (sp[_MOUNT + i] * nu[0] + sp[_MOUNT + 3 + i] * nu[1] + sp[_MOUNT + 6 + i] * nu[2]
                         + sigma * dvl_n[k, i])
-        m[9], m[10] = sigma, 1.0
+        # the filter knows the ping's std from the speed the DVL measured, as a DVL reports it
+        measured = math.sqrt(m[6] * m[6] + m[7] * m[7] + m[8] * m[8])
+        m[9], m[10] = sp[_DVL0] + sp[_DVLP] * measured, 1.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -314,8 +316,8 @@ def navigation_start(eta, nu, initial_error, initial_std, x, P, state, work):
         for j in range(NE):
             P[i, j] = 0.0
         P[i, i] = initial_std[i] ** 2
-    for i in range(3):
-        state[0][3 + i] = nu[3 + i]            # the last rate the estimate uses (no IMU sample yet)
+    for i in range(6):
+        state[0][i] = 0.0                      # no IMU sample yet: the estimate's rates at step 0 are 0
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -280,7 +280,9 @@ def load_sensors(name_or_path: str | Path) -> SensorSuite:
             where, unit = f"{key}.{name}", UNITS[key][name]
             n = 3 if name in ("transceiver", "mounting") else None
             if name == "mounting":
-                rows = entry.get("value") if isinstance(entry, dict) else None
+                if not isinstance(entry, dict):
+                    measured(origin, where, entry, unit, 3, error=SensorFileError)     # raises: not a table
+                rows = entry.get("value")
                 value = [measured(origin, where, {**entry, "value": row}, unit, 3, error=SensorFileError)
                          for row in (rows if isinstance(rows, list) else [None])]
                 kwargs[name] = tuple(map(tuple, value))

@@ -28,6 +28,7 @@ writes what it finished, marked ``complete: false``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import json
 import math
@@ -63,9 +64,11 @@ METRICS = {
     "saturation_time_s": ("time with an actuator at its limit", "s"),
     "start_hold_max_position_error_m": ("maximum position error during the start hold before the mission "
                                         "(mission.start_hold; 0 without one)", "m"),
+    "max_position_estimate_error_m": ("maximum error |p - p_hat| of the navigation estimate the controller flew on "
+                                      "([navigation]; 0 on the true state)", "m"),
 }
 PERCENTILES = (50, 95)
-#: the leaderboard's columns (the CSV has every metric)
+#: the leaderboard's columns (the CSV has every metric), and after them any other metric the suite lists
 BOARD = ("max_position_error_m", "rms_position_error_m", "max_attitude_error_rad", "iae_position_m_s",
          "control_energy", "tau_total_variation", "saturation_time_s")
 
@@ -313,9 +316,14 @@ def _draw(suite: Suite, inputs, s: int, i: int) -> dict:
     std_nu = np.array([d.noise_velocity] * 3 + [d.noise_rate] * 3)
     noise_eta = rng.standard_normal((n, 6)) * std_eta
     noise_nu = rng.standard_normal((n, 6)) * std_nu
-    return {"factors": factors, "current": current[0].tolist(), "kwargs": {
-        "controller_vehicle": ParameterUncertainty.apply(vehicle, factors), "current_ned": current,
-        "noise_eta": noise_eta, "noise_nu": noise_nu}}
+    kwargs = {"controller_vehicle": ParameterUncertainty.apply(vehicle, factors), "current_ned": current,
+              "noise_eta": noise_eta, "noise_nu": noise_nu}
+    nav = inputs.kwargs.get("navigation")
+    if nav is not None:
+        # a scenario flown on navigation measures through its sensors: their draws are the run's noise
+        kwargs.update(noise_eta=None, noise_nu=None,
+                      navigation=dataclasses.replace(nav, seed=[suite.seed, s, i, *np.atleast_1d(nav.seed).tolist()]))
+    return {"factors": factors, "current": current[0].tolist(), "kwargs": kwargs}
 
 
 def _saturated_steps(res, tau_max: np.ndarray | None, vehicle) -> int:
@@ -328,6 +336,15 @@ def _saturated_steps(res, tau_max: np.ndarray | None, vehicle) -> int:
         return 0
     with np.errstate(invalid="ignore"):
         return int(np.any(np.abs(res.tau) >= tau_max * (1.0 - 1e-9), axis=1).sum())
+
+
+def _estimate_error(res) -> float:
+    """The largest |p - p_hat| of a run flown on navigation (0 on the true state); +inf if the estimate broke."""
+    eta_hat = getattr(res, "eta_hat", ())
+    if not len(eta_hat):
+        return 0.0
+    e = np.linalg.norm(res.eta[:, :3] - eta_hat[:, :3], axis=1)
+    return float(e.max()) if np.all(np.isfinite(e)) else math.inf
 
 
 def run_metrics(res, lost_position_m: float, tau_max=None, vehicle=None) -> dict:
@@ -351,6 +368,7 @@ def run_metrics(res, lost_position_m: float, tau_max=None, vehicle=None) -> dict
             "tau_total_variation": float(np.sum(np.abs(np.diff(tau, axis=0)))) if len(tau) > 1 else 0.0,
             "saturation_time_s": _saturated_steps(res, None if tau_max is None else np.asarray(tau_max), vehicle) * T,
             "start_hold_max_position_error_m": float(res.hold.get("max_position_error_m", 0.0)),
+            "max_position_estimate_error_m": _estimate_error(res),
         }
     lost = bool(m["tracking_lost"]) or not (values["max_position_error_m"] <= lost_position_m)
     broken = bool(m["diverged"]) or not all(math.isfinite(v) for v in values.values())
@@ -390,6 +408,19 @@ def _suite_json(suite: Suite) -> str:
     return json.dumps(suite.model_dump(by_alias=True), sort_keys=True)
 
 
+def _check_navigation_noise(suite: Suite) -> None:
+    """A scenario flown on navigation measures through its sensors: the suite's white noise would be a second noise."""
+    d = suite.draw
+    noisy = [k for k in ("noise_position", "noise_angle", "noise_velocity", "noise_rate") if getattr(d, k) > 0]
+    if not noisy:
+        return
+    for sc in suite.scenarios:
+        if isinstance(sc.scenario, dict) and sc.scenario.get("navigation") is not None:
+            raise ConfigurationError(f"random.{noisy[0]} = {getattr(d, noisy[0])!r} with scenario {sc.name!r} flown on "
+                                     "[navigation]: its sensors are its measurement noise; allowed: 0 (or no "
+                                     "[navigation] in the scenario)", field=f"random.{noisy[0]}")
+
+
 def run_benchmark(suite: Suite, *, draws: int | None = None, seed: int | None = None, workers: int | None = None,
                   scheduler=None, out: Path | None = None, progress: bool | None = None,
                   connect_timeout: float = 10.0, stall_timeout: float = 60.0, figures: bool = True,
@@ -412,6 +443,7 @@ def run_benchmark(suite: Suite, *, draws: int | None = None, seed: int | None = 
     if resume and out is None:
         raise ConfigurationError("resume needs the output folder of the interrupted study", field="--resume")
     suite = suite.model_copy(update=updates)
+    _check_navigation_noise(suite)
     text = _suite_json(suite)
     tasks = [(text, s, i) for s in range(len(suite.scenarios)) for i in range(suite.draws)]
     done: dict[int, dict] = {}
@@ -482,6 +514,7 @@ def summarise(suite: Suite, results: list[dict], wall: float, engine: str, compl
             "complete": complete, "engine": engine, "wall_seconds": wall, "vehicle_steps": tab["steps"],
             "runs_done": len(results) * len(suite.controllers), "statistics": HEADER_NOTE,
             "lost_position_m": suite.lost_position_m, "metrics": {m: METRICS[m] for m in suite.reported},
+            "board": [m for m in BOARD if m in suite.reported] + [m for m in suite.metrics or () if m not in BOARD],
             "summary": summary}
 
 
@@ -493,7 +526,8 @@ def leaderboard_markdown(data: dict) -> str:
     lines += [f"{data['draws']} draws per scenario, seed {data['seed']}; a run fails when it diverges, loses track "
               f"or its position error exceeds {data['lost_position_m']:g} m.  {data['statistics']}."
               + ("" if data["complete"] else "  **Incomplete: the study stopped early.**"), ""]
-    cols = [m for m in BOARD if m in data["metrics"]]
+    # the board's columns, and the metrics a suite lists beyond them (the CSV has every metric)
+    cols = data.get("board") or [m for m in BOARD if m in data["metrics"]]
     for scenario, rows in data["summary"].items():
         lines += [f"## {scenario}", "",
                   "| rank | controller | failure rate | " + " | ".join(

@@ -245,6 +245,8 @@ def run(args: argparse.Namespace) -> int:
     pd_only = [spectral_radius(closed_loop_matrix(args.T, args.pd, None, None, channel=c, **kw)) for c in channels]
     print(f"closed-loop spectral radius: plant {args.plant}, law {args.law}, T = {args.T} s, PD eigenvalue {args.pd}, "
           f"GESO m = {args.order}{', prediction' if args.prediction else ''}, mass factor {args.mass_factor:g}")
+    print("(the state measured as it is: a navigation filter in the loop is not in this linearisation; its effect is "
+          "found by simulation, docs/navigation.md)")
     head = "observer λ " + "".join(f"{c.name:>14}" for c in channels) + "   stable"
     print(head)
     print("PD only    " + "".join(f"{r:>14.4f}" for r in pd_only) + f"   {'yes' if max(pd_only) < 1 else 'NO'}")

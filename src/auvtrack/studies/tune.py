@@ -300,6 +300,7 @@ def confirm(problem: TuneProblem, result: TuneResult, *, workers=None, scheduler
 
     unc = {k: getattr(problem.uncertainty, k) for k in ParameterUncertainty.FRACTIONS}
     unc["cg_offset"] = problem.uncertainty.cg_offset
+    on_navigation = problem.scenario.simulate_kwargs().get("navigation") is not None
     suite = suite_from_dict({
         "name": "tune", "description": "confirmation of the tuned controller", "draws": problem.runs,
         "seed": problem.seed, "lost_position_m": 10.0,
@@ -311,8 +312,10 @@ def confirm(problem: TuneProblem, result: TuneResult, *, workers=None, scheduler
                                       "last_row": _last_row(problem.scenario),
                                       "clutch_q": result.clutch_q, "clutch_eps": result.clutch_eps}}],
         "uncertainty": unc,
-        "random": {"current_speed": problem.current_speed, "noise_position": problem.noise_position,
-                   "noise_angle": problem.noise_angle}}, source="tune")
+        # on navigation the sensors are the measurement noise (the suite's white noise would be a second one)
+        "random": {"current_speed": problem.current_speed, "noise_position": 0.0 if on_navigation
+                   else problem.noise_position, "noise_angle": 0.0 if on_navigation else problem.noise_angle}},
+        source="tune")
     data = run_benchmark(suite, workers=workers, scheduler=scheduler, out=out, progress=progress, figures=False)
     row = data["summary"]["scenario"][0]
     result.confirmation = row
@@ -430,6 +433,9 @@ def run(args: argparse.Namespace) -> int:
     print("  PD eigenvalues  " + "  ".join(f"{n} {lam:g}" for n, lam in zip(names, result.pd_eigenvalues)))
     print("  worst radius    " + "  ".join(f"{n} {r:.3f}" for n, r in zip(names, result.channel_radius)))
     print(f"  GESO m = {problem.order}, eigenvalue {result.observer_eigenvalue:g}")
+    if scenario.simulate_kwargs().get("navigation") is not None:
+        print("  note: the scenario flies on [navigation]; the linearised loop measures the state as it is (the "
+              "filter is not in it), the clutch trials and the Monte Carlo fly on the filter's estimate")
     choose_clutch(problem, result)
     if result.start_hold:
         how = "as asked" if problem.start_hold is not None else f"the worst mode decays to {SETTLE_DECAY:g}"
