@@ -21,6 +21,7 @@ nav:
   - 'REMUS 100: a torpedo AUV': remus100.md
   - Which controller?: which-controller.md
   - Navigation: navigation.md
+  - Live missions: live.md
   - Command line: cli.md
   - API reference:
       - Model and plants: api/model.md
@@ -28,6 +29,7 @@ nav:
       - Controller and observer: api/controller.md
       - Simulation and studies: api/simulation.md
       - Navigation: api/navigation.md
+      - Live missions: api/live.md
       - Results, I/O and errors: api/results.md
       - Command-line modules: api/cli.md
 

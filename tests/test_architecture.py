@@ -31,7 +31,8 @@ ALLOWED = {
     "io": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim"},
     "plots": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io"},
     "studies": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots"},
-    "cli": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots", "studies"},
+    "live": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io"},
+    "cli": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots", "studies", "live"},
 }
 
 

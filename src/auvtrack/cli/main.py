@@ -30,6 +30,7 @@ COMMAND_MODULES = [
     "auvtrack.cli.results",
     "auvtrack.cli.run",
     "auvtrack.cli.vehicle",
+    "auvtrack.cli.serve",
 ]
 
 

@@ -280,6 +280,11 @@ class RealtimeController:
         return state[4].copy(), state[2].copy()
 
     @property
+    def last_tau(self) -> np.ndarray:
+        """The generalized force [N, N m] of the last step (for thrusters: what their commands are expected to give)."""
+        return self._tau.copy()
+
+    @property
     def disturbance_estimate(self) -> np.ndarray:
         """The GESO's estimate of the input disturbance at the last step [N, N m]."""
         return self._dhat.copy()

@@ -61,7 +61,10 @@ std, time_constant), see :mod:`auvtrack.sim.realism`; ``[montecarlo]`` with ``ru
 :class:`auvtrack.sim.realism.Distributions`); ``[thrusters]`` for a vehicle with
 ``[[thrusters]]`` (battery ``voltage``, ``compensate_lag``, ``hysteresis``,
 ``priorities`` and ``[[thrusters.faults]]`` with ``thruster``, ``start``, ``factor``,
-``known``), see :mod:`auvtrack.control.actuators`.
+``known``), see :mod:`auvtrack.control.actuators`; ``[navigation]`` (the controller flies on a
+navigation filter's estimate, :mod:`auvtrack.navigation`); ``[home]`` with ``latitude`` and
+``longitude`` [deg] of the NED origin, at the sea surface (``auvtrack serve``: global positions
+and way-points given in latitude and longitude).
 
 A torpedo (a vehicle with ``[[fins]]`` and a ``[propeller]``, e.g. ``remus100``) follows
 the planner's path with a path-following law: ``[controller] law = "los-geso"`` or
@@ -656,6 +659,14 @@ class NavigationSection(_Section):
         return str((Path(base) / value).resolve())
 
 
+class HomeSection(_Section):
+    """``[home]``: where the mission's NED origin is on the Earth (``auvtrack serve``: global positions, way-points
+    in latitude and longitude); at the sea surface."""
+
+    latitude: float = Field(ge=-89.0, le=89.0, description="latitude of the NED origin [deg], in [-89, 89]")
+    longitude: float = Field(ge=-180.0, le=180.0, description="longitude of the NED origin [deg], in [-180, 180]")
+
+
 class MonteCarloSection(_Section):
     """``[montecarlo]``: the study of ``auvtrack montecarlo SCENARIO.toml``."""
 
@@ -1179,6 +1190,7 @@ class Scenario(_Section):
     navigation: NavigationSection | None = Field(None, description="a table: sensors, seed, gate, history, the "
                                                                    "initial std, and [navigation.ahrs], .depth, "
                                                                    ".dvl, .usbl")
+    home: HomeSection | None = Field(None, description="a table: latitude, longitude [deg] of the NED origin")
 
     _source: str = PrivateAttr("scenario")
     _vehicle: VehicleParameters | None = PrivateAttr(None)

@@ -1,0 +1,487 @@
+"""``auvtrack serve``: the live vehicle as a MAVLink vehicle (MAV_TYPE_SUBMARINE) that a ground station tasks.
+
+One loop, one thread: every control period (T / speed of wall time) it reads what has
+arrived, steps the :class:`~auvtrack.live.vehicle.LiveVehicle` and sends the telemetry
+that is due.  Telemetry rates are in simulated time (``--speed 10`` sends ten times as
+many messages a second), except the heartbeat and SYS_STATUS, at 1 Hz of wall time.
+
+Sent
+    HEARTBEAT (armed state, mode), SYS_STATUS, ATTITUDE, LOCAL_POSITION_NED,
+    GLOBAL_POSITION_INT (with a ``[home]`` in the scenario), VFR_HUD, SERVO_OUTPUT_RAW
+    (vehicles with thrusters: the ESC pulse widths), POSITION_TARGET_LOCAL_NED (the
+    reference the controller tracks), MISSION_CURRENT, MISSION_ITEM_REACHED, STATUSTEXT.
+Taken
+    The mission protocol: upload (MISSION_COUNT, MISSION_REQUEST_INT, MISSION_ITEM_INT or
+    MISSION_ITEM, MISSION_ACK), download (MISSION_REQUEST_LIST, MISSION_REQUEST_INT or
+    MISSION_REQUEST), MISSION_CLEAR_ALL; COMMAND_LONG: COMPONENT_ARM_DISARM,
+    MISSION_START, DO_CHANGE_SPEED (others: MAV_RESULT_UNSUPPORTED);
+    SET_POSITION_TARGET_LOCAL_NED (position only) appends a way-point.
+
+A malformed, out-of-order or out-of-range upload is answered with the MISSION_ACK of its
+MAV_MISSION_RESULT and changes nothing; bytes that are not MAVLink are ignored.  A ground
+station silent for ``heartbeat_timeout`` seconds: the vehicle says so (STATUSTEXT) and
+flies on to its last known way-point, where it holds.  With a signing key, messages that
+are not signed with it are dropped (one STATUSTEXT per kind of message, at most every
+5 s); telemetry is signed and still flows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from auvtrack.errors import AuvtrackError, ConfigurationError
+from auvtrack.live.link import mavlink_module, mavutil_module
+from auvtrack.live.mission import Item, ItemRefused
+from auvtrack.live.vehicle import LiveVehicle, MissionRefused
+
+__all__ = ["MavlinkServer", "MISSION_ITEMS_MAX", "check_options"]
+
+#: the largest mission the vehicle takes
+MISSION_ITEMS_MAX = 1000
+#: a mission upload waits this long [s, wall] for an item before it asks again, at most RETRIES times
+ITEM_TIMEOUT = 1.0
+RETRIES = 5
+#: simulated-time rates [Hz] of the telemetry
+RATES = {"attitude": 10.0, "position": 10.0, "global": 5.0, "hud": 4.0, "servo": 5.0, "target": 10.0,
+         "mission_current": 1.0}
+
+
+def check_options(speed, heartbeat_timeout) -> None:
+    """``--speed`` in [0.01, 1000] and ``--heartbeat-timeout`` > 0, or :class:`ConfigurationError` naming it."""
+    if isinstance(speed, bool) or not (isinstance(speed, (int, float)) and math.isfinite(speed)
+                                       and 0.01 <= speed <= 1000):
+        raise ConfigurationError(f"--speed {speed!r}; allowed: a number in [0.01, 1000]", field="speed")
+    if isinstance(heartbeat_timeout, bool) or not (isinstance(heartbeat_timeout, (int, float))
+                                                   and 0 < heartbeat_timeout < math.inf):
+        raise ConfigurationError(f"--heartbeat-timeout {heartbeat_timeout!r}; allowed: a finite number > 0 [s]",
+                                 field="heartbeat_timeout")
+
+
+@dataclasses.dataclass
+class _Upload:
+    count: int
+    peer: tuple[int, int]
+    items: list
+    deadline: float
+    retries: int = 0
+
+
+class MavlinkServer:
+    """The MAVLink face of a :class:`LiveVehicle`.
+
+    Parameters
+    ----------
+    vehicle : LiveVehicle
+    address : str
+        A pymavlink address (checked by :func:`auvtrack.live.link.check_address`).
+    speed : float
+        Simulated seconds per wall second (1: real time).
+    signing_key : bytes, optional
+        32 bytes: accept only MAVLink 2 messages signed with it.
+    heartbeat_timeout : float
+        Wall seconds without a ground-station heartbeat before the failsafe.
+    system_id, component_id : int
+        The vehicle's MAVLink ids.
+    """
+
+    def __init__(self, vehicle: LiveVehicle, address: str, *, speed: float = 1.0, signing_key: bytes | None = None,
+                 heartbeat_timeout: float = 5.0, system_id: int = 1, component_id: int = 1):
+        check_options(speed, heartbeat_timeout)
+        self.vehicle = vehicle
+        self.speed = float(speed)
+        self.heartbeat_timeout = float(heartbeat_timeout)
+        self.m = mavlink_module()
+        mavutil = mavutil_module()
+        self.conn = mavutil.mavlink_connection(address, source_system=system_id, source_component=component_id,
+                                               dialect="common", autoreconnect=True)
+        self.mav = self.conn.mav
+        self._udp = address.startswith("udp")
+        self.system_id, self.component_id = system_id, component_id
+        self.signed = signing_key is not None
+        self._dropped: dict[str, float] = {}
+        if signing_key is not None:
+            if len(signing_key) != 32:
+                raise ConfigurationError("signing key: 32 bytes needed", field="signing_key")
+            self.conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=self._unsigned)
+        self._upload: _Upload | None = None
+        self._due = {name: 0.0 for name in RATES}
+        self._wall_due = {"heartbeat": 0.0, "status": 0.0}
+        self._last_gcs: float | None = None
+        self._gcs_lost = False
+        self._boot = time.monotonic()
+        self.stopped = False
+        self.steps = 0
+        self.late_steps = 0
+
+    # -- the loop -----------------------------------------------------------------------------
+    def run(self, duration: float | None = None) -> None:
+        """Serve until :attr:`stopped` is set (or ``duration`` simulated seconds have passed)."""
+        period = self.vehicle.T / self.speed
+        tick = time.monotonic()
+        while not self.stopped and (duration is None or self.vehicle.t < duration):
+            self.poll()
+            self.vehicle.step()
+            self.steps += 1
+            self.after_step()
+            tick += period
+            wait = tick - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            elif wait < -1.0:                 # more than a second behind: start the clock again
+                self.late_steps += 1
+                tick = time.monotonic()
+
+    def poll(self) -> None:
+        """Handle every message that has arrived."""
+        try:
+            for msg in self._received():
+                self.handle(msg)
+        except (OSError, ValueError):          # a reset connection, garbage a lower layer refused
+            pass
+        self._upload_timeout()
+        self._gcs_watch()
+
+    def _received(self, limit: int = 1000):
+        """The messages that have arrived, at most ``limit``.
+
+        On UDP a datagram holds whole packets, so the bytes a datagram leaves unparsed are
+        garbage (a stray start byte and a length of 254, say): they are dropped with the
+        datagram, where a stream parser would wait for them to be completed by the
+        ground station's next packets and swallow those.
+        """
+        if not self._udp:
+            for _ in range(limit):
+                msg = self.conn.recv_msg()
+                if msg is None:
+                    return
+                yield msg
+            return
+        mav = self.mav
+        for _ in range(limit):
+            data = self.conn.recv()
+            if not data:
+                return
+            messages = mav.parse_buffer(data) or []
+            if mav.buf_len():                       # the parser's state, as MAVLink.__init__ sets it
+                mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, self.m.HEADER_LEN_V1 + 2
+            for msg in messages:
+                self.conn.post_message(msg)
+                yield msg
+
+    def after_step(self) -> None:
+        """Telemetry that is due, and the events of the step."""
+        v = self.vehicle
+        for seq in v.reached:
+            self.mav.mission_item_reached_send(seq)
+            self._mission_current()
+        v.reached.clear()
+        if v.failed and not getattr(self, "_failed_told", False):
+            self.statustext(self.m.MAV_SEVERITY_CRITICAL, f"stopped: {v.failed}")
+            self._failed_told = True
+        now = time.monotonic()
+        if now >= self._wall_due["heartbeat"]:
+            self._wall_due["heartbeat"] = now + 1.0
+            self._heartbeat()
+        if now >= self._wall_due["status"]:
+            self._wall_due["status"] = now + 1.0
+            self._sys_status()
+        for name, rate in RATES.items():
+            if v.t + 1e-9 >= self._due[name]:
+                self._due[name] = v.t + 1.0 / rate
+                getattr(self, f"_send_{name}")()
+
+    # -- telemetry ----------------------------------------------------------------------------
+    def _time_ms(self) -> int:
+        return int(round(self.vehicle.t * 1000.0)) & 0xFFFFFFFF
+
+    def _heartbeat(self) -> None:
+        m, v = self.m, self.vehicle
+        mode = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_GUIDED_ENABLED
+        if v.armed:
+            mode |= m.MAV_MODE_FLAG_SAFETY_ARMED
+        if v.started:
+            mode |= m.MAV_MODE_FLAG_AUTO_ENABLED
+        state = (m.MAV_STATE_EMERGENCY if v.failed else m.MAV_STATE_CRITICAL if self._gcs_lost
+                 else m.MAV_STATE_ACTIVE if v.armed else m.MAV_STATE_STANDBY)
+        self.mav.heartbeat_send(m.MAV_TYPE_SUBMARINE, m.MAV_AUTOPILOT_GENERIC, mode, 3 if v.started else 0, state)
+
+    def _sys_status(self) -> None:
+        self.mav.sys_status_send(0, 0, 0, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0)
+
+    def _send_attitude(self) -> None:
+        e, n = self.vehicle.eta, self.vehicle.nu
+        self.mav.attitude_send(self._time_ms(), e[3], e[4], e[5], n[3], n[4], n[5])
+
+    def _send_position(self) -> None:
+        e, vel = self.vehicle.eta, self.vehicle.velocity_ned
+        self.mav.local_position_ned_send(self._time_ms(), e[0], e[1], e[2], vel[0], vel[1], vel[2])
+
+    def _send_global(self) -> None:
+        g = self.vehicle.geodetic
+        if g is None:
+            return
+        e, vel = self.vehicle.eta, self.vehicle.velocity_ned
+        hdg = int(round(math.degrees(e[5]) * 100.0)) % 36000
+        self.mav.global_position_int_send(self._time_ms(), int(round(g[0] * 1e7)), int(round(g[1] * 1e7)),
+                                          int(round(-e[2] * 1000.0)), int(round(-e[2] * 1000.0)),
+                                          *(int(np.clip(round(c * 100.0), -32767, 32767)) for c in vel), hdg)
+
+    def _send_hud(self) -> None:
+        v = self.vehicle
+        vel = v.velocity_ned
+        water = float(np.linalg.norm(vel - v.current_ned))
+        heading = int(round(math.degrees(v.eta[5]))) % 360
+        self.mav.vfr_hud_send(water, float(np.hypot(vel[0], vel[1])), heading, 0, -float(v.eta[2]), -float(vel[2]))
+
+    def _send_servo(self) -> None:
+        pwm = self.vehicle.pwm
+        if not len(pwm):
+            return
+        out = [int(round(p)) for p in pwm[:16]] + [0] * (16 - min(len(pwm), 16))
+        self.mav.servo_output_raw_send(int(round(self.vehicle.t * 1e6)) & 0xFFFFFFFF, 0, *out)
+
+    def _send_target(self) -> None:
+        ref = self.vehicle.reference
+        if ref is None:
+            return
+        eta_d, vel = ref                               # eta_d and its time derivative: NED velocity, Euler rates
+        self.mav.position_target_local_ned_send(self._time_ms(), self.m.MAV_FRAME_LOCAL_NED, 0b0000_1001_1100_0000,
+                                                eta_d[0], eta_d[1], eta_d[2], vel[0], vel[1], vel[2], 0, 0, 0,
+                                                eta_d[5], vel[5])
+
+    def _send_mission_current(self) -> None:
+        self._mission_current()
+
+    def _mission_current(self) -> None:
+        v = self.vehicle
+        m = self.m
+        state = (m.MISSION_STATE_NO_MISSION if not v.items else m.MISSION_STATE_COMPLETE if v.finished
+                 else m.MISSION_STATE_ACTIVE if v.started else m.MISSION_STATE_NOT_STARTED)
+        self.mav.mission_current_send(v.current_seq, len(v.items), state)
+
+    def statustext(self, severity: int, text: str) -> None:
+        """A STATUSTEXT (cut to MAVLink's 50 characters)."""
+        self.mav.statustext_send(severity, text.encode("utf-8")[:50])
+
+    # -- what arrives -------------------------------------------------------------------------
+    def _unsigned(self, mav, msg_id) -> bool:
+        """Signing on: an unsigned message is dropped (and told, at most every 5 s per kind)."""
+        name = self.m.mavlink_map[msg_id].msgname if msg_id in self.m.mavlink_map else str(msg_id)
+        self._told_dropped(name, "unsigned")
+        return False
+
+    def _told_dropped(self, name: str, why: str) -> None:
+        now = time.monotonic()
+        if now >= self._dropped.get(name, 0.0):
+            self._dropped[name] = now + 5.0
+            self.statustext(self.m.MAV_SEVERITY_WARNING, f"dropped {why} {name}")
+
+    def _for_us(self, msg) -> bool:
+        ts = getattr(msg, "target_system", self.system_id)
+        tc = getattr(msg, "target_component", self.component_id)
+        return ts in (0, self.system_id) and tc in (0, self.component_id)
+
+    def handle(self, msg) -> None:
+        """One message from the ground station."""
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            reason = getattr(msg, "reason", "")
+            if self.signed and "signature" in str(reason).lower():
+                self._told_dropped("message", "badly signed")
+            return
+        if msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == self.component_id:
+            return                              # our own echo
+        if kind == "HEARTBEAT":
+            self._last_gcs = time.monotonic()
+            return
+        handler = getattr(self, f"_on_{kind.lower()}", None)
+        if handler is not None and self._for_us(msg):
+            handler(msg)
+
+    def _gcs_watch(self) -> None:
+        if self._last_gcs is None:
+            return
+        silent = time.monotonic() - self._last_gcs
+        if silent > self.heartbeat_timeout and not self._gcs_lost:
+            self._gcs_lost = True
+            self.statustext(self.m.MAV_SEVERITY_WARNING, "ground station lost: finishing, then holding")
+        elif silent <= self.heartbeat_timeout and self._gcs_lost:
+            self._gcs_lost = False
+            self.statustext(self.m.MAV_SEVERITY_INFO, "ground station back")
+
+    @property
+    def gcs_lost(self) -> bool:
+        return self._gcs_lost
+
+    # mission upload
+    def _ack(self, peer, code: int) -> None:
+        self.mav.mission_ack_send(peer[0], peer[1], code, self.m.MAV_MISSION_TYPE_MISSION)
+
+    def _on_mission_count(self, msg) -> None:
+        m = self.m
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        if getattr(msg, "mission_type", 0) != m.MAV_MISSION_TYPE_MISSION:
+            self.mav.mission_ack_send(peer[0], peer[1], m.MAV_MISSION_UNSUPPORTED, msg.mission_type)
+            return
+        if msg.count == 0:
+            self._clear(peer)
+            return
+        if msg.count > MISSION_ITEMS_MAX:
+            self._ack(peer, m.MAV_MISSION_NO_SPACE)
+            self.statustext(m.MAV_SEVERITY_WARNING, f"mission of {msg.count} items: at most {MISSION_ITEMS_MAX}")
+            return
+        self._upload = _Upload(msg.count, peer, [], time.monotonic() + ITEM_TIMEOUT)
+        self._request(0)
+
+    def _request(self, seq: int) -> None:
+        u = self._upload
+        self.mav.mission_request_int_send(u.peer[0], u.peer[1], seq, self.m.MAV_MISSION_TYPE_MISSION)
+
+    def _upload_timeout(self) -> None:
+        u = self._upload
+        if u is None or time.monotonic() < u.deadline:
+            return
+        u.retries += 1
+        if u.retries > RETRIES:
+            self._ack(u.peer, self.m.MAV_MISSION_OPERATION_CANCELLED)
+            self.statustext(self.m.MAV_SEVERITY_WARNING, "mission upload timed out: mission unchanged")
+            self._upload = None
+            return
+        u.deadline = time.monotonic() + ITEM_TIMEOUT
+        self._request(len(u.items))
+
+    def _on_mission_item_int(self, msg) -> None:
+        self._item(msg)
+
+    def _on_mission_item(self, msg) -> None:
+        self._item(msg)
+
+    def _item(self, msg) -> None:
+        m = self.m
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        u = self._upload
+        if getattr(msg, "mission_type", 0) != m.MAV_MISSION_TYPE_MISSION:
+            return
+        if u is None:
+            self._ack(peer, m.MAV_MISSION_INVALID_SEQUENCE)      # an item with no upload under way
+            return
+        expected = len(u.items)
+        if msg.seq == expected - 1:                             # a repeat: ask for the next again
+            self._request(expected)
+            return
+        if msg.seq != expected:
+            self._upload = None
+            self._ack(peer, m.MAV_MISSION_INVALID_SEQUENCE)
+            self.statustext(m.MAV_SEVERITY_WARNING, f"item {msg.seq} out of sequence ({expected} expected)")
+            return
+        try:
+            item = Item.from_message(msg)
+            from auvtrack.live.mission import item_meaning
+
+            v = self.vehicle
+            item_meaning(item, home=v.home, max_range=v.max_range, max_depth=v.max_depth, max_speed=v.max_speed)
+        except ItemRefused as exc:
+            self._upload = None
+            self._ack(peer, exc.code)
+            self.statustext(m.MAV_SEVERITY_WARNING, exc.text)
+            return
+        u.items.append(item)
+        if len(u.items) < u.count:
+            u.deadline = time.monotonic() + ITEM_TIMEOUT
+            u.retries = 0
+            self._request(len(u.items))
+            return
+        self._upload = None
+        try:
+            self.vehicle.replace_mission(u.items)
+        except (MissionRefused, ItemRefused) as exc:
+            self._ack(peer, m.MAV_MISSION_DENIED if isinstance(exc, MissionRefused) else exc.code)
+            self.statustext(m.MAV_SEVERITY_WARNING, str(exc))
+            return
+        self._ack(peer, m.MAV_MISSION_ACCEPTED)
+        self._mission_current()
+
+    # mission download
+    def _on_mission_request_list(self, msg) -> None:
+        m = self.m
+        if getattr(msg, "mission_type", 0) != m.MAV_MISSION_TYPE_MISSION:
+            self.mav.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(), 0, msg.mission_type)
+            return
+        self.mav.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(), len(self.vehicle.items),
+                                    m.MAV_MISSION_TYPE_MISSION)
+
+    def _on_mission_request_int(self, msg) -> None:
+        items = self.vehicle.items
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        if not 0 <= msg.seq < len(items):
+            self._ack(peer, self.m.MAV_MISSION_INVALID_SEQUENCE)
+            return
+        items[msg.seq].send(self.mav, *peer)
+
+    _on_mission_request = _on_mission_request_int
+
+    def _on_mission_ack(self, msg) -> None:
+        pass                                   # the end of a download
+
+    def _on_mission_clear_all(self, msg) -> None:
+        self._clear((msg.get_srcSystem(), msg.get_srcComponent()))
+
+    def _clear(self, peer) -> None:
+        try:
+            self.vehicle.clear()
+        except MissionRefused as exc:
+            self._ack(peer, self.m.MAV_MISSION_DENIED)
+            self.statustext(self.m.MAV_SEVERITY_WARNING, str(exc))
+            return
+        self._ack(peer, self.m.MAV_MISSION_ACCEPTED)
+        self._mission_current()
+
+    # commands
+    def _on_command_long(self, msg) -> None:
+        m, v = self.m, self.vehicle
+        result = m.MAV_RESULT_ACCEPTED
+        try:
+            if msg.command == m.MAV_CMD_COMPONENT_ARM_DISARM:
+                if msg.param1 == 1.0:
+                    v.arm()
+                elif msg.param1 == 0.0:
+                    v.disarm()
+                else:
+                    result = m.MAV_RESULT_DENIED
+            elif msg.command == m.MAV_CMD_MISSION_START:
+                v.start()
+            elif msg.command == m.MAV_CMD_DO_CHANGE_SPEED:
+                v.set_speed(msg.param2)
+            else:
+                result = m.MAV_RESULT_UNSUPPORTED
+        except (MissionRefused, AuvtrackError) as exc:
+            result = m.MAV_RESULT_DENIED
+            self.statustext(m.MAV_SEVERITY_WARNING, str(exc))
+        self.mav.command_ack_send(msg.command, result)
+
+    def _on_set_position_target_local_ned(self, msg) -> None:
+        m = self.m
+        if msg.coordinate_frame != m.MAV_FRAME_LOCAL_NED or msg.type_mask & 0b111:
+            self.statustext(m.MAV_SEVERITY_WARNING, "set-point: a position in MAV_FRAME_LOCAL_NED is needed")
+            return
+        p = (msg.x, msg.y, msg.z)
+        if not all(math.isfinite(c) for c in p):
+            self.statustext(m.MAV_SEVERITY_WARNING, "set-point: not a finite position")
+            return
+        try:
+            self.vehicle.append(p)
+        except (MissionRefused, ItemRefused) as exc:
+            self.statustext(m.MAV_SEVERITY_WARNING, f"set-point refused: {exc}")
+            return
+        self._mission_current()
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def describe(self) -> str:
+        return (f"MAV_TYPE_SUBMARINE, system {self.system_id}, T = {self.vehicle.T} s, speed x{self.speed:g}"
+                f"{', signed' if self.signed else ''}")

@@ -1,0 +1,352 @@
+"""The live vehicle: a scenario's simulated vehicle flown by the real-time controller, one period at a time.
+
+:class:`LiveVehicle` is what ``auvtrack serve`` puts behind its MAVLink link, and knows
+nothing of MAVLink: it holds the plant (the scenario's vehicle, plant, disturbances and
+current), the :class:`~auvtrack.control.realtime.RealtimeController` that flies it, and
+the mission as a list of way-points and speed changes.
+
+* **Disarmed**, the vehicle gets no force (τ = 0) and drifts with the water.
+* **Armed**, a new controller starts at the vehicle's pose (way-point 0 of its planner)
+  and holds it.
+* **Started** (:meth:`start`), the mission's way-points go to the planner; way-points
+  that arrive later (:meth:`extend`, :meth:`append`) join the path by the planner's
+  late-way-point rule, without a jump in the reference.  With no more to come, the
+  reference stops at the last known way-point and the vehicle holds there.
+
+A way-point is *reached* when the vehicle comes within its acceptance radius, in the
+order of the mission (:attr:`reached` collects them for the link to report).  A mission
+change is all or nothing: the planner's refusal of any of its way-points (a path too
+steep, a way-point equal to the last one) changes nothing.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+
+import numpy as np
+
+from auvtrack.control.realtime import RealtimeController
+from auvtrack.errors import AuvtrackError, ConfigurationError
+from auvtrack.live.geodesy import ned_to_geodetic
+from auvtrack.live.mission import Item, SpeedChange, WayPoint
+from auvtrack.model.kinematics import J_times_into, rotation_matrix
+from auvtrack.plants import make_plant
+
+__all__ = ["LiveVehicle", "MissionRefused"]
+
+#: a way-point this close to the previous planner point is not a new leg [m]
+SAME_POINT = 1e-3
+
+
+class MissionRefused(AuvtrackError):
+    """A mission change the vehicle does not take; nothing changed."""
+
+
+@dataclasses.dataclass
+class _Planned:
+    seq: int                                # the item's sequence number in the mission
+    position: tuple[float, float, float]
+    radius: float
+
+
+class LiveVehicle:
+    """A scenario's vehicle, stepped one control period at a time by :meth:`step`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its vehicle, plant, controller settings, disturbances and current; its first
+        way-point is the start position, its largest way-point speed the default cruise
+        speed.  Path-following laws and ``[navigation]`` are not served yet.
+    acceptance_radius : float
+        Distance [m] within which a way-point counts as reached (an item's param2 > 0
+        overrides it).
+    max_range, max_depth : float
+        Way-points farther than ``max_range`` [m] from home or deeper than ``max_depth`` [m]
+        are refused.
+    """
+
+    def __init__(self, scenario, *, acceptance_radius: float = 1.0, max_range: float = 5000.0,
+                 max_depth: float = 1000.0):
+        for name, v in (("acceptance_radius", acceptance_radius), ("max_range", max_range),
+                        ("max_depth", max_depth)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ConfigurationError(f"{name} = {v!r}; allowed: a finite number > 0 [m]", field=name)
+        if scenario.path_following:
+            raise ConfigurationError(f"law {scenario.controller.law!r}: the live vehicle is flown by the real-time "
+                                     "computed-torque controller; allowed: a tracking law (paper, sampled)",
+                                     field="controller.law")
+        inputs = scenario.build()
+        kw = inputs.kwargs
+        if kw.get("navigation") is not None:
+            raise ConfigurationError("[navigation]: the live vehicle measures its true state (the filter is not in "
+                                     "the real-time loop yet); allowed: a scenario without [navigation]",
+                                     field="navigation")
+        self.scenario = scenario
+        self.acceptance_radius = float(acceptance_radius)
+        self.max_range, self.max_depth = float(max_range), float(max_depth)
+        self.T = float(scenario.controller.T)
+        self.vehicle = inputs.vehicle
+        self.plant = make_plant(kw["plant"], self.vehicle, self.T, kw["substeps"])
+        self.disturbance = kw["disturbance"]
+        realism = kw.get("realism")
+        current = getattr(realism, "current", None) if realism is not None else None
+        self.current_ned = np.zeros(3) if current is None else np.asarray(current.mean, dtype=float)
+        c = scenario.controller
+        self._controller_kwargs = dict(
+            T=self.T, law=scenario.control_law, pd_eigenvalues=c.pd_eigenvalues, observer=kw["observer"],
+            prediction_iterations=c.prediction_iterations, law_settings=c.law_settings,
+            thrusters=kw.get("thrusters") if self.vehicle.thrusters else None, w_max=scenario.mission.w_max,
+            omega_f=scenario.mission.omega_f, decel=scenario.mission.decel, turn_rate=scenario.mission.turn_rate,
+            max_turn_angle=scenario.mission.max_turn_angle, max_pitch=scenario.mission.max_pitch,
+            parameterisation=scenario.mission.parameterisation)
+        home = scenario.home
+        self.home = None if home is None else (float(home.latitude), float(home.longitude))
+        w = np.asarray(scenario.mission.waypoints, dtype=float)
+        self.cruise_speed = float(w[:, 3].max()) if w.shape[1] > 3 and w[:, 3].max() > 0 else 0.5
+        self.max_speed = 3.0
+        self.eta = np.zeros(6)
+        self.eta[:3] = w[0, :3]
+        self.nu = np.zeros(6)
+        self.tau = np.zeros(6)
+        self.thrust = np.zeros(len(self.vehicle.thrusters))
+        self.pwm = np.full(len(self.vehicle.thrusters), 1500.0)
+        self.t = 0.0
+        self.items: list[Item] = []           # the mission as the ground station sent it
+        self.controller: RealtimeController | None = None
+        self.started = False
+        self.planned: list[_Planned] = []     # way-points given to the planner, in mission order
+        self._given = 0                       # items of self.items read into the planner
+        self._speed = self.cruise_speed       # for the way-points read next
+        self._last_point = tuple(self.eta[:3].tolist())   # the planner's last way-point
+        self.current = 0                      # index into self.planned of the next way-point to reach
+        self.reached: list[int] = []          # item seqs reached since the link last took them
+        self.failed: str | None = None        # why the controller stopped (a diverged run)
+
+    def warm_up(self) -> None:
+        """Compile the controller and the planner now (a first step would otherwise stall the loop for as long as
+        numba compiles, up to a minute on an empty cache): one step of a throw-away controller, state unchanged."""
+        ctl = RealtimeController(self.vehicle, self.eta[:3].copy(), start_heading=float(self.eta[5]),
+                                 speed=self.cruise_speed, **self._controller_kwargs)
+        ctl.add_waypoint((self.eta[0] + 10.0, self.eta[1], self.eta[2]), self.cruise_speed)
+        if self.vehicle.thrusters:
+            ctl.step_thrusters(0.0, self.eta, self.nu)
+        else:
+            ctl.step(0.0, self.eta, self.nu)
+        self.plant.step(self.eta, self.nu, np.zeros(6))
+
+    # -- state --------------------------------------------------------------------------------
+    @property
+    def armed(self) -> bool:
+        return self.controller is not None
+
+    @property
+    def current_seq(self) -> int:
+        """The sequence number of the mission item the vehicle heads for (the count when all are reached)."""
+        if self.current < len(self.planned):
+            return self.planned[self.current].seq
+        return len(self.items)
+
+    @property
+    def velocity_ned(self) -> np.ndarray:
+        out = np.empty(6)
+        J_times_into(self.eta, self.nu, out)
+        return out[:3]
+
+    @property
+    def geodetic(self) -> tuple[float, float] | None:
+        """(latitude, longitude) [deg] of the vehicle, or None without a home."""
+        return None if self.home is None else ned_to_geodetic(self.eta[0], self.eta[1], self.home)
+
+    @property
+    def reference(self):
+        """(eta_d, eta_d_dot) of the last control step, or None (disarmed)."""
+        return None if self.controller is None else self.controller.last_reference
+
+    # -- commands -----------------------------------------------------------------------------
+    def arm(self) -> None:
+        """Arm: a controller starts at the vehicle's pose and holds it."""
+        if self.controller is not None:
+            return
+        if self.failed:
+            raise MissionRefused(f"the vehicle stopped: {self.failed}")
+        self.controller = RealtimeController(self.vehicle, self.eta[:3].copy(), start_heading=float(self.eta[5]),
+                                             start_pitch=float(self.eta[4]), speed=self.cruise_speed,
+                                             **self._controller_kwargs)
+        self.started = False
+        self.planned, self._given, self.current = [], 0, 0
+        self._speed = self.cruise_speed
+        self._last_point = tuple(self.eta[:3].tolist())
+
+    def disarm(self) -> None:
+        """Disarm: no force from the next step; the mission stays."""
+        self.controller = None
+        self.started = False
+        self.tau[:] = 0.0
+        self.thrust[:] = 0.0
+        self.pwm[:] = 1500.0
+
+    def start(self) -> None:
+        """Start the mission: its way-points go to the planner.
+
+        Raises
+        ------
+        MissionRefused
+            If the vehicle is not armed, has no mission, or the planner refuses a way-point.
+        """
+        if self.controller is None:
+            raise MissionRefused("the vehicle is not armed")
+        if not self.items:
+            raise MissionRefused("there is no mission")
+        if not self.started:
+            self._give(self.items, self.controller)
+            self.started = True
+
+    def set_speed(self, speed: float) -> None:
+        """The surge speed [m/s] of the way-points given to the planner from now on."""
+        if isinstance(speed, bool) or not (isinstance(speed, (int, float)) and math.isfinite(speed)
+                                           and 0.0 < speed <= self.max_speed):
+            raise MissionRefused(f"speed {speed!r} m/s; allowed: (0, {self.max_speed:g}]")
+        self._speed = float(speed)
+
+    def replace_mission(self, items: list[Item]) -> None:
+        """A new mission.  Before the start it replaces the old one.  Once started, the way-points already given
+        to the planner cannot change: the new mission must begin with the old one, and its further items
+        extend the path.
+
+        Raises
+        ------
+        MissionRefused
+            Naming the item that changes a flown one, or the way-point the planner refuses.
+        """
+        from auvtrack.live.mission import item_meaning
+
+        for item in items:
+            item_meaning(item, home=self.home, max_range=self.max_range, max_depth=self.max_depth,
+                         max_speed=self.max_speed)
+        if not self.started:
+            if items:
+                self._dry_run(items)
+            self.items = list(items)
+            self._given = 0
+            return
+        for old, new in zip(self.items[: self._given], items):
+            if dataclasses.replace(old, seq=0) != dataclasses.replace(new, seq=0):
+                raise MissionRefused(f"item {new.seq} changes a way-point the planner already has; allowed: the "
+                                     f"flown mission's {self._given} items first, then new ones")
+        if len(items) < self._given:
+            raise MissionRefused(f"{len(items)} items: the planner already has {self._given}; allowed: a mission "
+                                 "that begins with them")
+        trial = copy.deepcopy(self.controller.reference)
+        self._give(items, None, reference=trial)              # raises, changing nothing
+        self.items = list(items)
+        self._give(self.items, self.controller)
+
+    def append(self, position) -> Item:
+        """A way-point [m] (NED) appended to the mission (a set-point of the ground station); flown at once when
+        the vehicle is armed."""
+        m = _mav()
+        x, y, z = (float(v) for v in position)
+        item = Item(seq=len(self.items), frame=m.MAV_FRAME_LOCAL_NED, command=m.MAV_CMD_NAV_WAYPOINT, param1=0.0,
+                    param2=0.0, param3=0.0, param4=0.0, x=int(round(x * 1e4)), y=int(round(y * 1e4)), z=z)
+        self.replace_mission(self.items + [item])
+        if self.controller is not None and not self.started:
+            self.start()
+        return item
+
+    def clear(self) -> None:
+        """Clear the mission: refused once started (the planner's path cannot be cut)."""
+        if self.started and not self.finished:
+            raise MissionRefused("the mission is flying: its path cannot be cut; disarm, or clear it once the "
+                                 "vehicle holds at its last way-point")
+        self.items, self._given, self.planned, self.current, self.started = [], 0, [], 0, False
+
+    @property
+    def finished(self) -> bool:
+        """Every way-point of the mission given to the planner has been reached."""
+        return self.started and self.current >= len(self.planned) and self._given == len(self.items)
+
+    # -- the planner --------------------------------------------------------------------------
+    def _dry_run(self, items: list[Item]) -> None:
+        trial = RealtimeController(self.vehicle, self.eta[:3].copy(), start_heading=float(self.eta[5]),
+                                   start_pitch=float(self.eta[4]), speed=self.cruise_speed,
+                                   **self._controller_kwargs).reference
+        saved = (self._given, self._last_point)
+        try:
+            self._given, self._last_point = 0, tuple(self.eta[:3].tolist())
+            self._give(items, None, reference=trial)
+        finally:
+            self._given, self._last_point = saved
+
+    def _give(self, items: list[Item], controller, reference=None) -> None:
+        """Items from ``self._given`` on to the planner of ``controller`` (or to ``reference`` only, a trial)."""
+        from auvtrack.errors import PlanningError
+        from auvtrack.live.mission import item_meaning
+
+        ref = controller.reference if controller is not None else reference
+        speed = self._speed
+        planned = []
+        last = self._last_point
+        for item in items[self._given:]:
+            meaning = item_meaning(item, home=self.home, max_range=self.max_range, max_depth=self.max_depth,
+                                   max_speed=self.max_speed)
+            if isinstance(meaning, SpeedChange):
+                speed = speed if meaning.speed is None else meaning.speed
+                continue
+            assert isinstance(meaning, WayPoint)
+            p = meaning.position
+            if math.dist(p, last) > SAME_POINT:
+                try:
+                    if controller is not None:
+                        controller.add_waypoint(p, speed)
+                    else:
+                        ref.add_waypoint(p, speed)
+                except PlanningError as exc:
+                    raise MissionRefused(f"item {item.seq}: {exc}") from None
+                last = p
+            planned.append(_Planned(item.seq, p, meaning.acceptance_radius or self.acceptance_radius))
+        if controller is not None:
+            self.planned.extend(planned)
+            self._given = len(items)
+            self._speed, self._last_point = speed, last
+
+    # -- one period ---------------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance one control period T: the controller's force (none when disarmed), the plant, the reached
+        way-points."""
+        if self.controller is not None and self.failed is None:
+            try:
+                if self.vehicle.thrusters:
+                    self.thrust, self.pwm = self.controller.step_thrusters(self.t, self.eta, self.nu)
+                    self.tau = self.controller.last_tau
+                else:
+                    self.tau = self.controller.step(self.t, self.eta, self.nu)
+            except AuvtrackError as exc:
+                self.failed = str(exc)
+                self.disarm()
+        d = np.asarray(self.disturbance(np.array([self.t]))[0], dtype=float) if self.disturbance is not None else None
+        nu_c = np.zeros(6)
+        if self.current_ned.any():
+            R = rotation_matrix(*self.eta[3:])
+            nu_c[:3] = R.T @ self.current_ned
+        eta, nu = self.plant.step(self.eta, self.nu, self.tau, d, nu_c)
+        if not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
+            self.failed = f"the plant's state is not finite at t = {self.t:.1f} s"
+            self.disarm()
+        else:
+            self.eta, self.nu = eta, nu
+        self.t = round(self.t + self.T, 9)
+        while self.started and self.current < len(self.planned):
+            p = self.planned[self.current]
+            if math.dist(self.eta[:3].tolist(), p.position) > p.radius:
+                break
+            self.reached.append(p.seq)
+            self.current += 1
+
+
+def _mav():
+    from auvtrack.live.link import mavlink_module
+
+    return mavlink_module()
