@@ -31,7 +31,7 @@ ALLOWED = {
     "io": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim"},
     "plots": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io"},
     "studies": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots"},
-    "live": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io"},
+    "live": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots"},
     "cli": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots", "studies", "live"},
 }
 

@@ -495,3 +495,106 @@ def test_check_address_allows_a_remote_host_only_when_asked():
     assert check_address("udpin:0.0.0.0:14550", allow_remote=True) == "udpin:0.0.0.0:14550"
     with pytest.raises(ConfigurationError, match="--allow-remote"):
         check_address("udpin:0.0.0.0:14550")
+
+
+# ---------------------------------------------------------------------------------------------
+# the live page (serve --web)
+# ---------------------------------------------------------------------------------------------
+
+def _free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.timeout(600)
+def test_the_live_page_streams_the_vehicle_and_takes_no_command(station):
+    import json
+    import urllib.error
+    import urllib.request
+
+    from browser import PLOT_READY, console_errors, screenshot, start_browser, wait_for
+    from websockets.sync.client import connect
+
+    port = _free_tcp_port()
+    gs = station("--web", f"127.0.0.1:{port}", "--speed", "5")
+    page = urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10)
+    assert page.headers["Content-Type"].startswith("text/html") and b"Plotly.newPlot" in page.read()
+    with pytest.raises(urllib.error.HTTPError) as missing:
+        urllib.request.urlopen(f"http://127.0.0.1:{port}/other", timeout=10)
+    assert missing.value.code == 404
+    # the stream: snapshots at 10 Hz of the server's clock (>= 5 Hz asked); what a client sends is not read
+    with connect(f"ws://127.0.0.1:{port}/ws", open_timeout=10) as ws:
+        ws.send(json.dumps({"command": "arm"}))
+        ws.send("MISSION_START")
+        snaps = [json.loads(ws.recv(timeout=10)) for _ in range(20)]
+    walls = np.diff([s["wall"] for s in snaps])
+    assert np.median(walls) <= 0.2
+    assert all(s["state"] == "disarmed" for s in snaps)
+    gs.pump(1.5)
+    assert gs.seen["HEARTBEAT"][-1].base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED == 0
+    # flown: the page's vehicle moves between two screenshots
+    driver = start_browser()
+    try:
+        driver.get(f"http://127.0.0.1:{port}/")
+        wait_for(driver, PLOT_READY, what="the live page")
+        wait_for(driver, "return Number(document.getElementById('view').dataset.updates || 0) > 2;",
+                 what="the stream")
+        assert gs.upload(_wire(LEGS)) == mavlink.MAV_MISSION_ACCEPTED
+        gs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        gs.command(mavlink.MAV_CMD_MISSION_START)
+        assert _reached(gs, 1) is not None
+        vehicle = "var g = document.getElementById('view'); return [g.data[3].x[0], g.data[3].y[0]];"
+        first, where = screenshot(driver), driver.execute_script(vehicle)
+        gs.pump(1.0)                                       # 5 s of simulated time: about 5 m at 1 m/s
+        second, there = screenshot(driver), driver.execute_script(vehicle)
+        status = driver.execute_script("return [document.getElementById('live-time').textContent, "
+                                       "document.getElementById('live-status').textContent, "
+                                       "document.getElementById('view').dataset.updates];")
+        assert math.dist(where, there) > 1.0, (where, there, status, console_errors(driver))
+        assert np.abs(second.astype(int) - first.astype(int)).max(axis=2).astype(bool).mean() > 1e-4
+        # the way-points drawn are the mission's (east, north)
+        drawn = driver.execute_script("var g = document.getElementById('view'); return [g.data[0].x, g.data[0].y];")
+        assert np.column_stack(drawn).tolist() == [[p[1], p[0]] for p in LEGS]
+        text = driver.find_element("id", "live-time").text
+        assert "flying to item" in text or "mission complete" in text, text
+        assert console_errors(driver) == []
+    finally:
+        driver.quit()
+
+
+def test_a_bad_web_address_is_one_line(tmp_path, capsys):
+    from auvtrack.cli.main import main
+
+    scenario = tmp_path / "live.toml"
+    scenario.write_text(SCENARIO, encoding="utf-8")
+    for address, words in (("10.1.2.3:8000", "not a loopback address"), ("127.0.0.1", "HOST:PORT"),
+                           ("127.0.0.1:0", "HOST:PORT")):
+        assert main(["serve", str(scenario), "--mavlink", "udpin:127.0.0.1:14550", "--web", address]) == 2
+        err = [line for line in capsys.readouterr().err.splitlines() if not line.startswith("auvtrack: compiling")]
+        assert len(err) == 1 and words in err[0], err
+
+
+@pytest.mark.timeout(600)
+def test_the_ground_station_script_of_the_docs_flies_its_mission(tmp_path):
+    import re
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "live.md").read_text(encoding="utf-8")
+    code = re.search(r"## A session with pymavlink\n\n```python\n(.*?)```", text, re.S).group(1)
+    port = _free_udp_port()
+    assert code.count("14550") == 2
+    script = tmp_path / "gcs.py"
+    script.write_text(code.replace("14550", str(port)), encoding="utf-8")
+    scenario = tmp_path / "live.toml"
+    scenario.write_text(SCENARIO, encoding="utf-8")
+    vehicle = subprocess.Popen([sys.executable, "-m", "auvtrack", "serve", str(scenario), "--mavlink",
+                                f"udpout:127.0.0.1:{port}", "--speed", "20"], stderr=subprocess.PIPE, text=True)
+    try:
+        done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=400)
+    finally:
+        vehicle.terminate()
+        vehicle.communicate(timeout=30)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0] == "upload: MAV_MISSION_ACCEPTED"
+    assert lines[1:] == [f"reached way-point {i}" for i in range(5)]

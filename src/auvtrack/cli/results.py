@@ -27,7 +27,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-__all__ = ["add_parser", "run", "run_plot", "run_compare", "PLOT_FIGURES", "QUANTITY_TITLES"]
+__all__ = ["add_parser", "run", "run_plot", "run_compare", "run_view", "PLOT_FIGURES", "QUANTITY_TITLES"]
 
 #: quantity of :data:`auvtrack.plots.figures.QUANTITIES` -> title of its figure
 QUANTITY_TITLES = {
@@ -68,12 +68,22 @@ def add_parser(sub) -> None:
     c.add_argument("--out", type=Path, default=None, help="also write overlay figures to this folder")
     c.set_defaults(func=run_compare, results_command="compare")
 
+    v = sub.add_parser("view", help="write a saved run as one interactive HTML page (3D path, time slider)",
+                       description="Write one self-contained HTML file (plotly, its script inlined: it opens with no "
+                                   "network) with the 3D path, the way-points, the reference and the vehicle, whose "
+                                   "pose a time slider (or Play) moves, beside the tracking error and the control "
+                                   "input (or each thruster's thrust) over time. Needs the 'view' extra (plotly).")
+    v.add_argument("results", type=Path, metavar="RESULTS.nc", help="a results file written by auvtrack run")
+    v.add_argument("--out", type=Path, default=None,
+                   help="the HTML file to write (default: RESULTS.html beside the results file)")
+    v.set_defaults(func=run_view, results_command="view")
+
 
 def run(args: argparse.Namespace) -> int:
     """Run ``plot`` or ``compare``, whichever parsed ``args`` (see :func:`add_parser`)."""
     from auvtrack.cli import dispatch
 
-    return dispatch(args, "results_command", {"plot": run_plot, "compare": run_compare})
+    return dispatch(args, "results_command", {"plot": run_plot, "compare": run_compare, "view": run_view})
 
 
 def _run_name(path: Path, scenario) -> str:
@@ -221,6 +231,40 @@ def run_plot(args: argparse.Namespace) -> int:
     if waypoints.shape[0] == 0:
         print("  (path.png: the file has no scenario way-points; reference and vehicle only)")
     print(compare_metrics({name: result}, _lost_bound(meta)))
+    return 0
+
+
+def run_view(args: argparse.Namespace) -> int:
+    """``auvtrack view``: one saved run as a self-contained interactive HTML page."""
+    from auvtrack.cli.run import shown
+    from auvtrack.errors import ConfigurationError
+    from auvtrack.io.files import write_text
+    from auvtrack.io.path_results import is_path_result
+    from auvtrack.io.results import load_metadata, load_result, scenario_waypoints
+    from auvtrack.plots.view import view_html
+
+    path: Path = args.results
+    if is_path_result(path):
+        raise ConfigurationError(f"{shown(path)}: a path-following run (a torpedo AUV's LOS law); allowed: a "
+                                 "tracking run (auvtrack plot draws path-following runs)", field="results")
+    out: Path = args.out if args.out is not None else path.with_suffix(".html")
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise ConfigurationError(f"--out {shown(out)}: allowed: a file name ending in .html", field="out")
+    if out.is_dir():
+        raise ConfigurationError(f"--out {shown(out)} is a folder; allowed: an HTML file name", field="out")
+    if not out.parent.is_dir():
+        raise ConfigurationError(f"--out {shown(out)}: the folder {shown(out.parent)} does not exist", field="out")
+    result = load_result(path)
+    meta = load_metadata(path)
+    waypoints = scenario_waypoints(meta.get("scenario"), source=f"scenario of {str(path)!r}")
+    scenario = meta.get("scenario") or {}
+    title = str(scenario.get("name") or path.stem) if isinstance(scenario, dict) else path.stem
+    try:
+        html = view_html(result, waypoints, title=title)
+    except ValueError as exc:
+        raise ConfigurationError(f"{shown(path)}: {exc}", field="results") from None
+    write_text(out, html)
+    print(f"wrote {shown(out)} ({len(html) / 1e6:.1f} MB, {result.steps} steps, {result.message})")
     return 0
 
 

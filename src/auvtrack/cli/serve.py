@@ -40,6 +40,9 @@ def add_parser(sub) -> None:
                    help="distance [m] at which a way-point is reached (default 1; an item's param2 overrides it)")
     p.add_argument("--duration", type=float, default=None,
                    help="stop after this many simulated seconds (default: run until stopped)")
+    p.add_argument("--web", metavar="HOST:PORT", default=None,
+                   help="also serve the live view at http://HOST:PORT/ (the page of auvtrack view, updated 10 times "
+                        "a second over a WebSocket; read-only); loopback only, unless --allow-remote")
     p.add_argument("--system-id", type=int, default=1, help="the vehicle's MAVLink system id (default 1)")
     p.set_defaults(func=run)
 
@@ -59,8 +62,21 @@ def run(args: argparse.Namespace) -> int:
     scenario = find_scenario(args.scenario)
     vehicle = LiveVehicle(scenario, acceptance_radius=args.acceptance_radius)
     vehicle.warm_up()
+    web = None
+    if args.web is not None:
+        from auvtrack.live.web import WebView, check_web_address
+
+        check_web_address(args.web, allow_remote=args.allow_remote)
     server = MavlinkServer(vehicle, address, speed=args.speed, signing_key=key,
                            heartbeat_timeout=args.heartbeat_timeout, system_id=args.system_id)
+    if args.web is not None:
+        try:
+            web = WebView(vehicle, args.web, allow_remote=args.allow_remote)
+        except BaseException:
+            server.close()
+            raise
+        server.web = web
+        print(f"auvtrack serve: the live view is at {web.url}", file=sys.stderr, flush=True)
     print(f"auvtrack serve: {vehicle.vehicle.name} on {address} ({server.describe()}); start at "
           f"{vehicle.eta[:3].tolist()} m NED{'' if vehicle.home is None else f', home {vehicle.home}'}; "
           "Ctrl-C stops", file=sys.stderr, flush=True)

@@ -17,7 +17,7 @@ from pathlib import Path
 from auvtrack.errors import ConfigurationError
 from auvtrack.optional import require
 
-__all__ = ["mavlink_module", "mavutil_module", "check_address", "signing_key"]
+__all__ = ["mavlink_module", "mavutil_module", "check_address", "check_host", "signing_key"]
 
 KINDS = ("udpin", "udpout", "tcpin", "tcp")
 
@@ -50,14 +50,25 @@ def check_address(address: str, *, allow_remote: bool = False) -> str:
     kind, host, port = parts
     if not port.isdigit() or not 1 <= int(port) <= 65535:
         raise ConfigurationError(f"--mavlink {address!r}: port {port!r}; allowed: 1 to 65535", field="mavlink")
+    check_host(host, address, "mavlink", "the vehicle listens and sends", allow_remote=allow_remote)
+    return f"{kind}:{host}:{port}"
+
+
+def check_host(host: str, address: str, option: str, what: str, *, allow_remote: bool) -> None:
+    """Refuse a ``host`` that cannot be resolved, or that is not a loopback address unless ``allow_remote``.
+
+    Raises
+    ------
+    ConfigurationError
+        ``--OPTION ADDRESS: ...`` with ``what`` the vehicle does there (``field`` ``option``).
+    """
     try:
         resolved = ipaddress.ip_address(socket.gethostbyname(host))
     except (OSError, ValueError):
-        raise ConfigurationError(f"--mavlink {address!r}: host {host!r} cannot be resolved", field="mavlink") from None
+        raise ConfigurationError(f"--{option} {address!r}: host {host!r} cannot be resolved", field=option) from None
     if not resolved.is_loopback and not allow_remote:
-        raise ConfigurationError(f"--mavlink {address!r}: {host} is not a loopback address; the vehicle listens and "
-                                 "sends on loopback only unless --allow-remote is given", field="mavlink")
-    return f"{kind}:{host}:{port}"
+        raise ConfigurationError(f"--{option} {address!r}: {host} is not a loopback address; {what} on loopback "
+                                 "only unless --allow-remote is given", field=option)
 
 
 def signing_key(path: str | Path) -> bytes:

@@ -89,7 +89,7 @@ class MavlinkServer:
     """
 
     def __init__(self, vehicle: LiveVehicle, address: str, *, speed: float = 1.0, signing_key: bytes | None = None,
-                 heartbeat_timeout: float = 5.0, system_id: int = 1, component_id: int = 1):
+                 heartbeat_timeout: float = 5.0, system_id: int = 1, component_id: int = 1, web=None):
         check_options(speed, heartbeat_timeout)
         self.vehicle = vehicle
         self.speed = float(speed)
@@ -116,6 +116,7 @@ class MavlinkServer:
         self.stopped = False
         self.steps = 0
         self.late_steps = 0
+        self.web = web                      # a WebView to feed after each step, or None
 
     # -- the loop -----------------------------------------------------------------------------
     def run(self, duration: float | None = None) -> None:
@@ -175,6 +176,8 @@ class MavlinkServer:
     def after_step(self) -> None:
         """Telemetry that is due, and the events of the step."""
         v = self.vehicle
+        if self.web is not None:
+            self.web.record()
         for seq in v.reached:
             self.mav.mission_item_reached_send(seq)
             self._mission_current()
@@ -481,6 +484,8 @@ class MavlinkServer:
 
     def close(self) -> None:
         self.conn.close()
+        if self.web is not None:
+            self.web.close()
 
     def describe(self) -> str:
         return (f"MAV_TYPE_SUBMARINE, system {self.system_id}, T = {self.vehicle.T} s, speed x{self.speed:g}"

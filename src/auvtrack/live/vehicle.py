@@ -115,6 +115,7 @@ class LiveVehicle:
         self.pwm = np.full(len(self.vehicle.thrusters), 1500.0)
         self.t = 0.0
         self.items: list[Item] = []           # the mission as the ground station sent it
+        self._positions: tuple = (None, [])   # (the items, their way-points' positions), for waypoint_positions
         self.controller: RealtimeController | None = None
         self.started = False
         self.planned: list[_Planned] = []     # way-points given to the planner, in mission order
@@ -159,6 +160,21 @@ class LiveVehicle:
     def geodetic(self) -> tuple[float, float] | None:
         """(latitude, longitude) [deg] of the vehicle, or None without a home."""
         return None if self.home is None else ned_to_geodetic(self.eta[0], self.eta[1], self.home)
+
+    @property
+    def waypoint_positions(self) -> list[tuple[float, float, float]]:
+        """NED positions [m] of the mission's way-point items, in order (whether given to the planner or not)."""
+        from auvtrack.live.mission import item_meaning
+
+        if self._positions[0] is not self.items:
+            points = []
+            for item in self.items:
+                meaning = item_meaning(item, home=self.home, max_range=self.max_range, max_depth=self.max_depth,
+                                       max_speed=self.max_speed)
+                if isinstance(meaning, WayPoint):
+                    points.append(meaning.position)
+            self._positions = (self.items, points)
+        return list(self._positions[1])
 
     @property
     def reference(self):
