@@ -225,6 +225,36 @@ def test_disarmed_the_vehicle_gets_no_force_and_a_start_needs_arming():
     assert eta[2] - 5.0 > 0.05                        # it sank: the push acted
 
 
+@pytest.mark.timeout(900)
+def test_a_vehicle_with_thrusters_reports_the_pulse_widths_it_commands():
+    from auvtrack.io.scenario import find_scenario
+    from auvtrack.live.server import MavlinkServer
+    from auvtrack.live.vehicle import LiveVehicle
+
+    v = LiveVehicle(find_scenario("bluerov2_survey"))
+    v.arm()
+    for _ in range(40):                                   # holding its start pose against its net buoyancy
+        v.step()
+    # the force the plant gets is the allocation of the thrust commanded: tau = B f (Fossen 2011, eq. 11.2)
+    np.testing.assert_allclose(v.vehicle.B @ v.thrust, v.tau, rtol=0, atol=1e-9)
+    assert np.abs(v.thrust).max() > 0.1 and np.all((v.pwm >= 1100) & (v.pwm <= 1900))
+    sent = []
+
+    class Recorder:
+        def servo_output_raw_send(self, *args):
+            sent.append(args)
+
+    server = MavlinkServer(v, f"udpout:127.0.0.1:{_free_udp_port()}")
+    try:
+        server.mav = Recorder()
+        server._send_servo()
+    finally:
+        server.close()
+    (time_us, port, *widths), = sent
+    assert time_us == round(v.t * 1e6) and port == 0
+    assert widths[:8] == [round(p) for p in v.pwm] and widths[8:] == [0] * 8     # 8 thrusters, 16 channels
+
+
 # ---------------------------------------------------------------------------------------------
 # the served vehicle and a ground station
 # ---------------------------------------------------------------------------------------------
