@@ -255,6 +255,111 @@ def test_a_vehicle_with_thrusters_reports_the_pulse_widths_it_commands():
     assert widths[:8] == [round(p) for p in v.pwm] and widths[8:] == [0] * 8     # 8 thrusters, 16 channels
 
 
+class _Recorder:
+    """Stands for the server's pymavlink encoder: keeps what would be sent, by message."""
+
+    def __init__(self):
+        self.sent: list[tuple[str, tuple]] = []
+
+    def __getattr__(self, name):
+        if not name.endswith("_send"):
+            raise AttributeError(name)
+        return lambda *args: self.sent.append((name.removesuffix("_send"), args))
+
+
+@pytest.fixture
+def signed_server(live_vehicle):
+    import hashlib
+
+    from auvtrack.live.server import MavlinkServer
+
+    key = hashlib.sha256(b"correct horse battery staple").digest()
+    server = MavlinkServer(live_vehicle(), f"udpout:127.0.0.1:{_free_udp_port()}", signing_key=key)
+    yield server, key
+    server.close()
+
+
+def _packet(message, key=None, timestamp=None):
+    """The bytes of ``message`` from the ground station (255, 190), signed with ``key`` at ``timestamp`` (in
+    MAVLink's 10 us units) or unsigned."""
+    enc = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    if key is not None:
+        enc.signing.secret_key, enc.signing.sign_outgoing, enc.signing.link_id = key, True, 0
+        enc.signing.timestamp = timestamp
+    return message.pack(enc)
+
+
+def test_signing_tells_unsigned_from_wrongly_signed_and_a_forged_timestamp_locks_nobody_out(signed_server):
+    import hashlib
+
+    server, key = signed_server
+    texts = []
+    server.statustext = lambda severity, text: texts.append(text)
+    now = int((time.time() - 1420070400) * 1e5)                     # MAVLink 2 signing's epoch and units
+    arm = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+
+    def parsed(data):
+        return [msg.get_type() for msg in server.mav.parse_buffer(data) or []]
+
+    assert parsed(_packet(arm, key, now)) == ["COMMAND_LONG"]                  # signed with the key: taken
+    # signed with another key, 10^7 s in the future: refused, and it does not move the stream's timestamp
+    forged = _packet(arm, hashlib.sha256(b"wrong").digest(), now + 10 ** 12)
+    assert parsed(forged) == ["BAD_DATA"] and texts == ["dropped wrongly signed COMMAND_LONG"]
+    assert parsed(_packet(arm, key, now + 100)) == ["COMMAND_LONG"]           # the ground station still gets in
+    mission = mavlink.MAVLink_mission_count_message(1, 1, 5, mavlink.MAV_MISSION_TYPE_MISSION)
+    assert parsed(_packet(mission)) == ["BAD_DATA"] and texts[-1] == "dropped unsigned MISSION_COUNT"
+    assert parsed(_packet(mission)) == ["BAD_DATA"] and len(texts) == 2        # told at most every 5 s per kind
+    # a replay of a packet the vehicle took is refused (its timestamp is not newer)
+    assert parsed(_packet(arm, key, now + 100)) == ["BAD_DATA"]
+
+
+def test_a_long_statustext_goes_in_chunks_and_mission_current_follows_the_spec(live_vehicle):
+    from auvtrack.live.server import MavlinkServer
+
+    server = MavlinkServer(live_vehicle(), f"udpout:127.0.0.1:{_free_udp_port()}")
+    try:
+        server.mav = rec = _Recorder()
+        text = "item 5 changes a way-point the planner already has; allowed: the flown mission's 5 items first"
+        server.statustext(mavlink.MAV_SEVERITY_WARNING, text)
+        chunks = [args for name, args in rec.sent if name == "statustext"]
+        assert [c[3] for c in chunks] == [0, 1] and len({c[2] for c in chunks}) == 1 and chunks[0][2] > 0
+        assert b"".join(c[1] for c in chunks).decode() == text and len(chunks[-1][1]) < 50
+        rec.sent.clear()
+        server.statustext(mavlink.MAV_SEVERITY_WARNING, "x" * 100)      # fills its chunks: an empty one ends it
+        assert [len(args[1]) for _, args in rec.sent] == [50, 50, 0]
+        # MISSION_CURRENT: total UINT16_MAX with no mission (the spec's "no mission"); seq 0 before the start
+        rec.sent.clear()
+        server._mission_current()
+        v = server.vehicle
+        v.replace_mission(_items(LEGS))
+        server._mission_current()
+        (_, none), (_, loaded) = rec.sent
+        assert none == (0, 0xFFFF, mavlink.MISSION_STATE_NO_MISSION)
+        assert loaded == (0, 5, mavlink.MISSION_STATE_NOT_STARTED)
+    finally:
+        server.close()
+
+
+def test_a_repeated_set_point_adds_nothing(live_vehicle):
+    v = live_vehicle()
+    v.arm()
+    assert v.append((10.0, 0.0, 5.0)) is not None and v.started
+    assert v.append((10.0, 0.0, 5.0)) is None                 # a ground station resending its set-point
+    assert v.append((20.0, 5.0, 5.0)) is not None
+    assert [it.seq for it in v.items] == [0, 1] and v.waypoint_positions == [(10.0, 0.0, 5.0), (20.0, 5.0, 5.0)]
+
+
+def test_udpout_listens_on_loopback_only(live_vehicle):
+    from auvtrack.live.server import MavlinkServer
+
+    server = MavlinkServer(live_vehicle(), f"udpout:127.0.0.1:{_free_udp_port()}")
+    try:
+        server._heartbeat()
+        assert server.conn.port.getsockname()[0] == "127.0.0.1"   # unbound, the first send binds 0.0.0.0
+    finally:
+        server.close()
+
+
 # ---------------------------------------------------------------------------------------------
 # the served vehicle and a ground station
 # ---------------------------------------------------------------------------------------------
@@ -443,6 +548,14 @@ def test_bad_traffic_is_answered_and_the_vehicle_flies_on(station):
                                                       500000, 0, 5.0, 0)
     assert gs.upload(odd) == mavlink.MAV_MISSION_UNSUPPORTED
     assert gs.command(mavlink.MAV_CMD_NAV_LAND) == mavlink.MAV_RESULT_UNSUPPORTED
+    # a fence clear: not a mission, answered in its own type, the mission unchanged
+    link.mission_clear_all_send(1, 1, mavlink.MAV_MISSION_TYPE_FENCE)
+    ack = gs.wait("MISSION_ACK", timeout=5.0)
+    assert (ack.type, ack.mission_type) == (mavlink.MAV_MISSION_UNSUPPORTED, mavlink.MAV_MISSION_TYPE_FENCE)
+    # the mission's last item again after its ACK (a ground station that lost the ACK): the same ACK again
+    assert gs.upload(_wire(LEGS)) == mavlink.MAV_MISSION_ACCEPTED
+    link.send(_wire(LEGS)[-1])
+    assert gs.wait("MISSION_ACK", timeout=5.0).type == mavlink.MAV_MISSION_ACCEPTED
     # garbage bytes: silence
     raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     vehicle_address = next(iter(gs.link.clients))          # where the vehicle sends from
@@ -508,6 +621,8 @@ def test_with_a_signing_key_only_signed_missions_are_flown(station, tmp_path):
     (["--mavlink", "udpin:127.0.0.1:99999"], "port '99999'"),
     (["--mavlink", "udpin:127.0.0.1:14550", "--speed", "0"], "--speed 0.0"),
     (["--mavlink", "udpin:127.0.0.1:14550", "--signing-key", "/nonexistent/key"], "cannot be read"),
+    (["--mavlink", "udpin:127.0.0.1:14550", "--duration", "nan"], "--duration nan"),
+    (["--mavlink", "udpin:127.0.0.1:14550", "--duration", "-5"], "--duration -5"),
 ])
 def test_a_bad_serve_option_is_one_line_naming_it(tmp_path, capsys, args, field):
     from auvtrack.cli.main import main
@@ -558,6 +673,12 @@ def test_the_live_page_streams_the_vehicle_and_takes_no_command(station):
         ws.send(json.dumps({"command": "arm"}))
         ws.send("MISSION_START")
         snaps = [json.loads(ws.recv(timeout=10)) for _ in range(20)]
+    # another site's page may not open the stream (it would read the telemetry)
+    from websockets.exceptions import InvalidStatus
+
+    with pytest.raises(InvalidStatus) as refused:
+        connect(f"ws://127.0.0.1:{port}/ws", open_timeout=10, origin="http://elsewhere.example")
+    assert refused.value.response.status_code == 403
     walls = np.diff([s["wall"] for s in snaps])
     assert np.median(walls) <= 0.2
     assert all(s["state"] == "disarmed" for s in snaps)

@@ -9,6 +9,7 @@ station (:mod:`auvtrack.live.server` lists the messages).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 __all__ = ["add_parser", "run"]
@@ -56,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
 
     address = check_address(args.mavlink, allow_remote=args.allow_remote)
     check_options(args.speed, args.heartbeat_timeout)
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise ConfigurationError(f"--duration {args.duration}; allowed: a number of seconds > 0", field="duration")
     if not 1 <= args.system_id <= 255:
         raise ConfigurationError(f"--system-id {args.system_id}; allowed: 1 to 255", field="system_id")
     key = signing_key(args.signing_key) if args.signing_key else None

@@ -73,11 +73,18 @@ class Item:
                    param2=float(msg.param2), param3=float(msg.param3), param4=float(msg.param4), x=int(x), y=int(y),
                    z=float(msg.z), autocontinue=int(msg.autocontinue))
 
-    def send(self, mav, target_system: int, target_component: int) -> None:
-        """Send the item as ``MISSION_ITEM_INT`` (a download)."""
-        mav.mission_item_int_send(target_system, target_component, self.seq, self.frame, self.command, 0,
-                                  self.autocontinue, self.param1, self.param2, self.param3, self.param4,
-                                  self.x, self.y, self.z, 0)
+    def send(self, mav, target_system: int, target_component: int, *, as_int: bool = True) -> None:
+        """Send the item as ``MISSION_ITEM_INT`` (a download), or as ``MISSION_ITEM`` (floats: the int form's x, y
+        unscaled) to a ground station that asked with MISSION_REQUEST."""
+        if as_int:
+            mav.mission_item_int_send(target_system, target_component, self.seq, self.frame, self.command, 0,
+                                      self.autocontinue, self.param1, self.param2, self.param3, self.param4,
+                                      self.x, self.y, self.z, 0)
+            return
+        scale = 1e7 if self.frame in _GLOBAL_FRAMES(_mav()) else 1e4
+        mav.mission_item_send(target_system, target_component, self.seq, self.frame, self.command, 0,
+                              self.autocontinue, self.param1, self.param2, self.param3, self.param4,
+                              self.x / scale, self.y / scale, self.z, 0)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -36,12 +36,10 @@ import numpy as np
 from auvtrack.errors import AuvtrackError, ConfigurationError
 from auvtrack.live.link import mavlink_module, mavutil_module
 from auvtrack.live.mission import Item, ItemRefused
-from auvtrack.live.vehicle import LiveVehicle, MissionRefused
+from auvtrack.live.vehicle import MISSION_ITEMS_MAX, LiveVehicle, MissionRefused
 
 __all__ = ["MavlinkServer", "MISSION_ITEMS_MAX", "check_options"]
 
-#: the largest mission the vehicle takes
-MISSION_ITEMS_MAX = 1000
 #: a mission upload waits this long [s, wall] for an item before it asks again, at most RETRIES times
 ITEM_TIMEOUT = 1.0
 RETRIES = 5
@@ -100,6 +98,10 @@ class MavlinkServer:
                                                dialect="common", autoreconnect=True)
         self.mav = self.conn.mav
         self._udp = address.startswith("udp")
+        if address.startswith("udpout:") and _is_loopback(address.split(":")[1]):
+            # an unbound UDP socket is bound to every interface by its first send: anyone who reaches its port
+            # could command the vehicle; bound to loopback, only this machine can
+            self.conn.port.bind(("127.0.0.1", 0))
         self.system_id, self.component_id = system_id, component_id
         self.signed = signing_key is not None
         self._dropped: dict[str, float] = {}
@@ -107,6 +109,10 @@ class MavlinkServer:
             if len(signing_key) != 32:
                 raise ConfigurationError("signing key: 32 bytes needed", field="signing_key")
             self.conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=self._unsigned)
+            _keep_timestamps_of_good_signatures(self.mav)
+            self._badsig = 0
+        self._finished_upload: tuple | None = None     # (peer, count, result) of the last upload, for a lost ACK
+        self._text_id = 0
         self._upload: _Upload | None = None
         self._due = {name: 0.0 for name in RATES}
         self._wall_due = {"heartbeat": 0.0, "status": 0.0}
@@ -252,7 +258,7 @@ class MavlinkServer:
         if ref is None:
             return
         eta_d, vel = ref                               # eta_d and its time derivative: NED velocity, Euler rates
-        self.mav.position_target_local_ned_send(self._time_ms(), self.m.MAV_FRAME_LOCAL_NED, 0b0000_1001_1100_0000,
+        self.mav.position_target_local_ned_send(self._time_ms(), self.m.MAV_FRAME_LOCAL_NED, 0b0000_0001_1100_0000,
                                                 eta_d[0], eta_d[1], eta_d[2], vel[0], vel[1], vel[2], 0, 0, 0,
                                                 eta_d[5], vel[5])
 
@@ -264,17 +270,31 @@ class MavlinkServer:
         m = self.m
         state = (m.MISSION_STATE_NO_MISSION if not v.items else m.MISSION_STATE_COMPLETE if v.finished
                  else m.MISSION_STATE_ACTIVE if v.started else m.MISSION_STATE_NOT_STARTED)
-        self.mav.mission_current_send(v.current_seq, len(v.items), state)
+        total = len(v.items) if v.items else 0xFFFF          # UINT16_MAX: no mission
+        self.mav.mission_current_send(min(v.current_seq, 0xFFFF), total, state)
 
     def statustext(self, severity: int, text: str) -> None:
-        """A STATUSTEXT (cut to MAVLink's 50 characters)."""
-        self.mav.statustext_send(severity, text.encode("utf-8")[:50])
+        """A STATUSTEXT; a text longer than one message's 50 bytes goes in chunks (MAVLink 2: the same ``id``,
+        ``chunk_seq`` 0, 1, ...; the last chunk shorter than 50 bytes, an empty one when the text fills the last)."""
+        data = text.encode("utf-8")
+        if len(data) <= 50:
+            self.mav.statustext_send(severity, data)
+            return
+        self._text_id = self._text_id % 65535 + 1
+        chunks = [data[i:i + 50] for i in range(0, len(data), 50)]
+        if len(chunks[-1]) == 50:
+            chunks.append(b"")
+        for seq, chunk in enumerate(chunks):
+            self.mav.statustext_send(severity, chunk, self._text_id, seq)
 
     # -- what arrives -------------------------------------------------------------------------
     def _unsigned(self, mav, msg_id) -> bool:
-        """Signing on: an unsigned message is dropped (and told, at most every 5 s per kind)."""
+        """Signing on: a message that is unsigned, or signed with another key, is dropped (and told, at most every
+        5 s per kind).  pymavlink asks this for both; a bad signature has just been counted."""
         name = self.m.mavlink_map[msg_id].msgname if msg_id in self.m.mavlink_map else str(msg_id)
-        self._told_dropped(name, "unsigned")
+        badly = mav.signing.badsig_count > self._badsig
+        self._badsig = mav.signing.badsig_count
+        self._told_dropped(name, "wrongly signed" if badly else "unsigned")
         return False
 
     def _told_dropped(self, name: str, why: str) -> None:
@@ -291,15 +311,13 @@ class MavlinkServer:
     def handle(self, msg) -> None:
         """One message from the ground station."""
         kind = msg.get_type()
-        if kind == "BAD_DATA":
-            reason = getattr(msg, "reason", "")
-            if self.signed and "signature" in str(reason).lower():
-                self._told_dropped("message", "badly signed")
+        if kind == "BAD_DATA":                  # garbage, or a message whose signature _unsigned refused (told there)
             return
         if msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == self.component_id:
             return                              # our own echo
         if kind == "HEARTBEAT":
-            self._last_gcs = time.monotonic()
+            if msg.type == self.m.MAV_TYPE_GCS:  # a ground station's, not another vehicle's
+                self._last_gcs = time.monotonic()
             return
         handler = getattr(self, f"_on_{kind.lower()}", None)
         if handler is not None and self._for_us(msg):
@@ -324,11 +342,18 @@ class MavlinkServer:
     def _ack(self, peer, code: int) -> None:
         self.mav.mission_ack_send(peer[0], peer[1], code, self.m.MAV_MISSION_TYPE_MISSION)
 
+    def _other_type(self, msg, peer) -> bool:
+        """A fence or rally message: answered MAV_MISSION_UNSUPPORTED in its own mission type (True)."""
+        kind = getattr(msg, "mission_type", self.m.MAV_MISSION_TYPE_MISSION)
+        if kind == self.m.MAV_MISSION_TYPE_MISSION:
+            return False
+        self.mav.mission_ack_send(peer[0], peer[1], self.m.MAV_MISSION_UNSUPPORTED, kind)
+        return True
+
     def _on_mission_count(self, msg) -> None:
         m = self.m
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
-        if getattr(msg, "mission_type", 0) != m.MAV_MISSION_TYPE_MISSION:
-            self.mav.mission_ack_send(peer[0], peer[1], m.MAV_MISSION_UNSUPPORTED, msg.mission_type)
+        if self._other_type(msg, peer):
             return
         if msg.count == 0:
             self._clear(peer)
@@ -367,9 +392,13 @@ class MavlinkServer:
         m = self.m
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
         u = self._upload
-        if getattr(msg, "mission_type", 0) != m.MAV_MISSION_TYPE_MISSION:
+        if self._other_type(msg, peer):
             return
         if u is None:
+            done = self._finished_upload
+            if done is not None and done[0] == peer and msg.seq == done[1] - 1:
+                self._ack(peer, done[2])             # the last item again: the ground station lost the ACK
+                return
             self._ack(peer, m.MAV_MISSION_INVALID_SEQUENCE)      # an item with no upload under way
             return
         expected = len(u.items)
@@ -402,36 +431,48 @@ class MavlinkServer:
         try:
             self.vehicle.replace_mission(u.items)
         except (MissionRefused, ItemRefused) as exc:
-            self._ack(peer, m.MAV_MISSION_DENIED if isinstance(exc, MissionRefused) else exc.code)
+            result = m.MAV_MISSION_DENIED if isinstance(exc, MissionRefused) else exc.code
+            self._finished_upload = (peer, u.count, result)
+            self._ack(peer, result)
             self.statustext(m.MAV_SEVERITY_WARNING, str(exc))
             return
+        self._finished_upload = (peer, u.count, m.MAV_MISSION_ACCEPTED)
         self._ack(peer, m.MAV_MISSION_ACCEPTED)
         self._mission_current()
 
     # mission download
     def _on_mission_request_list(self, msg) -> None:
         m = self.m
-        if getattr(msg, "mission_type", 0) != m.MAV_MISSION_TYPE_MISSION:
+        if getattr(msg, "mission_type", m.MAV_MISSION_TYPE_MISSION) != m.MAV_MISSION_TYPE_MISSION:
             self.mav.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(), 0, msg.mission_type)
-            return
+            return        # no fence or rally points: an empty list of them
         self.mav.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(), len(self.vehicle.items),
                                     m.MAV_MISSION_TYPE_MISSION)
 
     def _on_mission_request_int(self, msg) -> None:
+        self._send_item(msg, as_int=True)
+
+    def _on_mission_request(self, msg) -> None:
+        self._send_item(msg, as_int=False)           # the float form asked: MISSION_ITEM
+
+    def _send_item(self, msg, *, as_int: bool) -> None:
         items = self.vehicle.items
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self._other_type(msg, peer):
+            return
         if not 0 <= msg.seq < len(items):
             self._ack(peer, self.m.MAV_MISSION_INVALID_SEQUENCE)
             return
-        items[msg.seq].send(self.mav, *peer)
-
-    _on_mission_request = _on_mission_request_int
+        items[msg.seq].send(self.mav, *peer, as_int=as_int)
 
     def _on_mission_ack(self, msg) -> None:
         pass                                   # the end of a download
 
     def _on_mission_clear_all(self, msg) -> None:
-        self._clear((msg.get_srcSystem(), msg.get_srcComponent()))
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self._other_type(msg, peer):
+            return
+        self._clear(peer)
 
     def _clear(self, peer) -> None:
         try:
@@ -459,6 +500,8 @@ class MavlinkServer:
                 v.start()
             elif msg.command == m.MAV_CMD_DO_CHANGE_SPEED:
                 v.set_speed(msg.param2)
+                self.statustext(m.MAV_SEVERITY_INFO, f"speed {msg.param2:g} m/s for the way-points that come from "
+                                "now on (the planned path keeps its speeds)")
             else:
                 result = m.MAV_RESULT_UNSUPPORTED
         except (MissionRefused, AuvtrackError) as exc:
@@ -490,3 +533,31 @@ class MavlinkServer:
     def describe(self) -> str:
         return (f"MAV_TYPE_SUBMARINE, system {self.system_id}, T = {self.vehicle.T} s, speed x{self.speed:g}"
                 f"{', signed' if self.signed else ''}")
+
+
+def _is_loopback(host: str) -> bool:
+    import ipaddress
+    import socket
+
+    try:
+        return ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
+    except (OSError, ValueError):
+        return False
+
+
+def _keep_timestamps_of_good_signatures(mav) -> None:
+    """pymavlink stores a signed packet's timestamp before it checks the signature: one packet signed with
+    another key and a far-future timestamp would make every later packet of the ground station's stream
+    "old" (a lock-out by anyone who can send).  The check, wrapped: a failed one leaves the timestamps as
+    they were."""
+    check = mav.check_signature
+
+    def checked(msgbuf, src_system, src_component):
+        saved = dict(mav.signing.stream_timestamps)
+        ok = check(msgbuf, src_system, src_component)
+        if not ok:
+            mav.signing.stream_timestamps.clear()
+            mav.signing.stream_timestamps.update(saved)
+        return ok
+
+    mav.check_signature = checked

@@ -34,10 +34,12 @@ from auvtrack.live.mission import Item, SpeedChange, WayPoint
 from auvtrack.model.kinematics import J_times_into, rotation_matrix
 from auvtrack.plants import make_plant
 
-__all__ = ["LiveVehicle", "MissionRefused"]
+__all__ = ["LiveVehicle", "MissionRefused", "MISSION_ITEMS_MAX"]
 
 #: a way-point this close to the previous planner point is not a new leg [m]
 SAME_POINT = 1e-3
+#: the largest mission the vehicle takes (uploads and set-points alike)
+MISSION_ITEMS_MAX = 1000
 
 
 class MissionRefused(AuvtrackError):
@@ -120,6 +122,7 @@ class LiveVehicle:
         self.started = False
         self.planned: list[_Planned] = []     # way-points given to the planner, in mission order
         self._given = 0                       # items of self.items read into the planner
+        self._base_speed = self.cruise_speed  # the speed a mission starts with (DO_CHANGE_SPEED commands set it)
         self._speed = self.cruise_speed       # for the way-points read next
         self._last_point = tuple(self.eta[:3].tolist())   # the planner's last way-point
         self.current = 0                      # index into self.planned of the next way-point to reach
@@ -145,7 +148,10 @@ class LiveVehicle:
 
     @property
     def current_seq(self) -> int:
-        """The sequence number of the mission item the vehicle heads for (the count when all are reached)."""
+        """The sequence number of the mission item the vehicle heads for: 0 before the start, the count when all
+        are reached."""
+        if not self.started:
+            return 0
         if self.current < len(self.planned):
             return self.planned[self.current].seq
         return len(self.items)
@@ -193,7 +199,7 @@ class LiveVehicle:
                                              **self._controller_kwargs)
         self.started = False
         self.planned, self._given, self.current = [], 0, 0
-        self._speed = self.cruise_speed
+        self._speed = self._base_speed
         self._last_point = tuple(self.eta[:3].tolist())
 
     def disarm(self) -> None:
@@ -217,15 +223,18 @@ class LiveVehicle:
         if not self.items:
             raise MissionRefused("there is no mission")
         if not self.started:
+            trial = copy.deepcopy(self.controller.reference)
+            self._give(self.items, None, reference=trial)          # raises, changing nothing
             self._give(self.items, self.controller)
             self.started = True
 
     def set_speed(self, speed: float) -> None:
-        """The surge speed [m/s] of the way-points given to the planner from now on."""
+        """The surge speed [m/s] of the way-points given to the planner from now on (the path already planned keeps
+        its speeds); it holds across a disarm and a new arming."""
         if isinstance(speed, bool) or not (isinstance(speed, (int, float)) and math.isfinite(speed)
                                            and 0.0 < speed <= self.max_speed):
             raise MissionRefused(f"speed {speed!r} m/s; allowed: (0, {self.max_speed:g}]")
-        self._speed = float(speed)
+        self._speed = self._base_speed = float(speed)
 
     def replace_mission(self, items: list[Item]) -> None:
         """A new mission.  Before the start it replaces the old one.  Once started, the way-points already given
@@ -260,11 +269,23 @@ class LiveVehicle:
         self.items = list(items)
         self._give(self.items, self.controller)
 
-    def append(self, position) -> Item:
+    def append(self, position) -> Item | None:
         """A way-point [m] (NED) appended to the mission (a set-point of the ground station); flown at once when
-        the vehicle is armed."""
+        the vehicle is armed.  None for the last way-point again (a repeated set-point adds nothing).
+
+        Raises
+        ------
+        MissionRefused
+            For a mission of :data:`MISSION_ITEMS_MAX` items already, or a way-point the planner refuses.
+        """
         m = _mav()
         x, y, z = (float(v) for v in position)
+        if len(self.items) >= MISSION_ITEMS_MAX:
+            raise MissionRefused(f"the mission has {len(self.items)} items: at most {MISSION_ITEMS_MAX}")
+        points = self.waypoint_positions
+        last = points[-1] if points else tuple(self.eta[:3].tolist())
+        if math.dist((x, y, z), last) <= SAME_POINT:
+            return None                       # a repeated set-point (ground stations resend them): nothing new
         item = Item(seq=len(self.items), frame=m.MAV_FRAME_LOCAL_NED, command=m.MAV_CMD_NAV_WAYPOINT, param1=0.0,
                     param2=0.0, param3=0.0, param4=0.0, x=int(round(x * 1e4)), y=int(round(y * 1e4)), z=z)
         self.replace_mission(self.items + [item])

@@ -98,8 +98,13 @@ class WebView:
         self._state = self._snapshot_state()
         self.sent = 0
         try:
+            # a browser sends the page's origin: only the page's own may open the stream (another site the user
+            # visits could read the telemetry otherwise); clients that are not browsers send none
+            origins = [None, f"http://{self.host}:{self.port}", f"http://localhost:{self.port}",
+                       f"http://127.0.0.1:{self.port}"]
             self.server = sync_server.serve(self._connection, self.host, self.port, process_request=self._http,
-                                            max_size=4096, server_header="auvtrack", ping_interval=None)
+                                            max_size=4096, server_header="auvtrack", ping_interval=None,
+                                            origins=origins)
         except OSError as exc:
             raise ConfigurationError(f"--web {address}: cannot listen there ({exc.strerror or exc})",
                                      field="web") from None
