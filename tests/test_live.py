@@ -349,6 +349,34 @@ def test_a_repeated_set_point_adds_nothing(live_vehicle):
     assert [it.seq for it in v.items] == [0, 1] and v.waypoint_positions == [(10.0, 0.0, 5.0), (20.0, 5.0, 5.0)]
 
 
+@pytest.mark.timeout(600)
+def test_a_run_that_fails_is_told_in_a_statustext_and_the_heartbeat(live_vehicle):
+    from auvtrack.live.server import MavlinkServer
+    from auvtrack.live.vehicle import LiveVehicle
+
+    # the paper's design as printed on the continuous plant: it diverges within seconds (docs/continuous-plant.md)
+    scenario = parse_scenario(SCENARIO.replace('law = "sampled"', 'law = "paper"').replace(
+        "eigenvalues = 0.9\n[plant]", "eigenvalues = 0.1\n[plant]"), source="live.toml")
+    v = LiveVehicle(scenario)
+    server = MavlinkServer(v, f"udpout:127.0.0.1:{_free_udp_port()}")
+    try:
+        server.mav = rec = _Recorder()
+        v.replace_mission(_items(LEGS))
+        v.arm()
+        v.start()
+        while v.failed is None and v.t < 120.0:
+            v.step()
+            server.after_step()
+        assert v.failed is not None and not v.armed, v.failed    # stopped, and disarmed: no force from then on
+        texts = [args for name, args in rec.sent if name == "statustext"]
+        assert texts[0][0] == mavlink.MAV_SEVERITY_CRITICAL and texts[0][1].startswith(b"stopped: ")
+        server._heartbeat()
+        beat = [args for name, args in rec.sent if name == "heartbeat"][-1]
+        assert beat[4] == mavlink.MAV_STATE_EMERGENCY and not beat[2] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    finally:
+        server.close()
+
+
 def test_udpout_listens_on_loopback_only(live_vehicle):
     from auvtrack.live.server import MavlinkServer
 
