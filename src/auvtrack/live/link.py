@@ -17,7 +17,7 @@ from pathlib import Path
 from auvtrack.errors import ConfigurationError
 from auvtrack.optional import require
 
-__all__ = ["mavlink_module", "mavutil_module", "check_address", "check_host", "signing_key"]
+__all__ = ["mavlink_module", "mavutil_module", "check_address", "check_host", "is_loopback", "signing_key"]
 
 KINDS = ("udpin", "udpout", "tcpin", "tcp")
 
@@ -54,6 +54,14 @@ def check_address(address: str, *, allow_remote: bool = False) -> str:
     return f"{kind}:{host}:{port}"
 
 
+def is_loopback(host: str) -> bool | None:
+    """Whether ``host`` resolves to a loopback address; None when it cannot be resolved."""
+    try:
+        return ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
+    except (OSError, ValueError):
+        return None
+
+
 def check_host(host: str, address: str, option: str, what: str, *, allow_remote: bool) -> None:
     """Refuse a ``host`` that cannot be resolved, or that is not a loopback address unless ``allow_remote``.
 
@@ -62,11 +70,10 @@ def check_host(host: str, address: str, option: str, what: str, *, allow_remote:
     ConfigurationError
         ``--OPTION ADDRESS: ...`` with ``what`` the vehicle does there (``field`` ``option``).
     """
-    try:
-        resolved = ipaddress.ip_address(socket.gethostbyname(host))
-    except (OSError, ValueError):
-        raise ConfigurationError(f"--{option} {address!r}: host {host!r} cannot be resolved", field=option) from None
-    if not resolved.is_loopback and not allow_remote:
+    loopback = is_loopback(host)
+    if loopback is None:
+        raise ConfigurationError(f"--{option} {address!r}: host {host!r} cannot be resolved", field=option)
+    if not loopback and not allow_remote:
         raise ConfigurationError(f"--{option} {address!r}: {host} is not a loopback address; {what} on loopback "
                                  "only unless --allow-remote is given", field=option)
 

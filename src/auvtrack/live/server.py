@@ -34,7 +34,7 @@ import time
 import numpy as np
 
 from auvtrack.errors import AuvtrackError, ConfigurationError
-from auvtrack.live.link import mavlink_module, mavutil_module
+from auvtrack.live.link import is_loopback, mavlink_module, mavutil_module
 from auvtrack.live.mission import Item, ItemRefused
 from auvtrack.live.vehicle import MISSION_ITEMS_MAX, LiveVehicle, MissionRefused
 
@@ -98,7 +98,7 @@ class MavlinkServer:
                                                dialect="common", autoreconnect=True)
         self.mav = self.conn.mav
         self._udp = address.startswith("udp")
-        if address.startswith("udpout:") and _is_loopback(address.split(":")[1]):
+        if address.startswith("udpout:") and is_loopback(address.split(":")[1]):
             # an unbound UDP socket is bound to every interface by its first send: anyone who reaches its port
             # could command the vehicle; bound to loopback, only this machine can
             self.conn.port.bind(("127.0.0.1", 0))
@@ -533,16 +533,6 @@ class MavlinkServer:
     def describe(self) -> str:
         return (f"MAV_TYPE_SUBMARINE, system {self.system_id}, T = {self.vehicle.T} s, speed x{self.speed:g}"
                 f"{', signed' if self.signed else ''}")
-
-
-def _is_loopback(host: str) -> bool:
-    import ipaddress
-    import socket
-
-    try:
-        return ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
-    except (OSError, ValueError):
-        return False
 
 
 def _keep_timestamps_of_good_signatures(mav) -> None:

@@ -31,8 +31,10 @@ from auvtrack.plots.view import (
     axis_length,
     body_axes,
     display,
+    finite_or_none,
     live_html,
     scene_box,
+    value_span,
 )
 
 __all__ = ["WebView", "check_web_address", "RATE", "PLOT_SECONDS"]
@@ -134,8 +136,8 @@ class WebView:
                     self._counts["reference"] += 1
             if t >= self._next_plot and eta_d is not None:
                 self._next_plot = t + PLOT_SPACING
-                error = _clean(v.eta[:3] - eta_d[:3])
-                inputs = _clean(v.thrust if self._thrust else v.tau)
+                error = finite_or_none(v.eta[:3] - eta_d[:3])
+                inputs = finite_or_none(v.thrust if self._thrust else v.tau)
                 self._plots.append((t, error, inputs))
                 self._counts["plots"] += 1
 
@@ -174,16 +176,16 @@ class WebView:
                    for name, history in (("path", self._path), ("reference", self._reference),
                                          ("plots", self._plots))}
             window = list(self._plots)
+            path = list(self._path)
         n_in = len(self.vehicle.thrust) if self._thrust else 6
         plots = new["plots"]
         wx, wy, wz = display(s["waypoints"])
         length = max(self._length, axis_length(s["waypoints"]))
-        span_e = _span([p[1] for p in window])
-        span_u = _span([p[2] for p in window])
-        with self._lock:
-            box_points = [s["waypoints"].reshape(-1, 3), s["eta"][None, :3]]
-            if self._path:
-                box_points.append(np.asarray(self._path))
+        span_e = value_span(np.array([p[1] for p in window], dtype=float))
+        span_u = value_span(np.array([p[2] for p in window], dtype=float))
+        box_points = [s["waypoints"].reshape(-1, 3), s["eta"][None, :3]]
+        if path:
+            box_points.append(np.asarray(path))
         msg = dict(full=sent is None, now=s["now"], state=s["state"], wall=time.time(),
                    limits=dict(path=PATH_POINTS, plots=self._plots.maxlen),
                    waypoints=dict(x=wx, y=wy, z=wz), vehicle=body_axes(s["eta"], length),
@@ -239,19 +241,6 @@ def _columns(points: list) -> dict:
         return dict(x=[], y=[], z=[])
     x, y, z = display(np.asarray(points, dtype=float))
     return dict(x=x, y=y, z=z)
-
-
-def _span(rows) -> list[float]:
-    values = [v for row in rows for v in row if v is not None and np.isfinite(v)]
-    if not values:
-        return [-1.0, 1.0]
-    lo, hi = min(values), max(values)
-    return [lo, hi] if hi > lo else [lo - 1.0, hi + 1.0]
-
-
-def _clean(values) -> list:
-    """Numbers for JSON: NaN and inf become None (a gap in the page's line)."""
-    return [float(x) if np.isfinite(x) else None for x in np.asarray(values, dtype=float).ravel()]
 
 
 def _finite(value):

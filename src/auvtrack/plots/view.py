@@ -27,7 +27,8 @@ import numpy as np
 
 from auvtrack.optional import require
 
-__all__ = ["TRACES", "FRAMES_MAX", "view_html", "live_html", "body_axes", "view_frames", "VIEW_SCRIPT", "LIVE_SCRIPT"]
+__all__ = ["TRACES", "FRAMES_MAX", "view_html", "live_html", "body_axes", "view_frames", "VIEW_SCRIPT", "LIVE_SCRIPT",
+           "value_span", "finite_or_none"]
 
 #: the traces of the page, in order (the live script and the tests index them so)
 TRACES = ("waypoints", "reference", "path", "vehicle", "reference_point", "error_n", "error_e", "error_d",
@@ -134,8 +135,8 @@ def _figure(*, waypoints, reference, path, t, error, inputs, input_names, input_
                       row=1, col=2)
     cursor = dict(mode="lines", line=dict(color="grey", width=1), showlegend=False, hoverinfo="skip")
     t0 = float(t[0]) if len(t) else 0.0
-    fig.add_trace(go.Scatter(x=[t0, t0], y=_span(error), name="now", **cursor), row=1, col=2)
-    fig.add_trace(go.Scatter(x=[t0, t0], y=_span(inputs), name="now", **cursor), row=2, col=2)
+    fig.add_trace(go.Scatter(x=[t0, t0], y=value_span(error), name="now", **cursor), row=1, col=2)
+    fig.add_trace(go.Scatter(x=[t0, t0], y=value_span(inputs), name="now", **cursor), row=2, col=2)
     t_in = list(t[:len(inputs)])
     for j, name in enumerate(input_names):
         fig.add_trace(go.Scatter(x=t_in, y=inputs[:, j].tolist() if len(inputs) else [], mode="lines", name=name,
@@ -151,8 +152,8 @@ def _figure(*, waypoints, reference, path, t, error, inputs, input_names, input_
     return fig
 
 
-def _span(values) -> list[float]:
-    """The cursor's ends: the finite range of ``values`` (or [-1, 1])."""
+def value_span(values) -> list[float]:
+    """The cursor's ends: the finite range of ``values`` (None, NaN and inf left out), or [-1, 1] for none."""
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v)]
     if not len(v):
@@ -195,12 +196,12 @@ def view_html(result, waypoints, *, title: str = "auvtrack run", frames_max: int
     error = np.asarray(result.error, dtype=float)[:n_sound, :3]
     inputs, names, input_title = _inputs(result)
     inputs = inputs[:max(0, n_sound - 1)]
-    w = np.asarray(waypoints, dtype=float).reshape(-1, np.shape(waypoints)[-1] if np.ndim(waypoints) == 2 else 3)
+    w = np.atleast_2d(np.asarray(waypoints, dtype=float))
     length = axis_length(np.vstack([w[:, :3], eta[:, :3]]))
     fig = _figure(waypoints=w[:, :3], reference=eta_d[:, :3], path=eta[:, :3], t=t, error=error, inputs=inputs,
                   input_names=names, input_title=input_title, eta0=eta[0], eta_d0=eta_d[0], length=length, title=title)
     idx = view_frames(len(t), frames_max)
-    span_e, span_u = _span(error), _span(inputs)
+    span_e, span_u = value_span(error), value_span(inputs)
     frames = []
     for k in idx:
         axes = body_axes(eta[k], length)
