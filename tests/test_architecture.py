@@ -32,6 +32,7 @@ ALLOWED = {
     "plots": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io"},
     "studies": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots"},
     "live": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots"},
+    "gym": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots", "studies"},
     "cli": {"errors", "compiled", "registry", "model", "planning", "plants", "control", "navigation", "sim", "io", "plots", "studies", "live"},
 }
 
@@ -79,7 +80,7 @@ def test_relative_imports_are_not_used():
     assert not rel
 
 
-OPTIONAL = ("matplotlib", "pandas", "xarray", "dask", "distributed", "h5py", "h5netcdf")
+OPTIONAL = ("matplotlib", "pandas", "xarray", "dask", "distributed", "h5py", "h5netcdf", "gymnasium")
 
 
 @pytest.mark.parametrize("module", ["auvtrack.control.realtime", "auvtrack.sim.engine", "auvtrack.io.scenario"])

@@ -23,6 +23,7 @@ from collections.abc import Mapping
 from typing import Any
 
 __all__ = [
+    "validation_error",
     "AuvtrackError",
     "VehicleFileError",
     "SensorFileError",
@@ -176,3 +177,12 @@ class SimulationError(AuvtrackError):
 
 class ConfigurationError(AuvtrackError, ValueError):
     """A CLI flag, scenario entry or constructor argument is out of range."""
+
+
+def validation_error(source: str, exc) -> ConfigurationError:
+    """The first problem of a pydantic ``ValidationError`` as one line: ``source: key = value: what is allowed``."""
+    err = exc.errors()[0]
+    key = ".".join(str(p) for p in err["loc"]) or "(top level)"
+    msg = err["msg"].removeprefix("Value error, ")
+    given = f" = {err['input']!r}" if "input" in err and not isinstance(err["input"], dict) else ""
+    return ConfigurationError(f"{source}: {key}{given}: {msg}", field=key)

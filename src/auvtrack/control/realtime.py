@@ -239,7 +239,7 @@ class RealtimeController:
             control_predict(self.ctrl.observer, self._z, self._work, missed)
         z_before = [a.copy() for a in self._z] + [self._work[6].copy()]   # the observer's and the thrusters' state
         self._control_step(*self.ctrl, self.model, self._z, t - self._t_start, eta, nu, etas, rates,
-                           self._no_disturbance, self._tau, self._dhat, self._work)
+                           self._no_disturbance, self._no_disturbance, self._tau, self._dhat, self._work)
         if not np.all(np.isfinite(self._tau)):
             for a, b in zip([*self._z, self._work[6]], z_before):
                 a[...] = b

@@ -10,7 +10,7 @@ k, k+1, k+2:
    (:func:`~auvtrack.control.observers.observer_correct`: eq. (39) for the GESO,
    eq. (37) for a measured disturbance);
 4. tau(k) from the law's compensator (:func:`~auvtrack.control.laws.law_torque`:
-   eq. (30)), then sent to the actuators (:func:`~auvtrack.control.actuators.actuate`):
+   eq. (30)), plus any extra force (a learned residual), then sent to the actuators (:func:`~auvtrack.control.actuators.actuate`):
    limited to |tau_i| <= tau_max_i, or allocated to the vehicle's thrusters and
    replaced by the generalized force their commands realise;
 5. the law's own state, if it has one, is advanced with the applied tau
@@ -102,7 +102,7 @@ def control_start(law, obs, z, eta, nu, work):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def control_step(law, obs, tau_max, act, model, z, t, eta, nu, ref_eta, ref_rate, d, tau, dhat, work):
+def control_step(law, obs, tau_max, act, model, z, t, eta, nu, ref_eta, ref_rate, d, extra, tau, dhat, work):
     """tau(k) [N, N m] for the measurement eta(k), nu(k); advances the observer state z.
 
     Parameters
@@ -125,6 +125,10 @@ def control_step(law, obs, tau_max, act, model, z, t, eta, nu, ref_eta, ref_rate
         eta_d and its rate at k, k+1, k+2.
     d : ndarray (6,)
         The input disturbance d(k) (read only by the ``"measured"`` observer, eq. (37)).
+    extra : ndarray (6,)
+        A generalized force [N, N m] added to the law's tau before the actuators (zero but
+        for a learned residual, :mod:`auvtrack.gym`): limited or allocated with it, and
+        the observer told of the sum, so that it never takes the addition for a disturbance.
     tau, dhat : ndarray (6,)
         Outputs: the torque the actuators are expected to realise, and the
         disturbance estimate as a body force [N, N m].
@@ -145,7 +149,12 @@ def control_step(law, obs, tau_max, act, model, z, t, eta, nu, ref_eta, ref_rate
     law_gamma(law, eta, v, eta1, ref_eta, ref_rate, gamma)
     observer_correct(obs, z, t, model, c1, d, gamma, dhat)
     law_torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, tw)
-    if actuate(act, tau_max, t, tau, work[6], work[7]):
+    added = False
+    for i in range(6):
+        if extra[i] != 0.0:
+            tau[i] += extra[i]
+            added = True
+    if actuate(act, tau_max, t, tau, work[6], work[7]) or added:
         law_applied(law, model, eta, nu, eta1, tau, gamma_a, tw)   # what the actuators' tau realises
     else:
         for i in range(6):

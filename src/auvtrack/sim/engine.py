@@ -22,6 +22,7 @@ import contextlib
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -46,6 +47,8 @@ __all__ = [
     "ObserverSettings",
     "SimulationResult",
     "simulate",
+    "prepare_run",
+    "PreparedRun",
     "closed_loop_kernel",
     "STATUS_TEXT",
     "POSITION_LIMIT",
@@ -62,7 +65,7 @@ VELOCITY_LIMIT = 1.0e3
 #: missions longer than this many steps run in chunks, with a progress bar on a terminal
 PROGRESS_CHUNK = 500_000
 #: rows of 6 of the loop's own scratch (state, measurement, plant input and output)
-LOOP_WORK_ROWS = 10
+LOOP_WORK_ROWS = 11
 #: compilation of a first ``auvtrack paper`` on a 2-core machine [s] (benchmarks/bench_compile.py)
 COMPILE_SECONDS = 30.0
 #: largest attitude error [rad] of a run that still tracks its reference: beyond it (57 deg) the run
@@ -269,7 +272,7 @@ def closed_loop_kernel(ctl, model_c, plant, actp, model_p, reference, inputs, st
     c_work, p_work, buf, f_plant = work
     pwm_cmd = c_work[6][2]                    # the pulse widths the control step sends (no thrusters: none)
     eta, nu, eta_m, nu_m, tau_d, nu_c = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5]
-    vec, eta_next, nu_next, c_true = buf[6], buf[7], buf[8], buf[9]
+    vec, eta_next, nu_next, c_true, no_extra = buf[6], buf[7], buf[8], buf[9], buf[10]
     c_measured = c_work[5]                    # the control step's trig() of the measured eta
     for i in range(6):
         eta[i] = state0[0][i]
@@ -286,7 +289,7 @@ def closed_loop_kernel(ctl, model_c, plant, actp, model_p, reference, inputs, st
         measured_eta, measured_nu, true_angles = sense(nav, k, eta, nu, noise_eta[k], noise_nu[k], noisy, eta_m, nu_m)
         tau = tau_out[k]
         control_step(law, obs, tau_max, act, model_c, z, t0 + k * T, measured_eta, measured_nu, eta_d[k:k + 3],
-                     eta_d_dot[k:k + 3], dist[k], tau, dhat_out[k], c_work)
+                     eta_d_dot[k:k + 3], dist[k], no_extra, tau, dhat_out[k], c_work)
         apply_actuators(actp, t0 + k * T, tau, pwm_cmd, dist[k], tau_d, thrust_out[k], f_plant)
         for i in range(pwm_out.shape[1]):
             pwm_out[k, i] = pwm_cmd[i]
@@ -510,6 +513,131 @@ def _gains(law) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(first, dtype=float), np.asarray(second, dtype=float)
 
 
+class PreparedRun(NamedTuple):
+    """What :func:`simulate` hands the compiled loop, built and checked once (:func:`prepare_run`)."""
+
+    ctrl: Any
+    design: GESODesign | None
+    law: str
+    plant_record: Any
+    actp: Any
+    model_c: Any
+    model_p: Any
+    ref_eta: np.ndarray
+    ref_dot: np.ndarray
+    ref_ddot: np.ndarray
+    t: np.ndarray
+    d: np.ndarray
+    noise_eta: np.ndarray
+    noise_nu: np.ndarray
+    current: np.ndarray
+    eta0: np.ndarray
+    nu0: np.ndarray
+    nav: Any
+    N: int
+    n_hold: int
+    T: float
+
+
+def prepare_run(reference, vehicle: VehicleParameters, *, plant: str = "euler", substeps: int = 10,
+                law: str | None = None, prediction_iterations: int | None = None, prediction_substeps: int = 4,
+                pd_eigenvalues=0.95, observer: ObserverSettings | None = None,
+                disturbance: Disturbance | None = None, disturbance_feedforward: bool = False,
+                controller_vehicle: VehicleParameters | None = None, tail: float = 30.0,
+                tau_max=None, noise_eta: np.ndarray | None = None, noise_nu: np.ndarray | None = None,
+                current_ned: np.ndarray | None = None, eta0=None, nu0=None, realism=None,
+                thrusters: ThrusterSettings | None = None, law_settings: dict | None = None, start_hold: float = 0.0,
+                navigation=None) -> PreparedRun:
+    """Check the settings of :func:`simulate` (the same keywords, without ``progress``) and build its loop's inputs:
+    the controller, the models, the plant and its actuators, the padded reference, the sampled disturbance,
+    noise and current on the run's N steps (the hold's, then the mission's), the initial state.
+
+    The environments of :mod:`auvtrack.gym` build their episodes with it, so that an episode and
+    :func:`simulate` start from the same inputs.
+
+    Raises
+    ------
+    ConfigurationError
+        As :func:`simulate`.
+    """
+    plant_kind = PLANTS.get(plant)
+    law = default_law(plant) if law is None else law
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise ConfigurationError(f"substeps = {substeps!r}; allowed: an integer >= 1", field="substeps")
+    if not (math.isfinite(tail) and tail >= 0):
+        raise ConfigurationError(f"tail = {tail!r} s; allowed: a finite number >= 0", field="tail")
+    if isinstance(start_hold, bool) or not isinstance(start_hold, (int, float, np.integer, np.floating)) \
+            or not (math.isfinite(start_hold) and start_hold >= 0):
+        raise ConfigurationError(f"start_hold = {start_hold!r} s; allowed: a finite number >= 0", field="start_hold")
+    T = float(reference.T)
+    n_tail = int(round(tail / T))
+    n_hold = int(round(start_hold / T))
+    N = n_hold + len(reference.eta) - 1 + n_tail   # control steps: the hold, the mission, its tail
+    if realism is not None:
+        drawn = realize(realism, vehicle, N, T)
+        controller_vehicle = controller_vehicle if controller_vehicle is not None else drawn.get("controller_vehicle")
+        noise_eta = noise_eta if noise_eta is not None else drawn.get("noise_eta")
+        noise_nu = noise_nu if noise_nu is not None else drawn.get("noise_nu")
+        current_ned = current_ned if current_ned is not None else drawn.get("current_ned")
+        tau_max = tau_max if tau_max is not None else drawn.get("tau_max")
+    believed = controller_vehicle if controller_vehicle is not None and vehicle.thrusters else vehicle
+    drive = controller_drive(believed, thrusters, T, tau_max)      # the controller's model of the thrusters
+    if vehicle.thrusters:
+        thrusters = ThrusterSettings() if thrusters is None else thrusters
+        actp = build_thruster_plant(vehicle, T, thrusters.voltage, thrusters.faults)
+    else:
+        actp = DirectInput()
+    ctrl, design = build_controller(T, law=law, pd_eigenvalues=pd_eigenvalues, observer=observer,
+                                    disturbance_feedforward=disturbance_feedforward, tau_max=tau_max,
+                                    prediction_iterations=prediction_iterations,
+                                    prediction_substeps=prediction_substeps, actuators=drive,
+                                    law_settings=law_settings)
+
+    ref_eta, ref_dot, ref_ddot = _padded_reference(reference, n_tail, n_hold)
+    t = (np.arange(N + 1) - n_hold) * T + float(reference.t[0])
+    d = sample(disturbance, t[:-1])
+
+    def grid(arr, name, cols):
+        if arr is None:
+            return np.zeros((N, cols))
+        arr = np.asarray(arr, dtype=float)
+        if arr.shape != (N, cols) or not np.all(np.isfinite(arr)):
+            steps = f"{N} steps: {n_hold} of the start hold, then {N - n_hold}" if n_hold else f"{N} steps"
+            raise ConfigurationError(f"{name} must be a finite array of shape ({N}, {cols}) ({steps}), got shape "
+                                     f"{arr.shape}", field=name)
+        return arr
+
+    noise_eta, noise_nu = grid(noise_eta, "noise_eta", 6), grid(noise_nu, "noise_nu", 6)
+    current = grid(current_ned, "current_ned", 3)
+    eta_init = ref_eta[0].copy() if eta0 is None else np.asarray(eta0, dtype=float)
+    nu_init = np.zeros(6) if nu0 is None else np.asarray(nu0, dtype=float)
+    for name, arr in (("eta0", eta_init), ("nu0", nu_init)):
+        if arr.shape != (6,) or not np.all(np.isfinite(arr)):
+            raise ConfigurationError(f"{name} must be 6 finite numbers, got {arr.tolist()}", field=name)
+    check_pitch(eta_init[4])
+    nav = None
+    if navigation is not None:
+        from auvtrack.navigation.loop import Navigation, build_filter
+        from auvtrack.navigation.sensors import realize as realize_sensors
+
+        if not isinstance(navigation, Navigation):
+            raise ConfigurationError(f"navigation = {navigation!r}; allowed: a Navigation (sensors, filter, seed) "
+                                     "or None", field="navigation")
+        if np.any(noise_eta) or np.any(noise_nu):
+            raise ConfigurationError("measurement noise and navigation exclude each other: with navigation the "
+                                     "controller measures through its sensors; allowed: one of them",
+                                     field="navigation")
+        nav_filter = build_filter(navigation.suite, navigation.filter, T, float(vehicle.gravity))
+        nav = navigation_record(nav_filter, realize_sensors(navigation.suite, N + 1, T, navigation.seed,
+                                                            nav_filter.initial_std), N + 1)
+
+    model_p = model_arrays(vehicle)
+    model_c = model_arrays(controller_vehicle) if controller_vehicle is not None else model_p
+    plant_record = plant_kind.build(T, int(substeps))
+    return PreparedRun(ctrl, design, law, plant_record, actp, model_c, model_p, ref_eta, ref_dot, ref_ddot, t, d,
+                       noise_eta, noise_nu, current, eta_init, nu_init, nav, N, n_hold, T)
+
+
 def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", substeps: int = 10,
              law: str | None = None, prediction_iterations: int | None = None, prediction_substeps: int = 4,
              pd_eigenvalues=0.95, observer: ObserverSettings | None = None,
@@ -587,79 +715,14 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     SimulationResult
         ``diverged`` and ``message`` say if and when the loop stopped early.
     """
-    plant_kind = PLANTS.get(plant)
-    law = default_law(plant) if law is None else law
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise ConfigurationError(f"substeps = {substeps!r}; allowed: an integer >= 1", field="substeps")
-    if not (math.isfinite(tail) and tail >= 0):
-        raise ConfigurationError(f"tail = {tail!r} s; allowed: a finite number >= 0", field="tail")
-    if isinstance(start_hold, bool) or not isinstance(start_hold, (int, float, np.integer, np.floating)) \
-            or not (math.isfinite(start_hold) and start_hold >= 0):
-        raise ConfigurationError(f"start_hold = {start_hold!r} s; allowed: a finite number >= 0", field="start_hold")
-    T = float(reference.T)
-    n_tail = int(round(tail / T))
-    n_hold = int(round(start_hold / T))
-    N = n_hold + len(reference.eta) - 1 + n_tail   # control steps: the hold, the mission, its tail
-    if realism is not None:
-        drawn = realize(realism, vehicle, N, T)
-        controller_vehicle = controller_vehicle if controller_vehicle is not None else drawn.get("controller_vehicle")
-        noise_eta = noise_eta if noise_eta is not None else drawn.get("noise_eta")
-        noise_nu = noise_nu if noise_nu is not None else drawn.get("noise_nu")
-        current_ned = current_ned if current_ned is not None else drawn.get("current_ned")
-        tau_max = tau_max if tau_max is not None else drawn.get("tau_max")
-    believed = controller_vehicle if controller_vehicle is not None and vehicle.thrusters else vehicle
-    drive = controller_drive(believed, thrusters, T, tau_max)      # the controller's model of the thrusters
-    if vehicle.thrusters:
-        thrusters = ThrusterSettings() if thrusters is None else thrusters
-        actp = build_thruster_plant(vehicle, T, thrusters.voltage, thrusters.faults)
-    else:
-        actp = DirectInput()
-    ctrl, design = build_controller(T, law=law, pd_eigenvalues=pd_eigenvalues, observer=observer,
-                                    disturbance_feedforward=disturbance_feedforward, tau_max=tau_max,
-                                    prediction_iterations=prediction_iterations,
-                                    prediction_substeps=prediction_substeps, actuators=drive,
-                                    law_settings=law_settings)
-
-    ref_eta, ref_dot, ref_ddot = _padded_reference(reference, n_tail, n_hold)
-    t = (np.arange(N + 1) - n_hold) * T + float(reference.t[0])
-    d = sample(disturbance, t[:-1])
-
-    def grid(arr, name, cols):
-        if arr is None:
-            return np.zeros((N, cols))
-        arr = np.asarray(arr, dtype=float)
-        if arr.shape != (N, cols) or not np.all(np.isfinite(arr)):
-            steps = f"{N} steps: {n_hold} of the start hold, then {N - n_hold}" if n_hold else f"{N} steps"
-            raise ConfigurationError(f"{name} must be a finite array of shape ({N}, {cols}) ({steps}), got shape "
-                                     f"{arr.shape}", field=name)
-        return arr
-
-    noise_eta, noise_nu = grid(noise_eta, "noise_eta", 6), grid(noise_nu, "noise_nu", 6)
-    current = grid(current_ned, "current_ned", 3)
-    eta_init = ref_eta[0].copy() if eta0 is None else np.asarray(eta0, dtype=float)
-    nu_init = np.zeros(6) if nu0 is None else np.asarray(nu0, dtype=float)
-    for name, arr in (("eta0", eta_init), ("nu0", nu_init)):
-        if arr.shape != (6,) or not np.all(np.isfinite(arr)):
-            raise ConfigurationError(f"{name} must be 6 finite numbers, got {arr.tolist()}", field=name)
-    check_pitch(eta_init[4])
-    nav = None
-    if navigation is not None:
-        from auvtrack.navigation.loop import Navigation, build_filter
-        from auvtrack.navigation.sensors import realize as realize_sensors
-
-        if not isinstance(navigation, Navigation):
-            raise ConfigurationError(f"navigation = {navigation!r}; allowed: a Navigation (sensors, filter, seed) "
-                                     "or None", field="navigation")
-        if np.any(noise_eta) or np.any(noise_nu):
-            raise ConfigurationError("measurement noise and navigation exclude each other: with navigation the "
-                                     "controller measures through its sensors; allowed: one of them",
-                                     field="navigation")
-        nav_filter = build_filter(navigation.suite, navigation.filter, T, float(vehicle.gravity))
-        nav = navigation_record(nav_filter, realize_sensors(navigation.suite, N + 1, T, navigation.seed,
-                                                            nav_filter.initial_std), N + 1)
-
-    model_p = model_arrays(vehicle)
-    model_c = model_arrays(controller_vehicle) if controller_vehicle is not None else model_p
+    (ctrl, design, law, plant_record, actp, model_c, model_p, ref_eta, ref_dot, ref_ddot, t, d, noise_eta,
+     noise_nu, current, eta_init, nu_init, nav, N, n_hold, T) = prepare_run(
+        reference, vehicle, plant=plant, substeps=substeps, law=law, prediction_iterations=prediction_iterations,
+        prediction_substeps=prediction_substeps, pd_eigenvalues=pd_eigenvalues, observer=observer,
+        disturbance=disturbance, disturbance_feedforward=disturbance_feedforward,
+        controller_vehicle=controller_vehicle, tail=tail, tau_max=tau_max, noise_eta=noise_eta, noise_nu=noise_nu,
+        current_ned=current_ned, eta0=eta0, nu0=nu0, realism=realism, thrusters=thrusters,
+        law_settings=law_settings, start_hold=start_hold, navigation=navigation)
     eta_out = np.empty((N + 1, 6))   # the loop fills rows 0..steps; only those are returned
     nu_out = np.empty((N + 1, 6))
     tau_out = np.empty((N, 6))
@@ -671,7 +734,6 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
     # long missions run in chunks (the kernel continues from its state) so that a terminal shows progress
     chunk = N if N <= PROGRESS_CHUNK else PROGRESS_CHUNK
     z = observer_state(ctrl.observer)
-    plant_record = plant_kind.build(T, int(substeps))
     inputs = _read_only(d, noise_eta, noise_nu, current)
     reference_rows = _read_only(ref_eta, ref_dot)
     work = (control_work(ctrl.actuators), plant_work(), np.zeros((LOOP_WORK_ROWS, 6)), np.zeros(n_thr))

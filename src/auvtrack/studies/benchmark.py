@@ -40,7 +40,7 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from auvtrack.errors import ConfigurationError
+from auvtrack.errors import ConfigurationError, validation_error
 from auvtrack.io.files import output_folder, write_json, write_text
 from auvtrack.model.shipped import shipped_file, shipped_names
 from auvtrack.sim.engine import LOST_POSITION_M
@@ -162,14 +162,6 @@ class Suite(_Strict):
         return ParameterUncertainty(**self.uncertainty)
 
 
-def _one_line(source: str, exc: ValidationError) -> ConfigurationError:
-    err = exc.errors()[0]
-    key = ".".join(str(p) for p in err["loc"]) or "(top level)"
-    msg = err["msg"].removeprefix("Value error, ")
-    given = f" = {err['input']!r}" if "input" in err and not isinstance(err["input"], dict) else ""
-    return ConfigurationError(f"{source}: {key}{given}: {msg}", field=key)
-
-
 def suite_from_dict(data: dict, source: str = "suite", base_dir: Path | None = None) -> Suite:
     """Validate a suite; its scenarios are loaded and each controller is checked on each (one line per problem).
 
@@ -181,7 +173,7 @@ def suite_from_dict(data: dict, source: str = "suite", base_dir: Path | None = N
     try:
         suite = Suite.model_validate(data)
     except ValidationError as exc:
-        raise _one_line(source, exc) from None
+        raise validation_error(source, exc) from None
     for key, bound in suite.uncertainty.items():
         try:
             ParameterUncertainty(**{key: bound})

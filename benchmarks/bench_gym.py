@@ -1,0 +1,80 @@
+"""Speed of the Gymnasium environments (issue: >= 500,000 vector steps/s at N = 1024 on the paper's
+discrete plant, >= 100,000 on the continuous plant with 10 RK4 sub-steps, a single env step <= 20 us).
+
+    python benchmarks/bench_gym.py [--n 1024] [--steps 2000]
+
+Each figure is the best of three timed turns after a warm-up (compilation excluded); the
+action is the zero residual (the classical controller flies) unless said otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import auvtrack.gym as ag
+from auvtrack.io.scenario import find_scenario
+
+
+def vector_rate(env, steps: int, turns: int = 3) -> float:
+    env.reset(seed=0)
+    actions = np.zeros(env.action_space.shape, dtype=np.float32)
+    for _ in range(20):
+        env.step(actions)
+    best = float("inf")
+    for _ in range(turns):
+        start = time.perf_counter()
+        for _ in range(steps):
+            env.step(actions)
+        best = min(best, time.perf_counter() - start)
+    return env.num_envs * steps / best
+
+
+def single_step_us(env, steps: int, turns: int = 3) -> float:
+    action = np.zeros(env.action_space.shape, dtype=np.float32)
+    best = float("inf")
+    for _ in range(turns):
+        env.reset(seed=0)
+        start = time.perf_counter()
+        for _ in range(steps):
+            env.step(action)
+        best = min(best, time.perf_counter() - start)
+    return best / steps * 1e6
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=1024, help="vehicles of the vector env")
+    ap.add_argument("--steps", type=int, default=1000, help="vector steps per timed turn")
+    args = ap.parse_args()
+    paper = find_scenario("paper_perturbed_geso")
+    continuous = paper.replace({"plant.kind": "rk4", "plant.substeps": 10})
+    cases = [("paper mission, Euler plant, residual (PD + GESO)", paper, {}, 500_000),
+             ("paper mission, Euler plant, tau", paper, {"action": "tau"}, 500_000),
+             ("paper mission, RK4 plant, 10 sub-steps, tau", continuous, {"action": "tau"}, 100_000),
+             ("paper mission, RK4 plant, 10 sub-steps, residual", continuous, {}, None),
+             ("paper mission, realism redrawn per episode", paper.replace(
+                 {"realism": {"seed": 1, "uncertainty": {"mass": 1.05, "damping": 0.95, "restoring": 1.0},
+                              "current": {"mean": [0.1, 0.05, 0.0], "std": 0.01, "time_constant": 60.0}}}), {}, None)]
+    print(f"vector env, N = {args.n}, {args.steps} steps per turn:")
+    for label, scenario, options, target in cases:
+        env = ag.AuvtrackVectorEnv(args.n, scenario, **options)
+        rate = vector_rate(env, args.steps)
+        verdict = "" if target is None else f"  (target >= {target:,}: {'met' if rate >= target else 'NOT met'})"
+        print(f"  {label:52s} {rate:12,.0f} env steps/s{verdict}")
+    print("single env (AuvtrackEnv.step from Python):")
+    for label, scenario in (("paper mission, Euler plant, residual", paper),
+                            ("paper mission, RK4 plant, residual", continuous)):
+        us = single_step_us(ag.AuvtrackEnv(scenario), 5000)
+        print(f"  {label:52s} {us:8.2f} us/step  (target <= 20: {'met' if us <= 20 else 'NOT met'})")
+    import gymnasium
+
+    wrapped = gymnasium.make("auvtrack/Tracking-v0")
+    us = single_step_us(wrapped, 5000)
+    print(f"  {'gymnasium.make(auvtrack/Tracking-v0), with its wrappers':52s} {us:8.2f} us/step")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,103 @@
+"""The settings of an environment, checked once: every problem is one line naming its key.
+
+``AuvtrackEnv(scenario, **options)`` and ``gymnasium.make("auvtrack/Tracking-v0", **options)``
+take the keys of :class:`EnvConfig`; ``reward`` takes those of :class:`RewardWeights`.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, field_validator
+
+from auvtrack.errors import ConfigurationError, validation_error
+from auvtrack.sim.engine import LOST_POSITION_M
+
+__all__ = ["EnvConfig", "RewardWeights", "ACTION_MODES", "RANDOMIZE", "check_config"]
+
+#: the action modes (:mod:`auvtrack.gym.kernel`)
+ACTION_MODES = ("tau", "thrusters", "residual")
+#: what varies from episode to episode
+RANDOMIZE = ("none", "realism", "distributions")
+
+Weight = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RewardWeights(_Strict):
+    """The weights of the reward of one step k -> k + 1 (each a finite number >= 0).
+
+    r(k) = -(position |p - p_d| T + attitude |angle errors| T + effort sum(tau_i^2) T
+    + smoothness sum|tau_i(k) - tau_i(k-1)|), the errors at k + 1, tau in N and N m.
+    The episode's return is then minus the weighted sum of the benchmark's metrics
+    (:func:`auvtrack.studies.benchmark.run_metrics`) ``iae_position_m_s``, the same
+    integral of the attitude error's norm, ``control_energy`` and ``tau_total_variation``.
+    """
+
+    position: Weight = Field(1.0, description="per m s of integrated position error [1/(m s)]")
+    attitude: Weight = Field(1.0, description="per rad s of integrated attitude error [1/(rad s)]")
+    effort: Weight = Field(1.0e-6, description="per N^2 s of control energy")
+    smoothness: Weight = Field(1.0e-4, description="per N of total variation of tau")
+
+
+class EnvConfig(_Strict):
+    """The options of an environment (besides its scenario).
+
+    action : "tau", "thrusters" or "residual"
+        What the agent commands: the generalized force (a * tau_scale, limited or allocated
+        like the controller's); each thruster's pulse width (vehicles with ``[[thrusters]]``);
+        or a residual (a * residual_scale * tau_scale) added to the scenario's controller.
+    law : str, optional
+        The classical controller of the residual mode and of the start hold (a registered
+        tracking law; default the scenario's).
+    preview, preview_stride : int
+        Reference points in the observation, ``preview_stride`` steps apart.
+    observe_disturbance : bool
+        Append the observer's disturbance estimate (residual mode only).
+    reward : RewardWeights
+    randomize : "none", "realism" or "distributions"
+        Per episode: nothing; the scenario's ``[realism]`` drawn again from a seed of the
+        episode's generator; or realism options drawn from ``[montecarlo.distributions]``.
+    residual_scale : float
+        The residual's full scale, a fraction of tau_scale.
+    tau_scale : 6 numbers > 0, optional
+        Full-scale tau [N, N m] (default: the thrusters' capacity, the scenario's tau_max,
+        or the force of 1 m/s^2 and 1 rad/s^2 on the vehicle's mass and inertia).
+    lost_position_m : float
+        An episode terminates when the position error exceeds it [m].
+    """
+
+    action: Literal["tau", "thrusters", "residual"] = "residual"
+    law: str | None = None
+    preview: StrictInt = Field(5, ge=0, le=1000)
+    preview_stride: StrictInt = Field(10, ge=1)
+    observe_disturbance: StrictBool = False
+    reward: RewardWeights = RewardWeights()
+    randomize: Literal["none", "realism", "distributions"] = "realism"
+    residual_scale: Positive = 0.2
+    tau_scale: tuple[Positive, Positive, Positive, Positive, Positive, Positive] | None = None
+    lost_position_m: Positive = LOST_POSITION_M
+
+    @field_validator("law")
+    @classmethod
+    def _registered_law(cls, value):
+        from auvtrack.control.laws import LAWS
+
+        if value is not None and value not in LAWS:
+            raise ValueError(f"unknown law; allowed: {', '.join(map(repr, LAWS.names()))}")
+        return value
+
+
+def check_config(options: dict) -> EnvConfig:
+    """``options`` as an :class:`EnvConfig`; a :class:`~auvtrack.errors.ConfigurationError` naming the key else."""
+    try:
+        return EnvConfig(**options)
+    except ValidationError as exc:
+        raise validation_error("auvtrack.gym", exc) from None
+    except TypeError as exc:
+        raise ConfigurationError(f"auvtrack.gym: {exc}", field="options") from None
+

@@ -1,0 +1,395 @@
+"""Gymnasium environments on the compiled simulator: one vehicle (:class:`AuvtrackEnv`) or N (:class:`AuvtrackVectorEnv`).
+
+An episode is one run of a scenario file (any: vehicle, mission, disturbances, realism
+options, thrusters), stepped at the controller's period T by the same compiled parts as
+:func:`auvtrack.sim.engine.simulate`, from the same inputs
+(:func:`~auvtrack.sim.engine.prepare_run`).  With a zero residual, an episode is the
+simulator's run of the scenario.
+
+Observation (float32, in this order; every entry clipped to its bound)
+-----------------------------------------------------------------------
+==============================  =====  ==================  =========================================
+entry                           size   unit                bound
+==============================  =====  ==================  =========================================
+position error R^T (p - p_d)    3      m (body frame)      lost_position_m
+attitude error (wrapped)        3      rad                 pi
+nu (measured)                   6      m/s, rad/s          1000 (the simulator's divergence bound)
+nu - nu_d                       6      m/s, rad/s          2000
+preview j = 1..P: R^T (p_d(k + j s) - p), psi_d(k + j s) - psi
+                                4 P    m (body frame), rad lost_position_m + the reference's largest
+                                                           move over j s steps; pi
+disturbance estimate            6      N, N m              1e6 (``observe_disturbance`` only)
+==============================  =====  ==================  =========================================
+
+p, the Euler angles and nu are the measurement (the state plus the scenario's noise),
+p_d, psi_d the reference at the step; s is ``preview_stride``, P ``preview``; beyond
+the mission's end the preview holds its last point.  The last observation of an episode
+is noise-free.
+
+Action (float32 in [-1, 1], clipped)
+------------------------------------
+``"tau"``: tau = a * tau_scale (6); ``"thrusters"``: pulse width = mid + a * half range
+per thruster (n, the vehicle file's order); ``"residual"``: a * residual_scale * tau_scale
+added to the classical controller's tau (6), with the observer told of it.
+
+Reward, termination, truncation
+-------------------------------
+:class:`~auvtrack.gym.config.RewardWeights`.  An episode terminates when its state
+diverges (the simulator's :data:`~auvtrack.sim.engine.STATUS_TEXT`) or the vehicle loses
+its reference (position error beyond ``lost_position_m``, an angle error beyond
+:data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`); that step's reward then counts the
+rest of the mission as flown at those bounds (an agent gains nothing by ending early).
+It is truncated at the mission's last step (the reference, its rest, the scenario's tail).
+A scenario's start hold is flown by the classical controller inside ``reset``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector.utils import batch_space
+from numba import typed
+
+from auvtrack.compiled import FixedTypes
+from auvtrack.control.observers import observer_state
+from auvtrack.control.step import compile_notice, control_work
+from auvtrack.errors import ConfigurationError
+from auvtrack.gym import kernel
+from auvtrack.gym.config import check_config
+from auvtrack.model.dynamics import model_arrays
+from auvtrack.model.integrators import plant_work
+from auvtrack.model.thrusters import thrust_limits
+from auvtrack.sim.engine import STATUS_TEXT, TRACKING_ANGLE_LIMIT, VELOCITY_LIMIT, prepare_run
+
+__all__ = ["AuvtrackEnv", "AuvtrackVectorEnv", "observation_names", "STATUS"]
+
+#: an episode's end, by the kernel's status code
+STATUS = {**STATUS_TEXT, 0: "running", kernel.LOST_POSITION: "lost: position error beyond lost_position_m",
+          kernel.LOST_ATTITUDE: "lost: an attitude error beyond 1 rad", kernel.TRUNCATED: "mission completed"}
+_MODES = {"tau": kernel.MODE_TAU, "thrusters": kernel.MODE_THRUSTERS, "residual": kernel.MODE_RESIDUAL}
+#: the bound of the disturbance estimate in the observation [N, N m]
+DHAT_BOUND = 1.0e6
+
+
+def _scenario(scenario):
+    from auvtrack.io.scenario import Scenario, find_scenario
+
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, dict):
+        return Scenario.from_dict(scenario, source="auvtrack.gym scenario")
+    return find_scenario(scenario)
+
+
+def observation_names(preview: int = 5, observe_disturbance: bool = False) -> list[str]:
+    """The name [unit] of each observation entry, in order (see the module notes)."""
+    dof = ("u", "v", "w", "p", "q", "r")
+    names = [f"e_{a} [m]" for a in ("x_b", "y_b", "z_b")] + [f"e_{a} [rad]" for a in ("phi", "theta", "psi")]
+    names += [f"{a} [{'m/s' if i < 3 else 'rad/s'}]" for i, a in enumerate(dof)]
+    names += [f"{a} - {a}_d [{'m/s' if i < 3 else 'rad/s'}]" for i, a in enumerate(dof)]
+    for j in range(1, preview + 1):
+        names += [f"preview {j} {a} [m]" for a in ("x_b", "y_b", "z_b")] + [f"preview {j} psi [rad]"]
+    if observe_disturbance:
+        names += [f"d_hat {a} [{'N' if i < 3 else 'N m'}]" for i, a in enumerate(("X", "Y", "Z", "K", "M", "N"))]
+    return names
+
+
+class _Episodes:
+    """The episodes of n vehicles of one scenario: the compiled step's inputs, state and outputs."""
+
+    def __init__(self, scenario, options: dict, n: int):
+        self.scenario = _scenario(scenario)
+        self.config = cfg = check_config(options)
+        s = self.scenario
+        if s.path_following:
+            raise ConfigurationError(f"auvtrack.gym: scenario {s.source}: the path-following law "
+                                     f"{s.controller.law!r}; allowed: a tracking law", field="law")
+        if s.navigation is not None:
+            raise ConfigurationError(f"auvtrack.gym: scenario {s.source} has [navigation]; allowed: a scenario "
+                                     "without (the environments fly on the measured state)", field="scenario")
+        inputs = s.build()
+        self.reference, self.vehicle = inputs.reference, inputs.vehicle
+        self.kwargs = dict(inputs.kwargs)
+        if cfg.law is not None:
+            self.kwargs["law"] = cfg.law
+        self.kwargs.pop("navigation", None)
+        thrusters = self.vehicle.thrusters
+        if cfg.action == "thrusters" and not thrusters:
+            raise ConfigurationError(f"auvtrack.gym: action = 'thrusters', but vehicle {self.vehicle.name!r} has no "
+                                     "[[thrusters]]; allowed: 'tau' or 'residual'", field="action")
+        if cfg.observe_disturbance and cfg.action != "residual":
+            raise ConfigurationError(f"auvtrack.gym: observe_disturbance = True with action = {cfg.action!r}; "
+                                     "allowed: only with action = 'residual' (the observer runs with the "
+                                     "classical controller)", field="observe_disturbance")
+        self.base = base = prepare_run(self.reference, self.vehicle, **self.kwargs)
+        self.T, self.N, self.n_hold = base.T, base.N, base.n_hold
+        mission = self.N - self.n_hold
+        reach = cfg.preview * cfg.preview_stride
+        if reach > mission:
+            raise ConfigurationError(f"auvtrack.gym: preview = {cfg.preview} points {cfg.preview_stride} steps apart "
+                                     f"reach {reach} steps ahead, beyond the episode's {mission}; allowed: "
+                                     "preview * preview_stride <= the episode's steps", field="preview")
+        self.randomized = cfg.randomize == "distributions" or (cfg.randomize == "realism"
+                                                                and self.kwargs.get("realism") is not None)
+        # the reference, padded with its rest for the preview
+        last_eta = np.repeat(base.ref_eta[-1:], reach, axis=0)
+        ref_eta = np.ascontiguousarray(np.vstack([base.ref_eta, last_eta]))
+        ref_rate = np.ascontiguousarray(np.vstack([base.ref_dot, np.zeros((reach, 6))]))
+        n_thr = len(thrusters)
+        self.shared = (base.plant_record, base.model_p, ref_eta, ref_rate, np.ascontiguousarray(base.d),
+                       plant_work(), np.zeros((kernel.SCRATCH_ROWS, 6)), np.zeros(n_thr), control_work(base.ctrl.actuators))
+        self.tau_scale = self._tau_scale()
+        scale = self.tau_scale * (cfg.residual_scale if cfg.action == "residual" else 1.0)
+        pwm_lo = np.array([t.pwm_min for t in thrusters], dtype=float)
+        pwm_hi = np.array([t.pwm_max for t in thrusters], dtype=float)
+        self.scales = (scale, (pwm_lo + pwm_hi) / 2, (pwm_hi - pwm_lo) / 2)
+        w = cfg.reward
+        self.params = np.array([self.T, _MODES[cfg.action], self.n_hold, self.N, cfg.preview, cfg.preview_stride,
+                                cfg.lost_position_m, TRACKING_ANGLE_LIMIT, w.position, w.attitude, w.effort,
+                                w.smoothness, float(cfg.observe_disturbance)])
+        self.bound = self._bounds(ref_eta[:, :3], reach)
+        self.n_action = n_thr if cfg.action == "thrusters" else 6
+        self.n = n
+        self.X = np.zeros((n, 5, 6))
+        self.F = np.zeros((n, n_thr))
+        self.K = np.zeros((n, 3), dtype=np.int64)
+        noisy = self.randomized or bool(np.any(base.noise_eta) or np.any(base.noise_nu))
+        moving = self.randomized or bool(np.any(base.current != base.current[:1]))
+        rows = self.N + 1 if noisy else 1
+        self.inputs = (np.zeros((n, rows, 6)), np.zeros((n, rows, 6)), np.zeros((n, self.N if moving else 1, 3)))
+        self.action = np.zeros((n, self.n_action))
+        self.obs = np.zeros((n, len(self.bound)), dtype=np.float32)
+        self.reward = np.zeros(n)
+        self.flags = np.zeros((n, 2), dtype=bool)
+        self.per_vehicle = self.randomized or hasattr(base.ctrl.law, "state")   # records of their own
+        self.recs = typed.List([self._records(base) for _ in range(n if self.per_vehicle else 1)])
+        self.states = typed.List([self._state(base) for _ in range(n)])
+        self.episode_seed = np.full(n, -1, dtype=np.int64)
+        self._bundle = typed.List([(self.params, self.scales, self.shared, self.recs, self.states, self.X, self.F, self.K,
+                                    self.inputs, self.action, self.bound, self.obs, self.reward, self.flags)])
+        self._step = FixedTypes(kernel.bundle_step)
+
+    def _tau_scale(self) -> np.ndarray:
+        """Full-scale tau [N, N m]: as configured, the thrusters' capacity, the scenario's limit, or M at 1 m/s^2."""
+        if self.config.tau_scale is not None:
+            return np.array(self.config.tau_scale, dtype=float)
+        v = self.vehicle
+        if v.thrusters:
+            th = self.scenario.thruster_settings
+            voltage = th.voltage if th is not None else 16.0
+            f = np.abs(thrust_limits(v.thrusters, voltage)).max(axis=1)
+            return np.abs(np.asarray(v.B)) @ f
+        limit = np.asarray(self.base.ctrl.tau_max, dtype=float)
+        diag = np.diag(model_arrays(v).M).copy()
+        return np.where(np.isfinite(limit), limit, diag)
+
+    def _bounds(self, positions: np.ndarray, reach: int) -> np.ndarray:
+        cfg = self.config
+        lost = cfg.lost_position_m
+        parts = [np.full(3, lost), np.full(3, math.pi), np.full(6, VELOCITY_LIMIT), np.full(6, 2 * VELOCITY_LIMIT)]
+        stride = cfg.preview_stride
+        for j in range(1, cfg.preview + 1):
+            move = np.linalg.norm(positions[j * stride:] - positions[:-j * stride], axis=1).max() if j * stride \
+                else 0.0
+            parts += [np.full(3, lost + move), [math.pi]]
+        if cfg.observe_disturbance:
+            parts.append(np.full(6, DHAT_BOUND))
+        return np.concatenate(parts).astype(np.float32).astype(float)
+
+    def _records(self, run) -> tuple:
+        return run.ctrl, run.model_c, run.actp
+
+    def _state(self, run) -> tuple:
+        return observer_state(run.ctrl.observer), control_work(run.ctrl.actuators)[6]
+
+    def _draw(self, rng):
+        """The inputs of a new episode (the scenario's own when nothing is randomized) and its realism seed."""
+        if not self.randomized:
+            return self.base, -1
+        seed = int(rng.integers(0, 2 ** 31 - 1))
+        if self.config.randomize == "realism":
+            realism = dataclasses.replace(self.kwargs["realism"], seed=seed)
+        else:
+            realism = self.scenario.distributions.draw(np.random.default_rng(seed), seed)
+        return prepare_run(self.reference, self.vehicle, **{**self.kwargs, "realism": realism}), seed
+
+    def start(self, which, rngs) -> None:
+        """New episodes for the vehicles ``which`` (indices), each drawn from its generator; their holds flown."""
+        for i, rng in zip(which, rngs):
+            run, seed = self._draw(rng)
+            self.episode_seed[i] = seed
+            self.X[i] = 0.0
+            self.X[i, 0], self.X[i, 1] = run.eta0, run.nu0
+            self.F[i] = 0.0
+            self.K[i] = 0
+            noise_eta, noise_nu, current = self.inputs
+            if noise_eta.shape[1] > 1:
+                noise_eta[i, :-1], noise_nu[i, :-1] = run.noise_eta, run.noise_nu
+            if current.shape[1] > 1:
+                current[i] = run.current
+            else:
+                current[i, 0] = run.current[0]
+            if self.per_vehicle:
+                self.recs[i] = self._records(run)
+            self.states[i] = self._state(run)
+        if len(which):
+            self.advance(hold_only=True)
+
+    def advance(self, hold_only: bool = False) -> None:
+        compile_notice(kernel.bundle_step, 60.0)
+        self._step(self._bundle, hold_only)
+
+    def status(self, i: int) -> str:
+        return STATUS[int(self.K[i, 1])]
+
+    def info(self, i: int) -> dict:
+        k = int(self.K[i, 0])
+        return {"t": (k - self.n_hold) * self.T, "step": k - self.n_hold, "status": self.status(i),
+                "realism_seed": int(self.episode_seed[i])}
+
+
+def _spaces(ep: _Episodes):
+    observation = spaces.Box(-ep.bound.astype(np.float32), ep.bound.astype(np.float32), dtype=np.float32)
+    action = spaces.Box(-1.0, 1.0, shape=(ep.n_action,), dtype=np.float32)
+    return observation, action
+
+
+class AuvtrackEnv(gymnasium.Env):
+    """One vehicle flying one scenario (see the module notes).
+
+    Parameters
+    ----------
+    scenario : str, Path, dict or Scenario
+        A scenario file, a shipped scenario's name (``auvtrack run``'s), its contents, or a
+        :class:`~auvtrack.io.scenario.Scenario`.
+    **options
+        :class:`~auvtrack.gym.config.EnvConfig`: ``action``, ``law``, ``preview``,
+        ``preview_stride``, ``observe_disturbance``, ``reward``, ``randomize``,
+        ``residual_scale``, ``tau_scale``, ``lost_position_m``.
+
+    Raises
+    ------
+    ConfigurationError
+        One line naming the option (or the scenario's key) that is wrong.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, scenario="paper_perturbed_geso", render_mode=None, **options):
+        if render_mode is not None:
+            raise ConfigurationError(f"auvtrack.gym: render_mode = {render_mode!r}; allowed: None (draw a finished "
+                                     "episode with auvtrack.gym.baselines.episode_result and auvtrack plot)",
+                                     field="render_mode")
+        self._ep = _Episodes(scenario, options, 1)
+        self.observation_space, self.action_space = _spaces(self._ep)
+        self.config = self._ep.config
+        self.T = self._ep.T
+        self._ended = True
+
+    @property
+    def steps(self) -> int:
+        """The steps of a whole episode (after the start hold)."""
+        return self._ep.N - self._ep.n_hold
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._ep.start([0], [self.np_random])
+        self._ended = False
+        return self._ep.obs[0].copy(), self._ep.info(0)
+
+    def step(self, action):
+        if self._ended:
+            raise ConfigurationError("auvtrack.gym: step() after the episode ended; call reset() first",
+                                     field="step")
+        ep = self._ep
+        ep.action[0] = action
+        ep.advance()
+        terminated, truncated = bool(ep.flags[0, 0]), bool(ep.flags[0, 1])
+        self._ended = terminated or truncated
+        info = ep.info(0) if self._ended else {}
+        return ep.obs[0].copy(), float(ep.reward[0]), terminated, truncated, info
+
+    def state(self) -> dict:
+        """The true state: eta [m, rad], nu [m/s, rad/s], the last tau [N, N m], the step."""
+        X = self._ep.X[0]
+        return {"eta": X[0].copy(), "nu": X[1].copy(), "tau": X[2].copy(), "d_hat": X[3].copy(),
+                "step": int(self._ep.K[0, 0]) - self._ep.n_hold}
+
+
+    def pulse_widths(self) -> np.ndarray:
+        """The pulse widths [us] of the last step's thruster commands (empty without thrusters)."""
+        return np.array(self._ep.states[0][1][2])
+
+
+class AuvtrackVectorEnv(gymnasium.vector.VectorEnv):
+    """N vehicles flying one scenario, stepped in one compiled call; auto-reset on the next step.
+
+    ``reset(seed=s)`` seeds vehicle i with s + i (a list gives each its own seed), so that
+    vehicle i's episodes are those of :class:`AuvtrackEnv` reset with that seed.  A vehicle
+    whose episode ended is reset by the next :meth:`step`, which returns its first
+    observation with reward 0 (gymnasium's ``AutoresetMode.NEXT_STEP``).
+    """
+
+    metadata = {"render_modes": [], "autoreset_mode": gymnasium.vector.AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int, scenario="paper_perturbed_geso", **options):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ConfigurationError(f"auvtrack.gym: num_envs = {num_envs!r}; allowed: an integer >= 1",
+                                     field="num_envs")
+        self.num_envs = int(num_envs)
+        self._ep = _Episodes(scenario, options, self.num_envs)
+        self.single_observation_space, self.single_action_space = _spaces(self._ep)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.config = self._ep.config
+        self.T = self._ep.T
+        self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
+        self._pending = np.zeros(self.num_envs, dtype=bool)
+
+    def reset(self, *, seed=None, options=None):
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ConfigurationError(f"auvtrack.gym: {len(seeds)} seeds for {self.num_envs} vehicles; allowed: "
+                                         "one seed, or one per vehicle", field="seed")
+        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        ep = self._ep
+        ep.start(range(self.num_envs), self._rngs)
+        self._pending[:] = False
+        return ep.obs.copy(), self._infos()
+
+    def step(self, actions):
+        ep = self._ep
+        again = np.flatnonzero(self._pending)
+        if len(again):
+            ep.start(again, [self._rngs[i] for i in again])
+            first, status = ep.obs[again].copy(), ep.K[again, 1].copy()
+            ep.K[again, 1] = -1                      # no step for them this call: their reset is the step's
+        ep.action[:] = actions
+        ep.advance()
+        if len(again):
+            ep.K[again, 1] = status
+            ep.obs[again] = first
+            ep.reward[again] = 0.0
+            ep.flags[again] = False
+        self._pending = ep.flags[:, 0] | ep.flags[:, 1]
+        return ep.obs.copy(), ep.reward.copy(), ep.flags[:, 0].copy(), ep.flags[:, 1].copy(), self._infos()
+
+    def _infos(self) -> dict:
+        ep = self._ep
+        return {"t": (ep.K[:, 0] - ep.n_hold) * ep.T, "status": ep.K[:, 1].copy(),
+                "realism_seed": ep.episode_seed.copy()}
+
+    def states(self) -> dict:
+        """The true states of the N vehicles: eta, nu, the last tau, the disturbance estimate (N, 6) each."""
+        X = self._ep.X
+        return {"eta": X[:, 0].copy(), "nu": X[:, 1].copy(), "tau": X[:, 2].copy(), "d_hat": X[:, 3].copy()}
