@@ -22,6 +22,7 @@ nav:
   - Which controller?: which-controller.md
   - Navigation: navigation.md
   - Live missions: live.md
+  - Reinforcement learning: gym.md
   - Command line: cli.md
   - API reference:
       - Model and plants: api/model.md
@@ -30,6 +31,7 @@ nav:
       - Simulation and studies: api/simulation.md
       - Navigation: api/navigation.md
       - Live missions: api/live.md
+      - Reinforcement learning: api/gym.md
       - Results, I/O and errors: api/results.md
       - Command-line modules: api/cli.md
 

@@ -17,6 +17,10 @@ import numpy as np
 import auvtrack.gym as ag
 from auvtrack.io.scenario import find_scenario
 
+#: noise and a varying current (the paper's law on its Euler plant loses a model 2 % off within 120 s)
+REALISM = {"seed": 1, "noise": {"eta_std": [0.002, 0.002, 0.002, 0.0002, 0.0002, 0.0002], "nu_std": 0.001},
+           "current": {"mean": [0.1, 0.05, 0.0], "std": 0.01, "time_constant": 60.0}}
+
 
 def vector_rate(env, steps: int, turns: int = 3) -> float:
     env.reset(seed=0)
@@ -55,15 +59,21 @@ def main() -> None:
              ("paper mission, Euler plant, tau", paper, {"action": "tau"}, 500_000),
              ("paper mission, RK4 plant, 10 sub-steps, tau", continuous, {"action": "tau"}, 100_000),
              ("paper mission, RK4 plant, 10 sub-steps, residual", continuous, {}, None),
-             ("paper mission, realism redrawn per episode", paper.replace(
-                 {"realism": {"seed": 1, "uncertainty": {"mass": 1.05, "damping": 0.95, "restoring": 1.0},
-                              "current": {"mean": [0.1, 0.05, 0.0], "std": 0.01, "time_constant": 60.0}}}), {}, None)]
+             ("paper mission, noise and current redrawn per episode", paper.replace({"realism": REALISM}), {},
+              None)]
     print(f"vector env, N = {args.n}, {args.steps} steps per turn:")
     for label, scenario, options, target in cases:
         env = ag.AuvtrackVectorEnv(args.n, scenario, **options)
         rate = vector_rate(env, args.steps)
         verdict = "" if target is None else f"  (target >= {target:,}: {'met' if rate >= target else 'NOT met'})"
         print(f"  {label:52s} {rate:12,.0f} env steps/s{verdict}")
+    env = ag.AuvtrackVectorEnv(args.n, paper.replace({"realism": REALISM}))
+    start = time.perf_counter()
+    env.reset(seed=1)
+    wall = time.perf_counter() - start
+    steps = env._ep.N
+    print(f"  reset of {args.n} vehicles with their realism redrawn: {wall:.2f} s, {wall / args.n * 1e3:.2f} ms a vehicle "
+          f"(an episode of {steps} steps at the rate above: {steps / 5e5 * 1e3:.1f} ms)")
     print("single env (AuvtrackEnv.step from Python):")
     for label, scenario in (("paper mission, Euler plant, residual", paper),
                             ("paper mission, RK4 plant, residual", continuous)):

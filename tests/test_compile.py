@@ -19,8 +19,9 @@ from auvtrack.sim.engine import closed_loop_kernel, simulate
 
 
 def _variant(sig) -> str:
-    # the types of the controller record (law, observer) and of the plant record: the parts
-    return str(sig[0]) + str(sig[2])
+    # the types of the controller record (law, observer), of the controller's model (a vehicle file with
+    # hydrodynamic options is a model of another type) and of the plant record: the parts
+    return str(sig[0]) + str(sig[1]) + str(sig[2])
 
 
 def test_input_flags_do_not_compile_a_second_version(paper_auv):

@@ -160,6 +160,26 @@ def test_thrusters_and_a_start_hold_a_zero_residual_is_the_simulators_run(rov):
     np.testing.assert_allclose(episode.pwm, res.pwm, rtol=1e-9, atol=1e-9)
 
 
+def test_a_drawn_thruster_fault_is_the_simulators_fault_unknown_to_the_controller(rov):
+    from auvtrack.model.thrusters import ThrusterFault
+
+    env = ag.AuvtrackEnv(rov, action="residual", fault_probability=1.0)
+    _, episode = record_episode(env, None, seed=4)
+    _, info = env.reset(seed=4)
+    fault = info["fault"]
+    assert 0 <= fault["start_s"] <= 40.0 and 0 <= fault["factor"] <= 0.5
+    inputs = rov.build()
+    kwargs = dict(inputs.kwargs)
+    kwargs["realism"] = dataclasses.replace(kwargs["realism"], seed=info["realism_seed"])
+    kwargs["thrusters"] = dataclasses.replace(rov.thruster_settings, faults=(
+        ThrusterFault(fault["thruster"], fault["start_s"] + 2.0, fault["factor"], known=False),))   # after the hold
+    res = simulate(inputs.reference, inputs.vehicle, **kwargs)
+    np.testing.assert_allclose(episode.eta, res.eta, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(episode.pwm, res.pwm, rtol=1e-9, atol=1e-9)
+    without = simulate(inputs.reference, inputs.vehicle, **{**kwargs, "thrusters": rov.thruster_settings})
+    assert not np.allclose(without.eta, res.eta, atol=1e-6)       # the fault changed the run
+
+
 def test_pulse_widths_fly_the_thrusters(rov):
     # full forward on the four horizontal thrusters' commands, neutral on the rest: the vehicle moves
     env = ag.AuvtrackEnv(rov, action="thrusters")
@@ -207,7 +227,9 @@ def test_an_episode_that_loses_its_reference_terminates_with_the_rest_of_the_mis
                                           ({"law": "nope"}, "law"), ({"action": "thrusters"}, "action"),
                                           ({"action": "tau", "observe_disturbance": True}, "observe_disturbance"),
                                           ({"tau_scale": [1, 1, 1, 1, 1, 0]}, "tau_scale.5"),
-                                          ({"randomize": "everything"}, "randomize")])
+                                          ({"randomize": "everything"}, "randomize"),
+                                          ({"fault_probability": 0.5}, "fault_probability"),
+                                          ({"fault_probability": 2.0}, "fault_probability")])
 def test_a_bad_option_is_one_line_naming_its_key(paper, options, key):
     with pytest.raises(ConfigurationError) as exc:
         ag.AuvtrackEnv(cut(paper, 60.0), **options)

@@ -69,6 +69,10 @@ class EnvConfig(_Strict):
         or the force of 1 m/s^2 and 1 rad/s^2 on the vehicle's mass and inertia).
     lost_position_m : float
         An episode terminates when the position error exceeds it [m].
+    fault_probability : float
+        Per episode, the probability that one thruster (drawn uniformly) keeps only a
+        fraction U(0, 0.5) of its thrust from a time drawn uniformly over the episode,
+        unknown to the controller (its observer must absorb it); vehicles with thrusters.
     """
 
     action: Literal["tau", "thrusters", "residual"] = "residual"
@@ -81,6 +85,7 @@ class EnvConfig(_Strict):
     residual_scale: Positive = 0.2
     tau_scale: tuple[Positive, Positive, Positive, Positive, Positive, Positive] | None = None
     lost_position_m: Positive = LOST_POSITION_M
+    fault_probability: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.0
 
     @field_validator("law")
     @classmethod

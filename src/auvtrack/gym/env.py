@@ -56,6 +56,7 @@ from gymnasium.vector.utils import batch_space
 from numba import typed
 
 from auvtrack.compiled import FixedTypes
+from auvtrack.control.actuators import ThrusterSettings
 from auvtrack.control.observers import observer_state
 from auvtrack.control.step import compile_notice, control_work
 from auvtrack.errors import ConfigurationError
@@ -63,7 +64,7 @@ from auvtrack.gym import kernel
 from auvtrack.gym.config import check_config
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.integrators import plant_work
-from auvtrack.model.thrusters import thrust_limits
+from auvtrack.model.thrusters import ThrusterFault, thrust_limits
 from auvtrack.sim.engine import STATUS_TEXT, TRACKING_ANGLE_LIMIT, VELOCITY_LIMIT, prepare_run
 
 __all__ = ["AuvtrackEnv", "AuvtrackVectorEnv", "observation_names", "STATUS"]
@@ -126,6 +127,10 @@ class _Episodes:
             raise ConfigurationError(f"auvtrack.gym: observe_disturbance = True with action = {cfg.action!r}; "
                                      "allowed: only with action = 'residual' (the observer runs with the "
                                      "classical controller)", field="observe_disturbance")
+        if cfg.fault_probability > 0 and not thrusters:
+            raise ConfigurationError(f"auvtrack.gym: fault_probability = {cfg.fault_probability} for vehicle "
+                                     f"{self.vehicle.name!r}, which has no [[thrusters]]; allowed: 0",
+                                     field="fault_probability")
         self.base = base = prepare_run(self.reference, self.vehicle, **self.kwargs)
         self.T, self.N, self.n_hold = base.T, base.N, base.n_hold
         mission = self.N - self.n_hold
@@ -134,8 +139,8 @@ class _Episodes:
             raise ConfigurationError(f"auvtrack.gym: preview = {cfg.preview} points {cfg.preview_stride} steps apart "
                                      f"reach {reach} steps ahead, beyond the episode's {mission}; allowed: "
                                      "preview * preview_stride <= the episode's steps", field="preview")
-        self.randomized = cfg.randomize == "distributions" or (cfg.randomize == "realism"
-                                                                and self.kwargs.get("realism") is not None)
+        self.randomized = cfg.randomize == "distributions" or cfg.fault_probability > 0 or (
+            cfg.randomize == "realism" and self.kwargs.get("realism") is not None)
         # the reference, padded with its rest for the preview
         last_eta = np.repeat(base.ref_eta[-1:], reach, axis=0)
         ref_eta = np.ascontiguousarray(np.vstack([base.ref_eta, last_eta]))
@@ -170,6 +175,7 @@ class _Episodes:
         self.recs = typed.List([self._records(base) for _ in range(n if self.per_vehicle else 1)])
         self.states = typed.List([self._state(base) for _ in range(n)])
         self.episode_seed = np.full(n, -1, dtype=np.int64)
+        self.faults = [None] * n
         self._bundle = typed.List([(self.params, self.scales, self.shared, self.recs, self.states, self.X, self.F, self.K,
                                     self.inputs, self.action, self.bound, self.obs, self.reward, self.flags)])
         self._step = FixedTypes(kernel.bundle_step)
@@ -208,21 +214,30 @@ class _Episodes:
         return observer_state(run.ctrl.observer), control_work(run.ctrl.actuators)[6]
 
     def _draw(self, rng):
-        """The inputs of a new episode (the scenario's own when nothing is randomized) and its realism seed."""
+        """The inputs of a new episode (the scenario's own when nothing is randomized), its realism seed, its fault."""
         if not self.randomized:
-            return self.base, -1
+            return self.base, -1, None
         seed = int(rng.integers(0, 2 ** 31 - 1))
-        if self.config.randomize == "realism":
-            realism = dataclasses.replace(self.kwargs["realism"], seed=seed)
-        else:
-            realism = self.scenario.distributions.draw(np.random.default_rng(seed), seed)
-        return prepare_run(self.reference, self.vehicle, **{**self.kwargs, "realism": realism}), seed
+        kwargs = dict(self.kwargs)
+        if self.config.randomize == "realism" and kwargs.get("realism") is not None:
+            kwargs["realism"] = dataclasses.replace(kwargs["realism"], seed=seed)
+        elif self.config.randomize == "distributions":
+            kwargs["realism"] = self.scenario.distributions.draw(np.random.default_rng(seed), seed)
+        fault = None
+        if self.config.fault_probability > 0 and rng.random() < self.config.fault_probability:
+            fault = ThrusterFault(int(rng.integers(len(self.vehicle.thrusters))),
+                                  float(rng.uniform(0.0, (self.N - self.n_hold) * self.T) + self.n_hold * self.T),
+                                  float(rng.uniform(0.0, 0.5)), known=False)
+            settings = kwargs.get("thrusters") or ThrusterSettings()
+            kwargs["thrusters"] = dataclasses.replace(settings, faults=(*settings.faults, fault))
+        return prepare_run(self.reference, self.vehicle, **kwargs), seed, fault
 
     def start(self, which, rngs) -> None:
         """New episodes for the vehicles ``which`` (indices), each drawn from its generator; their holds flown."""
         for i, rng in zip(which, rngs):
-            run, seed = self._draw(rng)
+            run, seed, fault = self._draw(rng)
             self.episode_seed[i] = seed
+            self.faults[i] = fault
             self.X[i] = 0.0
             self.X[i, 0], self.X[i, 1] = run.eta0, run.nu0
             self.F[i] = 0.0
@@ -249,8 +264,13 @@ class _Episodes:
 
     def info(self, i: int) -> dict:
         k = int(self.K[i, 0])
+        fault = self.faults[i]
         return {"t": (k - self.n_hold) * self.T, "step": k - self.n_hold, "status": self.status(i),
-                "realism_seed": int(self.episode_seed[i])}
+                "realism_seed": int(self.episode_seed[i]),
+                "fault": None if fault is None else {"thruster": fault.thruster,
+                                                     "name": self.vehicle.thrusters[fault.thruster].name,
+                                                     "start_s": fault.start - self.n_hold * self.T,
+                                                     "factor": fault.factor}}
 
 
 def _spaces(ep: _Episodes):
