@@ -43,7 +43,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=5.0, help="training time (default 5)")
     ap.add_argument("--envs", type=int, default=8, help="parallel episodes of the training (default 8)")
-    ap.add_argument("--scale", type=float, default=0.1, help="the residual's full scale, a fraction of tau_scale")
+    ap.add_argument("--scale", type=float, default=0.05, help="the residual's full scale, a fraction of tau_scale")
+    ap.add_argument("--log-std", type=float, default=-2.0,
+                    help="the policy's initial log standard deviation (default -2: exploration of 14 %% of the scale)")
     ap.add_argument("--eval-every", type=int, default=20_000, help="training steps between evaluations")
     ap.add_argument("--eval-episodes", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
@@ -59,7 +61,7 @@ def main() -> None:
     train = VecNormalize(make_vec_env(lambda: ag.AuvtrackEnv(scenario, **options), n_envs=args.envs, seed=args.seed),
                          norm_reward=True)
     model = PPO("MlpPolicy", train, n_steps=1024, batch_size=1024, learning_rate=3e-4, gamma=0.99, ent_coef=0.0,
-                policy_kwargs={"net_arch": [64, 64]}, seed=args.seed, verbose=0)
+                policy_kwargs={"net_arch": [64, 64], "log_std_init": args.log_std}, seed=args.seed, verbose=0)
     evaluation = ag.AuvtrackEnv(scenario, **options)
     seeds = list(range(1000, 1000 + args.eval_episodes))
     baseline = evaluate(evaluation, None, seeds)

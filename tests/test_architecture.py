@@ -112,3 +112,14 @@ def test_every_raised_auvtrack_error_names_its_field():
                 if name in classes and not any(k.arg == "field" for k in node.exc.keywords):
                     missing.append(f"{path.relative_to(SRC)}:{node.lineno}")
     assert not missing, missing
+
+
+def test_every_data_file_is_packaged():
+    # a wheel holds only the package data that pyproject.toml names: a data file outside those globs works
+    # in an editable install and is missing from a regular one (the sensor file was, until 2026-12-22)
+    import tomllib
+
+    globs = tomllib.loads((SRC.parents[1] / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    packaged = {p for g in globs["auvtrack"] for p in SRC.glob(g)}
+    data = {p for p in (SRC / "data").rglob("*") if p.is_file() and "__pycache__" not in p.parts}
+    assert data and data <= packaged, sorted(str(p.relative_to(SRC)) for p in data - packaged)
