@@ -126,6 +126,41 @@ def test_the_vector_env_equals_n_single_envs_stepped_one_by_one(noisy):
     assert resets >= n                                           # every vehicle began a new episode
 
 
+def test_a_law_with_a_state_of_its_own_has_it_per_vehicle(paper):
+    # PID's integrators live in its record: with nothing randomized, the vehicles still each have their own
+    scenario = cut(paper, 30.0)
+    vec = ag.AuvtrackVectorEnv(2, scenario, law="pid", randomize="none")
+    single = [ag.AuvtrackEnv(scenario, law="pid", randomize="none") for _ in range(2)]
+    actions = np.random.default_rng(2).uniform(-0.05, 0.05, (300, 2, 6)).astype(np.float32)
+    actions[:, 1] *= -1.0                                        # the two vehicles fly apart
+    vec.reset(seed=0)
+    for i, e in enumerate(single):
+        e.reset(seed=i)
+    for k in range(300):
+        obs, _, term, trunc, _ = vec.step(actions[k])
+        for i, e in enumerate(single):
+            np.testing.assert_array_equal(obs[i], e.step(actions[k, i])[0])
+        if np.any(term | trunc):
+            break
+    assert k >= 50 and not np.array_equal(obs[0], obs[1])     # (PID loses the paper mission at 7 s here)
+
+
+def test_the_vector_env_keeps_its_generators_and_refuses_a_step_before_reset(noisy):
+    vec = ag.AuvtrackVectorEnv(2, noisy)
+    with pytest.raises(ConfigurationError, match="reset"):
+        vec.step(np.zeros((2, 6)))
+    seeds = []
+    for seed in (3, None, 3, None):
+        vec.reset(seed=seed)
+        seeds.append(vec._infos()["realism_seed"].tolist())
+    assert seeds[0] == seeds[2] and seeds[1] == seeds[3] and seeds[0] != seeds[1]
+    for bad in (1.5, -1, [1], "a"):
+        with pytest.raises(ConfigurationError, match="seed"):
+            vec.reset(seed=bad)
+    with pytest.raises(ConfigurationError, match="action"):
+        vec.step(np.zeros(6))
+
+
 def test_a_zero_residual_is_the_simulators_run_and_the_return_its_benchmark_metrics(noisy):
     env = ag.AuvtrackEnv(noisy, action="residual")
     ret, episode = record_episode(env, None, seed=5)
@@ -218,6 +253,9 @@ def test_an_episode_that_loses_its_reference_terminates_with_the_rest_of_the_mis
     assert r <= -(10.0 + 1.0) * T * rest                         # the loss bounds (10 m, 1 rad) for every step left
     with pytest.raises(ConfigurationError, match="reset"):
         env.step(push)
+    env.reset(seed=0)
+    with pytest.raises(ConfigurationError, match="action"):
+        env.step(np.zeros(5))
 
 
 @pytest.mark.parametrize("options, key", [({"action": "fly"}, "action"), ({"preview": 100, "preview_stride": 100},

@@ -23,8 +23,8 @@ disturbance estimate            6      N, N m              1e6 (``observe_distur
 
 p, the Euler angles and nu are the measurement (the state plus the scenario's noise),
 p_d, psi_d the reference at the step; s is ``preview_stride``, P ``preview``; beyond
-the mission's end the preview holds its last point.  The last observation of an episode
-is noise-free.
+the mission's end the preview holds its last point.  The last observation of a truncated
+episode is noise-free.
 
 Action (float32 in [-1, 1], clipped)
 ------------------------------------
@@ -37,8 +37,10 @@ Reward, termination, truncation
 :class:`~auvtrack.gym.config.RewardWeights`.  An episode terminates when its state
 diverges (the simulator's :data:`~auvtrack.sim.engine.STATUS_TEXT`) or the vehicle loses
 its reference (position error beyond ``lost_position_m``, an angle error beyond
-:data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`); that step's reward then counts the
-rest of the mission as flown at those bounds (an agent gains nothing by ending early).
+:data:`~auvtrack.sim.engine.TRACKING_ANGLE_LIMIT`); that step's reward then counts each
+step left of the mission at a bound of every term (the position error at ``lost_position_m``,
+each angle error at 1 rad, tau at its full scale, in residual mode that plus the residual's,
+and swinging between its extremes): an agent gains nothing by ending early.
 It is truncated at the mission's last step (the reference, its rest, the scenario's tail).
 A scenario's start hold is flown by the classical controller inside ``reset``.
 """
@@ -75,6 +77,14 @@ STATUS = {**STATUS_TEXT, 0: "running", kernel.LOST_POSITION: "lost: position err
 _MODES = {"tau": kernel.MODE_TAU, "thrusters": kernel.MODE_THRUSTERS, "residual": kernel.MODE_RESIDUAL}
 #: the bound of the disturbance estimate in the observation [N, N m]
 DHAT_BOUND = 1.0e6
+
+
+def _has_state(law) -> bool:
+    """Whether a law record has a state of its own (a start or update kernel: :mod:`auvtrack.control.laws`)."""
+    from auvtrack.control.laws import LAWS
+
+    kernels = LAWS.for_record(type(law)).kernels[type(law)]
+    return any(k is not None for k in kernels[3:])
 
 
 def _scenario(scenario):
@@ -117,6 +127,8 @@ class _Episodes:
         self.reference, self.vehicle = inputs.reference, inputs.vehicle
         self.kwargs = dict(inputs.kwargs)
         if cfg.law is not None:
+            if cfg.law != s.control_law:
+                self.kwargs["law_settings"] = None       # the scenario's settings are its own law's
             self.kwargs["law"] = cfg.law
         self.kwargs.pop("navigation", None)
         thrusters = self.vehicle.thrusters
@@ -154,9 +166,12 @@ class _Episodes:
         pwm_hi = np.array([t.pwm_max for t in thrusters], dtype=float)
         self.scales = (scale, (pwm_lo + pwm_hi) / 2, (pwm_hi - pwm_lo) / 2)
         w = cfg.reward
+        full = self.tau_scale if cfg.action != "residual" else self.tau_scale * (1.0 + cfg.residual_scale)
+        rest = ((w.position * cfg.lost_position_m + w.attitude * math.sqrt(3.0) * TRACKING_ANGLE_LIMIT
+                 + w.effort * float(np.sum(full ** 2))) * self.T + w.smoothness * 2.0 * float(np.sum(full)))
         self.params = np.array([self.T, _MODES[cfg.action], self.n_hold, self.N, cfg.preview, cfg.preview_stride,
                                 cfg.lost_position_m, TRACKING_ANGLE_LIMIT, w.position, w.attitude, w.effort,
-                                w.smoothness, float(cfg.observe_disturbance)])
+                                w.smoothness, float(cfg.observe_disturbance), rest])
         self.bound = self._bounds(ref_eta[:, :3], reach)
         self.n_action = n_thr if cfg.action == "thrusters" else 6
         self.n = n
@@ -171,11 +186,12 @@ class _Episodes:
         self.obs = np.zeros((n, len(self.bound)), dtype=np.float32)
         self.reward = np.zeros(n)
         self.flags = np.zeros((n, 2), dtype=bool)
-        self.per_vehicle = self.randomized or hasattr(base.ctrl.law, "state")   # records of their own
+        self.per_vehicle = self.randomized or _has_state(base.ctrl.law)   # records of their own
         self.recs = typed.List([self._records(base) for _ in range(n if self.per_vehicle else 1)])
         self.states = typed.List([self._state(base) for _ in range(n)])
         self.episode_seed = np.full(n, -1, dtype=np.int64)
         self.faults = [None] * n
+        self.realism = [None] * n
         self._bundle = typed.List([(self.params, self.scales, self.shared, self.recs, self.states, self.X, self.F, self.K,
                                     self.inputs, self.action, self.bound, self.obs, self.reward, self.flags)])
         self._step = FixedTypes(kernel.bundle_step)
@@ -200,29 +216,34 @@ class _Episodes:
         parts = [np.full(3, lost), np.full(3, math.pi), np.full(6, VELOCITY_LIMIT), np.full(6, 2 * VELOCITY_LIMIT)]
         stride = cfg.preview_stride
         for j in range(1, cfg.preview + 1):
-            move = np.linalg.norm(positions[j * stride:] - positions[:-j * stride], axis=1).max() if j * stride \
-                else 0.0
+            move = np.linalg.norm(positions[j * stride:] - positions[:-j * stride], axis=1).max()
             parts += [np.full(3, lost + move), [math.pi]]
         if cfg.observe_disturbance:
             parts.append(np.full(6, DHAT_BOUND))
         return np.concatenate(parts).astype(np.float32).astype(float)
 
     def _records(self, run) -> tuple:
-        return run.ctrl, run.model_c, run.actp
+        ctrl = run.ctrl
+        if self.per_vehicle:     # a law's own state lives in its record: each vehicle a copy of its arrays
+            law = ctrl.law
+            ctrl = ctrl._replace(law=type(law)(*(np.array(f) if isinstance(f, np.ndarray) else f for f in law)))
+        return ctrl, run.model_c, run.actp
 
     def _state(self, run) -> tuple:
         return observer_state(run.ctrl.observer), control_work(run.ctrl.actuators)[6]
 
     def _draw(self, rng):
-        """The inputs of a new episode (the scenario's own when nothing is randomized), its realism seed, its fault."""
+        """The inputs of a new episode (the scenario's own when nothing is randomized), its realism, its fault."""
+        realism = self.kwargs.get("realism")
         if not self.randomized:
-            return self.base, -1, None
+            return self.base, realism, None
         seed = int(rng.integers(0, 2 ** 31 - 1))
         kwargs = dict(self.kwargs)
-        if self.config.randomize == "realism" and kwargs.get("realism") is not None:
-            kwargs["realism"] = dataclasses.replace(kwargs["realism"], seed=seed)
+        if self.config.randomize == "realism" and realism is not None:
+            realism = dataclasses.replace(realism, seed=seed)
         elif self.config.randomize == "distributions":
-            kwargs["realism"] = self.scenario.distributions.draw(np.random.default_rng(seed), seed)
+            realism = self.scenario.distributions.draw(np.random.default_rng(seed), seed)
+        kwargs["realism"] = realism
         fault = None
         if self.config.fault_probability > 0 and rng.random() < self.config.fault_probability:
             fault = ThrusterFault(int(rng.integers(len(self.vehicle.thrusters))),
@@ -230,13 +251,14 @@ class _Episodes:
                                   float(rng.uniform(0.0, 0.5)), known=False)
             settings = kwargs.get("thrusters") or ThrusterSettings()
             kwargs["thrusters"] = dataclasses.replace(settings, faults=(*settings.faults, fault))
-        return prepare_run(self.reference, self.vehicle, **kwargs), seed, fault
+        return prepare_run(self.reference, self.vehicle, **kwargs), realism, fault
 
     def start(self, which, rngs) -> None:
         """New episodes for the vehicles ``which`` (indices), each drawn from its generator; their holds flown."""
         for i, rng in zip(which, rngs):
-            run, seed, fault = self._draw(rng)
-            self.episode_seed[i] = seed
+            run, realism, fault = self._draw(rng)
+            self.episode_seed[i] = -1 if realism is None else realism.seed
+            self.realism[i] = realism
             self.faults[i] = fault
             self.X[i] = 0.0
             self.X[i, 0], self.X[i, 1] = run.eta0, run.nu0
@@ -266,7 +288,7 @@ class _Episodes:
         k = int(self.K[i, 0])
         fault = self.faults[i]
         return {"t": (k - self.n_hold) * self.T, "step": k - self.n_hold, "status": self.status(i),
-                "realism_seed": int(self.episode_seed[i]),
+                "realism_seed": int(self.episode_seed[i]), "realism": self.realism[i],
                 "fault": None if fault is None else {"thruster": fault.thruster,
                                                      "name": self.vehicle.thrusters[fault.thruster].name,
                                                      "start_s": fault.start - self.n_hold * self.T,
@@ -290,7 +312,7 @@ class AuvtrackEnv(gymnasium.Env):
     **options
         :class:`~auvtrack.gym.config.EnvConfig`: ``action``, ``law``, ``preview``,
         ``preview_stride``, ``observe_disturbance``, ``reward``, ``randomize``,
-        ``residual_scale``, ``tau_scale``, ``lost_position_m``.
+        ``residual_scale``, ``tau_scale``, ``lost_position_m``, ``fault_probability``.
 
     Raises
     ------
@@ -327,7 +349,11 @@ class AuvtrackEnv(gymnasium.Env):
             raise ConfigurationError("auvtrack.gym: step() after the episode ended; call reset() first",
                                      field="step")
         ep = self._ep
-        ep.action[0] = action
+        a = np.asarray(action, dtype=float)
+        if a.shape != ep.action[0].shape:
+            raise ConfigurationError(f"auvtrack.gym: an action of shape {a.shape}; allowed: {ep.action[0].shape} "
+                                     "numbers in [-1, 1]", field="action")
+        ep.action[0] = a
         ep.advance()
         terminated, truncated = bool(ep.flags[0, 0]), bool(ep.flags[0, 1])
         self._ended = terminated or truncated
@@ -370,31 +396,40 @@ class AuvtrackVectorEnv(gymnasium.vector.VectorEnv):
         self.T = self._ep.T
         self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         self._pending = np.zeros(self.num_envs, dtype=bool)
+        self._started = False
 
     def reset(self, *, seed=None, options=None):
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ConfigurationError(f"auvtrack.gym: {len(seeds)} seeds for {self.num_envs} vehicles; allowed: "
-                                         "one seed, or one per vehicle", field="seed")
-        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        if seed is not None:                        # none: each vehicle's generator goes on
+            one = isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)
+            seeds = [int(seed) + i for i in range(self.num_envs)] if one else seed
+            try:
+                seeds = [int(x) for x in seeds if not isinstance(x, bool) and int(x) == x and x >= 0]
+            except (TypeError, ValueError):
+                seeds = []
+            if len(seeds) != self.num_envs or (not one and len(seed) != self.num_envs):
+                raise ConfigurationError(f"auvtrack.gym: seed = {seed!r} for {self.num_envs} vehicles; allowed: an "
+                                         "integer >= 0, or one per vehicle", field="seed")
+            self._rngs = [seeding.np_random(x)[0] for x in seeds]
         ep = self._ep
         ep.start(range(self.num_envs), self._rngs)
         self._pending[:] = False
+        self._started = True
         return ep.obs.copy(), self._infos()
 
     def step(self, actions):
         ep = self._ep
+        if not self._started:
+            raise ConfigurationError("auvtrack.gym: step() before reset(); call reset() first", field="step")
+        a = np.asarray(actions, dtype=float)
+        if a.shape != ep.action.shape:
+            raise ConfigurationError(f"auvtrack.gym: actions of shape {a.shape}; allowed: {ep.action.shape} "
+                                     "(vehicles, action) numbers in [-1, 1]", field="action")
         again = np.flatnonzero(self._pending)
         if len(again):
             ep.start(again, [self._rngs[i] for i in again])
             first, status = ep.obs[again].copy(), ep.K[again, 1].copy()
             ep.K[again, 1] = -1                      # no step for them this call: their reset is the step's
-        ep.action[:] = actions
+        ep.action[:] = a
         ep.advance()
         if len(again):
             ep.K[again, 1] = status

@@ -20,7 +20,7 @@ addition; :func:`batch_step` with ``hold_only`` runs the hold to its end in one 
 
 Then the reward of the step, the termination (the state diverged, or the vehicle lost
 its reference) and the truncation (the mission's last step), and the observation at
-k + 1 (:data:`auvtrack.gym.spaces` documents its layout).
+k + 1 (:mod:`auvtrack.gym.env` documents its layout).
 """
 
 from __future__ import annotations
@@ -44,8 +44,9 @@ MODE_TAU, MODE_THRUSTERS, MODE_RESIDUAL = 0, 1, 2
 LOST_POSITION, LOST_ATTITUDE, TRUNCATED = 4, 5, 6
 #: the entries of the float settings vector, in order
 PARAMS = ("T", "mode", "n_hold", "N", "preview", "stride", "lost_position_m", "lost_attitude_rad", "w_position",
-          "w_attitude", "w_effort", "w_smoothness", "observe_disturbance")
-(_T, _MODE, _HOLD, _N, _PREVIEW, _STRIDE, _LOST, _ANGLE, _WPOS, _WATT, _WEFF, _WSMOOTH, _DHAT) = range(len(PARAMS))
+          "w_attitude", "w_effort", "w_smoothness", "observe_disturbance", "rest_per_step")
+(_T, _MODE, _HOLD, _N, _PREVIEW, _STRIDE, _LOST, _ANGLE, _WPOS, _WATT, _WEFF, _WSMOOTH, _DHAT,
+ _REST) = range(len(PARAMS))
 #: rows of 6 of the shared scratch
 SCRATCH_ROWS = 12
 
@@ -196,8 +197,8 @@ def _vehicle_step(params, scales, shared, ctl, model_c, z, act_state, actp, i, X
                     smooth += abs(tau[j] - tau_prev[j])
             r = -(params[_WPOS] * pos * T + params[_WATT] * math.sqrt(att2) * T + params[_WEFF] * effort * T
                   + params[_WSMOOTH] * smooth)
-            if status != 0:                # as if at the loss bounds for the rest of the mission
-                rest = (params[_WPOS] * lost + params[_WATT] * angle_limit) * T
+            if status != 0:                # each step left at a bound of every term (rest_per_step)
+                rest = params[_REST]
                 r = (r if math.isfinite(r) else -rest) - rest * (N - k)
             reward[i] = r
         for j in range(6):
