@@ -78,6 +78,14 @@ def test_the_vector_env_passes_gymnasiums_vector_api():
     assert obs.shape == (3, env.single_observation_space.shape[0]) and rew.shape == term.shape == trunc.shape == (3,)
 
 
+def _simulated(scenario, realism_seed, **kwargs):
+    """The simulator's run of ``scenario`` with its realism drawn from ``realism_seed`` (an episode's), kwargs over."""
+    inputs = scenario.build()
+    given = dict(inputs.kwargs)
+    given["realism"] = dataclasses.replace(given["realism"], seed=realism_seed)
+    return simulate(inputs.reference, inputs.vehicle, **{**given, **kwargs})
+
+
 def _fly(env, actions):
     """The observations, rewards and ends of a run of ``actions`` from reset(seed=11), resetting at each end."""
     obs, _ = env.reset(seed=11)
@@ -164,10 +172,7 @@ def test_the_vector_env_keeps_its_generators_and_refuses_a_step_before_reset(noi
 def test_a_zero_residual_is_the_simulators_run_and_the_return_its_benchmark_metrics(noisy):
     env = ag.AuvtrackEnv(noisy, action="residual")
     ret, episode = record_episode(env, None, seed=5)
-    inputs = noisy.build()
-    kwargs = dict(inputs.kwargs)
-    kwargs["realism"] = dataclasses.replace(kwargs["realism"], seed=episode.settings["realism_seed"])
-    res = simulate(inputs.reference, inputs.vehicle, **kwargs)
+    res = _simulated(noisy, episode.settings["realism_seed"])
     assert not res.diverged and episode.steps == res.steps == 1200
     np.testing.assert_allclose(episode.eta, res.eta, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(episode.nu, res.nu, rtol=1e-9, atol=1e-9)
@@ -185,10 +190,7 @@ def test_a_zero_residual_is_the_simulators_run_and_the_return_its_benchmark_metr
 def test_thrusters_and_a_start_hold_a_zero_residual_is_the_simulators_run(rov):
     env = ag.AuvtrackEnv(rov, action="residual")
     _, episode = record_episode(env, None, seed=0)
-    inputs = rov.build()
-    kwargs = dict(inputs.kwargs)
-    kwargs["realism"] = dataclasses.replace(kwargs["realism"], seed=episode.settings["realism_seed"])
-    res = simulate(inputs.reference, inputs.vehicle, **kwargs)
+    res = _simulated(rov, episode.settings["realism_seed"])
     assert res.hold["seconds"] == pytest.approx(2.0) and episode.steps == res.steps == 800
     np.testing.assert_allclose(episode.eta, res.eta, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(episode.tau, res.tau, rtol=1e-9, atol=1e-9)
@@ -203,15 +205,11 @@ def test_a_drawn_thruster_fault_is_the_simulators_fault_unknown_to_the_controlle
     _, info = env.reset(seed=4)
     fault = info["fault"]
     assert 0 <= fault["start_s"] <= 40.0 and 0 <= fault["factor"] <= 0.5
-    inputs = rov.build()
-    kwargs = dict(inputs.kwargs)
-    kwargs["realism"] = dataclasses.replace(kwargs["realism"], seed=info["realism_seed"])
-    kwargs["thrusters"] = dataclasses.replace(rov.thruster_settings, faults=(
-        ThrusterFault(fault["thruster"], fault["start_s"] + 2.0, fault["factor"], known=False),))   # after the hold
-    res = simulate(inputs.reference, inputs.vehicle, **kwargs)
+    res = _simulated(rov, info["realism_seed"], thrusters=dataclasses.replace(rov.thruster_settings, faults=(
+        ThrusterFault(fault["thruster"], fault["start_s"] + 2.0, fault["factor"], known=False),)))   # after the hold
     np.testing.assert_allclose(episode.eta, res.eta, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(episode.pwm, res.pwm, rtol=1e-9, atol=1e-9)
-    without = simulate(inputs.reference, inputs.vehicle, **{**kwargs, "thrusters": rov.thruster_settings})
+    without = _simulated(rov, info["realism_seed"])
     assert not np.allclose(without.eta, res.eta, atol=1e-6)       # the fault changed the run
 
 
@@ -230,10 +228,7 @@ def test_pulse_widths_fly_the_thrusters(rov):
 def test_the_baselines_fly_the_same_episodes_as_the_simulator(noisy):
     rows = run_baselines(noisy, laws=["paper"], seeds=[3])
     (row,) = rows
-    inputs = noisy.build()
-    kwargs = dict(inputs.kwargs)
-    kwargs["realism"] = dataclasses.replace(kwargs["realism"], seed=row["realism_seed"])
-    m = run_metrics(simulate(inputs.reference, inputs.vehicle, **kwargs), 10.0)
+    m = run_metrics(_simulated(noisy, row["realism_seed"]), 10.0)
     for key in ("max_position_error_m", "rms_position_error_m", "iae_position_m_s", "control_energy",
                 "tau_total_variation", "max_yaw_error_rad"):
         assert row[key] == pytest.approx(m[key], rel=1e-9), key

@@ -31,9 +31,10 @@ from numba import njit
 
 from auvtrack.control.actuators import actuate
 from auvtrack.control.step import control_start, control_step
-from auvtrack.model.kinematics import J_inv_times_into, J_inv_times_trig_into, trig_into, wrap_angle
+from auvtrack.model.kinematics import J_inv_times_trig_into, trig_into, wrap_angle
 from auvtrack.plants import plant_step
 from auvtrack.plants.thrusters import apply_actuators
+from auvtrack.plants.torpedo import body_current_into
 from auvtrack.sim.engine import state_status
 
 __all__ = ["MODE_TAU", "MODE_THRUSTERS", "MODE_RESIDUAL", "batch_step", "bundle_step", "PARAMS", "SCRATCH_ROWS", "LOST_POSITION",
@@ -162,12 +163,7 @@ def _vehicle_step(params, scales, shared, ctl, model_c, z, act_state, actp, i, X
         apply_actuators(actp, t, tau, pwm, d[k], tau_d, thrust, F)
         cur = _row(current, k)
         if cur[0] != 0.0 or cur[1] != 0.0 or cur[2] != 0.0:
-            for j in range(3):
-                vec[j] = cur[j]
-                vec[j + 3] = 0.0
-            J_inv_times_into(eta, vec, nu_c)
-            for j in range(3, 6):
-                nu_c[j] = 0.0
+            body_current_into(eta, cur, vec, nu_c)
         else:
             for j in range(6):
                 nu_c[j] = 0.0

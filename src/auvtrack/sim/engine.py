@@ -39,6 +39,7 @@ from auvtrack.model.kinematics import J_inv_times_into, check_pitch, trig_into, 
 from auvtrack.model.vehicle import VehicleParameters
 from auvtrack.plants import PLANTS, plant_step
 from auvtrack.plants.thrusters import DirectInput, apply_actuators, build_thruster_plant
+from auvtrack.plants.torpedo import body_current_into
 from auvtrack.sim.disturbances import Disturbance, sample
 from auvtrack.sim.realism import realize
 from auvtrack.sim.sensing import navigation_record, sense, sense_end, sense_start
@@ -295,12 +296,7 @@ def closed_loop_kernel(ctl, model_c, plant, actp, model_p, reference, inputs, st
             pwm_out[k, i] = pwm_cmd[i]
         # ocean current: NED velocity -> body frame, nu_c = J^-1 (v_c, 0)
         if current_ned[k, 0] != 0.0 or current_ned[k, 1] != 0.0 or current_ned[k, 2] != 0.0:
-            for i in range(3):
-                vec[i] = current_ned[k, i]
-                vec[i + 3] = 0.0
-            J_inv_times_into(eta, vec, nu_c)
-            for i in range(3, 6):
-                nu_c[i] = 0.0
+            body_current_into(eta, current_ned[k], vec, nu_c)
         else:
             for i in range(6):
                 nu_c[i] = 0.0
