@@ -45,16 +45,17 @@ def test_input_flags_do_not_compile_a_second_version(paper_auv):
 
 
 def test_real_time_and_batch_share_the_control_step(paper_auv):
-    before = len(control_step.signatures)
+    # the simulator's loop calls the control step as a kernel of its own (compiled apart, inlined by LLVM):
+    # the real-time controller, flying the same law and observer, runs that very compiled step
+    simulate(paper_reference(), paper_auv, law="paper", observer=ObserverSettings(), tail=0.0)
+    before = list(control_step.signatures)
     for law in ("paper", "paper"):
         ctl = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), law=law)
         ctl.add_waypoint((30.0, 10.0, 20.0))
         for k in range(3):
             ctl.step(0.1 * k, np.array([0, 0, 20.0, 0, 0, 0]), np.zeros(6))
-    after = control_step.signatures
-    assert len(after) - before <= 1                                # the two controllers: one version
-    arg_types = [s[:3] for s in after]
-    assert len(arg_types) == len(set(map(str, arg_types)))
+    assert control_step.signatures == before                      # nothing compiled for the real-time loop
+    assert len(set(map(str, before))) == len(before)
 
 
 def test_fixed_types_calls_the_first_calls_entry_point_with_the_dispatchers_results():

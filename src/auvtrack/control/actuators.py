@@ -217,7 +217,7 @@ def actuate(act, tau_max, t, tau, state, work):
 _JIT = {"cache": True, "error_model": "numpy"}
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _limit(tau_max, tau):
     saturated = False
     for i in range(6):
@@ -230,7 +230,7 @@ def _limit(tau_max, tau):
     return saturated
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _configuration(times, t):
     c = 0
     while c + 1 < times.shape[0] and times[c + 1] <= t:

@@ -193,7 +193,7 @@ def allocation_work(n: int) -> np.ndarray:
     return np.zeros((2 * n + 14, n + 6))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _solve_free(A, b, x, state, work, sol, n):
     """Minimise ||A x - b|| over the free variables (state 0), the bound ones fixed: the minimiser in sol.
 

@@ -138,13 +138,13 @@ def error_polynomial(K_P: float, K_D: float, T: float) -> np.ndarray:
     return np.array([1.0, T * K_D - 2.0, 1.0 + T**2 * K_P - T * K_D])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def predict_eta_into(T, eta, nu, out):
     """eta(k+1) = eta(k) + T J(eta(k)) nu(k), eq. (26), as the controller predicts it."""
     predict_eta_trig_into(T, trig(eta), eta, nu, out)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def predict_eta_trig_into(T, c, eta, nu, out):
     """Eq. (26) with the trigonometric values c of eta given (:func:`~auvtrack.model.kinematics.trig`)."""
     J_times_trig_into(c, nu, out)
@@ -152,7 +152,7 @@ def predict_eta_trig_into(T, c, eta, nu, out):
         out[i] = eta[i] + T * out[i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def pd_law_into(T, K_P, K_D, eta, eta1, eta_d0, eta_d1, eta_d2, out):
     """The PD law with feed-forward, eq. (31), angle errors wrapped to (-pi, pi].
 
@@ -169,13 +169,13 @@ def pd_law_into(T, K_P, K_D, eta, eta1, eta_d0, eta_d1, eta_d2, out):
         out[i] = (eta_d2[i] - 2.0 * eta_d1[i] + eta_d0[i]) * inv_T2 - K_P[i] * e - K_D[i] * inv_T * de
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def computed_torque_into(model, T, eta, nu, eta1, gamma, nu_c, tau_out, work):
     """:func:`computed_torque_trig_into` with the trigonometric values of eta and eta(k+1) computed here."""
     computed_torque_trig_into(model, T, trig(eta), trig(eta1), eta, nu, eta1, gamma, nu_c, tau_out, work)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def computed_torque_trig_into(model, T, c0, c1, eta, nu, eta1, gamma, nu_c, tau_out, work):
     """The compensator, eq. (30).
 
@@ -228,7 +228,7 @@ def applied_gamma_into(model, T, eta, nu, eta1, tau, nu_c, gamma_out, work):
         gamma_out[i] -= f[i] / T
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def refine_torque_into(model, T, substeps, iterations, eta, nu, gamma, tau, work):
     """Refine the torque of eq. (30) with a model that is right over one sampling interval.
 
@@ -265,7 +265,7 @@ def refine_torque_into(model, T, substeps, iterations, eta, nu, gamma, tau, work
             tau[i] += s / T
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def compensator_into(model, T, c0, c1, eta, nu, eta1, gamma, tau, work):
     """tau(k) for gamma(k) by eq. (30), with no current in the controller's model (the paper).
 
@@ -277,7 +277,7 @@ def compensator_into(model, T, c0, c1, eta, nu, eta1, gamma, tau, work):
     computed_torque_trig_into(model, T, c0, c1, eta, nu, eta1, gamma, zero, tau, work)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def torque_into(model, T, iterations, substeps, c0, c1, eta, nu, eta1, gamma, tau, work):
     """tau(k) for gamma(k): eq. (30), then ``iterations`` one-interval refinements (:func:`refine_torque_into`).
 
@@ -287,13 +287,13 @@ def torque_into(model, T, iterations, substeps, c0, c1, eta, nu, eta1, gamma, ta
     refine_torque_into(model, T, substeps, iterations, eta, nu, gamma, tau, work[3:])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def law_compensator(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
     """The ``torque`` kernel of a law whose torque is eq. (30) as printed (a record with ``T``)."""
     compensator_into(model, law.T, c0, c1, eta, nu, eta1, gamma, tau, work)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def law_refined_torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
     """The ``torque`` kernel of a law refining eq. (30) over one interval.
 
@@ -303,7 +303,7 @@ def law_refined_torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
                 work)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def law_compensator_applied(law, model, eta, nu, eta1, tau, gamma_out, work):
     """The gamma a given tau realises for a law whose torque is eq. (30): eq. (30) inverted (:func:`applied_gamma_into`)."""
     zero = work[2]
@@ -312,7 +312,7 @@ def law_compensator_applied(law, model, eta, nu, eta1, tau, gamma_out, work):
     applied_gamma_into(model, law.T, eta, nu, eta1, tau, zero, gamma_out, work)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def law_refined_applied(law, model, eta, nu, eta1, tau, gamma_out, work):
     """The gamma a given tau realises for a law refining eq. (30) over one interval: its own model's.
 

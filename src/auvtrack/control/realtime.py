@@ -146,6 +146,7 @@ class RealtimeController:
         self._t_last = None
         self._no_disturbance = np.zeros(6)
         self._no_disturbance.setflags(write=False)
+        self._no_extra = np.zeros(6)                    # writable, as the simulator's loop passes it
         self._tau, self._dhat = np.zeros(6), np.zeros(6)
         self._control_step = FixedTypes(control_step)  # the same argument types at every step
         self._lock = threading.Lock()  # add_waypoint from another thread never meets a step half done
@@ -182,7 +183,7 @@ class RealtimeController:
                                      f"there is {float(np.spacing(t)):.3g} s, too coarse for T = {self.T} s; "
                                      "allowed: a float64 time (Python float)", field="t")
         t = float(t)
-        eta = np.array(eta, dtype=float)  # a copy: made read-only below
+        eta = np.array(eta, dtype=float)  # a copy
         nu = np.array(nu, dtype=float)
         if eta.shape != (6,) or nu.shape != (6,) or not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
             raise ConfigurationError(f"step(t, eta, nu): eta and nu must be 6 finite numbers each, got {eta!r}, {nu!r}",
@@ -229,8 +230,8 @@ class RealtimeController:
                                   f"{fastest:.6g}; allowed: within max_velocity = {self.max_velocity:g} m/s, rad/s "
                                   "(a faster one is a failed sensor: tau grows with nu squared)", field="nu")
         self.last_reference = (etas[0].copy(), rates[0].copy())
-        for a in (eta, nu, etas, rates):
-            a.setflags(write=False)       # the simulator passes read-only inputs: one compiled step for both
+        for a in (etas, rates):
+            a.setflags(write=False)       # the argument types of the simulator's loop: one compiled step for both
         if not self._started:
             compile_notice(control_step, 50.0)
             control_start(self.ctrl.law, self.ctrl.observer, self._z, eta, nu, self._work)
@@ -239,7 +240,7 @@ class RealtimeController:
             control_predict(self.ctrl.observer, self._z, self._work, missed)
         z_before = [a.copy() for a in self._z] + [self._work[6].copy()]   # the observer's and the thrusters' state
         self._control_step(*self.ctrl, self.model, self._z, t - self._t_start, eta, nu, etas, rates,
-                           self._no_disturbance, self._no_disturbance, self._tau, self._dhat, self._work)
+                           self._no_disturbance, self._no_extra, self._tau, self._dhat, self._work)
         if not np.all(np.isfinite(self._tau)):
             for a, b in zip([*self._z, self._work[6]], z_before):
                 a[...] = b

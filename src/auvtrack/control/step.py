@@ -92,7 +92,7 @@ def control_work(actuators=DirectDrive()) -> tuple:
             state, scratch)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def control_start(law, obs, z, eta, nu, work):
     """Start the law's own state and the observer ``obs`` from the first measurement eta(0), nu(0)."""
     law_start(law, eta, nu)
@@ -101,7 +101,7 @@ def control_start(law, obs, z, eta, nu, work):
     observer_start(obs, z, eta, nu, v)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def control_step(law, obs, tau_max, act, model, z, t, eta, nu, ref_eta, ref_rate, d, extra, tau, dhat, work):
     """tau(k) [N, N m] for the measurement eta(k), nu(k); advances the observer state z.
 

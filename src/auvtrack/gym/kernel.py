@@ -54,11 +54,14 @@ SCRATCH_ROWS = 12
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _row(a, k):
-    """Row k of a per-step input, or its one row (an input constant over the episode)."""
+    """Row k of a per-step input, or its one row (an input constant over the episode).
+
+    Inlined by numba (not compiled apart): it returns a view, which a kernel compiled without
+    reference counting, as the callers are, cannot return."""
     return a[k] if a.shape[0] > 1 else a[0]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _measure(noise_eta, noise_nu, k, eta, nu, eta_m, nu_m):
     ne, nn = _row(noise_eta, k), _row(noise_nu, k)
     for j in range(6):
@@ -66,7 +69,7 @@ def _measure(noise_eta, noise_nu, k, eta, nu, eta_m, nu_m):
         nu_m[j] = nu[j] + nn[j]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _put(obs, j, value, bound):
     """obs[j] = value within [-bound, bound] (0 for a value that is not finite)."""
     if not math.isfinite(value):

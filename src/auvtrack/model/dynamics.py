@@ -91,7 +91,7 @@ def model_arrays(params: VehicleParameters) -> ModelArrays:
     )
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _mx_times(Mx, u, v, w, p, q, r):
     """(a, b) = (M11 v1 + M12 v2, M21 v1 + M22 v2) for v = (u, v, w, p, q, r): the momenta C(v) is built from."""
     return (Mx[0, 0] * u + Mx[0, 1] * v + Mx[0, 2] * w + Mx[0, 3] * p + Mx[0, 4] * q + Mx[0, 5] * r,
@@ -102,7 +102,7 @@ def _mx_times(Mx, u, v, w, p, q, r):
             Mx[5, 0] * u + Mx[5, 1] * v + Mx[5, 2] * w + Mx[5, 3] * p + Mx[5, 4] * q + Mx[5, 5] * r)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def coriolis_add_into(Mx, nu, nu_c, c_scale, out):
     """out += C(v) v with v = nu - c_scale * nu_c, C parametrized from Mx (Fossen 2011, eq. (3.56)).
 
@@ -127,13 +127,13 @@ def coriolis_add_into(Mx, nu, nu_c, c_scale, out):
     out[5] += u * a1 - v * a0 + p * b1 - q * b0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def restoring_into(rest, eta, out):
     """out = g(eta), weight W at r_g and buoyancy B at r_b (Fossen 2011, eq. (4.6))."""
     restoring_trig_into(rest, trig(eta), out)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def restoring_trig_into(rest, c, out):
     """g(eta) from the trigonometric values c of eta (:func:`~auvtrack.model.kinematics.trig`)."""
     W, B = rest[0], rest[1]
@@ -148,7 +148,7 @@ def restoring_trig_into(rest, c, out):
     out[5] = -(xg * W - xb * B) * cth * sphi - (yg * W - yb * B) * sth
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def forces_into(model, eta, nu, nu_c, out):
     """:func:`forces_trig_into` for eta itself (see there)."""
     forces_trig_into(model, trig(eta), nu, nu_c, out)
@@ -188,7 +188,7 @@ def _forces_trig_into(model, c, nu, nu_c, out):
     return paper
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def coriolis_masked_add_into(Mx, nu, nu_c, keep, out):
     """out += C'(v) v, v = nu - nu_c, C' = C(v) of :func:`coriolis_add_into` with C[i, j] dropped where keep[i, j] = 0.
 
@@ -236,7 +236,7 @@ def hydro_forces_trig_into(model, c, nu, nu_c, out):
     hull_forces_add_into(h, nu, nu_c, -1.0, out)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def hull_forces_add_into(h, nu, nu_c, sign, out):
     """out += sign * (tau_lift + tau_crossflow): the hull's lift/drag by angle of attack and its cross-flow drag.
 
@@ -286,13 +286,13 @@ def hull_forces_add_into(h, nu, nu_c, sign, out):
         out[5] += sign * Nr
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def acceleration_into(model, eta, nu, nu_c, tau, out, work):
     """:func:`acceleration_trig_into` for eta itself (see there)."""
     acceleration_trig_into(model, trig(eta), nu, nu_c, tau, out, work)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def acceleration_trig_into(model, c, nu, nu_c, tau, out, work):
     """out = nu_dot = M^-1 (tau - C nu - D nu - g), paper eq. (1) solved for nu_dot.
 

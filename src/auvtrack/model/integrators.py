@@ -26,7 +26,7 @@ def plant_work() -> np.ndarray:
     return np.zeros((WORK_ROWS, 6))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def euler_step_into(model, T, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     """One step of the paper's discrete model, eq. (26)-(27).
 
@@ -45,7 +45,7 @@ def euler_step_into(model, T, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
         nu_out[i] = nu[i] + T * acc[i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def rk4_step_into(model, T, substeps, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     """Integrate eq. (1) over one sampling interval T with tau + d held (zero-order hold).
 

@@ -40,14 +40,14 @@ __all__ = [
 PITCH_COS_MIN = 1e-6
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def trig(eta):
     """(cos phi, sin phi, cos theta, sin theta, cos psi, sin psi) of eta: computed once, shared."""
     return (math.cos(eta[3]), math.sin(eta[3]), math.cos(eta[4]), math.sin(eta[4]),
             math.cos(eta[5]), math.sin(eta[5]))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def trig_into(eta, out):
     """out (6,) = :func:`trig` of eta, for a caller that keeps the values in an array."""
     c = trig(eta)
@@ -55,7 +55,7 @@ def trig_into(eta, out):
         out[i] = c[i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def J_times_trig_into(c, v, out):
     """out = J(eta) v from the trigonometric values c of eta (:func:`trig`)."""
     cphi, sphi, cth, sth, cpsi, spsi = c[0], c[1], c[2], c[3], c[4], c[5]
@@ -69,7 +69,7 @@ def J_times_trig_into(c, v, out):
     out[5] = (q * sphi + r * cphi) / cth
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def J_inv_times_trig_into(c, v, out):
     """out = J(eta)^-1 v in closed form (R^T and the inverse of T(Theta)) from the trigonometric values c."""
     cphi, sphi, cth, sth, cpsi, spsi = c[0], c[1], c[2], c[3], c[4], c[5]
@@ -83,7 +83,7 @@ def J_inv_times_trig_into(c, v, out):
     out[5] = -sphi * dth + cth * cphi * dpsi
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def J_transpose_times_trig_into(c, f, out):
     """out = J(eta)^T f: an earth-frame generalized force f as the body-frame tau (tau = J^T tau_eta).
 
@@ -99,7 +99,7 @@ def J_transpose_times_trig_into(c, f, out):
     out[5] = cphi * tth * a - sphi * b + cphi / cth * cc
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def J_inv_transpose_times_trig_into(c, tau, out):
     """out = J(eta)^-T tau: a body-frame tau as the earth-frame generalized force (tau_eta = J^-T tau).
 
@@ -114,19 +114,19 @@ def J_inv_transpose_times_trig_into(c, tau, out):
     out[5] = -sth * a + cth * sphi * b + cth * cphi * cc
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def J_times_into(eta, v, out):
     """out = J(eta) v without forming J (eq. (1); eq. (2)-(7) for v = w = 0)."""
     J_times_trig_into(trig(eta), v, out)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def J_inv_times_into(eta, v, out):
     """out = J(eta)^-1 v in closed form (R^T and the inverse of T(Theta))."""
     J_inv_times_trig_into(trig(eta), v, out)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def wrap_angle(a):
     """Wrap an angle [rad] to (-pi, pi]."""
     if -math.pi < a <= math.pi:

@@ -423,7 +423,7 @@ def thrust_limits(thrusters, voltage: float) -> np.ndarray:
     return np.array([t.limits(voltage) for t in thrusters], dtype=float).reshape(len(thrusters), 2)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def thrust_at_pwm(pwm_grid, thrust_grid, pwm):
     """Steady thrust [N] at pulse width ``pwm`` [us] on one curve row (linear, clamped to the grid)."""
     n = pwm_grid.shape[0]
@@ -442,7 +442,7 @@ def thrust_at_pwm(pwm_grid, thrust_grid, pwm):
     return thrust_grid[lo] + w * (thrust_grid[hi] - thrust_grid[lo])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def pwm_for_thrust(pwm_grid, thrust_grid, neutral, direction, f):
     """The pulse width [us] whose steady thrust is f [N], on the forward (direction > 0) or reverse branch.
 

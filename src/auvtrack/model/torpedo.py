@@ -182,7 +182,7 @@ def torpedo_arrays(vehicle) -> TorpedoArrays:
         np.array([f.max_rate for f in fins] + [p.max_rate]), np.array([f.time_constant for f in fins] + [p.time_constant]))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def torpedo_forces_into(ta, nu, nu_c, u, out):
     """out = the generalized force [N, N m] of the fins and propeller at state ``u`` (rad..., rpm).
 
@@ -221,7 +221,7 @@ def torpedo_forces_into(ta, nu, nu_c, u, out):
     out[3] = p[9] * K
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def lag_rate_step(x, c, tc, rate, h):
     """(x(h), mean of x over [0, h]) for x' = clip((c - x) / tc, -rate, rate), exactly.
 
@@ -249,7 +249,7 @@ def lag_rate_step(x, c, tc, rate, h):
     return x2, area / h
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def rpm_for_thrust(ta, X, U):
     """The propeller speed [rpm] whose thrust (before the thrust deduction) is X [N] at speed U [m/s].
 

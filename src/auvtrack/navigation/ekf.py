@@ -84,7 +84,7 @@ def _structure() -> tuple[np.ndarray, np.ndarray]:
 _F_COLS, _F_COUNT = _structure()
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def quat_multiply(a, b, out):
     """out = a (x) b (Hamilton product, (w, x, y, z))."""
     w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
@@ -94,7 +94,7 @@ def quat_multiply(a, b, out):
     out[0], out[1], out[2], out[3] = w, x, y, z
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def quat_exp(r0, r1, r2, out):
     """out = Exp(r): the unit quaternion of the rotation vector r [rad]."""
     a = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)

@@ -320,7 +320,7 @@ def navigation_start(eta, nu, initial_error, initial_std, x, P, state, work):
         state[0][i] = 0.0                      # no IMU sample yet: the estimate's rates at step 0 are 0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _keep(x, P, x_to, P_to):
     """Copy a state and its covariance (into the history, or back out of it)."""
     for i in range(NX):

@@ -102,7 +102,7 @@ def search_window(path: GuidancePath, T: float) -> int:
     return 8 + math.ceil(3.0 * T / max(float(np.diff(path.s).min()), 1e-6))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def ssa(angle):
     """The smallest signed angle, in [-pi, pi)."""
     return (angle + np.pi) % (2.0 * np.pi) - np.pi
@@ -174,7 +174,7 @@ def locate(path, eta, state, slot, window):
     return j, f, x_e, y_e, z_e, pi_h, pi_v, U_d
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _proj(estimate, tau, bound):
     """Fossen's projection: no adaptation beyond |estimate| > bound in the outward direction."""
     if abs(estimate) > bound and estimate * tau > 0.0:

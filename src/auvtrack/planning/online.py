@@ -636,7 +636,7 @@ def planner_step(points, point, k, breaks, coeffs, win, n_seg, n_win, q, split, 
     return n_seg, n_win
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, forceinline=True)
 def _put(dst, src):  # pragma: no cover - compiled
     """dst[:] = src for two vectors of the same length."""
     for i in range(dst.shape[0]):

@@ -104,7 +104,7 @@ _KNOT_WINDOW = 5  # way-points of the course handed to the RK4 kernel: the one p
 # ---------------------------------------------------------------------------------------------
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _horner_component(c, j, sigma, derivative):  # pragma: no cover - compiled
     """Component j of the ``derivative``-th derivative of a segment's quintic at local σ, as QuinticPath.evaluate."""
     f5 = 1.0
@@ -119,7 +119,7 @@ def _horner_component(c, j, sigma, derivative):  # pragma: no cover - compiled
     return acc
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _horner_derivative(c, sigma, derivative):  # pragma: no cover - compiled
     """The ``derivative``-th derivative (x, y, z) of a segment's quintic at local σ."""
     return (_horner_component(c, 0, sigma, derivative), _horner_component(c, 1, sigma, derivative),

@@ -138,7 +138,7 @@ _FORGET_BATCH = 64  # a streamed time law forgets its passed knots this many at 
 # ---------------------------------------------------------------------------------------------
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _speed(coeffs, i, sigma):  # pragma: no cover - compiled
     """|p'(σ)| on segment i (local σ), Horner on p' = Σ j c_j σ^(j−1)."""
     vx = 5.0 * coeffs[i, 5, 0]
@@ -801,7 +801,7 @@ def braking_distance(
     return braking_factor(order) * u * u / (2.0 * a)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _rhs(y, j, s_knots, u_knots, slopes, gains, cap, out):  # pragma: no cover - compiled
     """(s, u, u̇, …)' for the filter (d/dt + ω)ⁿ u = ωⁿ u_tgt(s); gains[k] = C(n, k) ω^(n−k).
 

@@ -18,7 +18,7 @@ class EulerStep(NamedTuple):
     T: float
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def step(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     """eta(k+1), nu(k+1) by eq. (26)-(27) with tau(k) + d(k) = ``tau_d``."""
     euler_step_into(model, plant.T, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work)

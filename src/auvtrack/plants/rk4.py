@@ -19,7 +19,7 @@ class RK4Step(NamedTuple):
     substeps: int
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def step(plant, model, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     """Eq. (1) over one interval with tau + d = ``tau_d`` held, ``plant.substeps`` RK4 sub-steps."""
     rk4_step_into(model, plant.T, plant.substeps, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work)

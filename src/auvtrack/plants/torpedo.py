@@ -47,7 +47,7 @@ def build_torpedo_plant(vehicle, T: float) -> TorpedoPlant:
     return TorpedoPlant(torpedo_arrays(vehicle), float(T))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def torpedo_actuate(actp, nu, nu_c, cmd, tau, mean, state):
     """One interval of the actuators: ``state`` advances, ``mean`` its interval mean, tau their force."""
     ta = actp.arrays
@@ -112,7 +112,7 @@ class OpenLoopResult(NamedTuple):
     tau: np.ndarray
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def body_current_into(eta, current_ned, vec, nu_c):
     """nu_c = the NED current (3,) in the body frame, J^-1(eta) (v_c, 0), rotational part zero; vec: scratch (6,)."""
     for i in range(3):

@@ -189,7 +189,7 @@ def progress_bar(total: int, enabled: bool | None, unit: str = "step", desc: str
     return tqdm(total=total, unit=unit, unit_scale=unit == "step", disable=not enabled, desc=desc)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def state_status(eta, nu):
     """0 if the state is sound, else the code of :data:`STATUS_TEXT`."""
     sound = abs(eta[4]) <= _PITCH_ANGLE_LIMIT  # the common case in few comparisons (NaN fails each one)

@@ -58,7 +58,7 @@ def sense_end(nav, k, eta, nu, eta_m, nu_m):
     raise NotImplementedError("sense_end is called from compiled code")
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _publish(nav, kg, eta_m, nu_m):
     eta_hat, nu_hat, std = nav[11][0], nav[11][1], nav[11][2]
     P = nav[9]
@@ -69,7 +69,7 @@ def _publish(nav, kg, eta_m, nu_m):
         std[kg, i] = math.sqrt(P[i, i])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _remember(nav, eta, nu):
     prev = nav[8]
     for i in range(6):

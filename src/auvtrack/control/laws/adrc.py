@@ -84,7 +84,7 @@ def build(T: float, pd_eigenvalues=0.95, *, prediction_iterations=None, predicti
     return AdrcLaw(float(T), wc * wc, 2.0 * wc, current_observer_gains(wo, T), sb, np.zeros((8, 6)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def start(law, eta, nu):
     """z = (y(0), y'(0), 0) from the first measurement, and the same as the prediction: no first innovation."""
     st = law.state
@@ -98,7 +98,7 @@ def start(law, eta, nu):
         st[_P3, i] = 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
     """Correct the estimate with y(k); out = b0 u = a_d + k_p (y_d - z_1) + k_d (y_d' - z_2) - z_3."""
     st = law.state
@@ -117,7 +117,7 @@ def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
         out[i] = a_d + law.k_p[i] * e + law.k_d[i] * (ref_rate[0, i] - st[_Z2, i]) - st[_Z3, i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
     """tau = J(eta)^T u with u = gamma / b0 = s_b M_ii gamma."""
     f = law.state[_F]
@@ -126,7 +126,7 @@ def torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
     J_transpose_times_trig_into(c0, f, tau)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def update(law, model, eta, nu, tau):
     """z_bar(k+1) = Phi z(k) + Gamma u(k), u(k) the earth-frame force of the tau the actuators realised."""
     st = law.state
@@ -141,7 +141,7 @@ def update(law, model, eta, nu, tau):
         st[_P3, i] = z3
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def applied(law, model, eta, nu, eta1, tau, gamma_out, work):
     """The b0 u a given tau realises by this law's input map (what an added observer is fed)."""
     diagonal_input_inverse_into(model, trig(eta), tau, 0.0, gamma_out, work[0])

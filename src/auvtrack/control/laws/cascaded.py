@@ -98,12 +98,12 @@ def build(T: float, pd_eigenvalues=0.95, *, prediction_iterations=None, predicti
     return CascadedPid(float(T), K_s, K_pos, K_vp, K_vi, K_vd, v_max, a_max, j_max, i_max, np.zeros((7, 6)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _clip(x, m):
     return m if x > m else (-m if x < -m else x)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def start(law, eta, nu):
     """The shaper starts at the measured pose at rest (the set-point of step 0), the integral at zero."""
     st = law.state
@@ -116,7 +116,7 @@ def start(law, eta, nu):
         st[_SAT, i] = 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
     """Position P and velocity PID on the set-point of step k: out = the acceleration command a; then the
     shaper advances its set-point to step k + 1."""
@@ -144,7 +144,7 @@ def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
         st[_PS, i] += T * st[_VS, i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
     """tau = J(eta)^T M_diag a."""
     f = law.state[_F]
@@ -153,14 +153,14 @@ def torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
     J_transpose_times_trig_into(c0, f, tau)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def applied(law, model, eta, nu, eta1, tau, gamma_out, work):
     """The acceleration a given tau realises by the mixer's map (M_diag^-1 J^-T tau); marks the step saturated."""
     law.state[_SAT, 0] = 1.0
     diagonal_input_inverse_into(model, trig(eta), tau, 0.0, gamma_out, work[0])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def update(law, model, eta, nu, tau):
     """The velocity integral advances with the step's velocity error unless the actuators changed the torque."""
     st = law.state

@@ -83,7 +83,7 @@ def check_iterations_unused(law: str, prediction_iterations) -> None:
                                  field="prediction_iterations")
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def tracking_errors_into(T, eta, v, ref_eta, ref_rate, e, de, a_d):
     """e = eta - eta_d (angles wrapped), de = v - v_d, a_d = (v_d(k+1) - v_d(k)) / T, earth frame, at step k."""
     for i in range(6):
@@ -93,7 +93,7 @@ def tracking_errors_into(T, eta, v, ref_eta, ref_rate, e, de, a_d):
         a_d[i] = (ref_rate[1, i] - ref_rate[0, i]) / T
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def integral_start(law, eta, nu):
     """The ``start`` kernel of a law whose state row 0 is the integral of the error: it starts at zero."""
     for i in range(6):

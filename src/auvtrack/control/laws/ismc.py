@@ -69,7 +69,7 @@ def build(T: float, pd_eigenvalues=0.95, *, prediction_iterations=None, predicti
     return IsmcLaw(float(T), lam, K, phi, iterations, substeps, np.zeros((4, 6)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
     """gamma = a_d - 2 lambda e_dot - lambda^2 e - K sat(s / phi); then the integral += T e."""
     st = law.state

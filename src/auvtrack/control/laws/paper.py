@@ -61,7 +61,7 @@ def build(T: float, pd_eigenvalues=0.95, *, prediction_iterations: int | None = 
     return PaperLawRefined(float(T), K_P, K_D, iterations, substeps)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
     """Eq. (31) on eta(k), eta(k+1) and eta_d(k), eta_d(k+1), eta_d(k+2)."""
     pd_law_into(law.T, law.K_P, law.K_D, eta, eta1, ref_eta[0], ref_eta[1], ref_eta[2], out)

@@ -74,7 +74,7 @@ def build(T: float, pd_eigenvalues=0.95, *, prediction_iterations=None, predicti
                   float(bool(gravity_compensation)), np.zeros((5, 6)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
     """out = a_d - K_p e - K_d e_dot - K_i z (earth frame, m/s^2 and rad/s^2); then z += T e."""
     s = law.state
@@ -85,7 +85,7 @@ def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
         z[i] += law.T * e[i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
     """tau = g(eta) + J(eta)^T M_diag gamma."""
     f = law.state[4]
@@ -100,7 +100,7 @@ def torque(law, model, c0, c1, eta, nu, eta1, gamma, tau, work):
             tau[i] += g[i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def diagonal_input_inverse_into(model, c, tau, gravity, out, g):
     """out = M_diag^-1 J^-T (tau - gravity g(eta)): the acceleration a tau realises by tau = gravity g + J^T M_diag a."""
     for i in range(6):
@@ -114,7 +114,7 @@ def diagonal_input_inverse_into(model, c, tau, gravity, out, g):
         out[i] /= model.M[i, i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def applied(law, model, eta, nu, eta1, tau, gamma_out, work):
     """The gamma a given tau realises by this law's own input map (:func:`diagonal_input_inverse_into`)."""
     diagonal_input_inverse_into(model, trig(eta), tau, law.gravity, gamma_out, work[0])

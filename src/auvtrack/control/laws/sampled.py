@@ -85,7 +85,7 @@ def sampled_gains(eigenvalues, T: float) -> tuple[np.ndarray, np.ndarray]:
     return K_P, K_D - T * K_P / 2.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def sampled_law_into(T, K_P, K_v, eta, v, eta_d, v_d0, v_d1, out):
     """gamma = (v_d(k+1) - v_d(k)) / T - K_P (eta - eta_d) - K_v (v - v_d), angle errors wrapped."""
     for i in range(6):
@@ -111,7 +111,7 @@ def build(T: float, pd_eigenvalues=0.95, *, prediction_iterations: int | None = 
     return SampledLawRefined(float(T), K_P, K_v, iterations, substeps)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def gamma(law, eta, v, eta1, ref_eta, ref_rate, out):
     """The PD law on the ZOH double integrator, from eta(k), v(k) and eta_d(k), v_d(k), v_d(k+1)."""
     sampled_law_into(law.T, law.K_P, law.K_v, eta, v, ref_eta[0], ref_rate[0], ref_rate[1], out)

@@ -119,7 +119,7 @@ def observer_predict(obs, z, gamma):
     raise NotImplementedError("observer_predict is called from compiled code")
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def no_predict(obs, z, gamma):
     """The state stays (the ``predict`` kernel of an observer that registered none)."""
 

@@ -20,7 +20,7 @@ class MeasuredDisturbance(NamedTuple):
     T: float
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def correct(obs, z, t, model, c1, d, gamma, dhat):
     """Eq. (37) with the controller's M^-1; dhat is d itself."""
     Mi = model.M_inv

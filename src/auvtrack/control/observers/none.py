@@ -18,19 +18,19 @@ class NoObserver(NamedTuple):
     T: float
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def no_start(obs, z, eta, nu, v):
     """Nothing to initialise (the ``start`` kernel of an observer without state)."""
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def correct(obs, z, t, model, c1, d, gamma, dhat):
     """gamma unchanged; no estimate (dhat = 0)."""
     for i in range(6):
         dhat[i] = 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def no_update(obs, z, eta, v, gamma):
     """Nothing to advance (the ``update`` kernel of an observer without state)."""
 

@@ -145,7 +145,7 @@ def build(vehicle, path: GuidancePath, T: float, *, look_ahead=(20.0, 20.0), ada
     return LosGeso(g, path, model_arrays(vehicle), fins, state, np.zeros((4, 6)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _filter(state, i, ref, ref_rate, omega, h):
     """One Euler step of x'' = omega^2 ssa(ref - x) + 2 omega (ref' - x'); returns the acceleration.
 
@@ -158,7 +158,7 @@ def _filter(state, i, ref, ref_rate, omega, h):
     return acc
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _eso2(state, i, L, y, a, h, angle):
     """(angle, rate, disturbance) observer: x1' = x1 + h x2, x2' = x2 + h (a + x3), plus L (y - x1)."""
     e = ssa(y - state[i]) if angle else y - state[i]
@@ -168,7 +168,7 @@ def _eso2(state, i, L, y, a, h, angle):
     state[i + 2] = x3 + L[2] * e
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _row(Mi, i, xr, xs, f):
     """Row i of the channel map: the coefficients of X, M_q, N and (M^-1 f)_i."""
     s = 0.0
@@ -177,7 +177,7 @@ def _row(Mi, i, xr, xs, f):
     return Mi[i, 0], Mi[i, 4] - Mi[i, 2] / xs, Mi[i, 5] + Mi[i, 1] / xr, s
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _applied(Mi, i, tau, f):
     """(M^-1 (tau - f))_i."""
     s = 0.0
