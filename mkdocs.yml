@@ -24,6 +24,7 @@ nav:
   - Live missions: live.md
   - Reinforcement learning: gym.md
   - Command line: cli.md
+  - Contributing: contributing.md
   - API reference:
       - Model and plants: api/model.md
       - Planning: api/planning.md

@@ -9,10 +9,9 @@ law, observer or plant may.  Checked on the dispatchers' signatures.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from auvtrack.control.realtime import RealtimeController
 from auvtrack.control.settings import ObserverSettings
-from auvtrack.control.step import control_step
 from auvtrack.planning import paper_reference
 from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.sim.engine import closed_loop_kernel, simulate
@@ -44,18 +43,18 @@ def test_input_flags_do_not_compile_a_second_version(paper_auv):
     assert len(set(variants)) >= 2                                 # PD alone and PD + GESO
 
 
-def test_real_time_and_batch_share_the_control_step(paper_auv):
-    # the simulator's loop calls the control step as a kernel of its own (compiled apart, inlined by LLVM):
-    # the real-time controller, flying the same law and observer, runs that very compiled step
-    simulate(paper_reference(), paper_auv, law="paper", observer=ObserverSettings(), tail=0.0)
-    before = list(control_step.signatures)
-    for law in ("paper", "paper"):
-        ctl = RealtimeController(paper_auv, start=(0.0, 0.0, 20.0), law=law)
-        ctl.add_waypoint((30.0, 10.0, 20.0))
-        for k in range(3):
-            ctl.step(0.1 * k, np.array([0, 0, 20.0, 0, 0, 0]), np.zeros(6))
-    assert control_step.signatures == before                      # nothing compiled for the real-time loop
-    assert len(set(map(str, before))) == len(before)
+@pytest.mark.slow
+def test_real_time_and_batch_share_the_control_step(tmp_path):
+    # the simulator's loop calls the control step as a kernel of its own (compiled apart, inlined by LLVM, kept
+    # in numba's cache): the real-time controller, flying the same law and observer, loads that very machine code
+    cache = tmp_path / "cache"
+    assert _python(["-c", _LOOP_SCRIPT, "geso"], cache).returncode == 0
+    steps = {f for f in _cache_files(cache) if "control_step" in f}
+    assert steps
+    realtime = _python(["-c", _REALTIME_SCRIPT], cache)
+    assert realtime.returncode == 0, realtime.stderr
+    assert realtime.stdout.split() == ["1"]                              # one version for both controllers
+    assert {f for f in _cache_files(cache) if "control_step" in f} == steps     # none compiled for it
 
 
 def test_fixed_types_calls_the_first_calls_entry_point_with_the_dispatchers_results():
@@ -160,4 +159,116 @@ def test_compile_ahead_compiles_a_variant_in_a_helper_process_into_the_shared_ca
     assert proc.returncode == 0, proc.stderr
     hits, misses = map(int, proc.stdout.split())
     assert (hits, misses) == (1, 1)              # the GESO loop from the helper's cache entry; the PD one compiled
-    assert proc.stderr.count("compiling the kernels") == 1                     # one notice, the helper is quiet
+    assert proc.stderr.count("compiling") == 1                     # one notice, the helper is quiet
+
+
+def test_is_compiled_knows_the_signatures_a_kernel_was_compiled_for():
+    from numba import njit
+
+    from auvtrack.compiled import is_compiled
+
+    @njit
+    def twice(x):
+        return 2 * x
+
+    assert not is_compiled(twice, (1.0,))
+    assert twice(1.5) == 3.0
+    assert is_compiled(twice, (2.5,))                     # the same types: float64
+    assert not is_compiled(twice, (np.arange(3.0),))      # an array: another signature, not compiled
+
+
+# ------------------------------------------------------------------------------------------------------------
+# First use on an empty cache, in fresh processes (each with its own NUMBA_CACHE_DIR)
+# ------------------------------------------------------------------------------------------------------------
+
+_LOOP_SCRIPT = """
+import sys
+from auvtrack.control.settings import ObserverSettings
+from auvtrack.model.vehicle import load_vehicle
+from auvtrack.planning import paper_reference
+from auvtrack.sim.engine import loop_is_compiled, simulate
+v, ref = load_vehicle("paper-auv"), paper_reference()
+obs = None if sys.argv[1] == "pd" else ObserverSettings()
+print(loop_is_compiled(ref, v, observer=obs, tail=0.0))
+simulate(ref, v, observer=obs, tail=0.0)
+print(loop_is_compiled(ref, v, observer=obs, tail=0.0))
+"""
+
+
+_REALTIME_SCRIPT = """
+import numpy as np
+from auvtrack.control.realtime import RealtimeController
+from auvtrack.control.step import control_step
+from auvtrack.model.vehicle import load_vehicle
+for _ in range(2):
+    ctl = RealtimeController(load_vehicle("paper-auv"), start=(0.0, 0.0, 20.0), law="paper")
+    ctl.add_waypoint((30.0, 10.0, 20.0))
+    for k in range(3):
+        ctl.step(0.1 * k, np.array([0, 0, 20.0, 0, 0, 0]), np.zeros(6))
+print(len(control_step.signatures))
+"""
+
+
+def _cache_files(cache) -> set:
+    import os
+
+    return {os.path.join(d, f) for d, _, files in os.walk(cache) for f in files}
+
+
+def _python(args, cache, **kw):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    return subprocess.run([sys.executable, *args], env=env, capture_output=True, text=True, timeout=600, **kw)
+
+
+@pytest.mark.slow
+def test_a_new_combination_says_it_compiles_once_and_a_compiled_one_is_silent(tmp_path):
+    cache = tmp_path / "cache"
+    first = _python(["-c", _LOOP_SCRIPT, "pd"], cache)
+    assert first.returncode == 0, first.stderr
+    assert first.stdout.split() == ["False", "True"]                 # not compiled before, compiled after
+    assert sum("compiling the closed loop" in line for line in first.stderr.splitlines()) == 1
+    files = _cache_files(cache)
+    again = _python(["-c", _LOOP_SCRIPT, "pd"], cache)
+    assert again.stdout.split() == ["True", "True"]                  # found in numba's cache by a new process
+    assert "compiling" not in again.stderr
+    assert _cache_files(cache) == files                              # and nothing was compiled: no file written
+    other = _python(["-c", _LOOP_SCRIPT, "geso"], cache)             # another observer: another loop
+    assert other.stdout.split() == ["False", "True"]
+    assert "compiling the closed loop" in other.stderr
+
+
+@pytest.mark.slow
+def test_auvtrack_compile_leaves_nothing_for_the_run_and_the_served_vehicle_to_compile(tmp_path):
+    cache = tmp_path / "cache"
+    done = _python(["-m", "auvtrack", "compile", "paper_nominal", "--workers", "2"], cache)
+    assert done.returncode == 0, done.stderr
+    assert "compiled 2 of 2 combinations" in done.stdout
+    lines = [line for line in done.stderr.splitlines() if line.startswith("compiled ")]
+    assert len(lines) == 2 and {"scenario paper_nominal" in x or "served vehicle" in x for x in lines} == {True}
+    files = _cache_files(cache)
+    assert files
+    run = _python(["-m", "auvtrack", "run", "paper_nominal", "--no-figures", "--out", str(tmp_path / "run")], cache)
+    assert run.returncode == 0, run.stderr
+    assert "compiling" not in run.stderr
+    served = _python(["-c", "from auvtrack.io.scenario import find_scenario\n"
+                            "from auvtrack.live.vehicle import LiveVehicle\n"
+                            "LiveVehicle(find_scenario('paper_nominal')).warm_up()"], cache)
+    assert served.returncode == 0, served.stderr
+    assert _cache_files(cache) == files                              # neither compiled anything
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["compile"], "nothing named"),
+    (["compile", "nosuch"], "shipped: "),
+    (["compile", "--suite", "nosuch"], "shipped: "),
+])
+def test_a_bad_compile_request_is_one_line(args, expected, capsys):
+    from auvtrack.cli.main import main
+
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expected in err[0]

@@ -9,11 +9,45 @@ machine of benchmarks/bench_online_reference.py.  :class:`FixedTypes` calls the
 kernel's compiled entry point for the one signature it has been used with
 (:meth:`numba.core.dispatcher.Dispatcher.get_overload`) once the first call has
 compiled or loaded it as usual.
+
+:func:`is_compiled` says whether a call with given arguments would find machine code
+(compiled in this process, or in numba's cache) or compile first: what a notice to the
+user, or a compile ahead in other processes, is decided on.
 """
 
 from __future__ import annotations
 
-__all__ = ["FixedTypes"]
+import os
+
+__all__ = ["FixedTypes", "is_compiled", "cache_is_cold"]
+
+
+def cache_is_cold(kernel) -> bool:
+    """Whether numba's cache holds no machine code of ``kernel`` at all yet (its index file is missing)."""
+    cache = getattr(kernel, "_cache", None)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    return index is not None and not os.path.exists(index)
+
+
+def is_compiled(kernel, args) -> bool:
+    """Whether ``kernel(*args)`` runs machine code at once: compiled in this process or held by numba's cache.
+
+    The argument types are the dispatcher's own (``typeof_pyval``); the cache is looked up
+    by numba's index key of that signature (the kernel's bytecode, the machine, the
+    source file's stamp), as the call itself would look.  Where numba's internals differ
+    (another version), it falls back to whether the kernel's cache is empty.
+    """
+    signature = tuple(kernel.typeof_pyval(a) for a in args)
+    if signature in kernel.overloads:
+        return True
+    cache = getattr(kernel, "_cache", None)
+    if not hasattr(cache, "_cache_file"):       # a kernel not cached on disk: only this process counts
+        return False
+    try:
+        key = cache._index_key(signature, kernel.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:        # numba's private cache API changed: the coarse answer
+        return not cache_is_cold(kernel)
 
 
 class FixedTypes:

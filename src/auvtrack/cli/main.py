@@ -31,6 +31,7 @@ COMMAND_MODULES = [
     "auvtrack.cli.run",
     "auvtrack.cli.vehicle",
     "auvtrack.cli.serve",
+    "auvtrack.cli.compile",
 ]
 
 

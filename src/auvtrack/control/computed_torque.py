@@ -228,7 +228,7 @@ def applied_gamma_into(model, T, eta, nu, eta1, tau, nu_c, gamma_out, work):
         gamma_out[i] -= f[i] / T
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=False)   # a call: one interval of RK4 is microseconds
 def refine_torque_into(model, T, substeps, iterations, eta, nu, gamma, tau, work):
     """Refine the torque of eq. (30) with a model that is right over one sampling interval.
 

@@ -232,15 +232,16 @@ class RealtimeController:
         self.last_reference = (etas[0].copy(), rates[0].copy())
         for a in (etas, rates):
             a.setflags(write=False)       # the argument types of the simulator's loop: one compiled step for both
+        args = (*self.ctrl, self.model, self._z, t - self._t_start, eta, nu, etas, rates, self._no_disturbance,
+                self._no_extra, self._tau, self._dhat, self._work)
         if not self._started:
-            compile_notice(control_step, 50.0)
+            compile_notice(control_step, args, "the control step", "5-30 s")
             control_start(self.ctrl.law, self.ctrl.observer, self._z, eta, nu, self._work)
             self._started = True
         if missed:  # kept if the step is refused below: the reference, too, has taken up the gap
             control_predict(self.ctrl.observer, self._z, self._work, missed)
         z_before = [a.copy() for a in self._z] + [self._work[6].copy()]   # the observer's and the thrusters' state
-        self._control_step(*self.ctrl, self.model, self._z, t - self._t_start, eta, nu, etas, rates,
-                           self._no_disturbance, self._no_extra, self._tau, self._dhat, self._work)
+        self._control_step(*args)
         if not np.all(np.isfinite(self._tau)):
             for a, b in zip([*self._z, self._work[6]], z_before):
                 a[...] = b

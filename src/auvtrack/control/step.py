@@ -25,12 +25,13 @@ step once per pair of part classes that is used, never for the others.
 
 from __future__ import annotations
 
-import os
+import contextlib
 import sys
 
 import numpy as np
 from numba import njit
 
+from auvtrack.compiled import cache_is_cold, is_compiled
 from auvtrack.control.actuators import DirectDrive, actuate, actuator_state
 from auvtrack.control.computed_torque import TORQUE_WORK_ROWS
 from auvtrack.control.laws import law_applied, law_gamma, law_start, law_torque, law_update
@@ -38,34 +39,37 @@ from auvtrack.control.observers import observer_correct, observer_predict, obser
 from auvtrack.model.kinematics import J_times_into, J_times_trig_into, trig
 
 __all__ = ["control_work", "control_start", "control_step", "control_predict", "compile_notice", "cache_is_cold",
-           "quiet_notice"]
+           "quiet_notice", "quiet_notices"]
 
 _NOTICE_GIVEN = False
-_CHECKED: set = set()      # kernels whose cache was looked at: once per kernel and process
 
 
-def cache_is_cold(kernel) -> bool:
-    """Whether numba's cache holds no machine code of ``kernel`` yet (its index file is missing)."""
-    cache = getattr(kernel, "_cache", None)
-    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
-    return index is not None and not os.path.exists(index)
+def compile_notice(kernel, args, what: str = "the kernels", seconds: str = "10-60 s") -> bool:
+    """Say on stderr, once per process, that ``kernel(*args)`` is about to compile; returns whether it will.
 
-
-def compile_notice(kernel, seconds: float) -> None:
-    """Say on stderr, once per process, that the kernels are compiling when numba's cache is empty.
-
-    ``kernel`` is the compiled entry point about to be called, ``seconds`` the
-    measured compilation time of a first run on a 2-core machine
-    (benchmarks/bench_compile.py).  Silent when the cache holds the kernel.
+    ``what`` names what compiles and ``seconds`` how long it takes on a 2-core machine with
+    an empty cache (benchmarks/bench_compile.py).  Silent when numba's cache or this process
+    holds the machine code (:func:`~auvtrack.compiled.is_compiled`), and after the first notice.
     """
     global _NOTICE_GIVEN
-    if _NOTICE_GIVEN or kernel in _CHECKED:
-        return
-    _CHECKED.add(kernel)
-    if not cache_is_cold(kernel):
-        return
-    _NOTICE_GIVEN = True
-    print(f"auvtrack: compiling the kernels, first run only, about {seconds:.0f} s", file=sys.stderr, flush=True)
+    if is_compiled(kernel, args):
+        return False
+    if not _NOTICE_GIVEN:
+        _NOTICE_GIVEN = True
+        print(f"auvtrack: compiling {what} for this combination of parts, first use only, about {seconds} "
+              "(`auvtrack compile` does it ahead)", file=sys.stderr, flush=True)
+    return True
+
+
+@contextlib.contextmanager
+def quiet_notices():
+    """No compile notice from this process within the block (a compile ahead that tells the user itself)."""
+    global _NOTICE_GIVEN
+    before, _NOTICE_GIVEN = _NOTICE_GIVEN, True
+    try:
+        yield
+    finally:
+        _NOTICE_GIVEN = before
 
 
 def quiet_notice() -> None:

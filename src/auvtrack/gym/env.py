@@ -195,6 +195,7 @@ class _Episodes:
         self._bundle = typed.List([(self.params, self.scales, self.shared, self.recs, self.states, self.X, self.F, self.K,
                                     self.inputs, self.action, self.bound, self.obs, self.reward, self.flags)])
         self._step = FixedTypes(kernel.bundle_step)
+        self._compiled = False            # whether the compile notice was considered
 
     def _tau_scale(self) -> np.ndarray:
         """Full-scale tau [N, N m]: as configured, the thrusters' capacity, the scenario's limit, or M at 1 m/s^2."""
@@ -278,7 +279,9 @@ class _Episodes:
             self.advance(hold_only=True)
 
     def advance(self, hold_only: bool = False) -> None:
-        compile_notice(kernel.bundle_step, 60.0)
+        if not self._compiled:
+            compile_notice(kernel.bundle_step, (self._bundle, hold_only), "the environments' step", "10-60 s")
+            self._compiled = True
         self._step(self._bundle, hold_only)
 
     def status(self, i: int) -> str:

@@ -34,7 +34,7 @@ from auvtrack.live.mission import Item, SpeedChange, WayPoint
 from auvtrack.model.kinematics import J_times_into, rotation_matrix
 from auvtrack.plants import make_plant
 
-__all__ = ["LiveVehicle", "MissionRefused", "MISSION_ITEMS_MAX"]
+__all__ = ["LiveVehicle", "MissionRefused", "MISSION_ITEMS_MAX", "served_units", "warm_up_served"]
 
 #: a way-point this close to the previous planner point is not a new leg [m]
 SAME_POINT = 1e-3
@@ -381,6 +381,28 @@ class LiveVehicle:
                 break
             self.reached.append(p.seq)
             self.current += 1
+
+
+def warm_up_served(name: str) -> None:
+    """Compile what ``auvtrack serve`` of the scenario ``name`` (shipped name or file) runs: its warm-up step."""
+    from auvtrack.io.scenario import find_scenario
+
+    LiveVehicle(find_scenario(name)).warm_up()
+
+
+def served_units(names) -> list:
+    """The compile-ahead units (:class:`~auvtrack.sim.ahead.Unit`) of the served vehicles of these scenarios: the
+    real-time controller with its online planner, and the plant, for each scenario ``auvtrack serve`` flies (a
+    tracking law, no navigation in the loop); none for the others."""
+    from auvtrack.io.scenario import find_scenario
+    from auvtrack.sim.ahead import Unit
+
+    units = []
+    for name in names:
+        scenario = find_scenario(name)
+        if not scenario.path_following and scenario.navigation is None:
+            units.append(Unit(f"served vehicle of {name}", warm_up_served, (str(name),)))
+    return units
 
 
 def _mav():

@@ -45,7 +45,7 @@ def euler_step_into(model, T, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
         nu_out[i] = nu[i] + T * acc[i]
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=False)   # a call: one interval of RK4 is microseconds
 def rk4_step_into(model, T, substeps, c, eta, nu, tau_d, nu_c, eta_out, nu_out, work):
     """Integrate eq. (1) over one sampling interval T with tau + d held (zero-order hold).
 

@@ -2,12 +2,13 @@
 
 A study that flies several controller variants (the paper's: the PD law alone and
 the PD law with the GESO) needs one compiled closed loop per variant (the loop is
-specialised per law, observer and plant, :mod:`auvtrack.sim.engine`), and on an empty
-numba cache each takes 13-16 s to compile on a 2-core machine, one after the other.
-:class:`CompileAhead` hands the last variant to a helper process as soon as the study
-knows its settings; the study's own process goes on planning its reference and compiles
-the other variants; before the first run it waits for the helper, whose machine code it
-then loads from the shared cache.  With a warm cache, a single variant or a single
+specialised per law, observer and plant, :mod:`auvtrack.sim.engine`), each a few seconds
+of compilation on a 2-core machine (more on an empty cache, with the parts they share).
+:class:`CompileAhead` hands the last variant that is not compiled yet to a helper process
+as soon as the study knows its settings; the study's own process goes on planning its
+reference (the planner's kernels compile meanwhile) and compiles the other variants;
+before the first run it waits for the helper, whose machine code it then loads from the
+shared cache.  With the variants compiled already (in numba's cache) or a single
 processor nothing is started and nothing changes.
 
 The helper flies each variant for two steps on a reference at rest: the kernel's
@@ -21,12 +22,29 @@ import os
 import pickle
 import subprocess
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-__all__ = ["CompileAhead", "compile_variant"]
+__all__ = ["CompileAhead", "compile_variant", "Unit"]
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One combination of parts to compile ahead (:func:`auvtrack.studies.precompile.compile_ahead`).
+
+    ``function(*args)`` flies the combination briefly (a few steps, a warm-up step) in the
+    process that runs it, which compiles what it needs into numba's cache (or loads it);
+    ``label`` names it for the user.  The function is a module-level one of the layer that
+    knows the combination (a scenario's run, the served vehicle, a suite's controller), so
+    that a unit crosses to another process by name.
+    """
+
+    label: str
+    function: Callable
+    args: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -67,11 +85,11 @@ def _variant_key(T: float, kwargs: dict) -> tuple:
     return plant, str(numba.typeof(ctrl))
 
 
-def _cache_is_cold() -> bool:
-    from auvtrack.control.step import cache_is_cold
-    from auvtrack.sim.engine import closed_loop_kernel
+def _compiled(T: float, vehicle, kwargs: dict) -> bool:
+    """Whether the closed loop of this variant is compiled already (in this process or numba's cache)."""
+    from auvtrack.sim.engine import loop_is_compiled
 
-    return cache_is_cold(closed_loop_kernel)
+    return loop_is_compiled(_rest_reference(T), vehicle, **{**kwargs, "tail": 0.0})
 
 
 class CompileAhead:
@@ -97,16 +115,18 @@ class CompileAhead:
         for T, vehicle, kwargs in jobs:
             try:
                 key = _variant_key(T, kwargs)
+                if key in variants or _compiled(T, vehicle, kwargs):
+                    continue
             except Exception:   # an invalid run: simulate() will say what is wrong, in its place
                 continue
-            variants.setdefault(key, (T, vehicle, kwargs))
-        if len(variants) < 2 or (os.cpu_count() or 1) < 2 or not _cache_is_cold():
+            variants[key] = (T, vehicle, kwargs)
+        if not variants or (os.cpu_count() or 1) < 2:
             return
-        *self._rest, last = variants.values()
+        *self._rest, last = variants.values()      # the helper takes the last, the study compiles the others
         try:
             payload = pickle.dumps(last)
-        except Exception:      # a setting that cannot cross to another process: compile here
-            self._rest.append(last)
+        except Exception:      # a setting that cannot cross to another process: compile here, as without it
+            self._rest = []
             return
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
         self._proc = subprocess.Popen(
@@ -115,10 +135,10 @@ class CompileAhead:
         try:
             self._proc.stdin.write(payload)
             self._proc.stdin.close()
-        except OSError:          # the helper did not start: compile here
+        except OSError:          # the helper did not start: the runs compile here
             self._proc.wait()
             self._proc = None
-            self._rest.append(last)
+            self._rest = []
 
     @property
     def started(self) -> bool:

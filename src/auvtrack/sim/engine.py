@@ -27,6 +27,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
+from auvtrack.compiled import is_compiled
 from auvtrack.control.actuators import ThrusterSettings, controller_drive
 from auvtrack.control.observers import observer_state
 from auvtrack.control.observers.geso import GESODesign
@@ -57,6 +58,7 @@ __all__ = [
     "TRACKING_ANGLE_LIMIT",
     "LOST_POSITION_M",
     "check_lost_position",
+    "loop_is_compiled",
     "lost_reason",
 ]
 
@@ -67,8 +69,9 @@ VELOCITY_LIMIT = 1.0e3
 PROGRESS_CHUNK = 500_000
 #: rows of 6 of the loop's own scratch (state, measurement, plant input and output)
 LOOP_WORK_ROWS = 11
-#: compilation of a first ``auvtrack paper`` on a 2-core machine [s] (benchmarks/bench_compile.py)
-COMPILE_SECONDS = 30.0
+#: compilation of the closed loop for a new combination of parts on a 2-core machine (benchmarks/bench_compile.py):
+#: seconds with the shared parts (model, plant, control step) in numba's cache, more on an empty cache
+COMPILE_SECONDS = "5-20 s"
 #: largest attitude error [rad] of a run that still tracks its reference: beyond it (57 deg) the run
 #: has lost track, even if its state stayed finite (a path too steep for the vehicle gave 3 rad)
 TRACKING_ANGLE_LIMIT = 1.0
@@ -634,6 +637,35 @@ def prepare_run(reference, vehicle: VehicleParameters, *, plant: str = "euler", 
                        noise_eta, noise_nu, current, eta_init, nu_init, nav, N, n_hold, T)
 
 
+def _loop_buffers(ctrl, d, noise_eta, noise_nu, current, ref_eta, ref_dot, N: int, n_thr: int) -> tuple:
+    """(outputs, observer state, inputs, reference rows, work) of a run of N steps with n_thr thrusters."""
+    outputs = (np.empty((N + 1, 6)), np.empty((N + 1, 6)), np.empty((N, 6)), np.empty((N, 6)), np.zeros((N, n_thr)),
+               np.zeros((N, n_thr)))    # eta, nu (the loop fills rows 0..steps), tau, d_hat, thrust, pwm
+    work = (control_work(ctrl.actuators), plant_work(), np.zeros((LOOP_WORK_ROWS, 6)), np.zeros(n_thr))
+    return (outputs, observer_state(ctrl.observer), _read_only(d, noise_eta, noise_nu, current),
+            _read_only(ref_eta, ref_dot), work)
+
+
+def _chunk_arguments(ctrl, model_c, plant_record, actp, model_p, reference_rows, inputs, state0, z, a: int, b: int,
+                     T: float, outputs, work, nav) -> tuple:
+    """The arguments of :func:`closed_loop_kernel` for the steps a..b-1 of a run."""
+    return (ctrl, model_c, plant_record, actp, model_p, tuple(r[a:b + 2] for r in reference_rows),
+            tuple(x[a:b] for x in inputs), state0, z, a == 0, a * T,
+            tuple(o[a:b + 1] if i < 2 else o[a:b] for i, o in enumerate(outputs)), work, nav)
+
+
+def loop_is_compiled(reference, vehicle: VehicleParameters, **kwargs) -> bool:
+    """Whether :func:`simulate` with these arguments finds its closed loop compiled (in this process or numba's
+    cache), without running it (:func:`~auvtrack.compiled.is_compiled`)."""
+    p = prepare_run(reference, vehicle, **{k: v for k, v in kwargs.items() if k != "progress"})
+    outputs, z, inputs, reference_rows, work = _loop_buffers(p.ctrl, p.d, p.noise_eta, p.noise_nu, p.current,
+                                                             p.ref_eta, p.ref_dot, p.N, len(vehicle.thrusters))
+    args = _chunk_arguments(p.ctrl, p.model_c, p.plant_record, p.actp, p.model_p, reference_rows, inputs,
+                            _read_only(p.eta0, p.nu0), z, 0, min(p.N, PROGRESS_CHUNK), p.T, outputs, work,
+                            p.nav)
+    return is_compiled(closed_loop_kernel, args)
+
+
 def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", substeps: int = 10,
              law: str | None = None, prediction_iterations: int | None = None, prediction_substeps: int = 4,
              pd_eigenvalues=0.95, observer: ObserverSettings | None = None,
@@ -719,21 +751,13 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
         controller_vehicle=controller_vehicle, tail=tail, tau_max=tau_max, noise_eta=noise_eta, noise_nu=noise_nu,
         current_ned=current_ned, eta0=eta0, nu0=nu0, realism=realism, thrusters=thrusters,
         law_settings=law_settings, start_hold=start_hold, navigation=navigation)
-    eta_out = np.empty((N + 1, 6))   # the loop fills rows 0..steps; only those are returned
-    nu_out = np.empty((N + 1, 6))
-    tau_out = np.empty((N, 6))
-    dhat_out = np.empty((N, 6))
     n_thr = len(vehicle.thrusters)
-    thrust_out = np.zeros((N, n_thr))
-    pwm_out = np.zeros((N, n_thr))
+    outputs, z, inputs, reference_rows, work = _loop_buffers(ctrl, d, noise_eta, noise_nu, current, ref_eta, ref_dot,
+                                                             N, n_thr)
+    eta_out, nu_out, tau_out, dhat_out, thrust_out, pwm_out = outputs
     start = time.perf_counter()
     # long missions run in chunks (the kernel continues from its state) so that a terminal shows progress
     chunk = N if N <= PROGRESS_CHUNK else PROGRESS_CHUNK
-    z = observer_state(ctrl.observer)
-    inputs = _read_only(d, noise_eta, noise_nu, current)
-    reference_rows = _read_only(ref_eta, ref_dot)
-    work = (control_work(ctrl.actuators), plant_work(), np.zeros((LOOP_WORK_ROWS, 6)), np.zeros(n_thr))
-    compile_notice(closed_loop_kernel, COMPILE_SECONDS)
     steps, status = 0, 0
     with (progress_bar(N, progress) if N > PROGRESS_CHUNK else contextlib.nullcontext(_NoBar())) as bar:
         for a in range(0, N, chunk):
@@ -741,11 +765,11 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
             state0 = _read_only(eta_out[a].copy(), nu_out[a].copy()) if a else _read_only(eta_init, nu_init)
             if nav is not None:
                 nav[10][0] = a                                 # the run's step of the chunk's first
-            done, status = closed_loop_kernel(
-                ctrl, model_c, plant_record, actp, model_p, tuple(r[a:b + 2] for r in reference_rows),
-                tuple(x[a:b] for x in inputs), state0, z, a == 0, a * T,
-                (eta_out[a:b + 1], nu_out[a:b + 1], tau_out[a:b], dhat_out[a:b], thrust_out[a:b], pwm_out[a:b]), work,
-                nav)
+            args = _chunk_arguments(ctrl, model_c, plant_record, actp, model_p, reference_rows, inputs, state0, z,
+                                    a, b, T, outputs, work, nav)
+            if a == 0:
+                compile_notice(closed_loop_kernel, args, "the closed loop", COMPILE_SECONDS)
+            done, status = closed_loop_kernel(*args)
             steps = a + done
             bar.update(done)
             if status != 0:

@@ -24,6 +24,7 @@ from numba import njit
 
 from auvtrack.control.pathlaws import LOG_NAMES, LOG_SIZE, PATH_LAWS, check_settings, law_settings, path_law_command
 from auvtrack.control.pathlaws.common import cruise_rpm, full_rudder_turn_rate, steering_fins
+from auvtrack.control.step import compile_notice
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.integrators import plant_work
@@ -246,9 +247,11 @@ def simulate_path_following(reference, vehicle, *, law: str = "los-geso", plant:
     log = np.full((N, LOG_SIZE), np.nan)
     record = PLANTS.get(plant).build(T, int(substeps))
     end_index = len(path.s) - 1.5
+    args = (record_law, record, model_arrays(vehicle), actp, cur, eta, nu, tau, cmd, mean, log, act_state, end_index,
+            plant_work())
+    compile_notice(_loop, args, "the path-following loop", "10-40 s")
     t0 = time.perf_counter()
-    steps, status, done = _loop(record_law, record, model_arrays(vehicle), actp, cur, eta, nu, tau, cmd, mean, log,
-                                act_state, end_index, plant_work())
+    steps, status, done = _loop(*args)
     wall = time.perf_counter() - t0
     first_leg = _first_leg_length(reference)
     diverged = status != 0

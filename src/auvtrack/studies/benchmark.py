@@ -449,6 +449,10 @@ def run_benchmark(suite: Suite, *, draws: int | None = None, seed: int | None = 
     if out is not None and not resume:
         clear_outputs(out)
     try:
+        if scheduler is None and len(done) < len(tasks):    # local processes: each loop compiled once, in parallel
+            from auvtrack.studies.precompile import compile_suite_ahead
+
+            compile_suite_ahead(suite, suite.name, workers=workers)
         with progress_bar(len(tasks), progress, unit="draw", desc="benchmark") as bar:
             run_study(run_draw, tasks, done, journal=journal, bar=bar, workers=workers, scheduler=scheduler,
                       connect_timeout=connect_timeout, stall_timeout=stall_timeout)
