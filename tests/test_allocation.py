@@ -29,6 +29,7 @@ def _cost(B, f, tau, s, eps):
     return float(r @ r + eps * f @ f)
 
 
+@pytest.mark.slow
 def test_within_the_limits_the_solution_is_numpys_minimum_norm_and_exact(heavy):
     B, lo, hi = heavy
     rng = np.random.default_rng(3)
@@ -49,6 +50,7 @@ def test_weighted_minimum_norm_minimises_the_weighted_norm():
     np.testing.assert_allclose(f, [8.0, 2.0], rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_bounded_solution_equals_scipy_lsq_linear_on_10000_demands(heavy):
     """The issue's test: min ||S (B f - tau)||^2 + eps ||f||^2 in the box, 10,000 demands in and out of reach."""
     B, lo, hi = heavy

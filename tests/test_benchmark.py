@@ -528,6 +528,7 @@ def _runs(out):
         return ds.load()
 
 
+@pytest.mark.slow
 def test_local_processes_and_dask_give_the_serial_numbers(small_suite, serial, tmp_path):
     distributed = pytest.importorskip("distributed")
     one, one_out = serial
@@ -637,6 +638,7 @@ def test_run_benchmark_makes_a_new_output_folder(tmp_path):
     assert (tmp_path / "new" / "leaderboard.md").is_file() and (tmp_path / "new" / "runs.nc").is_file()
 
 
+@pytest.mark.slow
 def test_figures_are_written_when_asked(small_suite, tmp_path):
     run_benchmark(small_suite, draws=2, workers=1, progress=False, out=tmp_path, figures=True)
     for pattern in ("boxplots-*.png", "median-run-*.png"):

@@ -189,6 +189,7 @@ def test_vehicle_command_prints_the_model_a_user_exports(capsys, heavy):
     assert "largest force / moment per DOF" in text and "T8 vertical aft port" in text
 
 
+@pytest.mark.slow
 def test_auvtrack_run_writes_the_thrusters(tmp_path, capsys):
     from auvtrack.cli.main import main
     from auvtrack.io.results import load_result

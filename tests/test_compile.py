@@ -148,6 +148,7 @@ print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))
 """
 
 
+@pytest.mark.slow
 def test_compile_ahead_compiles_a_variant_in_a_helper_process_into_the_shared_cache(tmp_path):
     import os
     import subprocess

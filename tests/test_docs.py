@@ -157,6 +157,7 @@ def test_docstring_rewrites_of_the_api_pages():
 
 @pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,
                     reason="mkdocs and mkdocstrings[python] are not installed (the 'docs' extra)")
+@pytest.mark.slow
 def test_mkdocs_build_strict(tmp_path):
     site = tmp_path / "site"
     proc = subprocess.run(

@@ -4,6 +4,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -29,6 +31,7 @@ def _example(*args, stdin=""):
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_online_waypoints_example_bad_input_is_one_line(tmp_path):
     (tmp_path / "bad.txt").write_text("# t x y z\n1 30 10 20\n2 40 nan 20\n", encoding="utf-8")
     (tmp_path / "binary.txt").write_bytes(b"1 30 10 20\n\xff\xfe\n")

@@ -59,6 +59,7 @@ def rov():
                                             ("auvtrack/StationKeeping-v0", "tau"),
                                             ("auvtrack/StationKeeping-v0", "thrusters"),
                                             ("auvtrack/StationKeeping-v0", "residual")])
+@pytest.mark.slow
 def test_gymnasium_check_env_passes(env_id, action):
     from gymnasium.utils.env_checker import check_env
 

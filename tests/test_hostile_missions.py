@@ -988,6 +988,7 @@ def fly_online_mission(vehicle, points, speeds, known, arrivals, steps=8000):
     return rows, np.array(taus), taken, ctl.reference.at_rest
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(online_missions())
 def test_random_online_missions_keep_the_reference_continuous_and_end_at_rest(paper_auv, mission):

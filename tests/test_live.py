@@ -516,6 +516,7 @@ def _reached(gs, seq, timeout=60.0):
     return gs.wait("MISSION_ITEM_REACHED", timeout=timeout, where=lambda m: m.seq == seq)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_a_ground_station_uploads_flies_extends_and_downloads_a_mission(station):
     gs = station()
@@ -551,6 +552,7 @@ def test_a_ground_station_uploads_flies_extends_and_downloads_a_mission(station)
     assert g.relative_alt == pytest.approx(-5000, abs=50)           # 5 m deep: -5 m of altitude, in mm
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_bad_traffic_is_answered_and_the_vehicle_flies_on(station):
     gs = station()
@@ -598,6 +600,7 @@ def test_bad_traffic_is_answered_and_the_vehicle_flies_on(station):
     assert gs.proc.poll() is None
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_a_silent_ground_station_leaves_the_vehicle_to_finish_and_hold(station):
     gs = station("--heartbeat-timeout", "1")
@@ -615,6 +618,7 @@ def test_a_silent_ground_station_leaves_the_vehicle_to_finish_and_hold(station):
     assert beat.system_status == mavlink.MAV_STATE_CRITICAL and beat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_with_a_signing_key_only_signed_missions_are_flown(station, tmp_path):
     import hashlib
@@ -680,6 +684,7 @@ def _free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_the_live_page_streams_the_vehicle_and_takes_no_command(station):
     import json
@@ -754,6 +759,7 @@ def test_a_bad_web_address_is_one_line(tmp_path, capsys):
         assert len(err) == 1 and words in err[0], err
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_the_ground_station_script_of_the_docs_flies_its_mission(tmp_path):
     import re

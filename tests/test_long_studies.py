@@ -199,6 +199,7 @@ def _dask_cluster(tmp_path, workers: int = 1):
         log.close()
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(180)
 def test_no_dask_worker_left_is_one_error_not_a_hang(tmp_path):
     pytest.importorskip("distributed")
@@ -234,6 +235,7 @@ def test_a_study_without_a_journal_is_not_told_to_resume(tmp_path):
                 journal.close()
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_lost_dask_scheduler_is_one_line_and_keeps_the_finished_runs(tmp_path):
     pytest.importorskip("distributed")
@@ -300,6 +302,7 @@ def _same_study(a: dict, b: dict) -> None:
     assert a["summary"] == b["summary"]
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("how", ["SIGINT to the group", "SIGTERM to the parent"])
 def test_a_signal_stops_the_study_in_seconds_and_resume_finishes_it(tmp_path, how, uninterrupted):

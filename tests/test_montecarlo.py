@@ -37,6 +37,7 @@ def test_local_processes_equal_serial(serial):
     assert parallel["study"]["engine"].startswith("local processes")
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_equals_serial(serial):
     distributed = pytest.importorskip("distributed")
     import dask

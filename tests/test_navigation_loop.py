@@ -145,6 +145,7 @@ def test_a_bad_navigation_table_names_its_key(updates, field):
         find_scenario("paper_perturbed_geso").replace({"navigation": {}, "realism": {"noise": {"eta_std": 0.001}}})
 
 
+@pytest.mark.slow
 def test_auvtrack_run_of_a_scenario_on_navigation_writes_the_estimate_and_its_figure(tmp_path, capsys):
     import json
 

@@ -38,6 +38,7 @@ def paper_law_on_rk4(tmp_path_factory):
     return code, out, json.loads((out / "metrics.json").read_text())
 
 
+@pytest.mark.slow
 def test_metrics_file_has_exactly_the_documented_keys(study):
     _, m = study
     assert set(m) == {"psi_f_rad", "vertical_duration_s", "K_P", "K_D", "plant", "runs"}

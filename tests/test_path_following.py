@@ -271,6 +271,7 @@ substeps = 2
         assert (tmp_path / "out" / name).stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_a_saved_path_following_run_reads_back_and_plots(tmp_path, survey_runs):
     from auvtrack.cli.main import main
     from auvtrack.io.path_results import load_path_result, save_path_result

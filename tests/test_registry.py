@@ -43,6 +43,7 @@ def toy_parts_registered():
     OBSERVERS.unregister("toy-count")
 
 
+@pytest.mark.slow
 def test_a_registered_law_and_plant_run_a_scenario(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), PYTHONPATH=str(HERE))
     proc = subprocess.run([sys.executable, str(HERE / "toy_parts.py")], env=env, capture_output=True, text=True)

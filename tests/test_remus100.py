@@ -318,6 +318,7 @@ def _step_commands(T, seconds):
                             np.full(len(t), 1525.0)])
 
 
+@pytest.mark.slow
 def test_plant_flies_the_published_equations_with_lagged_rate_limited_actuators():
     """The rk4 plant with the fins and propeller against SciPy's solve_ivp of the published equations
     with the actuators' ODE x' = clip((c - x) / T_x, -rate, rate), x in its limits."""

@@ -116,6 +116,7 @@ def test_metrics_judge_the_position_error_against_the_bound(weak_line):
         assert exc.value.field == "lost_position_m"
 
 
+@pytest.mark.slow
 def test_run_of_a_vehicle_left_behind_is_lost_and_exits_1(tmp_path, scenario_file, capsys, weak_line):
     out = tmp_path / "out"
     assert main(["run", str(scenario_file), "--out", str(out), "--no-figures"]) == 1
@@ -212,6 +213,7 @@ def run_ids(out: Path) -> tuple:
             json.loads(manifest.read_text())["run_id"] if manifest.exists() else None)
 
 
+@pytest.mark.slow
 def test_a_rerun_replaces_the_whole_set(tmp_path, monkeypatch):
     path = tmp_path / "line.toml"
     path.write_text(STRONG_LINE)
@@ -265,6 +267,7 @@ def test_a_manifest_never_removes_what_is_not_a_file_of_the_folder(tmp_path):
     assert not (out / "old.dat").exists()
 
 
+@pytest.mark.slow
 def test_plot_warns_about_files_that_are_not_one_set(tmp_path, scenario_file, capsys, monkeypatch):
     out = tmp_path / "out"
     assert main(["run", str(scenario_file), "--out", str(out), "--no-figures"]) == 1
@@ -381,6 +384,7 @@ def test_a_variable_that_holds_no_numbers_is_one_line(tmp_path, capsys, small_ru
     assert xr.open_dataset(tmp_path / "text.nc", engine="h5netcdf")["eta_x"].dtype.kind in "OU"   # as written
 
 
+@pytest.mark.slow
 def test_attributes_the_reader_does_not_know_are_left_alone(tmp_path, capsys, small_run):
     path = corrupt(R.save_result(small_run, tmp_path / "extra.nc"), calibration=np.arange(3), operator="me",
                    blob=np.bytes_(b"\x00\xff"))
@@ -400,6 +404,7 @@ def test_cli_refuses_a_malformed_attribute_in_one_line(tmp_path, small_run):
                       "expected the sampling time [s], a finite number > 0")
 
 
+@pytest.mark.slow
 def test_cli_reads_and_prints_a_file_name_with_a_non_utf8_byte(tmp_path, small_run):
     name = os.fsdecode(b"r\xff.nc")                          # the byte 0xff is no UTF-8
     R.save_result(small_run, tmp_path / name)

@@ -288,6 +288,7 @@ def write_format_1(result, path, scenario=None):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("run", ["geso_run", "pd_run", "diverged_run"])
 def test_written_file_passes_the_cf_checker(tmp_path, request, run):
     result = request.getfixturevalue(run)
@@ -629,6 +630,7 @@ def is_png(path):
     return path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_plot_command_writes_six_figures(tmp_path, capsys, geso_run, main):
     nc = R.save_result(geso_run, tmp_path / "geso.nc", scenario=SCENARIO)
     out = tmp_path / "figs"
@@ -642,6 +644,7 @@ def test_plot_command_writes_six_figures(tmp_path, capsys, geso_run, main):
     assert "no scenario way-points" not in text
 
 
+@pytest.mark.slow
 def test_plot_command_through_own_parser_and_default_folder(tmp_path, capsys, diverged_run):
     nc = R.save_result(diverged_run, tmp_path / "div.nc")
     args = own_parser().parse_args(["plot", str(nc)])
@@ -654,6 +657,7 @@ def test_plot_command_through_own_parser_and_default_folder(tmp_path, capsys, di
     assert table_row(text, "diverged") == ["yes"]
 
 
+@pytest.mark.slow
 def test_compare_command_table_and_overlays(tmp_path, capsys, pd_run, geso_run, main):
     a = R.save_result(pd_run, tmp_path / "a" / "run.nc")
     b = R.save_result(geso_run, tmp_path / "b" / "run.nc")
@@ -674,6 +678,7 @@ def test_compare_command_table_and_overlays(tmp_path, capsys, pd_run, geso_run, 
     assert text2.splitlines()[0] == f"a: {a} (plant {pd_run.plant}, T = 0.1 s, {pd_run.message})"
 
 
+@pytest.mark.slow
 def test_compare_labels_runs_by_scenario_name(tmp_path, capsys, pd_run, geso_run, main):
     # `auvtrack run` writes every run as DIR/result.nc with its scenario
     a = R.save_result(pd_run, tmp_path / "a" / "result.nc", scenario={"name": "pd-only"})
@@ -735,6 +740,7 @@ def test_commands_report_bad_input_in_one_line(tmp_path, capsys, pd_run, main):
     assert sorted(os.listdir(tmp_path)) == ["garbage.nc", "good.nc"]
 
 
+@pytest.mark.slow
 def test_compare_says_when_the_missions_differ_and_refuses_an_out_that_is_a_file(tmp_path, capsys, pd_run, paper_auv,
                                                                                  diverged_run, main):
     from auvtrack.planning import mission_reference

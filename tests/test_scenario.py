@@ -442,6 +442,7 @@ def test_check_exit_codes(main, tmp_path, capsys):
 # ---------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_run_writes_results_that_reload(main, tmp_path, capsys):
     path = write(tmp_path, SMALL)
     out = tmp_path / "out"
