@@ -266,7 +266,7 @@ def design_geso(order: int, eigenvalues, T: float, last_row: str = "integrator",
     return GESODesign(int(order), float(T), last_row, model, eig, A_s, B_s, L_s, L, placed)
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def clutch(t, q, eps):
     """The clutch s(t) = sin^q(pi t / (2 eps)) for t <= eps, 1 after (section VI)."""
     if eps <= 0.0 or t >= eps:
@@ -276,7 +276,7 @@ def clutch(t, q, eps):
     return math.sin(math.pi * t / (2.0 * eps)) ** q
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def observer_update_into(A_s, B_s, L_s, z, y, gamma, znew, wrap):
     """One step of the observer (41) in scaled coordinates, all six channels.
 
@@ -327,7 +327,7 @@ class GesoOnVelocity(GesoOnPosition):
     __slots__ = ()
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _start_position(obs, state, eta, nu, v):
     """x1 = eta(0), x2 = eta(1) predicted by eq. (26), q = 0."""
     z, eta1 = state[0], state[2]
@@ -340,7 +340,7 @@ def _start_position(obs, state, eta, nu, v):
         z[1, c] = eta1[c]
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _start_velocity(obs, state, eta, nu, v):
     """x1 = v(0) = J(eta) nu, q = 0."""
     z = state[0]
@@ -351,7 +351,7 @@ def _start_velocity(obs, state, eta, nu, v):
         z[0, c] = v[c]
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _correct(obs, state, t, model, c1, d, gamma, dhat):
     """gamma = gamma_bar - s(t) q1_hat (eq. (39)); dhat = M J^-1(eta(k+1)) q1_hat [N, N m]."""
     z, vec, vec2 = state[0], state[2], state[3]
@@ -368,19 +368,19 @@ def _correct(obs, state, t, model, c1, d, gamma, dhat):
         dhat[i] = acc
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _update_position(obs, state, eta, v, gamma):
     """Eq. (41) on the measured eta (angle innovations wrapped)."""
     observer_update_into(obs.A_s, obs.B_s, obs.L_s, state[0], eta, gamma, state[1], True)
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _update_velocity(obs, state, eta, v, gamma):
     """Eq. (41) on the measured velocity v."""
     observer_update_into(obs.A_s, obs.B_s, obs.L_s, state[0], v, gamma, state[1], False)
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _predict(obs, state, gamma):
     """A missed step: the observer's model advanced with the gamma last applied, no innovation.
 
