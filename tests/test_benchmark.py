@@ -95,7 +95,7 @@ def test_draws_and_seed_given_to_run_benchmark_are_checked_before_any_run():
 
 
 def _error_lines(capsys) -> list[str]:
-    return [x for x in capsys.readouterr().err.strip().splitlines() if "compiling the kernels" not in x]
+    return [x for x in capsys.readouterr().err.strip().splitlines() if "auvtrack: compiling " not in x]
 
 
 def test_cli_bad_suite_exits_2_with_one_line(tmp_path, capsys):

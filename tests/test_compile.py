@@ -231,7 +231,9 @@ def test_a_new_combination_says_it_compiles_once_and_a_compiled_one_is_silent(tm
     first = _python(["-c", _LOOP_SCRIPT, "pd"], cache)
     assert first.returncode == 0, first.stderr
     assert first.stdout.split() == ["False", "True"]                 # not compiled before, compiled after
-    assert sum("compiling the closed loop" in line for line in first.stderr.splitlines()) == 1
+    notices = [line for line in first.stderr.splitlines() if line.startswith("auvtrack: compiling")]
+    assert [n.split(",")[0] for n in notices] == ["auvtrack: compiling the path planner",     # each said once
+                                                  "auvtrack: compiling the closed loop of this combination of parts"]
     files = _cache_files(cache)
     again = _python(["-c", _LOOP_SCRIPT, "pd"], cache)
     assert again.stdout.split() == ["True", "True"]                  # found in numba's cache by a new process
@@ -248,7 +250,7 @@ def test_auvtrack_compile_leaves_nothing_for_the_run_and_the_served_vehicle_to_c
     done = _python(["-m", "auvtrack", "compile", "paper_nominal", "--workers", "2"], cache)
     assert done.returncode == 0, done.stderr
     assert "compiled 2 of 2 combinations" in done.stdout
-    lines = [line for line in done.stderr.splitlines() if line.startswith("compiled ")]
+    lines = [line for line in done.stderr.splitlines() if line.startswith("auvtrack: compiling, ")]
     assert len(lines) == 2 and {"scenario paper_nominal" in x or "served vehicle" in x for x in lines} == {True}
     files = _cache_files(cache)
     assert files
@@ -273,3 +275,33 @@ def test_a_bad_compile_request_is_one_line(args, expected, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and expected in err[0]
+
+
+_FIRST_STEP_SCRIPT = """
+import numpy as np
+from auvtrack.control.realtime import RealtimeController
+from auvtrack.model.vehicle import load_vehicle
+ctl = RealtimeController(load_vehicle("paper-auv"), start=(0.0, 0.0, 20.0), law="paper")
+print(ctl._helper is not None)
+ctl.add_waypoint((30.0, 10.0, 20.0))
+tau = ctl.step(0.0, np.array([0.01, 0, 20.0, 0, 0, 0.01]), np.zeros(6))
+print(ctl._helper is None, " ".join(repr(float(x)) for x in tau))
+"""
+
+
+@pytest.mark.slow
+def test_a_real_time_controller_on_an_empty_cache_compiles_its_step_in_a_helper_beside_the_planner(tmp_path):
+    import os
+
+    cache = tmp_path / "cache"
+    cold = _python(["-c", _FIRST_STEP_SCRIPT], cache)
+    assert cold.returncode == 0, cold.stderr
+    started, (done, *tau_cold) = cold.stdout.splitlines()[0], cold.stdout.splitlines()[1].split()
+    assert started == ("True" if (os.cpu_count() or 1) >= 2 else "False")    # a helper, where there are 2 cores
+    assert done == "True"                                                     # the first step waited for it
+    assert any("compiling the path planner" in line for line in cold.stderr.splitlines())
+    assert any("control_step" in f for f in _cache_files(cache))               # the helper's code, in the cache
+    warm = _python(["-c", _FIRST_STEP_SCRIPT], cache)
+    assert warm.stdout.splitlines()[0] == "False"                             # compiled: no helper
+    assert warm.stdout.splitlines()[1].split()[1:] == tau_cold                 # and the same tau, bit for bit
+    assert "compiling" not in warm.stderr

@@ -512,7 +512,7 @@ def station(tmp_path):
         gs.stop()
 
 
-def _reached(gs, seq, timeout=60.0):
+def _reached(gs, seq, timeout=180.0):     # generous: two test processes and a browser may share 2 cores
     return gs.wait("MISSION_ITEM_REACHED", timeout=timeout, where=lambda m: m.seq == seq)
 
 

@@ -296,7 +296,7 @@ def test_compare_refuses_to_mix_path_following_and_tracking_results(tmp_path, su
     save_result(simulate(ref, load_vehicle("paper-auv"), tail=1.0), tmp_path / "tracking.nc")
     save_path_result(survey_runs["los-geso"], tmp_path / "path.nc")
     assert main(["compare", str(tmp_path / "path.nc"), str(tmp_path / "tracking.nc")]) == 2
-    err = [line for line in capsys.readouterr().err.strip().splitlines() if "compiling the kernels" not in line]
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if "auvtrack: compiling " not in line]
     assert len(err) == 1 and "not path-following results" in err[0]
 
 

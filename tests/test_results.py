@@ -756,6 +756,6 @@ def test_compare_says_when_the_missions_differ_and_refuses_an_out_that_is_a_file
     afile = tmp_path / "afile"
     afile.write_text("keep me")
     assert main(["compare", str(a), str(c), "--out", str(afile)]) == 2
-    err = [x for x in capsys.readouterr().err.strip().splitlines() if "compiling the kernels" not in x]
+    err = [x for x in capsys.readouterr().err.strip().splitlines() if "auvtrack: compiling " not in x]
     assert len(err) == 1 and "exists and is not a folder" in err[0] and afile.read_text() == "keep me"
     assert main(["plot", str(a), "--out", str(afile)]) == 2

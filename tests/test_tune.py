@@ -172,5 +172,5 @@ def test_the_cli_names_the_flag_that_was_wrong(argv, flag, capsys):
     from auvtrack.cli.main import main
 
     assert main(["tune", *argv, "--runs", "0"]) == 2
-    err = [x for x in capsys.readouterr().err.strip().splitlines() if "compiling the kernels" not in x]
+    err = [x for x in capsys.readouterr().err.strip().splitlines() if "auvtrack: compiling " not in x]
     assert len(err) == 1 and err[0].startswith(f"auvtrack tune: error: {flag}")

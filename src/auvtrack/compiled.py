@@ -17,9 +17,14 @@ user, or a compile ahead in other processes, is decided on.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 
-__all__ = ["FixedTypes", "is_compiled", "cache_is_cold"]
+__all__ = ["FixedTypes", "is_compiled", "cache_is_cold", "compile_notice", "quiet_notice", "quiet_notices"]
+
+_NOTICE_GIVEN = False        # no notice at all (a helper, or a compile ahead that tells the user itself)
+_NOTICES: set = set()        # what has been announced in this process
 
 
 def cache_is_cold(kernel) -> bool:
@@ -77,3 +82,43 @@ class FixedTypes:
 
     def __call__(self, *args):
         return self._call(*args)
+
+
+def compile_notice(kernel, args, what: str = "the kernels", seconds: str = "10-60 s") -> bool:
+    """Say on stderr that ``kernel(*args)`` is about to compile, once per process and ``what``; returns whether it will.
+
+    ``what`` names what compiles and ``seconds`` how long it takes on a 2-core machine with
+    an empty cache (benchmarks/bench_compile.py).  Silent when numba's cache or this process
+    holds the machine code (:func:`is_compiled`), after a notice of the same ``what``, and
+    within :func:`quiet_notices` or after :func:`quiet_notice`.  ``args=None``
+    for a kernel of one signature called deep inside other code (the planner's): it counts as
+    compiled when it has any machine code, here or in the cache.
+    """
+    if args is None:
+        compiled = bool(kernel.overloads) or not cache_is_cold(kernel)
+    else:
+        compiled = is_compiled(kernel, args)
+    if compiled:
+        return False
+    if not _NOTICE_GIVEN and what not in _NOTICES:
+        _NOTICES.add(what)
+        print(f"auvtrack: compiling {what}, first use only, about {seconds} (`auvtrack compile` does it ahead)",
+              file=sys.stderr, flush=True)
+    return True
+
+
+@contextlib.contextmanager
+def quiet_notices():
+    """No compile notice from this process within the block (a compile ahead that tells the user itself)."""
+    global _NOTICE_GIVEN
+    before, _NOTICE_GIVEN = _NOTICE_GIVEN, True
+    try:
+        yield
+    finally:
+        _NOTICE_GIVEN = before
+
+
+def quiet_notice() -> None:
+    """No compile notice from this process (a helper compiling for another one, :mod:`auvtrack.sim.ahead`)."""
+    global _NOTICE_GIVEN
+    _NOTICE_GIVEN = True

@@ -199,6 +199,7 @@ def run_run(args: argparse.Namespace) -> int:
     from auvtrack.io.results import compare_metrics
     from auvtrack.io.scenario import find_scenario, run_scenario
     from auvtrack.io.writers import check_formats, write_outputs
+    from auvtrack.sim.ahead import CompileAhead
     from auvtrack.sim.engine import LOST_POSITION_M, check_lost_position, lost_reason
 
     path: Path = args.scenario
@@ -214,7 +215,11 @@ def run_run(args: argparse.Namespace) -> int:
                                  "with a trajectory-tracking scenario", field="--lost-position")
     output_folder(out)
     print(f"{shown(path)}: {label}")
-    print(f"  {scenario.summary()}")
+    # on a first run the loop compiles in a helper process while the summary plans the reference
+    jobs = [] if scenario.path_following else [(scenario.controller.T, scenario.vehicle_parameters,
+                                                scenario.simulate_kwargs())]
+    with CompileAhead(jobs):
+        print(f"  {scenario.summary()}", flush=True)
     start = time.perf_counter()
     run_id = uuid.uuid4().hex
     if scenario.path_following:

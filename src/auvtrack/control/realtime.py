@@ -26,7 +26,7 @@ import threading
 
 import numpy as np
 
-from auvtrack.compiled import FixedTypes
+from auvtrack.compiled import FixedTypes, is_compiled
 from auvtrack.control.actuators import ThrusterSettings, controller_drive
 from auvtrack.control.observers import observer_state
 from auvtrack.control.settings import ObserverSettings, build_controller, default_law
@@ -96,6 +96,18 @@ class RealtimeController:
     next call on the rate is accepted.  :meth:`reset` starts the time base and the
     observer afresh (after a pause, say).  ``add_waypoint`` and ``step`` may be called
     from different threads.
+
+    **First use.** On an empty numba cache the controller's kernels compile on first use:
+    the online planner on the first :meth:`add_waypoint`, the control step on the first
+    :meth:`step`, each announced once on stderr.  A call returns when its code is ready: no τ
+    is ever returned before it can be computed, and a vehicle commands no thrust (neutral)
+    until its first step has returned.  So that the two compile side by side, a controller
+    whose control step is not in the cache compiles it at construction in a helper process
+    (with two or more cores; the first step waits for the helper, then loads its code, and
+    compiles it itself should the helper have failed).  Measured on 2 cores
+    (benchmarks/bench_compile.py): about 1 s from construction to the first τ with the kernels
+    in the cache, 15-25 s on an empty one.  ``auvtrack compile SCENARIO`` at install leaves
+    nothing to compile.
     """
 
     def __init__(self, vehicle: VehicleParameters, start, *, T: float = 0.1, law: str | None = None,
@@ -108,6 +120,7 @@ class RealtimeController:
                  parameterisation: str = DEFAULT_PARAMETERISATION, max_cruise_turn_rate: float | None = None,
                  timing_tolerance: float = 0.2, max_tracking_error: float = 100.0, max_velocity: float = 50.0,
                  thrusters: ThrusterSettings | None = None, law_settings: dict | None = None):
+        settings = {k: v for k, v in locals().items() if k not in ("self", "vehicle", "start")}   # for the helper
         if isinstance(timing_tolerance, bool) or not (isinstance(timing_tolerance, numbers.Real)
                                                       and 0.0 < timing_tolerance < 0.5):
             raise ConfigurationError(f"timing_tolerance = {timing_tolerance!r}; allowed: a number in (0, 0.5) "
@@ -151,6 +164,7 @@ class RealtimeController:
         self._control_step = FixedTypes(control_step)  # the same argument types at every step
         self._lock = threading.Lock()  # add_waypoint from another thread never meets a step half done
         self.last_reference = None
+        self._helper = _compile_in_helper(self, vehicle, start, settings)
 
     def add_waypoint(self, point, speed: float | None = None) -> None:
         """Add a way-point [m] with its surge speed [m/s] between steps (see :meth:`OnlineReference.add_waypoint`).
@@ -232,10 +246,14 @@ class RealtimeController:
         self.last_reference = (etas[0].copy(), rates[0].copy())
         for a in (etas, rates):
             a.setflags(write=False)       # the argument types of the simulator's loop: one compiled step for both
-        args = (*self.ctrl, self.model, self._z, t - self._t_start, eta, nu, etas, rates, self._no_disturbance,
-                self._no_extra, self._tau, self._dhat, self._work)
+        args = self._step_arguments(t - self._t_start, eta, nu, etas, rates)
+        if self._helper is not None:      # the control step compiled in a helper process: wait, then load it
+            if self._helper.poll() is None:
+                compile_notice(control_step, args, "the control step of this law and observer", "5-30 s")
+            self._helper.wait()
+            self._helper = None
         if not self._started:
-            compile_notice(control_step, args, "the control step", "5-30 s")
+            compile_notice(control_step, args, "the control step of this law and observer", "5-30 s")
             control_start(self.ctrl.law, self.ctrl.observer, self._z, eta, nu, self._work)
             self._started = True
         if missed:  # kept if the step is refused below: the reference, too, has taken up the gap
@@ -254,6 +272,11 @@ class RealtimeController:
         self.missed_steps += missed
         self.reference.advance()
         return self._tau.copy()
+
+    def _step_arguments(self, t: float, eta, nu, etas, rates) -> tuple:
+        """The arguments of the compiled control step (their types are the simulator's loop's)."""
+        return (*self.ctrl, self.model, self._z, t, eta, nu, etas, rates, self._no_disturbance, self._no_extra,
+                self._tau, self._dhat, self._work)
 
     def _refused(self, t: float, missed: int) -> None:
         """The step at t was refused after its checks: the time base as if it had not been called."""
@@ -291,3 +314,64 @@ class RealtimeController:
         """The GESO's estimate of the input disturbance at the last step [N, N m]."""
         return self._dhat.copy()
 
+
+def _compile_in_helper(ctl: RealtimeController, vehicle, start, settings: dict):
+    """A helper process compiling ``ctl``'s control step into numba's cache, or None (compiled, or one core).
+
+    The helper builds the same controller and steps it once at rest at its start; the
+    argument types, not the numbers, decide the compiled code.
+    """
+    import os
+    import pickle
+    import subprocess
+    import sys
+
+    if _IN_HELPER or (os.cpu_count() or 1) < 2:
+        return None
+    rest = np.zeros((3, 6))
+    rest.setflags(write=False)
+    args = ctl._step_arguments(0.0, np.zeros(6), np.zeros(6), rest, rest)
+    key = tuple(str(control_step.typeof_pyval(a)) for a in args)
+    running = _HELPERS.get(key)
+    if running is not None and running.poll() is None:     # a controller of the same types: the same helper
+        return running
+    if is_compiled(control_step, args):
+        return None
+    try:
+        payload = pickle.dumps((vehicle, start, settings))
+    except Exception:           # a setting that cannot cross to another process: the first step compiles
+        return None
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    try:
+        proc = subprocess.Popen([sys.executable, "-c", "from auvtrack.control.realtime import _helper; _helper()"],
+                                stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        proc.stdin.write(payload)
+        proc.stdin.close()
+    except OSError:             # no helper: the first step compiles
+        return None
+    _HELPERS[key] = proc
+    return proc
+
+
+#: the helper processes compiling a control step, by its argument types (one per types at a time)
+_HELPERS: dict = {}
+#: whether this process is such a helper (it starts none of its own)
+_IN_HELPER = False
+
+
+def _helper() -> None:
+    """The helper process of :func:`_compile_in_helper`: one step at rest of the controller read from stdin."""
+    import pickle
+    import sys
+
+    from auvtrack.control.step import quiet_notice
+
+    global _IN_HELPER
+    _IN_HELPER = True
+    quiet_notice()
+    vehicle, start, settings = pickle.loads(sys.stdin.buffer.read())
+    ctl = RealtimeController(vehicle, start, **settings)
+    eta = np.zeros(6)
+    eta[:3] = np.asarray(start, dtype=float)[:3]
+    eta[4], eta[5] = settings.get("start_pitch", 0.0), settings.get("start_heading", 0.0)
+    ctl.step(0.0, eta, np.zeros(6))

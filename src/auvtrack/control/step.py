@@ -25,13 +25,10 @@ step once per pair of part classes that is used, never for the others.
 
 from __future__ import annotations
 
-import contextlib
-import sys
-
 import numpy as np
 from numba import njit
 
-from auvtrack.compiled import cache_is_cold, is_compiled
+from auvtrack.compiled import cache_is_cold, compile_notice, quiet_notice, quiet_notices
 from auvtrack.control.actuators import DirectDrive, actuate, actuator_state
 from auvtrack.control.computed_torque import TORQUE_WORK_ROWS
 from auvtrack.control.laws import law_applied, law_gamma, law_start, law_torque, law_update
@@ -40,43 +37,6 @@ from auvtrack.model.kinematics import J_times_into, J_times_trig_into, trig
 
 __all__ = ["control_work", "control_start", "control_step", "control_predict", "compile_notice", "cache_is_cold",
            "quiet_notice", "quiet_notices"]
-
-_NOTICE_GIVEN = False
-
-
-def compile_notice(kernel, args, what: str = "the kernels", seconds: str = "10-60 s") -> bool:
-    """Say on stderr, once per process, that ``kernel(*args)`` is about to compile; returns whether it will.
-
-    ``what`` names what compiles and ``seconds`` how long it takes on a 2-core machine with
-    an empty cache (benchmarks/bench_compile.py).  Silent when numba's cache or this process
-    holds the machine code (:func:`~auvtrack.compiled.is_compiled`), and after the first notice.
-    """
-    global _NOTICE_GIVEN
-    if is_compiled(kernel, args):
-        return False
-    if not _NOTICE_GIVEN:
-        _NOTICE_GIVEN = True
-        print(f"auvtrack: compiling {what} for this combination of parts, first use only, about {seconds} "
-              "(`auvtrack compile` does it ahead)", file=sys.stderr, flush=True)
-    return True
-
-
-@contextlib.contextmanager
-def quiet_notices():
-    """No compile notice from this process within the block (a compile ahead that tells the user itself)."""
-    global _NOTICE_GIVEN
-    before, _NOTICE_GIVEN = _NOTICE_GIVEN, True
-    try:
-        yield
-    finally:
-        _NOTICE_GIVEN = before
-
-
-def quiet_notice() -> None:
-    """No compile notice from this process (a helper compiling for another one, :mod:`auvtrack.sim.ahead`)."""
-    global _NOTICE_GIVEN
-    _NOTICE_GIVEN = True
-
 
 def control_work(actuators=DirectDrive()) -> tuple:
     """Scratch space for :func:`control_step`, allocated once by the caller.

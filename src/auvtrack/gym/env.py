@@ -280,7 +280,7 @@ class _Episodes:
 
     def advance(self, hold_only: bool = False) -> None:
         if not self._compiled:
-            compile_notice(kernel.bundle_step, (self._bundle, hold_only), "the environments' step", "10-60 s")
+            compile_notice(kernel.bundle_step, (self._bundle, hold_only), "the environments' step of this scenario", "10-60 s")
             self._compiled = True
         self._step(self._bundle, hold_only)
 

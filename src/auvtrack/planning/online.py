@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from auvtrack.compiled import compile_notice
 from auvtrack.errors import PlanningError, format_value
 from auvtrack.planning.path import N_COEFFS, QuinticPath, power_basis_row
 from auvtrack.planning.window import MAX_WINDOW_POINTS, factor_window, lu_solve_inplace, rhs_into
@@ -44,6 +45,17 @@ _WIN_A0 = slice(3 * MAX_WINDOW_POINTS + 3, 3 * MAX_WINDOW_POINTS + 6)
 _WIN_SIZE = 3 * MAX_WINDOW_POINTS + 6 + 18 * (MAX_WINDOW_POINTS - 1)  # and scratch for the solve
 WINDOW_BUFFER_SIZE = _WIN_SIZE
 """Length of the planner's window buffer (node positions, start state, scratch)."""
+
+
+_ANNOUNCED = False
+
+
+def announce_planner() -> None:
+    """Say once per process, on stderr, that the planner's kernels compile (when neither here nor in numba's cache)."""
+    global _ANNOUNCED
+    if not _ANNOUNCED:
+        _ANNOUNCED = True
+        compile_notice(planner_step, None, "the path planner", "5-15 s")
 
 
 class OnlinePlanner:
@@ -310,6 +322,7 @@ class OnlinePlanner:
     def _add(self, point: NDArray[np.float64], theta_now: float | None) -> None:
         """One planner step for a validated way-point (the single code path)."""
         late = theta_now is not None and theta_now > self.provisional_from
+        announce_planner()
         self._n_seg, self._n_win = planner_step(*self.prepare_step(point, theta_now, late), late)
 
     def prepare_step(self, point: NDArray[np.float64], theta_now: float | None, late: bool) -> tuple:

@@ -54,6 +54,7 @@ from auvtrack.planning.online import (
     PARAMETERISATIONS,
     WINDOW_BUFFER_SIZE,
     OnlinePlanner,
+    announce_planner,
     excursion_message,
     path_checks,
     planner_step,
@@ -955,6 +956,7 @@ class OnlineReference:
             speed that is not a finite number >= 0 (or 0 where the vehicle could then
             never move).  The reference is unchanged then.
         """
+        announce_planner()
         index = len(self._points)
         xyz = _three_finite(point)
         if xyz is None:

@@ -768,7 +768,7 @@ def simulate(reference, vehicle: VehicleParameters, *, plant: str = "euler", sub
             args = _chunk_arguments(ctrl, model_c, plant_record, actp, model_p, reference_rows, inputs, state0, z,
                                     a, b, T, outputs, work, nav)
             if a == 0:
-                compile_notice(closed_loop_kernel, args, "the closed loop", COMPILE_SECONDS)
+                compile_notice(closed_loop_kernel, args, "the closed loop of this combination of parts", COMPILE_SECONDS)
             done, status = closed_loop_kernel(*args)
             steps = a + done
             bar.update(done)

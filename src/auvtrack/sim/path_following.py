@@ -249,7 +249,7 @@ def simulate_path_following(reference, vehicle, *, law: str = "los-geso", plant:
     end_index = len(path.s) - 1.5
     args = (record_law, record, model_arrays(vehicle), actp, cur, eta, nu, tau, cmd, mean, log, act_state, end_index,
             plant_work())
-    compile_notice(_loop, args, "the path-following loop", "10-40 s")
+    compile_notice(_loop, args, "the path-following loop of this law and plant", "10-40 s")
     t0 = time.perf_counter()
     steps, status, done = _loop(*args)
     wall = time.perf_counter() - t0

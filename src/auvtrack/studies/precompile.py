@@ -128,7 +128,8 @@ def compile_ahead(units: Sequence[Unit], *, workers: int | None = None, progress
             bar.update(1)
             if not bar_shown:
                 what = result["error"] or f"{result['seconds']:.1f} s"
-                print(f"compiled {len(done)}/{len(units)}: {units[i].label} ({what})", file=out, flush=True)
+                print(f"auvtrack: compiling, {len(done)} of {len(units)} done: {units[i].label} ({what})", file=out,
+                      flush=True)
     failed = [u.label for u in units if done[u.label]["error"]]
     return {"units": {u.label: done[u.label]["error"] or done[u.label]["seconds"] for u in units},
             "failed": failed, "seconds": time.perf_counter() - start, "workers": n_workers}
