@@ -113,6 +113,17 @@ def test_bad_scheduler_address_and_workers():
         run_montecarlo(SPEC, 2, workers=0, progress=False)
 
 
+def test_a_failed_connection_leaves_no_client_to_be_finalised_later():
+    # a Client left to a later garbage collection closes its loop from __del__: inside a LocalCluster's start
+    # that deadlocked a test process
+    import gc
+
+    distributed = pytest.importorskip("distributed")
+    with pytest.raises(SimulationError, match="cannot reach the Dask scheduler at garbage"):
+        run_montecarlo(SPEC, 2, scheduler="garbage", connect_timeout=2.0, progress=False)
+    assert not [o for o in gc.get_objects() if isinstance(o, distributed.Client)]
+
+
 def test_scheduler_without_workers_is_an_error():
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=0, host="127.0.0.1", processes=True, dashboard_address=None) as cluster:

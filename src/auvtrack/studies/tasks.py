@@ -281,13 +281,22 @@ def connect(address: str, timeout: float):
     """A Dask client of the scheduler at ``address`` that has at least one worker (one-line errors otherwise)."""
     Client = require("dask.distributed", "cluster", "Dask clusters").Client
 
+    failure = None
     try:
         # not the default client: the global dask configuration (which xarray reads) stays untouched
         client = Client(address, timeout=f"{timeout}s", set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
-        raise SimulationError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({exc}); "
+        failure = str(exc)            # its message only: the exception's frames hold the Client that failed
+    if failure is not None:
+        # that Client is left in a reference cycle: finalised by a later, random garbage collection, its __del__
+        # closes its event loop, and inside a new LocalCluster's start (which holds that loop's lock) that
+        # deadlocked the process; collect it here, where nothing holds the lock
+        import gc
+
+        gc.collect()
+        raise SimulationError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({failure}); "
                               "start one with `dask scheduler` and workers with `dask worker ADDRESS`, "
-                              "or leave out --scheduler to use the local cores", field="--scheduler") from None
+                              "or leave out --scheduler to use the local cores", field="--scheduler")
     try:
         client.wait_for_workers(1, timeout=timeout)
     except (TimeoutError, OSError):
