@@ -21,7 +21,8 @@ import contextlib
 import os
 import sys
 
-__all__ = ["FixedTypes", "is_compiled", "cache_is_cold", "compile_notice", "quiet_notice", "quiet_notices"]
+__all__ = ["FixedTypes", "is_compiled", "cache_is_cold", "compile_notice", "quiet_notice", "quiet_notices",
+           "start_helper", "helper_input"]
 
 _NOTICE_GIVEN = False        # no notice at all (a helper, or a compile ahead that tells the user itself)
 _NOTICES: set = set()        # what has been announced in this process
@@ -122,3 +123,42 @@ def quiet_notice() -> None:
     """No compile notice from this process (a helper compiling for another one, :mod:`auvtrack.sim.ahead`)."""
     global _NOTICE_GIVEN
     _NOTICE_GIVEN = True
+
+
+def start_helper(entry: str, payload):
+    """A helper process running ``entry()`` ("module:function") on ``payload``, to compile into numba's cache.
+
+    The payload is pickled to the helper's standard input (:func:`helper_input` reads it
+    there); the helper's output is discarded.  Returns the process, or None where it could
+    not be started (a payload that cannot cross to another process, no interpreter to run):
+    the caller then compiles in its own process, as without a helper.
+    """
+    import pickle
+    import subprocess
+
+    try:
+        data = pickle.dumps(payload)
+    except Exception:
+        return None
+    module, function = entry.split(":")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    try:
+        proc = subprocess.Popen([sys.executable, "-c", f"from {module} import {function}; {function}()"],
+                                stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    except OSError:
+        return None
+    try:
+        proc.stdin.write(data)
+        proc.stdin.close()
+    except OSError:          # the helper died at once
+        proc.wait()
+        return None
+    return proc
+
+
+def helper_input():
+    """In a helper of :func:`start_helper`: its payload; the helper says nothing of its compiles (its caller does)."""
+    import pickle
+
+    quiet_notice()
+    return pickle.loads(sys.stdin.buffer.read())

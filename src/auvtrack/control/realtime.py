@@ -26,11 +26,11 @@ import threading
 
 import numpy as np
 
-from auvtrack.compiled import FixedTypes, is_compiled
+from auvtrack.compiled import FixedTypes, compile_notice, helper_input, is_compiled, start_helper
 from auvtrack.control.actuators import ThrusterSettings, controller_drive
 from auvtrack.control.observers import observer_state
 from auvtrack.control.settings import ObserverSettings, build_controller, default_law
-from auvtrack.control.step import compile_notice, control_predict, control_start, control_step, control_work
+from auvtrack.control.step import control_predict, control_start, control_step, control_work
 from auvtrack.errors import ConfigurationError, SimulationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.kinematics import check_pitch
@@ -247,13 +247,12 @@ class RealtimeController:
         for a in (etas, rates):
             a.setflags(write=False)       # the argument types of the simulator's loop: one compiled step for both
         args = self._step_arguments(t - self._t_start, eta, nu, etas, rates)
+        if not self._started or self._helper is not None:   # its first step: it compiles, here or in the helper
+            compile_notice(control_step, args, "the control step of this law and observer", "5-30 s")
         if self._helper is not None:      # the control step compiled in a helper process: wait, then load it
-            if self._helper.poll() is None:
-                compile_notice(control_step, args, "the control step of this law and observer", "5-30 s")
             self._helper.wait()
             self._helper = None
         if not self._started:
-            compile_notice(control_step, args, "the control step of this law and observer", "5-30 s")
             control_start(self.ctrl.law, self.ctrl.observer, self._z, eta, nu, self._work)
             self._started = True
         if missed:  # kept if the step is refused below: the reference, too, has taken up the gap
@@ -322,9 +321,6 @@ def _compile_in_helper(ctl: RealtimeController, vehicle, start, settings: dict):
     argument types, not the numbers, decide the compiled code.
     """
     import os
-    import pickle
-    import subprocess
-    import sys
 
     if _IN_HELPER or (os.cpu_count() or 1) < 2:
         return None
@@ -337,17 +333,8 @@ def _compile_in_helper(ctl: RealtimeController, vehicle, start, settings: dict):
         return running
     if is_compiled(control_step, args):
         return None
-    try:
-        payload = pickle.dumps((vehicle, start, settings))
-    except Exception:           # a setting that cannot cross to another process: the first step compiles
-        return None
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-    try:
-        proc = subprocess.Popen([sys.executable, "-c", "from auvtrack.control.realtime import _helper; _helper()"],
-                                stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-        proc.stdin.write(payload)
-        proc.stdin.close()
-    except OSError:             # no helper: the first step compiles
+    proc = start_helper("auvtrack.control.realtime:_helper", (vehicle, start, settings))
+    if proc is None:            # no helper: the first step compiles
         return None
     _HELPERS[key] = proc
     return proc
@@ -361,15 +348,9 @@ _IN_HELPER = False
 
 def _helper() -> None:
     """The helper process of :func:`_compile_in_helper`: one step at rest of the controller read from stdin."""
-    import pickle
-    import sys
-
-    from auvtrack.control.step import quiet_notice
-
     global _IN_HELPER
     _IN_HELPER = True
-    quiet_notice()
-    vehicle, start, settings = pickle.loads(sys.stdin.buffer.read())
+    vehicle, start, settings = helper_input()
     ctl = RealtimeController(vehicle, start, **settings)
     eta = np.zeros(6)
     eta[:3] = np.asarray(start, dtype=float)[:3]

@@ -28,15 +28,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from auvtrack.compiled import cache_is_cold, compile_notice, quiet_notice, quiet_notices
 from auvtrack.control.actuators import DirectDrive, actuate, actuator_state
 from auvtrack.control.computed_torque import TORQUE_WORK_ROWS
 from auvtrack.control.laws import law_applied, law_gamma, law_start, law_torque, law_update
 from auvtrack.control.observers import observer_correct, observer_predict, observer_start, observer_update
 from auvtrack.model.kinematics import J_times_into, J_times_trig_into, trig
 
-__all__ = ["control_work", "control_start", "control_step", "control_predict", "compile_notice", "cache_is_cold",
-           "quiet_notice", "quiet_notices"]
+__all__ = ["control_work", "control_start", "control_step", "control_predict"]
+
 
 def control_work(actuators=DirectDrive()) -> tuple:
     """Scratch space for :func:`control_step`, allocated once by the caller.

@@ -57,10 +57,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector.utils import batch_space
 from numba import typed
 
-from auvtrack.compiled import FixedTypes
+from auvtrack.compiled import FixedTypes, compile_notice
 from auvtrack.control.actuators import ThrusterSettings
 from auvtrack.control.observers import observer_state
-from auvtrack.control.step import compile_notice, control_work
+from auvtrack.control.step import control_work
 from auvtrack.errors import ConfigurationError
 from auvtrack.gym import kernel
 from auvtrack.gym.config import check_config

@@ -19,14 +19,14 @@ study compiles that variant itself, as without it; results never depend on the h
 from __future__ import annotations
 
 import os
-import pickle
 import subprocess
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
 import numpy as np
+
+from auvtrack.compiled import helper_input, start_helper
 
 __all__ = ["CompileAhead", "compile_variant", "Unit"]
 
@@ -123,21 +123,8 @@ class CompileAhead:
         if not variants or (os.cpu_count() or 1) < 2:
             return
         *self._rest, last = variants.values()      # the helper takes the last, the study compiles the others
-        try:
-            payload = pickle.dumps(last)
-        except Exception:      # a setting that cannot cross to another process: compile here, as without it
-            self._rest = []
-            return
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-        self._proc = subprocess.Popen(
-            [sys.executable, "-c", "from auvtrack.sim.ahead import _helper; _helper()"],
-            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-        try:
-            self._proc.stdin.write(payload)
-            self._proc.stdin.close()
-        except OSError:          # the helper did not start: the runs compile here
-            self._proc.wait()
-            self._proc = None
+        self._proc = start_helper("auvtrack.sim.ahead:_helper", last)
+        if self._proc is None:   # no helper: the runs compile here, as without it
             self._rest = []
 
     @property
@@ -168,8 +155,5 @@ class CompileAhead:
 
 def _helper() -> None:
     """The helper process: compile the variant read (pickled) from standard input."""
-    from auvtrack.control.step import quiet_notice
-
-    quiet_notice()
-    T, vehicle, kwargs = pickle.loads(sys.stdin.buffer.read())
+    T, vehicle, kwargs = helper_input()
     compile_variant(T, vehicle, kwargs)

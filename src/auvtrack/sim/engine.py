@@ -27,12 +27,12 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from auvtrack.compiled import is_compiled
+from auvtrack.compiled import compile_notice, is_compiled
 from auvtrack.control.actuators import ThrusterSettings, controller_drive
 from auvtrack.control.observers import observer_state
 from auvtrack.control.observers.geso import GESODesign
 from auvtrack.control.settings import ObserverSettings, build_controller, default_law
-from auvtrack.control.step import compile_notice, control_start, control_step, control_work
+from auvtrack.control.step import control_start, control_step, control_work
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.integrators import plant_work

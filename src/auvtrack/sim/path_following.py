@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from auvtrack.compiled import compile_notice
 from auvtrack.control.pathlaws import LOG_NAMES, LOG_SIZE, PATH_LAWS, check_settings, law_settings, path_law_command
 from auvtrack.control.pathlaws.common import cruise_rpm, full_rudder_turn_rate, steering_fins
-from auvtrack.control.step import compile_notice
 from auvtrack.errors import ConfigurationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.integrators import plant_work

@@ -48,7 +48,7 @@ from auvtrack.sim.realism import ParameterUncertainty
 from auvtrack.studies.statistics import HEADER_NOTE, cell, percentiles_counting_failures
 from auvtrack.studies.tasks import JOURNAL, Journal, run_study, study_folder
 
-__all__ = ["Suite", "load_suite", "find_suite", "shipped_suites", "METRICS", "run_draw", "run_benchmark",
+__all__ = ["Suite", "load_suite", "find_suite", "shipped_suites", "METRICS", "run_draw", "run_kwargs", "run_benchmark",
            "summarise", "leaderboard_markdown", "add_parser", "run"]
 
 #: name -> (description, unit); every metric is smaller-is-better
@@ -368,6 +368,11 @@ def run_metrics(res, lost_position_m: float, tau_max=None, vehicle=None) -> dict
             "failed": broken or lost, "steps": int(m["steps"])}
 
 
+def run_kwargs(kwargs: dict, drawn: dict) -> dict:
+    """The keyword arguments of :func:`~auvtrack.sim.engine.simulate` for a controller's ``kwargs`` on a draw."""
+    return {**kwargs, **drawn["kwargs"], "progress": False}
+
+
 def run_draw(suite_json: str, s: int, i: int, keep_series: bool = False) -> dict:
     """Draw i of scenario s for every controller of the suite: its draws and each controller's metrics.
 
@@ -384,7 +389,7 @@ def run_draw(suite_json: str, s: int, i: int, keep_series: bool = False) -> dict
         realism = kw.get("realism")
         if tau_max is None and realism is not None and realism.saturation is not None:
             tau_max = realism.saturation.tau_max
-        res = simulate(inputs.reference, inputs.vehicle, **{**kw, **drawn["kwargs"], "progress": False})
+        res = simulate(inputs.reference, inputs.vehicle, **run_kwargs(kw, drawn))
         one = run_metrics(res, suite.lost_position_m, tau_max, inputs.vehicle)
         if keep_series:
             with np.errstate(all="ignore"):
@@ -449,7 +454,8 @@ def run_benchmark(suite: Suite, *, draws: int | None = None, seed: int | None = 
     if out is not None and not resume:
         clear_outputs(out)
     try:
-        if scheduler is None and len(done) < len(tasks):    # local processes: each loop compiled once, in parallel
+        left = len(tasks) - (len(journal.done) if journal is not None else 0)
+        if scheduler is None and left:                       # local processes: each loop compiled once, in parallel
             from auvtrack.studies.precompile import compile_suite_ahead
 
             compile_suite_ahead(suite, suite.name, workers=workers)

@@ -43,11 +43,10 @@ def compile_scenario(name: str) -> None:
 def compile_suite_combination(suite_json: str, s: int, c: int) -> None:
     """Compile controller c of scenario s of a suite (its JSON): its run of the suite's first draw."""
     from auvtrack.sim.engine import simulate
-    from auvtrack.studies.benchmark import _draw, _inputs
+    from auvtrack.studies.benchmark import _draw, _inputs, run_kwargs
 
     suite, inputs, kwargs = _inputs(suite_json, s)
-    drawn = _draw(suite, inputs, s, 0)["kwargs"]
-    simulate(inputs.reference, inputs.vehicle, **{**kwargs[c], **drawn, "progress": False}).metrics()
+    simulate(inputs.reference, inputs.vehicle, **run_kwargs(kwargs[c], _draw(suite, inputs, s, 0))).metrics()
 
 
 def scenario_units(names: Sequence[str]) -> list[Unit]:
@@ -75,16 +74,16 @@ def suite_units(names: Sequence[str]) -> list[Unit]:
 def _combinations(suite, name: str, only_new: bool = False) -> list[Unit]:
     """The units of a suite's scenario and controller combinations (``only_new``: those not compiled yet)."""
     from auvtrack.sim.engine import loop_is_compiled
-    from auvtrack.studies.benchmark import _draw, _inputs, _suite_json
+    from auvtrack.studies.benchmark import _draw, _inputs, _suite_json, run_kwargs
 
     text = _suite_json(suite)
     units = []
     for s, sc in enumerate(suite.scenarios):
         if only_new:
             _, inputs, kwargs = _inputs(text, s)
-            drawn = _draw(suite, inputs, s, 0)["kwargs"]
+            drawn = _draw(suite, inputs, s, 0)
         for c, ctl in enumerate(suite.controllers):
-            if only_new and loop_is_compiled(inputs.reference, inputs.vehicle, **{**kwargs[c], **drawn}):
+            if only_new and loop_is_compiled(inputs.reference, inputs.vehicle, **run_kwargs(kwargs[c], drawn)):
                 continue
             units.append(Unit(f"suite {name}: {sc.name}, {ctl.name}", compile_suite_combination, (text, s, c)))
     return units
@@ -92,7 +91,7 @@ def _combinations(suite, name: str, only_new: bool = False) -> list[Unit]:
 
 def _compile_task(unit: Unit) -> dict:
     """A task of :func:`compile_ahead`: the unit's seconds, or the one line of what went wrong."""
-    from auvtrack.control.step import quiet_notices
+    from auvtrack.compiled import quiet_notices
 
     start = time.perf_counter()
     try:
@@ -113,7 +112,7 @@ def compile_ahead(units: Sequence[Unit], *, workers: int | None = None, progress
     returned dict has ``units`` (label -> seconds, or the error's line), ``failed`` (the
     labels that failed), ``seconds`` (the wall time) and ``workers``.
     """
-    from auvtrack.control.step import quiet_notices
+    from auvtrack.compiled import quiet_notices
     from auvtrack.sim.engine import progress_bar
     from auvtrack.studies.tasks import check_workers, run_tasks
 
