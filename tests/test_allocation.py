@@ -13,6 +13,7 @@ from auvtrack.control.allocation import (
     attainable,
     build_allocation,
     default_weights,
+    epsilon_floor,
 )
 from auvtrack.errors import ConfigurationError
 
@@ -50,33 +51,155 @@ def test_weighted_minimum_norm_minimises_the_weighted_norm():
     np.testing.assert_allclose(f, [8.0, 2.0], rtol=1e-12)
 
 
+def _problem(B, lo, hi, weights=None, epsilon=DEFAULT_EPSILON):   # the default: above the floor here
+    """The documented bounded problem as least squares, min ||A f - b||^2 in the box, built here from its definition."""
+    s = default_weights(B, lo, hi) if weights is None else np.asarray(weights, dtype=float)
+    eps = epsilon * np.linalg.svd(s[:, None] * B, compute_uv=False)[-1] ** 2   # relative to S B
+    A = np.vstack([s[:, None] * B, np.sqrt(eps) * np.eye(B.shape[1])])
+    return A, (lambda tau: np.concatenate([s * tau, np.zeros(B.shape[1])]))
+
+
+def _scipy_minimiser(A, b, lo, hi):
+    """scipy's bounded least squares: BVLS, or its trust-region method where BVLS stops at a higher cost."""
+    best = lsq_linear(A, b, bounds=(lo, hi), method="bvls", tol=1e-15).x
+    other = lsq_linear(A, b, bounds=(lo, hi), method="trf", tol=1e-15).x
+    cost = lambda x: float(np.sum((A @ x - b) ** 2))   # noqa: E731
+    return other if cost(other) < cost(best) else best
+
+
+def _kkt_violation(A, b, f, lo, hi) -> float:
+    """How far f is from the optimality conditions of the box QP, as a fraction of the gradient's scale: 0 at the
+    minimiser (free variables: zero gradient; at f_min: gradient >= 0; at f_max: gradient <= 0)."""
+    g = A.T @ (A @ f - b)
+    scale = np.abs(A).T @ (np.abs(A) @ np.abs(f) + np.abs(b))
+    at_lo, at_hi = f <= lo, f >= hi
+    wrong = np.where(at_lo, np.minimum(g, 0), np.where(at_hi, np.maximum(g, 0), g))
+    return float(np.max(np.abs(wrong) / scale))
+
+
+def _demands_at_the_limits(B, lo, hi, rng, count):
+    """Random demands up to four times each DOF's reach, each DOF alone in steps, and corners of the attainable set."""
+    reach = attainable(B, lo, hi)
+    top = np.abs(reach).max(axis=1)
+    random = rng.uniform(-1, 1, (count, 6)) * top * rng.uniform(0.0, 4.0, (count, 1))
+    pure = [sign * k * reach[i, 0 if sign > 0 else 1] * np.eye(6)[i] / abs(reach[i, 0 if sign > 0 else 1])
+            * abs(reach[i, 0 if sign > 0 else 1]) for i in range(6) for sign in (1, -1) for k in (0.9, 1.0, 1.1, 2, 4)]
+    corners = [np.array([reach[i, rng.integers(2)] if i in dofs else 0.0 for i in range(6)]) * k
+               for dofs in [(0, 1), (0, 2), (2, 4), (0, 5), (1, 3), (0, 1, 2), (0, 2, 4), (2, 3, 4), (0, 1, 5)]
+               for k in (0.8, 1.0, 1.5)]
+    return [*random, *pure, *corners, np.array([250.0, 0, 0, 0, 0, 0])]
+
+
 @pytest.mark.slow
-def test_bounded_solution_equals_scipy_lsq_linear_on_10000_demands(heavy):
-    """The issue's test: min ||S (B f - tau)||^2 + eps ||f||^2 in the box, 10,000 demands in and out of reach."""
+def test_at_the_limits_the_forces_are_scipys_minimiser_to_a_micronewton(heavy):
+    """min ||S (B f - tau)||^2 + eps ||f||^2 in the box has one minimiser: the forces themselves must be it, not
+    merely a cost as low (the horizontal thrusters can push against each other along B's null space for free)."""
     B, lo, hi = heavy
     alloc = build_allocation(B, lo, hi)
+    A, rhs = _problem(B, lo, hi)
+    np.testing.assert_allclose(alloc.A, A, rtol=1e-12, atol=0)      # the problem packed is the documented one
     work, f = allocation_work(8), np.zeros(8)
-    s = default_weights(B, lo, hi)
-    eps = DEFAULT_EPSILON * np.linalg.svd(s[:, None] * B, compute_uv=False)[-1] ** 2   # relative to S B
-    # the weights: the priorities over each DOF's reach, the mean of the largest force or moment either way
-    reach = np.array([np.sqrt(0.5) * 2 * (hi[0] - lo[0]), 0, 0, 0, 0, 0])
-    np.testing.assert_allclose(s[0], DEFAULT_PRIORITIES[0] / reach[0], rtol=1e-9)
-    np.testing.assert_allclose(s[2], DEFAULT_PRIORITIES[2] / (2 * (hi[4] - lo[4])), rtol=1e-9)
-    A = np.vstack([s[:, None] * B, np.sqrt(eps) * np.eye(8)])
     rng = np.random.default_rng(11)
-    # scales from well inside to four times beyond the largest force per DOF (129 N, 206 N, 35 N m)
-    scale = np.array([130, 130, 200, 35, 19, 35]) * rng.uniform(0.0, 4.0, (10_000, 1))
-    demands = rng.uniform(-1, 1, (10_000, 6)) * scale
-    worst, outside = 0.0, 0
-    for tau in demands:
-        iterations = allocate_into(alloc, tau, f, work)
-        outside += iterations > 0
+    worst, worst_kkt, at_limits = 0.0, 0.0, 0
+    for tau in _demands_at_the_limits(B, lo, hi, rng, 1500):
+        if allocate_into(alloc, tau, f, work) == 0:
+            continue                                   # within the limits: the minimum-norm solution (above)
+        at_limits += 1
         assert np.all(f >= lo) and np.all(f <= hi), "a thrust outside its limits"
-        ref = lsq_linear(A, np.concatenate([s * tau, np.zeros(8)]), bounds=(lo, hi), method="bvls", tol=1e-14)
-        mine, theirs = _cost(B, f, tau, s, eps), _cost(B, ref.x, tau, s, eps)
-        worst = max(worst, (mine - theirs) / theirs)
-    assert worst < 1e-9
-    assert 2_000 < outside < 9_000, outside          # both cases are exercised
+        b = rhs(tau)
+        worst = max(worst, float(np.abs(f - _scipy_minimiser(A, b, lo, hi)).max()))
+        worst_kkt = max(worst_kkt, _kkt_violation(A, b, f, lo, hi))
+    assert at_limits > 800, at_limits                  # the case under test is exercised
+    assert worst < 1e-6, worst                         # N
+    assert worst_kkt < 1e-12, worst_kkt
+
+
+def test_the_default_weights_are_the_priorities_over_each_dofs_reach(heavy):
+    B, lo, hi = heavy
+    s = default_weights(B, lo, hi)
+    # surge: two thrusters push forward and two pull backward, each at 45 deg; heave: four vertical thrusters
+    np.testing.assert_allclose(s[0], DEFAULT_PRIORITIES[0] / (np.sqrt(0.5) * 2 * (hi[0] - lo[0])), rtol=1e-9)
+    np.testing.assert_allclose(s[2], DEFAULT_PRIORITIES[2] / (2 * (hi[4] - lo[4])), rtol=1e-9)
+
+
+def test_a_surge_demand_beyond_reach_keeps_the_vertical_thrusters_apart_from_their_limits(heavy):
+    """250 N of surge (the reach is 129 N): the horizontal thrusters saturate, the vertical ones only hold the
+    pitch the surge thrust makes; none of them at a limit, as the minimiser (scipy) has it."""
+    B, lo, hi = heavy
+    tau = np.array([250.0, 0, 0, 0, 0, 0])
+    f = allocate(B, tau, lo, hi)
+    A, rhs = _problem(B, lo, hi)
+    np.testing.assert_allclose(f, _scipy_minimiser(A, rhs(tau), lo, hi), rtol=0, atol=1e-6)
+    assert np.all((f[4:] > lo[4:] + 1.0) & (f[4:] < hi[4:] - 1.0)), f
+
+
+def test_the_weights_scale_changes_nothing(heavy):
+    """The problem's minimiser does not depend on the units of the weights: S scaled by 1e10 or 1e-10."""
+    B, lo, hi = heavy
+    s = default_weights(B, lo, hi)
+    rng = np.random.default_rng(2)
+    for tau in _demands_at_the_limits(B, lo, hi, rng, 100):
+        f = allocate(B, tau, lo, hi, weights=s)
+        for k in (1e10, 1e-10):
+            np.testing.assert_allclose(allocate(B, tau, lo, hi, weights=k * s), f, rtol=0, atol=1e-7)  # 0.1 uN: rounding
+
+
+def test_inside_the_limits_the_bounded_problem_costs_within_epsilon_of_the_minimum_norm(heavy):
+    """The minimum-norm solution is the eps -> 0 limit: its cost exceeds the bounded problem's by < epsilon."""
+    B, lo, hi = heavy
+    A, rhs = _problem(B, lo, hi)
+    rng = np.random.default_rng(4)
+    for tau in rng.normal(size=(50, 6)) * [10, 10, 10, 1, 1, 1]:
+        f, b = allocate(B, tau, lo, hi), rhs(tau)
+        ref = _scipy_minimiser(A, b, lo, hi)
+        mine, theirs = np.sum((A @ f - b) ** 2), np.sum((A @ ref - b) ** 2)
+        assert 0 <= (mine - theirs) / theirs < DEFAULT_EPSILON
+
+
+def test_an_epsilon_lost_in_rounding_is_refused(heavy):
+    """eps = 1e-10 sigma_min^2 sits at the rounding of the weighted problem (q u kappa^2 = 3e-11, kappa = 143 here);
+    the floor is 1e6 times that rounding, and the default is above it."""
+    B, lo, hi = heavy
+    sigma = np.linalg.svd(default_weights(B, lo, hi)[:, None] * B, compute_uv=False)
+    floor = 1e6 * 14 * 2.0 ** -53 * (sigma[0] / sigma[-1]) ** 2
+    assert floor == pytest.approx(epsilon_floor(sigma, np.ones(8)), rel=1e-12)
+    assert 1e-10 < floor < DEFAULT_EPSILON
+    with pytest.raises(ConfigurationError, match=r"epsilon = 1e-10: the regulariser is lost in the rounding .* "
+                                                 r"allowed: epsilon >= ") as exc:
+        build_allocation(B, lo, hi, epsilon=1e-10)
+    assert exc.value.field == "epsilon"
+    build_allocation(B, lo, hi, epsilon=2 * floor)
+
+
+def test_a_failed_linear_programme_is_an_error_not_a_reach_of_zero(heavy, monkeypatch):
+    import scipy.optimize
+    from scipy.optimize import OptimizeResult
+
+    B, lo, hi = heavy
+    monkeypatch.setattr(scipy.optimize, "linprog", lambda *a, **k: OptimizeResult(
+        success=False, status=4, message="Numerical difficulties encountered", x=np.zeros(8)))
+    with pytest.raises(ConfigurationError, match="largest surge the thrusters give alone could not be found: the "
+                                                 "linear programme failed \\(Numerical difficulties") as exc:
+        attainable(B, lo, hi)
+    assert exc.value.field == "surge"
+
+
+@pytest.mark.parametrize("kwargs, field, message", [
+    (dict(f_min=np.full(7, -40.0), f_max=50.0), "f_min", "one number or 8 numbers"),
+    (dict(f_min=-40.0, f_max=[[50.0]]), "f_max", "one number or 8 numbers"),
+    (dict(f_min=-40.0, f_max="fast"), "f_max", "one number or 8 numbers"),
+    (dict(f_min=-40.0, f_max=50.0, uncontrolled=range(6)), "uncontrolled", "at least one controlled DOF"),
+    (dict(f_min=-40.0, f_max=50.0, uncontrolled=(-1,)), "uncontrolled", "DOF indices 0 to 5"),
+    (dict(f_min=-40.0, f_max=50.0, uncontrolled=(6,)), "uncontrolled", "DOF indices 0 to 5"),
+    (dict(f_min=-40.0, f_max=50.0, uncontrolled=(2.5,)), "uncontrolled", "DOF indices 0 to 5"),
+    (dict(f_min=-40.0, f_max=50.0, uncontrolled=(True,)), "uncontrolled", "DOF indices 0 to 5"),
+    (dict(f_min=-40.0, f_max=50.0, epsilon=True), "epsilon", "a finite number > 0"),
+])
+def test_bad_allocation_arguments_are_named(heavy, kwargs, field, message):
+    B, _, _ = heavy
+    with pytest.raises(ConfigurationError, match=message) as exc:
+        allocate(B, np.zeros(6), **kwargs)
+    assert exc.value.field == field
 
 
 def test_priorities_keep_attitude_then_depth_when_the_thrusters_saturate(heavy):

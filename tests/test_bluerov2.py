@@ -106,7 +106,8 @@ def test_the_observer_does_not_wind_up_when_the_thrusters_saturate(heavy):
               disturbance=Step([150.0, 0, 0, 0, 0, 0], start=5.0), tail=10.0)
     r = simulate(ref, heavy, **kw)
     k = (r.t[:-1] > 8.0) & (r.t[:-1] < 18.0)                   # saturated, drifting at a steady speed
-    np.testing.assert_allclose(r.tau[k, 0], -129.18, atol=0.01)   # the horizontal thrusters at their limit
+    # the horizontal thrusters at their limit: the reach, less the regulariser's share (epsilon = 1e-4 of it)
+    np.testing.assert_allclose(r.tau[k, 0], -129.18, rtol=2e-4)
     assert r.eta[np.argmax(r.t > 18.0), 0] > 4.0                   # carried past the way-point at 3 m
     # The GESO of the sampled law runs on the velocity over one interval, where a held force acts through the
     # damping: its estimate is the force times the zero-order-hold factor (1 - exp(-a T)) / (a T), a = the surge

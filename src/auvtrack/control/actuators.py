@@ -136,8 +136,6 @@ def build_thruster_drive(vehicle, T: float, voltage: float, *, faults=(), weight
     hysteresis : float
         The demand [N] beyond which a thruster changes direction (module notes, step 3).
     """
-    from auvtrack.control.allocation import DEFAULT_EPSILON
-
     th = vehicle.thrusters
     if not th:
         raise ConfigurationError(f"vehicle {vehicle.name!r} has no [[thrusters]]", field="thrusters")
@@ -163,7 +161,7 @@ def build_thruster_drive(vehicle, T: float, voltage: float, *, faults=(), weight
                 f"the others cannot produce {', '.join(DOF_NAMES[i] for i in missing)}; allowed: faults that leave "
                 "every controlled DOF producible (or faults unknown to the allocator, known = false)", field="faults")
         alloc = build_allocation(Bc[:, cols], lo[cols], hi[cols], s,
-                                 epsilon=DEFAULT_EPSILON if epsilon is None else epsilon,
+                                 epsilon=epsilon,
                                  uncontrolled=vehicle.uncontrolled_dofs)
         P = np.zeros((n, 6))
         P[cols] = alloc.P

@@ -33,8 +33,19 @@ problems, solved in this order (Fossen 2011, section 12.3; Johansen and Fossen,
 The minimum-norm solution is the eps -> 0 limit of problem 2 inside the limits: its
 cost exceeds problem 2's optimum by the relative amount eps / sigma_min^2 (sigma_min
 the smallest singular value of S B).  eps is therefore set relative to the weighted
-problem, eps = epsilon sigma_min^2 with epsilon = 1e-10 (:data:`DEFAULT_EPSILON`): the
-two solutions differ in cost by less than 1e-10 relative, whatever the units and weights.
+problem, eps = epsilon sigma_min^2 with epsilon = 1e-4 (:data:`DEFAULT_EPSILON`): the
+two solutions differ in cost by less than 1e-4 relative, whatever the units and weights.
+At the limits, eps alone decides how the forces share B's null space (the four
+horizontal thrusters of a BlueROV2 Heavy can push against each other without any net
+force), so it must stand clear of the rounding of the weighted problem, about
+q u kappa^2 of its scale (u the unit roundoff, q = 6 + n, kappa = sigma_max / sigma_min
+of S B, times the spread of the thruster weights): a regulariser below it leaves the
+null-space share to rounding, and the "minimiser" a thruster pushed needlessly to its
+limit.  The forces' share of the null space is as precise as q u kappa^2 / epsilon of their
+size: :func:`build_allocation` refuses an epsilon below 1e6 q u kappa^2
+(:func:`epsilon_floor`, 3e-5 for the BlueROV2 Heavy, kappa 143, where the forces then
+agree with scipy's bounded least squares to 1e-8 N), and the default is the larger of
+1e-4 and that floor.  1e-10, the default of earlier versions, was at the rounding itself.
 
 DOFs that a vehicle declares uncontrolled (a vehicle with thrusters that cannot
 produce them) get priority 0 and are left out of the minimum-norm solution.
@@ -56,14 +67,18 @@ from auvtrack.errors import ConfigurationError
 from auvtrack.model.thrusters import DOF_NAMES, unproducible_dofs
 
 __all__ = ["Allocation", "build_allocation", "allocate", "allocate_into", "allocation_work", "attainable",
-           "default_weights", "DEFAULT_PRIORITIES", "DEFAULT_EPSILON", "DOF_NAMES"]
+           "default_weights", "epsilon_floor", "DEFAULT_PRIORITIES", "DEFAULT_EPSILON", "DOF_NAMES"]
 
 #: default DOF priorities, on residuals relative to each DOF's reach: attitude, then depth, then the rest
 DEFAULT_PRIORITIES = np.array([1.0, 1.0, 10.0, 100.0, 100.0, 1.0])
 #: default regulariser of the bounded problem, relative to sigma_min(S B)^2
-DEFAULT_EPSILON = 1.0e-10
+DEFAULT_EPSILON = 1.0e-4
+#: how far above the rounding of the weighted problem the regulariser must be (:func:`epsilon_floor`)
+RESOLUTION = 1.0e6
 #: iterations of the active-set method before it returns its (feasible) iterate
 MAX_ITERATIONS = 100
+#: the rounding of a multiplier, in units of sum_k |A_ki| (|b_k| + sum_j |A_kj f_j|): 32 unit roundoffs
+ROUNDING = 32.0 * 2.0 ** -53
 
 
 class Allocation(NamedTuple):
@@ -90,8 +105,7 @@ def _dof_list(dofs) -> str:
 
 
 def _checked_limits(f_min, f_max, n: int) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.broadcast_to(np.asarray(f_min, dtype=float), (n,)).copy()
-    hi = np.broadcast_to(np.asarray(f_max, dtype=float), (n,)).copy()
+    lo, hi = (_per_thruster(value, n, name) for value, name in ((f_min, "f_min"), (f_max, "f_max")))
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
         raise ConfigurationError(f"thrust limits f_min = {lo.tolist()}, f_max = {hi.tolist()} N; allowed: finite numbers",
                                  field="f_min" if not np.all(np.isfinite(lo)) else "f_max")
@@ -102,7 +116,36 @@ def _checked_limits(f_min, f_max, n: int) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def build_allocation(B, f_min, f_max, weights=None, *, thruster_weights=None, epsilon: float = DEFAULT_EPSILON,
+def _per_thruster(value, n: int, name: str) -> np.ndarray:
+    """A limit given as one number or one per thruster, as n floats (checked for shape, not for range)."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.ndim > 1 or (a.ndim == 1 and a.shape != (n,)):
+        raise ConfigurationError(f"{name} = {value!r}; allowed: one number or {n} numbers, one per thruster [N]",
+                                 field=name)
+    return np.broadcast_to(a, (n,)).copy()
+
+
+def checked_uncontrolled(uncontrolled) -> tuple[int, ...]:
+    """The uncontrolled DOFs as sorted distinct indices 0..5 (0 surge ... 5 yaw), at least one DOF left controlled."""
+    try:
+        items = list(uncontrolled)
+    except TypeError:
+        items = None
+    if items is None or not all(isinstance(i, (int, np.integer)) and not isinstance(i, bool) and 0 <= i < 6
+                                for i in items):
+        raise ConfigurationError(f"uncontrolled = {uncontrolled!r}; allowed: DOF indices 0 to 5 (0 surge, 1 sway, "
+                                 "2 heave, 3 roll, 4 pitch, 5 yaw)", field="uncontrolled")
+    out = tuple(sorted({int(i) for i in items}))
+    if len(out) == 6:
+        raise ConfigurationError("uncontrolled = every DOF; allowed: at least one controlled DOF",
+                                 field="uncontrolled")
+    return out
+
+
+def build_allocation(B, f_min, f_max, weights=None, *, thruster_weights=None, epsilon: float | None = None,
                      uncontrolled=()) -> Allocation:
     """Check an allocation problem and pack it for :func:`allocate_into`.
 
@@ -117,8 +160,9 @@ def build_allocation(B, f_min, f_max, weights=None, *, thruster_weights=None, ep
         :data:`DEFAULT_PRIORITIES` over each DOF's reach).
     thruster_weights : array_like (n,), optional
         W = diag(w), w > 0: the cost of each thruster's force (None: all 1).
-    epsilon : float
-        Regulariser of the bounded problem, relative: eps = epsilon sigma_min(S B)^2 > 0.
+    epsilon : float, optional
+        Regulariser of the bounded problem, relative: eps = epsilon sigma_min(S B)^2, at
+        least :func:`epsilon_floor` (None: the larger of :data:`DEFAULT_EPSILON` and it).
     uncontrolled : sequence of int
         DOFs (0..5) the thrusters are not meant to produce.
 
@@ -142,16 +186,20 @@ def build_allocation(B, f_min, f_max, weights=None, *, thruster_weights=None, ep
     if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
         raise ConfigurationError(f"thruster weights {np.asarray(thruster_weights).tolist()}; allowed: {n} finite numbers > 0",
                                  field="thruster_weights")
-    if not (isinstance(epsilon, (int, float)) and math.isfinite(epsilon) and epsilon > 0):
+    if epsilon is not None and (isinstance(epsilon, bool) or not (isinstance(epsilon, (int, float))
+                                                                  and math.isfinite(epsilon) and epsilon > 0)):
         raise ConfigurationError(f"epsilon = {epsilon!r}; allowed: a finite number > 0", field="epsilon")
-    free = [i for i in range(6) if i not in set(uncontrolled)]
+    uncontrolled = checked_uncontrolled(uncontrolled)
+    free = [i for i in range(6) if i not in uncontrolled]
     Bc = B[free]
     missing = unproducible_dofs(Bc)
     if missing:
+        rank = np.linalg.matrix_rank(Bc)
+        lost = len(free) - rank
         raise ConfigurationError(
-            f"the thrusters cannot produce {_dof_list(free[i] for i in missing)} (rank of B is "
-            f"{np.linalg.matrix_rank(Bc)} for {len(free)} controlled DOFs); declare them uncontrolled or change the "
-            "thrusters", field=DOF_NAMES[free[missing[0]]])
+            f"the thrusters cannot produce {_dof_list(free[i] for i in missing)} (rank of B is {rank} for "
+            f"{len(free)} controlled DOFs: {lost} independent combination{'s' if lost > 1 else ''} of these DOFs no "
+            "thrust changes); declare DOFs uncontrolled or change the thrusters", field=DOF_NAMES[free[missing[0]]])
     s = default_weights(B, lo, hi, uncontrolled) if weights is None else s.copy()
     s[list(set(range(6)) - set(free))] = 0.0
     if np.any(s[free] <= 0):
@@ -165,6 +213,15 @@ def build_allocation(B, f_min, f_max, weights=None, *, thruster_weights=None, ep
     P[:, free] = BW.T @ np.linalg.inv(BW @ Bc.T)       # W^-1 B^T (B W^-1 B^T)^-1
     SB = s[:, None] * B
     sigma = np.linalg.svd(SB[free], compute_uv=False)
+    floor = epsilon_floor(sigma, w)
+    if epsilon is None:
+        epsilon = max(DEFAULT_EPSILON, floor)
+    elif epsilon < floor:
+        raise ConfigurationError(
+            f"epsilon = {epsilon!r}: the regulariser is lost in the rounding of the weighted problem (condition "
+            f"number {sigma[0] / sigma[-1]:.3g} of S B, thruster weights spread {w.max() / w.min():.3g}); allowed: "
+            f"epsilon >= {floor:.3g} for these weights (the default, None, takes the larger of {DEFAULT_EPSILON:g} and "
+            "that)", field="epsilon")
     eps = epsilon * float(sigma[-1]) ** 2              # relative to the weighted problem's smallest singular value
     A = np.vstack([SB, math.sqrt(eps) * np.diag(np.sqrt(w))])
     s_pad = np.concatenate([s, np.zeros(n)])
@@ -186,6 +243,21 @@ def default_weights(B, f_min, f_max, uncontrolled=(), priorities=DEFAULT_PRIORIT
         scale = 0.5 * (abs(reach[i, 0]) + abs(reach[i, 1]))
         out[i] = priorities[i] / scale if scale > 0 else priorities[i]
     return out
+
+
+def epsilon_floor(sigma, thruster_weights) -> float:
+    """The smallest epsilon whose regulariser stands :data:`RESOLUTION` times above the weighted problem's rounding.
+
+    ``sigma`` are the singular values of S B (controlled rows), largest first; the
+    rounding of the bounded problem's multipliers is about q u kappa^2 of its scale
+    (q = 6 + n rows, u the unit roundoff, kappa = sigma_max / sigma_min, times the
+    spread w_max / w_min of the thruster weights, which scales the regulariser's
+    smallest curvature down).
+    """
+    w = np.asarray(thruster_weights, dtype=float)
+    q = 6 + w.size
+    kappa2 = (float(sigma[0]) / float(sigma[-1])) ** 2 * float(w.max() / w.min())
+    return RESOLUTION * q * 2.0 ** -53 * kappa2
 
 
 def allocation_work(n: int) -> np.ndarray:
@@ -279,6 +351,7 @@ def allocate_into(alloc, tau, f, work):
         return 0
     q = A.shape[0]
     grad, sol, state, b, r = work[q + 2], work[q + 3], work[q + 4], work[q + 5], work[q + 7]
+    c_abs = work[q + 8]
     for k in range(q):
         b[k] = alloc.s[k] * tau[k] if k < 6 else 0.0
     for i in range(n):
@@ -333,22 +406,30 @@ def allocate_into(alloc, tau, f, work):
             for j in range(n):
                 acc += A[k, j] * f[j]
             r[k] = acc
-        # a multiplier counts as negative only beyond the rounding of the gradient (about 1e-15 of |A| |b|):
-        # releasing a variable whose multiplier is rounding noise blocks it again at a zero step, and cycles
-        scale = 0.0
+        # a multiplier counts as negative only beyond its own rounding: grad_i = sum_k A_ki r_k is computed to
+        # about q u sum_k |A_ki| (|b_k| + sum_j |A_kj f_j|) (u the unit roundoff).  The regulariser's part of a
+        # multiplier, eps w_i f_i, is epsilon of the weighted problem's scale: a fixed threshold relative to
+        # |A| |b| hid it, and left thrusters at a limit that the minimiser does not touch.  Releasing one whose
+        # multiplier is rounding noise blocks it again at a zero step, and cycles.
         for k in range(q):
-            scale += abs(b[k])
-        worst, worst_value = -1, -1e-12 * (scale + 1e-300) * alloc.a_max
+            acc = abs(b[k])
+            for j in range(n):
+                acc += abs(A[k, j] * f[j])
+            c_abs[k] = acc
+        worst, worst_value = -1, 0.0
         for i in range(n):
             acc = 0.0
+            noise = 0.0
             for k in range(q):
                 acc += A[k, i] * r[k]
+                noise += abs(A[k, i]) * c_abs[k]
             grad[i] = acc
             if lo[i] == hi[i]:
                 continue
-            if state[i] == -1.0 and acc < worst_value:       # at f_min, the cost falls if f rises
+            noise *= ROUNDING
+            if state[i] == -1.0 and acc < -noise and acc < worst_value:       # at f_min: the cost falls if f rises
                 worst, worst_value = i, acc
-            elif state[i] == 1.0 and -acc < worst_value:     # at f_max, the cost falls if f falls
+            elif state[i] == 1.0 and -acc < -noise and -acc < worst_value:   # at f_max: the cost falls if f falls
                 worst, worst_value = i, -acc
         if worst < 0 or m == n:
             break
@@ -357,7 +438,7 @@ def allocate_into(alloc, tau, f, work):
 
 
 def allocate(B, tau, f_min, f_max, weights=None, *, thruster_weights=None,
-             epsilon: float = DEFAULT_EPSILON, uncontrolled=()) -> np.ndarray:
+             epsilon: float | None = None, uncontrolled=()) -> np.ndarray:
     """Thruster forces f [N] that realise the generalized force tau = B f, or come closest within the limits.
 
     Parameters
@@ -414,11 +495,17 @@ def attainable(B, f_min, f_max, uncontrolled=()) -> np.ndarray:
     B = np.asarray(B, dtype=float)
     lo, hi = _checked_limits(f_min, f_max, B.shape[1])
     out = np.full((6, 2), np.nan)
-    controlled = [i for i in range(6) if i not in set(uncontrolled)]
+    uncontrolled = checked_uncontrolled(uncontrolled)
+    controlled = [i for i in range(6) if i not in uncontrolled]
     for i in controlled:
         others = [j for j in controlled if j != i]
         for col, sign in ((0, -1.0), (1, 1.0)):
             res = linprog(sign * B[i], A_eq=B[others] if others else None, b_eq=np.zeros(len(others)) if others else None,
                           bounds=list(zip(lo, hi)), method="highs")
-            out[i, col] = B[i] @ res.x if res.success else 0.0
+            if not res.success:   # f = 0 is always feasible and the box bounded: only a numerical failure
+                raise ConfigurationError(
+                    f"the {'largest' if col == 0 else 'smallest'} {DOF_NAMES[i]} the thrusters give alone could not be "
+                    f"found: the linear programme failed ({res.message}); allowed: a finite allocation matrix B and "
+                    "limits f_min <= 0 <= f_max", field=DOF_NAMES[i])
+            out[i, col] = B[i] @ res.x
     return out
