@@ -152,6 +152,61 @@ def test_a_dvl_dropout_of_30_s_stays_inside_three_sigma_and_the_covariance_grows
     assert np.mean(r > 3.0) <= 0.01 and r.max() <= 4.5, (np.mean(r > 3.0), r.max())
 
 
+#: the numbers of each sensor that make it imperfect (the IMU and the AHRS's attitude are one record, ``ahrs``)
+_IMPERFECTIONS = {
+    "imu": ("ahrs", ("gyro_noise", "gyro_bias_walk", "gyro_bias", "accel_noise", "accel_bias_walk", "accel_bias")),
+    "attitude": ("ahrs", ("attitude_noise", "heading_noise", "heading_error")),
+    "depth": ("depth", ("noise", "resolution")),
+    "dvl": ("dvl", ("noise", "noise_proportional", "dropout_probability")),
+    "usbl": ("usbl", ("noise", "noise_per_range", "outlier_probability")),
+}
+
+
+def _better(sensors, k: float) -> SensorSuite:
+    """The typical suite with the named sensors' every noise, bias, dropout and outlier scaled by k (0: ideal)."""
+    typical, updates = SensorSuite(), {}
+    for name in sensors:
+        key, numbers = _IMPERFECTIONS[name]
+        record = getattr(typical, key)
+        updates.setdefault(key, {}).update({n: k * getattr(record, n) for n in numbers})
+    return typical.replace(updates)
+
+
+@pytest.mark.parametrize("sensors", [(n,) for n in _IMPERFECTIONS]
+                         + [(a, b) for i, a in enumerate(_IMPERFECTIONS) for b in list(_IMPERFECTIONS)[i + 1:]]
+                         + [tuple(_IMPERFECTIONS)], ids="+".join)
+def test_sensors_made_ideal_are_the_limit_of_ever_better_ones(truth, sensors):
+    """Noise -> 0 on each sensor, each pair and all: every run stays consistent (its errors within 8 sigma of its
+    own covariance, no measurement of the better sensors gated out), and the estimate converges to the run with
+    the ideal sensors as the noise does (the filter's floors, FilterSettings, keep it a filter)."""
+    eta, nu, T = truth
+    runs = {k: run_navigation(eta, nu, T, _better(sensors, k), seed=5) for k in (1e-2, 1e-4, 1e-6, 1e-8, 0.0)}
+    column = {"attitude": 0, "imu": 0, "depth": 1, "dvl": 2, "usbl": 3}
+    settled = int(round(20.0 / T))                   # after the initial error of 1 m and 0.02 rad is corrected
+    for k, run in runs.items():
+        e = run.errors(eta, nu)[settled:, :9]
+        std = np.sqrt(np.einsum("kii->ki", run.P[settled:, :9, :9]))
+        # a filter that collapsed was 1e5 sigma off; the heading with an ideal IMU and DVL peaks at 6.9 sigma (the
+        # typical compass's slow error is then all that moves it: few independent samples, and its model's edge)
+        assert np.all(np.isfinite(std)) and np.max(np.abs(e) / std) < 8.0, (k, np.max(np.abs(e) / std))
+        for name in sensors:
+            if name == "imu":
+                continue
+            i = column[name]
+            made = np.isfinite(run.nis[:, i]).sum()
+            rejected = np.sum(run.nis[:, i] > run.filter.gates[0 if i == 1 else 1])
+            assert made > 50 and rejected <= 0.01 * made, (k, name, rejected, made)
+    ideal = runs[0.0].eta_hat
+    # the largest difference of position [m] or angle [rad] over the run, falling with the noise to nothing
+    d = [np.abs(runs[k].eta_hat - ideal)[settled:].max() for k in (1e-2, 1e-4, 1e-6, 1e-8)]
+    assert d[3] < d[2] < d[1] < d[0] and d[3] < 1e-5, d
+
+
+def test_a_floor_must_be_a_positive_number():
+    with pytest.raises(ConfigurationError, match="navigation.min_fix_noise = 0.0; allowed: a finite number > 0"):
+        FilterSettings(min_fix_noise=0.0)
+
+
 def test_the_shipped_sensor_file_is_the_default_suite_and_says_where_every_number_comes_from():
     typical = load_sensors("typical")
     assert typical == SensorSuite()

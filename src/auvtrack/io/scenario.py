@@ -645,6 +645,13 @@ class NavigationSection(_Section):
     position_std: float = Field(1.0, description="the initial position error's std [m], > 0")
     velocity_std: float = Field(0.05, description="the initial velocity error's std [m/s], > 0")
     attitude_std: float = Field(0.02, description="the initial attitude error's std [rad], > 0")
+    min_attitude_noise: float = Field(1e-5, description="the least std [rad] the filter gives an AHRS angle, "
+                                                        "whatever the sensor's own (0 is an ideal sensor), > 0")
+    min_depth_noise: float = Field(1e-4, description="the least std [m] the filter gives a depth measurement, > 0")
+    min_dvl_noise: float = Field(1e-4, description="the least std [m/s] the filter gives a DVL velocity, > 0")
+    min_fix_noise: float = Field(1e-3, description="the least std [m] the filter gives an acoustic fix, > 0")
+    prediction_noise: float = Field(1e-5, description="the least std [m] of one prediction step's position (the "
+                                                      "strapdown integration's own error), > 0")
     ahrs: dict[str, Any] | None = Field(None, description="settings of the AHRS/IMU (gyro_noise, ...)")
     depth: dict[str, Any] | None = Field(None, description="settings of the depth sensor, or enabled = false")
     dvl: dict[str, Any] | None = Field(None, description="settings of the DVL, or enabled = false")
@@ -792,7 +799,7 @@ def _each(build: Callable[..., Any], values: Mapping[str, Any], prefix: str, fou
 
 def _check_navigation(n: NavigationSection, T: float | None, found: list[_Found]):
     """``[navigation]``: the sensor suite, its changed settings and the filter's; a :class:`Navigation` or None."""
-    from auvtrack.navigation.loop import FilterSettings, Navigation, build_filter
+    from auvtrack.navigation.loop import FLOORS, FilterSettings, Navigation, build_filter
     from auvtrack.navigation.sensors import SensorSuite, load_sensors
 
     bad = len(found)
@@ -826,9 +833,8 @@ def _check_navigation(n: NavigationSection, T: float | None, found: list[_Found]
         except AuvtrackError as exc:
             name = (exc.field or key).split(".")[-1]
             found.append(_from_library(f"navigation.{exc.field or key}", table.get(name, table), exc))
-    settings = _each(FilterSettings, dict(gate=n.gate, history=n.history, position_std=n.position_std,
-                                          velocity_std=n.velocity_std, attitude_std=n.attitude_std), "navigation",
-                     found)
+    settings = _each(FilterSettings, {name: getattr(n, name) for name in (
+        "gate", "history", "position_std", "velocity_std", "attitude_std", *FLOORS)}, "navigation", found)
     if len(found) > bad or settings is None or not isinstance(suite, SensorSuite):
         return None
     if T is not None:

@@ -40,14 +40,26 @@ from auvtrack.navigation.ekf import (
 )
 from auvtrack.navigation.sensors import NavigationNoise, SensorSuite, realize
 
-__all__ = ["Navigation", "FilterSettings", "NavigationFilter", "build_filter", "run_navigation", "NavigationRun",
+__all__ = ["Navigation", "FilterSettings", "FLOORS", "NavigationFilter", "build_filter", "run_navigation", "NavigationRun",
            "navigation_step", "navigation_start", "SENSOR_NAMES"]
 
 SENSOR_NAMES = ("ahrs", "depth", "dvl", "usbl")
 # indices into the sensor parameter vector
 _ATT, _HEAD, _DEPTH, _RES, _DVL0, _DVLP, _ALT, _SEABED, _U0, _UR, _UOUT, _TX, _MOUNT = (
     0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 14)
-_SP = 23
+# the least std the filter gives each measurement (FilterSettings' floors): attitude, depth, DVL, acoustic fix
+_F_ATT, _F_DEPTH, _F_DVL, _F_FIX = 23, 24, 25, 26
+_SP = 27
+
+
+#: the filter's floors (FilterSettings): the least noise it assumes, whatever the sensors' own [unit, what for]
+FLOORS = {
+    "min_attitude_noise": ("rad", "the AHRS's roll, pitch and heading"),
+    "min_depth_noise": ("m", "the depth sensor"),
+    "min_dvl_noise": ("m/s", "the DVL's velocity"),
+    "min_fix_noise": ("m", "the acoustic position fix"),
+    "prediction_noise": ("m", "the position of one prediction step: the strapdown integration's own error"),
+}
 
 
 @dataclass(frozen=True)
@@ -60,6 +72,20 @@ class FilterSettings:
         than the acoustic fix's latency.
     position_std, velocity_std, attitude_std : the initial error's std [m, m/s, rad]; the
         biases' and the compass error's come from the sensors (their turn-on std).
+    min_attitude_noise, min_depth_noise, min_dvl_noise, min_fix_noise : the least std the
+        filter gives a measurement of the AHRS [rad], the depth sensor [m], the DVL [m/s]
+        and the acoustic fix [m], whatever the sensor's own (which may be 0, an ideal sensor).
+    prediction_noise : the least std [m] of one prediction step's position: the strapdown
+        integration p + T v + T^2 a / 2 is exact only for a constant acceleration (its error
+        is about T^3 |jerk| / 12, 1e-6 m on the paper's mission), so an ideal IMU still leaves
+        the filter a model error to allow for.
+
+    With the floors an ideal sensor is the limit of ever better ones: a filter that believed a
+    measurement or its own prediction exact would collapse its covariance onto an estimate
+    that still carries rounding, linearisation and model errors, then gate every later
+    measurement out (tests/test_navigation.py walks noise to 0 on each sensor and each pair).
+    The measurements' second-order terms in the attitude error are allowed for the same way
+    (module :mod:`auvtrack.navigation.loop`, ``_apply``).
     """
 
     gate: float = 0.999
@@ -67,12 +93,17 @@ class FilterSettings:
     position_std: float = 1.0
     velocity_std: float = 0.05
     attitude_std: float = 0.02
+    min_attitude_noise: float = 1e-5
+    min_depth_noise: float = 1e-4
+    min_dvl_noise: float = 1e-4
+    min_fix_noise: float = 1e-3
+    prediction_noise: float = 1e-5
 
     def __post_init__(self):
         if isinstance(self.gate, bool) or not isinstance(self.gate, (int, float)) or not (0.5 <= self.gate < 1.0):
             raise ConfigurationError(f"navigation.gate = {self.gate!r}; allowed: a probability in [0.5, 1)",
                                      field="navigation.gate")
-        for name in ("history", "position_std", "velocity_std", "attitude_std"):
+        for name in ("history", "position_std", "velocity_std", "attitude_std", *FLOORS):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise ConfigurationError(f"navigation.{name} = {v!r}; allowed: a finite number > 0",
@@ -122,7 +153,11 @@ def build_filter(suite: SensorSuite, settings: FilterSettings, T: float, gravity
     sa2, sg2 = a.accel_noise ** 2, a.gyro_noise ** 2
     params = np.array([gravity, T, phi, sa2 * T, sa2 * T ** 3 / 4, sa2 * T ** 2 / 2, sg2 * T,
                        a.accel_bias_walk ** 2 * T, a.gyro_bias_walk ** 2 * T, a.heading_error ** 2 * (1 - phi * phi)])
+    s = settings
+    params[4] = max(params[4], s.prediction_noise ** 2)   # the position step's model error (FilterSettings' notes)
     sp = np.zeros(_SP)
+    sp[_F_ATT], sp[_F_DEPTH], sp[_F_DVL], sp[_F_FIX] = (s.min_attitude_noise, s.min_depth_noise, s.min_dvl_noise,
+                                                        s.min_fix_noise)
     sp[_ATT], sp[_HEAD] = a.attitude_noise, a.heading_noise
     if suite.depth is not None:
         sp[_DEPTH], sp[_RES] = suite.depth.noise, suite.depth.resolution
@@ -214,7 +249,7 @@ def _fix(eta, k, noise, sp, out):
     for i in range(3):
         out[i] = eta[i] + scale * usbl[k, i]
     fx, fy, fz = out[0] - sp[_TX], out[1] - sp[_TX + 1], out[2] - sp[_TX + 2]
-    out[3] = sp[_U0] + sp[_UR] * math.sqrt(fx * fx + fy * fy + fz * fz)     # from the fix itself
+    out[3] = max(sp[_U0] + sp[_UR] * math.sqrt(fx * fx + fy * fy + fz * fz), sp[_F_FIX])  # from the fix itself
 
 
 @njit(cache=True, error_model="numpy")
@@ -238,14 +273,21 @@ def _apply(x, P, m, sp, gates, uw, step_nis):
         y[2] -= x[16]
         for a in range(3):
             y[a] = math.atan2(math.sin(y[a]), math.cos(y[a]))
-        Rd[0], Rd[1], Rd[2] = sp[_ATT] ** 2, sp[_ATT] ** 2, sp[_HEAD] ** 2
+        floor = sp[_F_ATT] ** 2
+        # the measurement's second-order term in the attitude error, about |dtheta|^2, as noise: a prior far
+        # wider than a precise AHRS (0.02 rad against 1e-5) would otherwise collapse P onto an estimate whose
+        # linearisation error (4e-4 rad) then gates every later measurement out
+        lin = (P[6, 6] + P[7, 7] + P[8, 8]) ** 2
+        Rd[0] = max(sp[_ATT] ** 2, floor) + lin
+        Rd[1] = Rd[0]
+        Rd[2] = max(sp[_HEAD] ** 2, floor) + lin
         step_nis[0] = filter_update(x, P, y, H, Rd, 3, gates[1], work)
     if m[5] != 0.0:
         for j in range(NE):
             H[0, j] = 0.0
         H[0, 2] = 1.0
         y[0] = m[4] - x[2]
-        Rd[0] = sp[_DEPTH] ** 2 + sp[_RES] ** 2 / 12.0
+        Rd[0] = max(sp[_DEPTH] ** 2 + sp[_RES] ** 2 / 12.0, sp[_F_DEPTH] ** 2)
         step_nis[1] = filter_update(x, P, y, H, Rd, 1, gates[0], work)
     if m[10] != 0.0:
         rotation_from_quat(x[6:10], R)
@@ -269,7 +311,12 @@ def _apply(x, P, m, sp, gates, uw, step_nis):
             for c in range(3):
                 pred += sp[_MOUNT + 3 * c + a] * vb[c]
             y[a] = m[6 + a] - pred
-            Rd[a] = m[9] ** 2
+            Rd[a] = max(m[9] ** 2, sp[_F_DVL] ** 2)
+        # the second-order terms, [dtheta]x dv and [dtheta]x^2 v / 2, as noise (see the AHRS's above)
+        p_theta = P[6, 6] + P[7, 7] + P[8, 8]
+        lin = p_theta * (P[3, 3] + P[4, 4] + P[5, 5]) + 0.25 * (vb[0] ** 2 + vb[1] ** 2 + vb[2] ** 2) * p_theta ** 2
+        for a in range(3):
+            Rd[a] += lin
         step_nis[2] = filter_update(x, P, y, H, Rd, 3, gates[1], work)
 
 
