@@ -268,3 +268,43 @@ def test_a_bad_option_is_one_line_naming_its_key(paper, options, key):
     with pytest.raises(ConfigurationError) as exc:
         ag.AuvtrackEnv(cut(paper, 60.0), **options)
     assert exc.value.field == key and "\n" not in str(exc.value) and key.split(".")[0] in str(exc.value)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_action_is_the_agents_error_and_changes_nothing(paper, bad):
+    """A NaN passes a clip to [-1, 1]; it must not end the episode as a diverged plant (nor reset a vector env's
+    vehicle): it is refused, named, and the episode goes on as if it had not been sent."""
+    env = ag.AuvtrackEnv(cut(paper, 20.0), action="residual")
+    twin = ag.AuvtrackEnv(cut(paper, 20.0), action="residual")
+    for e in (env, twin):
+        e.reset(seed=3)
+    zero = np.zeros(6, dtype=np.float32)
+    for _ in range(5):
+        env.step(zero)
+        twin.step(zero)
+    action = zero.copy()
+    action[2] = bad
+    with pytest.raises(ConfigurationError, match=r"an action is not finite .*entries \[2\]\); allowed: finite") as exc:
+        env.step(action)
+    assert exc.value.field == "action"
+    for _ in range(5):                                            # unchanged: the twin never saw the bad action
+        got, want = env.step(zero), twin.step(zero)
+        np.testing.assert_array_equal(got[0], want[0])
+        assert got[1] == want[1] and got[2] == want[2] == False   # noqa: E712
+    venv = ag.AuvtrackVectorEnv(3, cut(paper, 20.0), action="residual")
+    venv.reset(seed=3)
+    before = venv.states()["eta"]
+    actions = np.zeros((3, 6), dtype=np.float32)
+    actions[1, 4] = bad
+    with pytest.raises(ConfigurationError, match=r"an action of vehicle 1 is not finite") as exc:
+        venv.step(actions)
+    np.testing.assert_array_equal(venv.states()["eta"], before)
+
+
+@pytest.mark.parametrize("options", [{"action": "residual", "residual_scale": 1e300},
+                                     {"action": "tau", "tau_scale": [1e200] * 6}])
+def test_scales_whose_reward_would_overflow_are_refused(paper, options):
+    with pytest.raises(ConfigurationError, match="overflows; allowed: scales whose squares stay finite") as exc:
+        ag.AuvtrackEnv(cut(paper, 20.0), **options)
+    assert exc.value.field == ("residual_scale" if "residual_scale" in options else "tau_scale")
+    assert "\n" not in str(exc.value)

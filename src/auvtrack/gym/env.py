@@ -26,8 +26,8 @@ p_d, psi_d the reference at the step; s is ``preview_stride``, P ``preview``; be
 the mission's end the preview holds its last point.  The last observation of a truncated
 episode is noise-free.
 
-Action (float32 in [-1, 1], clipped)
-------------------------------------
+Action (float32 in [-1, 1], clipped; a NaN or an infinity is refused with an error that names it, and changes nothing)
+---------------------------------------------------------------------------------------------------------------------
 ``"tau"``: tau = a * tau_scale (6); ``"thrusters"``: pulse width = mid + a * half range
 per thruster (n, the vehicle file's order); ``"residual"``: a * residual_scale * tau_scale
 added to the classical controller's tau (6), with the observer told of it.
@@ -169,6 +169,13 @@ class _Episodes:
         full = self.tau_scale if cfg.action != "residual" else self.tau_scale * (1.0 + cfg.residual_scale)
         rest = ((w.position * cfg.lost_position_m + w.attitude * math.sqrt(3.0) * TRACKING_ANGLE_LIMIT
                  + w.effort * float(np.sum(full ** 2))) * self.T + w.smoothness * 2.0 * float(np.sum(full)))
+        if not 2.0 * rest * self.N < math.inf:     # an episode's return must stay a number
+            key = "residual_scale" if cfg.action == "residual" and cfg.residual_scale > 1.0 else "tau_scale"
+            raise ConfigurationError(f"auvtrack.gym: tau_scale = {self.tau_scale.tolist()} with residual_scale = "
+                                     f"{cfg.residual_scale:g} makes the reward's bound per step {rest:.3g}, and an "
+                                     f"episode's return over {self.N} steps overflows; allowed: scales whose squares "
+                                     "stay finite over an episode (a generalized force of at most about 1e150 N)",
+                                     field=key)
         self.params = np.array([self.T, _MODES[cfg.action], self.n_hold, self.N, cfg.preview, cfg.preview_stride,
                                 cfg.lost_position_m, TRACKING_ANGLE_LIMIT, w.position, w.attitude, w.effort,
                                 w.smoothness, float(cfg.observe_disturbance), rest])
@@ -356,6 +363,7 @@ class AuvtrackEnv(gymnasium.Env):
         if a.shape != ep.action[0].shape:
             raise ConfigurationError(f"auvtrack.gym: an action of shape {a.shape}; allowed: {ep.action[0].shape} "
                                      "numbers in [-1, 1]", field="action")
+        _finite_actions(a[None], single=True)
         ep.action[0] = a
         ep.advance()
         terminated, truncated = bool(ep.flags[0, 0]), bool(ep.flags[0, 1])
@@ -373,6 +381,20 @@ class AuvtrackEnv(gymnasium.Env):
     def pulse_widths(self) -> np.ndarray:
         """The pulse widths [us] of the last step's thruster commands (empty without thrusters)."""
         return np.array(self._ep.states[0][1][2])
+
+
+def _finite_actions(actions: np.ndarray, single: bool) -> None:
+    """Refuse an action that is not finite: the agent's fault, named, before anything changes (a NaN passes the
+    clip to [-1, 1], and its vehicle's state would end as if the plant had diverged)."""
+    bad = ~np.isfinite(actions)
+    if not bad.any():
+        return
+    rows = np.flatnonzero(bad.any(axis=1))
+    where = "" if single else f" of vehicle{'s' if len(rows) > 1 else ''} {', '.join(map(str, rows[:10]))}"
+    first = actions[rows[0]]
+    raise ConfigurationError(f"auvtrack.gym: an action{where} is not finite ({first.tolist()}, entries "
+                             f"{np.flatnonzero(~np.isfinite(first)).tolist()}); allowed: finite numbers in [-1, 1] "
+                             "(the episode is unchanged: step again with a finite action)", field="action")
 
 
 class AuvtrackVectorEnv(gymnasium.vector.VectorEnv):
@@ -427,6 +449,7 @@ class AuvtrackVectorEnv(gymnasium.vector.VectorEnv):
         if a.shape != ep.action.shape:
             raise ConfigurationError(f"auvtrack.gym: actions of shape {a.shape}; allowed: {ep.action.shape} "
                                      "(vehicles, action) numbers in [-1, 1]", field="action")
+        _finite_actions(a, single=False)
         again = np.flatnonzero(self._pending)
         if len(again):
             ep.start(again, [self._rngs[i] for i in again])
