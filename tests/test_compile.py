@@ -18,9 +18,11 @@ from auvtrack.sim.engine import closed_loop_kernel, simulate
 
 
 def _variant(sig) -> str:
-    # the types of the controller record (law, observer), of the controller's model (a vehicle file with
-    # hydrodynamic options is a model of another type) and of the plant record: the parts
-    return str(sig[0]) + str(sig[1]) + str(sig[2])
+    # the parts: the types of the controller record (law, observer), of the controller's model (a vehicle file
+    # with hydrodynamic options is a model of another type), of the plant record, the actuators, the plant's
+    # model and the navigation (closed_loop_kernel's arguments 0-4 and its last; a run on thrusters or on a
+    # navigation filter elsewhere in the same process is another combination, not a second version)
+    return " | ".join(str(sig[i]) for i in (0, 1, 2, 3, 4, len(sig) - 1))
 
 
 def test_input_flags_do_not_compile_a_second_version(paper_auv):

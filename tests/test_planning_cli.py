@@ -108,7 +108,7 @@ def _write(tmp_path, text, name="bad.csv"):
         ("", r"empty file"),
         ("x,y,z,u\n0,0,0,1\n1,1,1,-0.5\n", r"line 3 \(way-point 1\), column 'u': speed must be >= 0"),
         ("x,y,z,u\n0,0,0,1\n1,1,1,inf\n", r"line 3 \(way-point 1\), column 'u': 'inf' is not finite"),
-        ("x,y,z\n0,0,0\n0,0,0\n", r"way-point 1 equals the previous way-point"),
+        ("x,y,z\n0,0,0\n0,0,0\n", r"way-point 1 = \[0\.0, 0\.0, 0\.0\] is 0 m from way-point 0 \(a zero-length leg\)"),
     ],
 )
 def test_malformed_csv_names_row_and_column_and_writes_nothing(tmp_path, text, pattern):

@@ -728,7 +728,7 @@ def test_bad_waypoint_is_rejected_with_its_index(bad, pattern):
 def test_zero_length_leg_is_rejected_with_its_index():
     planner = OnlinePlanner()
     planner.add_waypoints(TABLE_I[:3])
-    with pytest.raises(PlanningError, match=r"way-point 3 equals the previous.*80\.0, 80\.0, 20\.0"):
+    with pytest.raises(PlanningError, match=r"way-point 3 = \[80\.0, 80\.0, 20\.0\] is 0 m from way-point 2 \(a zero-length leg\)"):
         planner.add_waypoint(TABLE_I[2])
     pts = TABLE_I.copy()
     pts[6] = pts[5]

@@ -92,7 +92,7 @@ def test_realtime_step_equals_the_simulator(paper_auv):
 
 def test_bad_input(paper_auv):
     ctl = RealtimeController(paper_auv, start=START)
-    with pytest.raises(PlanningError, match="equals the previous way-point"):
+    with pytest.raises(PlanningError, match=r"is 0 m from way-point \d \(a zero-length leg\)"):
         ctl.add_waypoint(START)
     with pytest.raises(PlanningError, match="speed of way-point 1"):
         ctl.add_waypoint((10.0, 0.0, 20.0), speed=-1.0)
@@ -148,3 +148,67 @@ def test_onboard_default_holds_a_continuous_vehicle(paper_auv):
 
     assert run() < 0.2                       # tracks (0.09 m here, at the turn onto the leg)
     assert run(law="paper") == np.inf        # diverges (its yaw rate passes max_velocity, 50 rad/s, at 7.4 s)
+
+
+def _twins(vehicle, **kw):
+    """Two controllers on the same way-points, each flying its own Euler plant."""
+    pair = []
+    for _ in range(2):
+        ctl = RealtimeController(vehicle, start=START, T=0.1, law="paper", **kw)
+        ctl.add_waypoint((30.0, 10.0, START[2]))
+        pair.append([ctl, EulerPlant(vehicle, 0.1), np.array([*START, 0, 0, 0.0]), np.zeros(6)])
+    return pair
+
+
+def _step(twin, t):
+    ctl, plant, eta, nu = twin
+    tau = ctl.step(t, eta, nu)
+    twin[2], twin[3] = plant.step(eta, nu, tau)
+    return tau
+
+
+def test_a_way_point_closer_than_a_millimetre_is_one_rule_everywhere_and_a_refused_one_changes_nothing(paper_auv):
+    """1e-10 m from the last way-point: refused by the online reference as by the batch planner and the scenario
+    check (MIN_LEG_LENGTH); the controller that refused it flies bit for bit as its twin that never saw it."""
+    from auvtrack.io.scenario import find_scenario
+    from auvtrack.planning import mission_reference
+    from auvtrack.planning._checks import MIN_LEG_LENGTH
+
+    near = (30.0 + 1e-10, 10.0, START[2])
+    a, b = _twins(paper_auv)
+    with pytest.raises(PlanningError, match=rf"is 1e-10 m from way-point 1 .*allowed: at least {MIN_LEG_LENGTH:g} m"):
+        a[0].add_waypoint(near)
+    with pytest.raises(PlanningError, match="is 1e-10 m from way-point 1"):
+        mission_reference([START, (30.0, 10.0, START[2]), near], [0.0, 1.0, 0.0], T=0.1)
+    sc = find_scenario("paper_nominal")
+    with pytest.raises(Exception, match=r"mission.waypoints\[2\].*1e-10 m from way-point 1: a zero-length leg"):
+        sc.replace({"mission.waypoints": [[*START, 0.0], [30.0, 10.0, START[2], 1.0], [*near, 0.0]]}).build()
+    for k in range(400):
+        if k == 200:
+            for twin in (a, b):
+                twin[0].add_waypoint((60.0, 10.0, START[2]))
+        np.testing.assert_array_equal(_step(a, 0.1 * k), _step(b, 0.1 * k))
+    # 2 mm is a leg: the planner takes it (and warns of the loop its path makes around so short a leg)
+    from auvtrack.errors import PlanningWarning
+    with pytest.warns(PlanningWarning, match="strays"):
+        mission_reference([START, (30.0, 10.0, START[2]), (30.002, 10.0, START[2])], [0.0, 1.0, 0.0], T=0.1)
+
+
+@pytest.mark.timeout(30)
+def test_a_clock_that_jumps_is_refused_at_once_and_reset_starts_afresh(paper_auv):
+    """step(1.7e9) after step(0.1), a clock switched to Unix time: not 1.7e10 missed periods replayed one by one
+    under the lock, but one line, nothing changed; reset() then takes the new time base."""
+    a, b = _twins(paper_auv, max_gap=5.0)
+    for k in range(3):
+        np.testing.assert_array_equal(_step(a, 0.1 * k), _step(b, 0.1 * k))
+    with pytest.raises(ConfigurationError, match=r"1\.7e\+09 s after the last one, more than max_gap = 5 s") as exc:
+        a[0].step(1.7e9, a[2], a[3])
+    assert exc.value.field == "t" and "\n" not in str(exc.value)
+    for k in range(3, 60):                                        # unchanged: the twin never saw the jump
+        np.testing.assert_array_equal(_step(a, 0.1 * k), _step(b, 0.1 * k))
+    for twin in (a, b):
+        twin[0].reset()
+    for k in range(60, 90):                                       # a new time base, as after any reset
+        np.testing.assert_array_equal(_step(a, 1.7e9 + 0.1 * k), _step(b, 1e3 + 0.1 * k))
+    with pytest.raises(ConfigurationError, match="max_gap = 0.05; allowed: a finite time"):
+        RealtimeController(paper_auv, start=START, T=0.1, max_gap=0.05)

@@ -251,6 +251,48 @@ def test_a_rerun_replaces_the_whole_set(tmp_path, monkeypatch):
     assert not list(out.glob("*.part")) and not list(out.glob(".*.part"))
 
 
+@pytest.mark.parametrize("stage", ["while writing the result files", "while writing the figures"])
+def test_a_run_that_fails_while_writing_keeps_the_earlier_set_whole(tmp_path, monkeypatch, stage):
+    """docs/cli.md: a run that fails keeps the earlier set whole.  A disk that fills after result.nc is written
+    (or during the figures): the earlier files byte for byte, its manifest, no staging folder left behind."""
+    from auvtrack.io import writers
+
+    path = tmp_path / "line.toml"
+    path.write_text(STRONG_LINE)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--no-figures"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert {"run.json", "result.nc", "result.csv", "metrics.json"} <= set(before)
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+    if stage == "while writing the result files":
+        real = writers.write_outputs
+
+        def write_then_fail(result, folder, *args, **kwargs):
+            real(result, folder, *args, **kwargs)             # result.nc and result.csv written, then the disk fills
+            full_disk()
+        monkeypatch.setattr(writers, "write_outputs", write_then_fail)
+        argv = ["run", str(path), "--out", str(out), "--no-figures"]
+    else:
+        monkeypatch.setattr(run_cli, "write_run_figures", full_disk)
+        argv = ["run", str(path), "--out", str(out)]
+    with pytest.raises(OSError, match="No space left"):
+        main(argv)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_a_scenario_whose_text_no_result_file_can_hold_is_refused_by_check(tmp_path, capsys):
+    """A NUL in the name passed check, and run then failed writing result.nc (HDF5 strings end at a NUL)."""
+    for field in ("name", "description"):
+        path = tmp_path / f"{field}.toml"
+        text = STRONG_LINE.replace('name = "straight line, weak thrust"\n', "", 1)
+        path.write_text(f'{field} = "line\\u0000one"\n' + text)
+        assert main(["check", str(path)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and f"field {field} holds the control character '\\x00'" in err, err
+
+
 def test_a_manifest_never_removes_what_is_not_a_file_of_the_folder(tmp_path):
     path = tmp_path / "line.toml"
     path.write_text(STRONG_LINE)

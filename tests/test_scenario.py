@@ -418,7 +418,7 @@ def test_no_problem_follows_from_a_refused_entry(tmp_path, replacements, field):
 
 
 def test_missing_file(tmp_path):
-    with pytest.raises(ScenarioError, match="nope.toml: cannot read the scenario file"):
+    with pytest.raises(ScenarioError, match="nope.toml: cannot read it: No such file or directory"):
         load_scenario(tmp_path / "nope.toml")
 
 

@@ -77,7 +77,7 @@ def test_malformed_toml_and_unknown_names(tmp_path):
         load_vehicle(_write(tmp_path, "schema = = 1"))
     with pytest.raises(VehicleFileError, match="unknown vehicle 'nautilus'"):
         load_vehicle("nautilus")
-    with pytest.raises(VehicleFileError, match="cannot read vehicle file"):
+    with pytest.raises(VehicleFileError, match="vehicle file .*missing.toml: cannot read it: No such file"):
         load_vehicle(tmp_path / "missing.toml")
 
 

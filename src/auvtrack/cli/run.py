@@ -111,6 +111,37 @@ def remove_earlier_run(folder: Path) -> list[str]:
     return removed
 
 
+#: the hidden folder inside the output folder where a run's files are written until the set is complete
+STAGING_PREFIX = ".auvtrack-staging-"
+
+
+def _staging(out: Path, run_id: str) -> Path:
+    """A new hidden folder in ``out`` for this run's files (a killed run's older ones are removed first)."""
+    import shutil
+
+    for old in Path(out).glob(f"{STAGING_PREFIX}*"):
+        if old.is_dir() and not old.is_symlink():
+            shutil.rmtree(old, ignore_errors=True)
+    stage = Path(out) / f"{STAGING_PREFIX}{run_id}"
+    stage.mkdir()
+    return stage
+
+
+def _replace_earlier_run(out: Path, stage: Path, written: list[str]) -> list[str]:
+    """The new set complete in ``stage``: remove the earlier run's files, move the new ones in; the names removed.
+
+    Each move is an atomic rename in the same folder; the manifest, written after this,
+    marks the set complete.
+    """
+    import os
+
+    removed = remove_earlier_run(out)
+    for name in dict.fromkeys(written):
+        os.replace(stage / name, Path(out) / name)
+    stage.rmdir()
+    return removed
+
+
 def _write_manifest(folder: Path, run_id: str, written: list[str], scenario: Path) -> Path:
     """run.json: the id of the run, the files it wrote, the version; written last (atomically)."""
     from auvtrack import __version__
@@ -225,22 +256,31 @@ def run_run(args: argparse.Namespace) -> int:
     if scenario.path_following:
         return _run_path_following(scenario, out, label, args, start, run_id)
     result = run_scenario(scenario)
-    removed = remove_earlier_run(out)       # after the run: one that fails before writing keeps the earlier set
-    written = [p.name for p in write_outputs(result, out, scenario.to_dict(), args.formats, run_id=run_id,
-                                             lost_position_m=lost_position)]
-    metrics = result.metrics(lost_position_m=lost_position)
-    write_json(out / "metrics.json", {"run_id": run_id, "lost_position_m": lost_position, **metrics})
-    written.append("metrics.json")
-    if not args.no_figures:
-        waypoints = np.array(scenario.mission.waypoints)[:, :3]
-        written += [p.name for p in write_run_figures(out, result, waypoints, label)]
+    # the new set is written apart and replaces the earlier one only once complete: a run that fails while
+    # writing (a format that cannot hold a value, a full disk) leaves the earlier set whole
+    stage = _staging(out, run_id)
+    try:
+        written = [p.name for p in write_outputs(result, stage, scenario.to_dict(), args.formats, run_id=run_id,
+                                                 lost_position_m=lost_position)]
+        metrics = result.metrics(lost_position_m=lost_position)
+        write_json(stage / "metrics.json", {"run_id": run_id, "lost_position_m": lost_position, **metrics})
+        written.append("metrics.json")
+        if not args.no_figures:
+            waypoints = np.array(scenario.mission.waypoints)[:, :3]
+            written += [p.name for p in write_run_figures(stage, result, waypoints, label)]
+    except BaseException:
+        import shutil
+
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    removed = _replace_earlier_run(out, stage, written)
     _write_manifest(out, run_id, written, path)
     elapsed = time.perf_counter() - start
     print(f"{result.message}; {result.steps} steps of T = {result.T:g} s, plant {result.plant}, "
           f"law {result.settings['law']}")
     print(compare_metrics({label: result}, lost_position))
     if removed:
-        print(f"removed the {len(removed)} files of the earlier run from {shown(out)} first")
+        print(f"replaced the {len(removed)} files of the earlier run in {shown(out)}, the new set complete")
     print(f"wrote {', '.join(written)} and {MANIFEST} (run {run_id}) to {shown(out)} in {elapsed:.1f} s")
     if metrics["tracking_lost"] and not result.diverged:
         at = metrics["tracking_lost_at_s"]
@@ -251,21 +291,28 @@ def run_run(args: argparse.Namespace) -> int:
 
 def _run_path_following(scenario, out: Path, label: str, args, start: float, run_id: str) -> int:
     """``auvtrack run`` for a path-following law: result.nc, result.csv, metrics.json, path/tracking/actuator
-    figures, then run.json; the earlier run's files removed first."""
+    figures, then run.json; the earlier run's files replaced once the new set is complete."""
     import numpy as np
 
     from auvtrack.io.files import write_json
     from auvtrack.io.path_results import save_path_csv, save_path_result
 
     result = scenario.build().run()
-    removed = remove_earlier_run(out)
-    written = [save_path_result(result, out / "result.nc", scenario.to_dict(), run_id=run_id).name,
-               save_path_csv(result, out / "result.csv").name,
-               write_json(out / "metrics.json", {"run_id": run_id, **result.metrics()}).name]
-    if not args.no_figures:
-        from auvtrack.plots.path_following import write_path_figures
-        waypoints = np.array(scenario.mission.waypoints)[:, :3]
-        written += [p.name for p in write_path_figures(out, [result], waypoints, label)]
+    stage = _staging(out, run_id)       # as run_run: the earlier set is replaced only by a complete one
+    try:
+        written = [save_path_result(result, stage / "result.nc", scenario.to_dict(), run_id=run_id).name,
+                   save_path_csv(result, stage / "result.csv").name,
+                   write_json(stage / "metrics.json", {"run_id": run_id, **result.metrics()}).name]
+        if not args.no_figures:
+            from auvtrack.plots.path_following import write_path_figures
+            waypoints = np.array(scenario.mission.waypoints)[:, :3]
+            written += [p.name for p in write_path_figures(stage, [result], waypoints, label)]
+    except BaseException:
+        import shutil
+
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    removed = _replace_earlier_run(out, stage, written)
     _write_manifest(out, run_id, written, args.scenario)
     m = result.metrics()
     print(f"{result.message}; {result.steps} steps of T = {result.T:g} s, law {result.law}")
@@ -280,7 +327,7 @@ def _run_path_following(scenario, out: Path, label: str, args, start: float, run
     for name, f in m["fins"].items():
         print(f"  {name}: at its limit {100 * f['at_limit_fraction']:.1f} % of the run, mean rate {f['mean_rate_deg_s']:.2f} deg/s")
     if removed:
-        print(f"removed the {len(removed)} files of the earlier run from {shown(out)} first")
+        print(f"replaced the {len(removed)} files of the earlier run in {shown(out)}, the new set complete")
     print(f"wrote {', '.join(written)} and {MANIFEST} (run {run_id}) to {shown(out)} in "
           f"{time.perf_counter() - start:.1f} s")
     return 1 if result.diverged or not result.completed else 0

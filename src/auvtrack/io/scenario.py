@@ -87,7 +87,6 @@ import functools
 import inspect
 import math
 import re
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -117,7 +116,7 @@ from auvtrack.errors import MISSING, AuvtrackError, ConfigurationError, Planning
 from auvtrack.model.shipped import shipped_file, shipped_names
 from auvtrack.model.vehicle import VehicleParameters, load_vehicle, shipped_vehicles
 from auvtrack.plants import PLANTS
-from auvtrack.sim.disturbances import Disturbance, Sinusoid, Step
+from auvtrack.sim.disturbances import Disturbance, Sinusoid, Step, Sum
 from auvtrack.sim.realism import (
     Distributions,
     MeasurementNoise,
@@ -924,6 +923,7 @@ def _check_vehicle(v: VehicleSection, found: list[_Found]) -> VehicleParameters 
 
 def _check_mission(m: MissionSection, T: float | None, found: list[_Found]) -> None:
     """The mission's end and its way-points (the planner's rules on geometry and speeds, without planning)."""
+    from auvtrack.planning._checks import MIN_LEG_LENGTH, short_leg
     from auvtrack.planning.reference import VERTICAL_TOLERANCE
 
     end = ("mission.duration", "mission.until_rest", "mission.tail")
@@ -953,7 +953,7 @@ def _check_mission(m: MissionSection, T: float | None, found: list[_Found]) -> N
     if len(W) < 2:
         found.append(_Found("mission.waypoints", W, f"at least 2 way-points, got {len(W)}",
                             MissionSection.model_fields["waypoints"].description))
-    for i, (x, y, z, u) in enumerate(W):
+    for i, (x, y, _, u) in enumerate(W):
         key = f"mission.waypoints[{i}]"
         if u < 0:
             found.append(_Found(key, W[i], f"negative surge speed u = {u:g} m/s", "u >= 0 [m/s]"))
@@ -961,9 +961,10 @@ def _check_mission(m: MissionSection, T: float | None, found: list[_Found]) -> N
             continue
         x0, y0, z0, u0 = W[i - 1]
         vertical = abs(x - x0) < VERTICAL_TOLERANCE and abs(y - y0) < VERTICAL_TOLERANCE
-        if vertical and z == z0:
-            found.append(_Found(key, W[i], f"the position of way-point {i - 1}: a zero-length leg",
-                                "a position apart from the way-point before"))
+        if short_leg(W[i - 1], W[i]):
+            found.append(_Found(key, W[i], f"{math.dist(W[i][:3], W[i - 1][:3]):.3g} m from way-point {i - 1}: a "
+                                           "zero-length leg", f"a position at least {MIN_LEG_LENGTH:g} m from the "
+                                                              "way-point before"))
         elif not vertical and u == 0 and u0 == 0:
             found.append(_Found(key, W[i], f"the 3D leg from way-point {i - 1} has speed 0 at both ends: "
                                            "the vehicle could never move along it",
@@ -1073,7 +1074,7 @@ def _step(value=(0.0,) * 6, start=0.0) -> Step:
 
 
 def _check_disturbances(disturbances: list[DisturbanceSection], found: list[_Found]) -> Disturbance | None:
-    total, complete = None, True
+    terms, complete = [], True
     for i, d in enumerate(disturbances):
         prefix = f"disturbances[{i}]"
         required, optional = _DISTURBANCE_KEYS[d.kind]
@@ -1093,8 +1094,10 @@ def _check_disturbances(disturbances: list[DisturbanceSection], found: list[_Fou
         if one is None:
             complete = False
         elif complete:
-            total = one if total is None else total + one
-    return total if complete else None
+            terms.append(one)
+    if not complete or not terms:
+        return None
+    return terms[0] if len(terms) == 1 else Sum(terms)      # one flat sum, built once
 
 
 #: the tables of [realism]: key -> the library class of the option
@@ -1249,6 +1252,9 @@ class Scenario(_Section):
             Naming ``source``, the key path, the value and what is allowed of the first
             problem; ``exc.problems`` holds every problem found, one per invalid entry.
         """
+        from auvtrack.model.datafile import check_tree
+
+        check_tree(data, source, lambda message, key: ScenarioError(message, source))   # text a result file can hold
         context = {"base_dir": str(base_dir) if base_dir is not None else None}
         try:
             scenario = cls.model_validate(data, context=context)
@@ -1674,15 +1680,9 @@ def parse_scenario(text: str, source: str = "scenario", base_dir: str | Path | N
     ScenarioError
         For a TOML syntax error (with its line and column, and the line's text) or an invalid entry.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        message = f"{source}: not valid TOML: {exc}"
-        found = re.search(r"line (\d+)", str(exc))
-        lines = text.splitlines()
-        if found and 1 <= int(found.group(1)) <= len(lines):
-            message += f"; the line reads {lines[int(found.group(1)) - 1].strip()!r}"
-        raise ScenarioError(message, source) from None
+    from auvtrack.model.datafile import parse_toml
+
+    data = parse_toml(text, source, lambda message, key: ScenarioError(message, source))
     return Scenario.from_dict(data, source=source, base_dir=base_dir)
 
 
@@ -1710,20 +1710,11 @@ def load_scenario(path: str | Path) -> Scenario:
     >>> s.controller.T, s.observer_settings.order                   # doctest: +SKIP
     (0.1, 4)
     """
+    from auvtrack.model.datafile import read_toml
+
     path = Path(path)
-    try:
-        if path.exists() and not path.is_file():
-            raise ScenarioError(f"{path}: not a regular file; allowed: a scenario TOML file", str(path))
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise ScenarioError(f"{path}: {size:,} bytes; allowed: a scenario file of at most {MAX_FILE_BYTES:,} bytes",
-                                str(path))
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file: {exc.strerror or exc}", str(path)) from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})", str(path)) from None
-    return parse_scenario(text, source=str(path), base_dir=path.parent)
+    data = read_toml(path, "", lambda message, key: ScenarioError(message, str(path)), MAX_FILE_BYTES)
+    return Scenario.from_dict(data, source=str(path), base_dir=path.parent)
 
 
 def shipped_scenarios() -> list[str]:

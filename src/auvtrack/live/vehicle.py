@@ -32,12 +32,14 @@ from auvtrack.errors import AuvtrackError, ConfigurationError
 from auvtrack.live.geodesy import ned_to_geodetic
 from auvtrack.live.mission import Item, SpeedChange, WayPoint
 from auvtrack.model.kinematics import J_times_into, rotation_matrix
+from auvtrack.planning._checks import MIN_LEG_LENGTH
 from auvtrack.plants import make_plant
 
 __all__ = ["LiveVehicle", "MissionRefused", "MISSION_ITEMS_MAX", "served_units", "warm_up_served"]
 
-#: a way-point this close to the previous planner point is not a new leg [m]
-SAME_POINT = 1e-3
+#: a way-point this close to the previous planner point is not a new leg [m]: the planners' one rule (a repeated
+#: MAVLink item, such as a mission that starts at the vehicle's position, is the same point, not a refusal)
+SAME_POINT = MIN_LEG_LENGTH
 #: the largest mission the vehicle takes (uploads and set-points alike)
 MISSION_ITEMS_MAX = 1000
 
@@ -284,7 +286,7 @@ class LiveVehicle:
             raise MissionRefused(f"the mission has {len(self.items)} items: at most {MISSION_ITEMS_MAX}")
         points = self.waypoint_positions
         last = points[-1] if points else tuple(self.eta[:3].tolist())
-        if math.dist((x, y, z), last) <= SAME_POINT:
+        if math.dist((x, y, z), last) < SAME_POINT:
             return None                       # a repeated set-point (ground stations resend them): nothing new
         item = Item(seq=len(self.items), frame=m.MAV_FRAME_LOCAL_NED, command=m.MAV_CMD_NAV_WAYPOINT, param1=0.0,
                     param2=0.0, param3=0.0, param4=0.0, x=int(round(x * 1e4)), y=int(round(y * 1e4)), z=z)
@@ -334,7 +336,7 @@ class LiveVehicle:
                 continue
             assert isinstance(meaning, WayPoint)
             p = meaning.position
-            if math.dist(p, last) > SAME_POINT:
+            if math.dist(p, last) >= SAME_POINT:
                 try:
                     if controller is not None:
                         controller.add_waypoint(p, speed)

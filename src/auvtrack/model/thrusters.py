@@ -25,7 +25,6 @@ tables (:func:`thrusters_from_list`).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -181,24 +180,21 @@ def load_curve(name_or_path: str | Path, base_dir: Path | None = None) -> Thrust
     key = (str(name_or_path), str(base_dir))
     if key in _CURVES:
         return _CURVES[key]
+    from auvtrack.model.datafile import parse_toml, read_toml
+
     name = str(name_or_path)
+
+    def error(message: str, key: str) -> VehicleFileError:
+        return VehicleFileError(message, field=f"curve.{key}" if key else "curve")
+
     if not name.endswith(".toml"):
         if name not in shipped_curves():
             raise VehicleFileError(f"unknown thrust curve {name!r}; shipped: {shipped_curves()}, or a path to a .toml file",
                                    field="curve")
-        text = shipped_file("thrusters", name).read_text(encoding="utf-8")
+        data = parse_toml(shipped_file("thrusters", name).read_text(encoding="utf-8"), f"thrust curve {name}", error)
     else:
         path = Path(name) if base_dir is None or Path(name).is_absolute() else Path(base_dir) / name
-        try:
-            if path.stat().st_size > MAX_CURVE_FILE_BYTES:
-                raise VehicleFileError(f"thrust curve file {path}: larger than {MAX_CURVE_FILE_BYTES:,} bytes", field="curve")
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise VehicleFileError(f"cannot read thrust curve file {path}: {exc.strerror}", field="curve") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise VehicleFileError(f"thrust curve {name}: not valid TOML: {exc}", field="curve") from exc
+        data = read_toml(path, "thrust curve file", error, MAX_CURVE_FILE_BYTES)
     curve = curve_from_dict(data, origin=f"thrust curve {name}")
     _CURVES[key] = curve
     return curve

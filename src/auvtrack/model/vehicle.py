@@ -25,7 +25,6 @@ identified coefficients.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -429,28 +428,19 @@ def load_vehicle(name_or_path: str | Path) -> VehicleParameters:
     VehicleFileError
         If the name is unknown, the file cannot be read or parsed, or a field is invalid.
     """
+    from auvtrack.model.datafile import parse_toml, read_toml
+
     text_origin = str(name_or_path)
     path = Path(name_or_path)
+
+    def error(message: str, key: str) -> VehicleFileError:
+        return VehicleFileError(message, field=key or "name_or_path")
+
     if path.suffix != ".toml" and not path.exists():
         if str(name_or_path) not in shipped_vehicles():
             raise VehicleFileError(f"unknown vehicle {name_or_path!r}; shipped: {shipped_vehicles()}, or give a path to a .toml file",
                                    field="name_or_path")
-        text = shipped_file("vehicles", str(name_or_path)).read_text(encoding="utf-8")
+        data = parse_toml(shipped_file("vehicles", str(name_or_path)).read_text(encoding="utf-8"), text_origin, error)
     else:
-        try:
-            if path.exists() and not path.is_file():
-                raise VehicleFileError(f"vehicle file {text_origin}: not a regular file; allowed: a vehicle TOML file",
-                                       field="name_or_path")
-            size = path.stat().st_size
-            if size > MAX_VEHICLE_FILE_BYTES:
-                raise VehicleFileError(f"vehicle file {text_origin}: {size:,} bytes; allowed: at most "
-                                       f"{MAX_VEHICLE_FILE_BYTES:,} bytes", field="name_or_path")
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise VehicleFileError(f"cannot read vehicle file {text_origin}: {exc.strerror}",
-                                   field="name_or_path") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise VehicleFileError(f"{text_origin}: not valid TOML: {exc}", field="name_or_path") from exc
+        data = read_toml(path, "vehicle file", error, MAX_VEHICLE_FILE_BYTES)
     return vehicle_from_dict(data, origin=text_origin, base_dir=None if path.suffix != ".toml" else path.parent)

@@ -43,6 +43,8 @@ __all__ = ["AHRS", "DepthSensor", "DVL", "USBL", "SensorSuite", "NavigationNoise
            "shipped_sensor_suites", "realize", "sample_steps", "UNITS"]
 
 
+#: the largest sensor file read [bytes]
+MAX_SENSOR_FILE_BYTES = 1_000_000
 #: the shipped typical suite's values: the sensors' defaults (one copy of the numbers, with their sources)
 _TYPICAL = tomllib.loads(shipped_file("sensors", "typical").read_text(encoding="utf-8"))
 
@@ -245,22 +247,21 @@ def load_sensors(name_or_path: str | Path) -> SensorSuite:
     SensorFileError
         Naming the key, for an unknown name, an unreadable or malformed file, or a bad value.
     """
+    from auvtrack.model.datafile import parse_toml, read_toml
+
     origin = str(name_or_path)
     path = Path(name_or_path)
+
+    def error(message: str, key: str) -> SensorFileError:
+        return SensorFileError(message, field=key or "sensors")
+
     if path.suffix != ".toml" and not path.exists():
         if origin not in shipped_sensor_suites():
             raise SensorFileError(f"unknown sensor suite {origin!r}; shipped: {shipped_sensor_suites()}, or give a "
                                   "path to a .toml file", field="sensors")
-        text = shipped_file("sensors", origin).read_text(encoding="utf-8")
+        data = parse_toml(shipped_file("sensors", origin).read_text(encoding="utf-8"), origin, error)
     else:
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise SensorFileError(f"cannot read sensor file {origin}: {exc}", field="sensors") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SensorFileError(f"sensor file {origin}: not valid TOML ({exc})", field="sensors") from None
+        data = read_toml(path, "sensor file", error, MAX_SENSOR_FILE_BYTES)
     reject_unknown(origin, "", data, {"schema", "name", "description", *_CLASSES}, error=SensorFileError)
     if data.get("schema") != 1:
         raise SensorFileError(f"{origin}: field schema = {data.get('schema')!r}; allowed: 1", field="schema")

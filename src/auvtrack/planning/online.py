@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from auvtrack.compiled import compile_notice
 from auvtrack.errors import PlanningError, format_value
+from auvtrack.planning._checks import short_leg, short_leg_error
 from auvtrack.planning.path import N_COEFFS, QuinticPath, power_basis_row
 from auvtrack.planning.window import MAX_WINDOW_POINTS, factor_window, lu_solve_inplace, rhs_into
 
@@ -704,8 +705,8 @@ def _checked_point(point: ArrayLike, index: int, previous: NDArray[np.float64] |
     values = arr.tolist()
     if not all(map(math.isfinite, values)):
         raise _not_finite(index, values)
-    if previous is not None and previous.tolist() == values:
-        raise _zero_leg(index, values)
+    if previous is not None and short_leg(previous, values):
+        raise short_leg_error(index, values, previous.tolist())
     return arr
 
 
@@ -722,16 +723,13 @@ def _checked_block(points: ArrayLike, first_index: int, previous: NDArray[np.flo
         i = int(np.argmin(finite))
         raise _not_finite(first_index + i, arr[i].tolist())
     chain = arr if previous is None else np.vstack([previous, arr])
-    same = (chain[1:] == chain[:-1]).all(axis=1)
-    if same.any():
-        i = int(np.argmax(same)) + (1 if previous is None else 0)
-        raise _zero_leg(first_index + i, arr[i].tolist())
+    for j in range(1, len(chain)):
+        if short_leg(chain[j - 1], chain[j]):
+            i = j if previous is None else j - 1
+            raise short_leg_error(first_index + i, arr[i], chain[j - 1])
     return arr
 
 
 def _not_finite(index: int, values: list[float]) -> PlanningError:
     return PlanningError(f"way-point {index} must be finite, got {values!r}")
 
-
-def _zero_leg(index: int, values: list[float]) -> PlanningError:
-    return PlanningError(f"way-point {index} equals the previous way-point (zero-length leg): {values!r}")

@@ -49,6 +49,7 @@ from numba import njit
 
 from auvtrack.compiled import FixedTypes
 from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning, format_value
+from auvtrack.planning._checks import short_leg, short_leg_error
 from auvtrack.planning.online import (
     DEFAULT_PARAMETERISATION,
     PARAMETERISATIONS,
@@ -966,8 +967,8 @@ class OnlineReference:
             raise PlanningError(f"speed of way-point {index} = {speed!r}; allowed: a finite number >= 0 [m/s]",
                                 field="speed")
         last = self._last
-        if xyz == last:
-            raise PlanningError(f"way-point {index} equals the previous way-point (zero-length leg): {list(xyz)!r}", field=f"waypoints[{index}]")
+        if short_leg(last, xyz):
+            raise short_leg_error(index, xyz, last)
         p = np.array(xyz)
         vertical = ((abs(xyz[0] - last[0]) < VERTICAL_TOLERANCE and abs(xyz[1] - last[1]) < VERTICAL_TOLERANCE)
                     or steep_leg(last, xyz, self.max_pitch))

@@ -65,6 +65,7 @@ from numpy.typing import ArrayLike, NDArray
 from auvtrack.errors import PlanningError, PlanningWarning
 from auvtrack.planning._checks import finite_float as _finite
 from auvtrack.planning._checks import positive_float as _positive
+from auvtrack.planning._checks import short_leg, short_leg_error
 from auvtrack.planning.online import DEFAULT_PARAMETERISATION, plan_path, polyline_excursion
 from auvtrack.planning.path import QuinticPath
 from auvtrack.planning.quintic import RestToRestQuintic, vertical_duration
@@ -900,11 +901,9 @@ def plan_mission(
     n = W.shape[0]
     diff = np.diff(W, axis=0)
     vertical = (np.abs(diff[:, 0]) < VERTICAL_TOLERANCE) & (np.abs(diff[:, 1]) < VERTICAL_TOLERANCE)
-    for i in np.flatnonzero(vertical & (diff[:, 2] == 0.0)):
-        raise PlanningError(
-            f"way-point {i + 1} is within {VERTICAL_TOLERANCE} m of way-point {i} (same depth): zero-length leg",
-            field=f"waypoints[{i + 1}]"
-        )
+    for i in range(n - 1):
+        if short_leg(W[i], W[i + 1]):
+            raise short_leg_error(i + 1, W[i + 1], W[i])
     vertical |= [steep_leg(W[i], W[i + 1], steepest) for i in range(n - 1)]  # as the online reference decides
     # leg descriptions: ("vertical", i) or ("path", a, b)
     spec: list[tuple] = []
@@ -1101,10 +1100,9 @@ def _checked_mission(waypoints: ArrayLike, speeds: ArrayLike) -> tuple[NDArray[n
     if not finite.all():
         i = int(np.argmin(finite))
         raise PlanningError(f"way-point {i} must be finite, got {W[i].tolist()!r}", field=f"waypoints[{i}]")
-    same = (W[1:] == W[:-1]).all(axis=1)
-    if same.any():
-        i = int(np.argmax(same)) + 1
-        raise PlanningError(f"way-point {i} equals way-point {i - 1} (zero-length leg): {W[i].tolist()!r}", field=f"waypoints[{i}]")
+    for i in range(1, len(W)):
+        if short_leg(W[i - 1], W[i]):
+            raise short_leg_error(i, W[i], W[i - 1])
     try:
         u = np.array(speeds, dtype=float)
     except (TypeError, ValueError):

@@ -13,7 +13,7 @@ import numpy as np
 
 from auvtrack.errors import ConfigurationError
 
-__all__ = ["Disturbance", "Sinusoid", "Step", "FromFunction", "NoDisturbance", "paper_disturbance", "sample"]
+__all__ = ["Disturbance", "Sinusoid", "Step", "FromFunction", "Sum", "NoDisturbance", "paper_disturbance", "sample"]
 
 
 class Disturbance:
@@ -30,7 +30,7 @@ class Disturbance:
         return None
 
     def __add__(self, other: Disturbance) -> Disturbance:
-        return FromFunction(lambda t: self(t) + other(t), description=f"{self} + {other}")
+        return Sum([self, other])
 
 
 def _dof_vector(values, name: str) -> np.ndarray:
@@ -105,6 +105,34 @@ class FromFunction(Disturbance):
 
     def __repr__(self):
         return self.description
+
+
+class Sum(Disturbance):
+    """d(t) = the sum of the terms' d(t), kept as one flat list: a sum of 10,000 terms is evaluated in a loop
+    (not a chain of 10,000 nested calls, which overflowed Python's stack at 500) and described in linear size."""
+
+    def __init__(self, terms: Sequence[Disturbance]):
+        flat: list[Disturbance] = []
+        for term in terms:
+            flat += term.terms if isinstance(term, Sum) else [term]
+        self.terms = flat
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        total = np.zeros((t.size, 6))
+        for term in self.terms:
+            total += np.asarray(term(t), dtype=float)
+        return total
+
+    def __add__(self, other: Disturbance) -> Disturbance:
+        return Sum([*self.terms, other])
+
+    def __repr__(self):
+        return " + ".join(map(repr, self.terms))
+
+    def cache_key(self):
+        keys = tuple(term.cache_key() for term in self.terms)
+        return None if any(k is None for k in keys) else ("sum", keys)
 
 
 class NoDisturbance(Disturbance):

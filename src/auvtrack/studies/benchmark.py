@@ -33,7 +33,6 @@ import functools
 import json
 import math
 import time
-import tomllib
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -68,6 +67,8 @@ METRICS = {
                                       "([navigation]; 0 on the true state)", "m"),
 }
 PERCENTILES = (50, 95)
+#: the largest suite file read [bytes]
+MAX_SUITE_FILE_BYTES = 1_000_000
 #: the leaderboard's columns (the CSV has every metric), and after them any other metric the suite lists
 BOARD = ("max_position_error_m", "rms_position_error_m", "max_attitude_error_rad", "iae_position_m_s",
          "control_energy", "tau_total_variation", "saturation_time_s")
@@ -240,18 +241,11 @@ def shipped_suites() -> list[str]:
 
 def load_suite(path: str | Path) -> Suite:
     """Read and validate a suite TOML file (one-line errors naming the file and key)."""
+    from auvtrack.model.datafile import read_toml
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigurationError(f"{path}: cannot read the suite file: {exc.strerror or exc}", field="suite") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigurationError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})",
-                                 field="suite") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigurationError(f"{path}: not valid TOML: {exc}", field="suite") from None
+    data = read_toml(path, "", lambda message, key: ConfigurationError(message, field=key or "suite"),
+                     MAX_SUITE_FILE_BYTES)
     return suite_from_dict(data, str(path), path.parent)
 
 
