@@ -340,3 +340,51 @@ def test_resume_of_another_study_is_refused_in_one_line(tmp_path):
     assert r.returncode == 2
     lines = _lines(r.stderr)
     assert len(lines) == 1 and "holds another study" in lines[0], r.stderr
+
+
+class _Counted:
+    """A Tasks-like sequence of a billion squares that counts the tasks made (in this process, where they are)."""
+
+    def __init__(self):
+        from auvtrack.studies.tasks import Tasks
+
+        self.made = 0
+        self.tasks = Tasks(10**9, self._make)
+
+    def _make(self, i):
+        self.made += 1
+        return (i,)
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_study_of_a_billion_tasks_makes_them_as_they_go_out(workers):
+    """10^9 tasks were built up front (MemoryError): now a study makes each as it is sent, at most IN_FLIGHT per
+    worker ahead, so the first results come at once whatever the study's size."""
+    from auvtrack.studies.tasks import IN_FLIGHT
+
+    counted = _Counted()
+    stream = run_tasks(task_functions.square, counted.tasks, workers=workers)
+    got = {}
+    with contextlib.closing(stream):
+        for i, r in stream:
+            got[i] = r
+            if len(got) == 50:
+                break
+    assert all(r == i * i for i, r in got.items())
+    assert 50 <= counted.made <= 50 + 1 + IN_FLIGHT * workers, counted.made
+
+
+def test_a_study_beyond_a_million_runs_is_refused_before_anything_runs(tmp_path):
+    from auvtrack.studies.benchmark import find_suite, run_benchmark
+    from auvtrack.studies.tasks import MAX_STUDY_RUNS
+
+    with pytest.raises(ConfigurationError, match=r"--runs 1000000000 make 1,000,000,000 runs; allowed: at most "
+                                                 r"1,000,000 runs in one study") as exc:
+        run_montecarlo(StudySpec(), 10**9, out=tmp_path / "mc.json")
+    assert exc.value.field == "--runs" and not (tmp_path / "mc.json").exists()
+    suite = find_suite("paper-auv")
+    draws = MAX_STUDY_RUNS // (len(suite.scenarios) * len(suite.controllers)) + 1
+    with pytest.raises(ConfigurationError, match=rf"x {draws:,} draws make .* runs; allowed: at most 1,000,000"):
+        run_benchmark(suite, draws=draws, out=tmp_path / "bench", figures=False, progress=False)
+    assert not (tmp_path / "bench").exists()

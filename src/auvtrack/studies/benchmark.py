@@ -45,7 +45,7 @@ from auvtrack.model.shipped import shipped_file, shipped_names
 from auvtrack.sim.engine import LOST_POSITION_M
 from auvtrack.sim.realism import ParameterUncertainty
 from auvtrack.studies.statistics import HEADER_NOTE, cell, percentiles_counting_failures
-from auvtrack.studies.tasks import JOURNAL, Journal, run_study, study_folder
+from auvtrack.studies.tasks import JOURNAL, Journal, Tasks, check_study_size, run_study, study_folder
 
 __all__ = ["Suite", "load_suite", "find_suite", "shipped_suites", "METRICS", "run_draw", "run_kwargs", "run_benchmark",
            "summarise", "leaderboard_markdown", "add_parser", "run"]
@@ -434,9 +434,13 @@ def run_benchmark(suite: Suite, *, draws: int | None = None, seed: int | None = 
     if resume and out is None:
         raise ConfigurationError("resume needs the output folder of the interrupted study", field="--resume")
     suite = suite.model_copy(update=updates)
+    check_study_size(len(suite.scenarios) * len(suite.controllers) * suite.draws,
+                     f"{len(suite.scenarios)} scenarios x {len(suite.controllers)} controllers x {suite.draws:,} draws",
+                     "draws")
     _check_navigation_noise(suite)
     text = _suite_json(suite)
-    tasks = [(text, s, i) for s in range(len(suite.scenarios)) for i in range(suite.draws)]
+    draws = suite.draws
+    tasks = Tasks(len(suite.scenarios) * draws, lambda k: (text, k // draws, k % draws))   # made as they go out
     done: dict[int, dict] = {}
     start = time.perf_counter()
     engine = f"dask {scheduler}" if isinstance(scheduler, str) else ("dask" if scheduler is not None else "local")

@@ -39,7 +39,7 @@ from auvtrack.plants import PLANTS
 from auvtrack.sim.disturbances import paper_disturbance
 from auvtrack.sim.realism import Distributions, Realism
 from auvtrack.studies.statistics import HEADER_NOTE, cell, percentiles_counting_failures, run_failed
-from auvtrack.studies.tasks import JOURNAL, Journal, check_workers, run_study, study_folder
+from auvtrack.studies.tasks import JOURNAL, Journal, Tasks, check_study_size, check_workers, run_study, study_folder
 
 # Distributions lives with the realism options it draws (auvtrack.sim.realism); named here as well.
 __all__ = ["Distributions", "StudySpec", "run_one", "run_montecarlo", "aggregate", "plot_distributions",
@@ -287,6 +287,7 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler=Non
     if resume and out is None:
         raise ConfigurationError("resume needs the output of the interrupted study", field="--resume")
     n_runs, seed = int(n_runs), int(seed)
+    check_study_size(n_runs, f"--runs {n_runs}", "--runs")
     n_workers = check_workers(workers) if scheduler is None else None
     engine = (f"dask {scheduler}" if isinstance(scheduler, str) else "dask") if scheduler is not None else (
         "serial" if n_workers == 1 or n_runs == 1 else f"local processes x{n_workers}")
@@ -302,7 +303,7 @@ def run_montecarlo(spec: StudySpec, n_runs: int, *, seed: int = 0, scheduler=Non
     complete = False
     try:
         with _progress(n_runs, progress) as bar:
-            run_study(run_one, [(spec, seed, i) for i in range(n_runs)], done, journal=journal, bar=bar,
+            run_study(run_one, Tasks(n_runs, lambda i: (spec, seed, i)), done, journal=journal, bar=bar,
                       workers=workers, scheduler=scheduler, connect_timeout=connect_timeout,
                       stall_timeout=stall_timeout)
         complete = True

@@ -37,13 +37,45 @@ from auvtrack.errors import ConfigurationError, SimulationError
 from auvtrack.optional import require
 
 __all__ = ["run_tasks", "run_study", "study_folder", "connect", "check_workers", "Journal", "Stopped", "stop_on_signals",
-           "MAX_POOL_RESTARTS", "JOURNAL"]
+           "MAX_POOL_RESTARTS", "JOURNAL", "Tasks", "MAX_STUDY_RUNS", "check_study_size"]
 
 #: the journal file of a study, in its output folder
 JOURNAL = "journal.jsonl"
 
 #: times the local pool is restarted after a worker died, before the study gives up
 MAX_POOL_RESTARTS = 5
+#: tasks submitted ahead per worker (local or Dask): enough to keep every worker busy, few enough that a study's
+#: memory does not grow with its number of tasks
+IN_FLIGHT = 4
+
+
+#: the most runs a study takes: every run's result is kept for the study's outputs (a few hundred bytes each)
+MAX_STUDY_RUNS = 1_000_000
+
+
+def check_study_size(runs: int, what: str, field: str) -> None:
+    """Refuse a study of more than :data:`MAX_STUDY_RUNS` runs, before anything is built or removed."""
+    if runs > MAX_STUDY_RUNS:
+        raise ConfigurationError(f"{what} make {runs:,} runs; allowed: at most {MAX_STUDY_RUNS:,} runs in one study "
+                                 "(each run's result is kept for the study's outputs: split a larger study by seed)",
+                                 field=field)
+
+
+class Tasks(Sequence):
+    """The tasks of a study, made as they are sent out: ``tasks[i] = make(i)`` for i < n (nothing listed up front)."""
+
+    def __init__(self, n: int, make: Callable[[int], tuple]):
+        self.n, self.make = int(n), make
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self.make(j) for j in range(*i.indices(self.n))]
+        if not -self.n <= i < self.n:
+            raise IndexError(i)
+        return self.make(i % self.n)
 
 
 class Stopped(KeyboardInterrupt):
@@ -240,39 +272,60 @@ def _kill(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _on_local(function, tasks, pending: list[int], n_workers: int):
+def _fill(pool, futures: dict, function, tasks, next_index, limit: int) -> None:
+    """Submit tasks to ``pool`` until ``limit`` are in flight or none is left (futures: future -> task index)."""
+    while len(futures) < limit:
+        i = next_index()
+        if i is None:
+            return
+        futures[pool.submit(function, *tasks[i])] = i
+
+
+def _on_local(function, tasks, pending: Iterator[int], n_workers: int):
+    """The pending tasks on ``n_workers`` local processes, at most :data:`IN_FLIGHT` per worker submitted at a
+    time (a study's memory does not grow with its number of tasks); a pool whose worker died is restarted and
+    the tasks it held are run again."""
     restarts = 0
     # fork shares the kernels the first task loaded; where there is no fork (Windows), spawn
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
     context = multiprocessing.get_context(method)
-    while pending:
+    again: list[int] = []                      # the tasks of a pool that broke, run first in the next
+    pending = iter(pending)
+
+    def next_index():
+        return again.pop(0) if again else next(pending, None)
+    while True:
         pool = None
         broken = False
+        futures: dict = {}
         try:
             pool = ProcessPoolExecutor(n_workers, mp_context=context, initializer=_worker_start,
                                        initargs=(os.getpid(),))
-            futures = {pool.submit(function, *tasks[i]): i for i in pending}
-            waiting = set(futures)
-            while waiting:
-                finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
+            _fill(pool, futures, function, tasks, next_index, IN_FLIGHT * n_workers)
+            if not futures:
+                return
+            while futures:
+                finished, _ = wait(set(futures), return_when=FIRST_COMPLETED)
                 for fut in finished:
                     try:
                         result = fut.result()
                     except BrokenProcessPool:
                         broken = True
                         continue
-                    pending.remove(futures[fut])
-                    yield futures[fut], result
+                    yield futures.pop(fut), result
                 if broken:
+                    again[:0] = sorted(futures.values())
                     break
+                _fill(pool, futures, function, tasks, next_index, IN_FLIGHT * n_workers)
         finally:
             if pool is not None:
                 _kill(pool)
-        if broken:
-            restarts += 1
-            if restarts > MAX_POOL_RESTARTS:
-                raise SimulationError(f"local worker processes died {restarts} times ({len(pending)} tasks left); "
-                                      "is the machine short of memory? try fewer --workers", field="--workers")
+        if not broken:
+            return
+        restarts += 1
+        if restarts > MAX_POOL_RESTARTS:
+            raise SimulationError(f"local worker processes died {restarts} times ({len(again)} tasks in flight); "
+                                  "is the machine short of memory? try fewer --workers", field="--workers")
 
 
 # ------------------------------------------------------------------------------------------------ Dask
@@ -306,7 +359,7 @@ def connect(address: str, timeout: float):
     return client
 
 
-def _on_dask(function, tasks, pending: list[int], scheduler, connect_timeout: float, stall_timeout: float,
+def _on_dask(function, tasks, pending: Iterator[int], scheduler, connect_timeout: float, stall_timeout: float,
              resumable: bool = True):
     own = isinstance(scheduler, str)
     again = "continue with --resume" if resumable else "run it again"    # a study without a journal starts over
@@ -320,9 +373,20 @@ def _on_dask(function, tasks, pending: list[int], scheduler, connect_timeout: fl
             log.setLevel(logging.CRITICAL)
     try:
         # the task of a worker that is lost is run again on another (Dask's own rescheduling)
-        futures = client.map(function, *zip(*(tasks[i] for i in pending)), pure=False)
-        index = {fut.key: i for fut, i in zip(futures, pending)}
-        waiting = set(futures)
+        pending = iter(pending)
+        index: dict = {}
+        waiting: set = set()
+        def fill():
+            # IN_FLIGHT per worker thread the cluster has now (a cluster that grows gets more)
+            threads = sum(w.get("nthreads", 1) for w in client.scheduler_info().get("workers", {}).values())
+            while len(waiting) < IN_FLIGHT * max(1, threads):
+                i = next(pending, None)
+                if i is None:
+                    return
+                fut = client.submit(function, *tasks[i], pure=False)
+                index[fut.key] = i
+                waiting.add(fut)
+        fill()
         last = time.monotonic()
         no_worker_since, checked = None, 0.0
         while waiting:
@@ -339,7 +403,9 @@ def _on_dask(function, tasks, pending: list[int], scheduler, connect_timeout: fl
                         raise SimulationError(f"task {index[fut.key]} killed every Dask worker it ran on ({exc}); "
                                               "is a worker short of memory?", field="--scheduler") from None
                     raise exc
-                yield index[fut.key], fut.result()
+                yield index.pop(fut.key), fut.result()
+            if finished:
+                fill()
             now = time.monotonic()
             if not finished and now - last > stall_timeout and now - checked > 1.0:
                 checked = now
@@ -350,7 +416,7 @@ def _on_dask(function, tasks, pending: list[int], scheduler, connect_timeout: fl
                 # a worker that is only restarting (a nanny, an autoscaler) is back within the bound
                 if no_worker_since is not None and now - no_worker_since >= min(stall_timeout, 5.0):
                     raise SimulationError(f"the Dask scheduler {where} has had no worker, and no task has finished, "
-                                          f"for {stall_timeout:g} s ({len(waiting)} tasks left); start workers with "
+                                          f"for {stall_timeout:g} s ({len(waiting)} tasks in flight); start workers with "
                                           f"`dask worker ADDRESS` and {again}", field="--scheduler")
     except (OSError, CancelledError, asyncio.CancelledError) as exc:   # CommClosedError is an OSError
         raise SimulationError(f"lost the Dask scheduler {where} ({type(exc).__name__}); {again} once it is back",
@@ -384,18 +450,19 @@ def run_tasks(function: Callable, tasks: Sequence[tuple], *, workers: int | None
     if isinstance(stall_timeout, bool) or not stall_timeout > 0:
         raise ConfigurationError(f"stall timeout {stall_timeout!r} s; allowed: a number > 0", field="stall_timeout")
     done = set(skip)
-    pending = [i for i in range(len(tasks)) if i not in done]
-    if not pending:
+    left = len(tasks) - sum(1 for i in done if 0 <= i < len(tasks))
+    pending = (i for i in range(len(tasks)) if i not in done)      # generated as they go out, never listed
+    if left <= 0:
         return
     if scheduler is not None:
         yield from _on_dask(function, tasks, pending, scheduler, connect_timeout, stall_timeout, resumable)
         return
     n_workers = check_workers(workers)
-    if n_workers <= 1 or len(pending) == 1:
+    if n_workers <= 1 or left == 1:
         for i in pending:
             yield i, function(*tasks[i])
         return
-    first = pending.pop(0)
+    first = next(pending)
     yield first, function(*tasks[first])
     yield from _on_local(function, tasks, pending, n_workers)
 
