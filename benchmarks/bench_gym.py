@@ -48,6 +48,32 @@ def single_step_us(env, steps: int, turns: int = 3) -> float:
     return best / steps * 1e6
 
 
+def station_keeping(n: int) -> None:
+    """StationKeeping-v0 (a BlueROV2 Heavy on eight thrusters, its realism redrawn per episode): the reset of one
+    env and of a vector env of n vehicles (targets: the reset of 4096 within 1 s), and its memory per vehicle."""
+    import tracemalloc
+
+    import gymnasium
+
+    env = gymnasium.make("auvtrack/StationKeeping-v0")
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for seed in range(50):
+        env.reset(seed=seed)
+    single = (time.perf_counter() - start) / 50
+    tracemalloc.start()
+    venv = ag.make_vector("auvtrack/StationKeeping-v0", n)
+    venv.reset(seed=0)
+    held = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    start = time.perf_counter()
+    venv.reset(seed=1)
+    wall = time.perf_counter() - start
+    print(f"StationKeeping-v0: reset of one env {single * 1e3:.2f} ms; of {n} vehicles {wall:.2f} s (target <= 1 s: "
+          f"{'met' if wall <= 1.0 else 'NOT met'}); memory {held / n / 1e3:.0f} kB a vehicle ({held / 1e9:.2f} GB "
+          f"for {n}, an episode of {venv._ep.N} steps)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1024, help="vehicles of the vector env")
@@ -74,6 +100,7 @@ def main() -> None:
     steps = env._ep.N
     print(f"  reset of {args.n} vehicles with their realism redrawn: {wall:.2f} s, {wall / args.n * 1e3:.2f} ms a vehicle "
           f"(an episode of {steps} steps at the rate above: {steps / 5e5 * 1e3:.1f} ms)")
+    station_keeping(4096)
     print("single env (AuvtrackEnv.step from Python):")
     for label, scenario in (("paper mission, Euler plant, residual", paper),
                             ("paper mission, RK4 plant, residual", continuous)):

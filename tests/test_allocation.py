@@ -175,7 +175,10 @@ def test_a_failed_linear_programme_is_an_error_not_a_reach_of_zero(heavy, monkey
     import scipy.optimize
     from scipy.optimize import OptimizeResult
 
+    from auvtrack.control import allocation
+
     B, lo, hi = heavy
+    allocation._attainable.cache_clear()          # the reach is solved once per process: solve it again here
     monkeypatch.setattr(scipy.optimize, "linprog", lambda *a, **k: OptimizeResult(
         success=False, status=4, message="Numerical difficulties encountered", x=np.zeros(8)))
     with pytest.raises(ConfigurationError, match="largest surge the thrusters give alone could not be found: the "
@@ -288,3 +291,17 @@ def test_zero_weight_on_a_controlled_dof_is_refused(heavy):
     with pytest.raises(ConfigurationError, match="zero for the controlled DOFs yaw") as exc:
         build_allocation(B, lo, hi, weights=[1, 1, 1, 1, 1, 0])
     assert exc.value.field == "weights"
+
+
+def test_the_reach_solved_once_is_handed_out_as_a_copy(heavy):
+    """attainable's 12 linear programmes are solved once per process (an environment's every reset asked again):
+    the answer is the same as a fresh solve, and a caller that changes its copy changes nothing else."""
+    from auvtrack.control import allocation
+
+    B, lo, hi = heavy
+    first = attainable(B, lo, hi)
+    first[0, 0] = 999.0
+    again = attainable(B, lo, hi)
+    allocation._attainable.cache_clear()
+    np.testing.assert_array_equal(again, attainable(B, lo, hi))
+    assert again[0, 0] != 999.0

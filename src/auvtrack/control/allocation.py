@@ -57,6 +57,7 @@ record built once by :func:`build_allocation`.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -490,12 +491,21 @@ def attainable(B, f_min, f_max, uncontrolled=()) -> np.ndarray:
     controlled DOF held at zero, a linear programme per DOF and sign
     (:func:`scipy.optimize.linprog`, HiGHS).  NaN for an uncontrolled DOF.
     """
+    B = np.ascontiguousarray(B, dtype=float)
+    lo, hi = _checked_limits(f_min, f_max, B.shape[1])
+    uncontrolled = checked_uncontrolled(uncontrolled)
+    # 12 linear programmes, the same for the same thrusters: solved once per process (an environment's every
+    # reset, a study's every run build the same allocation)
+    return _attainable(B.tobytes(), B.shape, lo.tobytes(), hi.tobytes(), uncontrolled).copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _attainable(B_bytes: bytes, shape: tuple, lo_bytes: bytes, hi_bytes: bytes, uncontrolled: tuple) -> np.ndarray:
     from scipy.optimize import linprog
 
-    B = np.asarray(B, dtype=float)
-    lo, hi = _checked_limits(f_min, f_max, B.shape[1])
+    B = np.frombuffer(B_bytes).reshape(shape)
+    lo, hi = np.frombuffer(lo_bytes), np.frombuffer(hi_bytes)
     out = np.full((6, 2), np.nan)
-    uncontrolled = checked_uncontrolled(uncontrolled)
     controlled = [i for i in range(6) if i not in uncontrolled]
     for i in controlled:
         others = [j for j in controlled if j != i]

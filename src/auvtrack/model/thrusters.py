@@ -82,6 +82,9 @@ class ThrustCurve:
             For a voltage outside the measured range.
         """
         v = float(voltage)
+        known = self.__dict__.setdefault("_at", {})     # the same voltage at every episode's reset: once
+        if v in known:
+            return known[v].copy()
         lo, hi = float(self.voltages[0]), float(self.voltages[-1])
         if not (math.isfinite(v) and lo <= v <= hi):
             raise VehicleFileError(f"thruster curve {self.name!r}: supply voltage {voltage!r} V; allowed: "
@@ -89,9 +92,13 @@ class ThrustCurve:
         j = int(np.clip(np.searchsorted(self.voltages, v, side="right") - 1, 0, len(self.voltages) - 2)) \
             if len(self.voltages) > 1 else 0
         if len(self.voltages) == 1:
-            return self.thrust[0].copy()
-        w = (v - self.voltages[j]) / (self.voltages[j + 1] - self.voltages[j])
-        return (1.0 - w) * self.thrust[j] + w * self.thrust[j + 1]
+            f = self.thrust[0].copy()
+        else:
+            w = (v - self.voltages[j]) / (self.voltages[j + 1] - self.voltages[j])
+            f = (1.0 - w) * self.thrust[j] + w * self.thrust[j + 1]
+        if len(known) < 64:
+            known[v] = f.copy()
+        return f
 
     def deadband(self, voltage: float) -> tuple[float, float]:
         """(lowest, highest) pulse width [us] of zero thrust at ``voltage``."""
@@ -238,8 +245,11 @@ class Thruster:
 
 def allocation_matrix(thrusters) -> np.ndarray:
     """B (6 x n): column i is (e_i, r_i x e_i), thruster i's force and moment per newton (Fossen 2011, eq. (12.250))."""
-    cols = [np.concatenate([t.direction, np.cross(t.position, t.direction)]) for t in thrusters]
-    return np.array(cols, dtype=float).T.reshape(6, len(cols))
+    if not len(thrusters):
+        return np.zeros((6, 0))
+    P = np.array([t.position for t in thrusters], dtype=float)
+    D = np.array([t.direction for t in thrusters], dtype=float)
+    return np.ascontiguousarray(np.vstack([D.T, np.cross(P, D).T]))
 
 
 _THRUSTER_KEYS = {"name", "position", "direction", "curve", "time_constant", "pwm_min", "pwm_max"}
