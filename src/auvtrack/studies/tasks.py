@@ -366,7 +366,8 @@ def _on_dask(function, tasks, pending: Iterator[int], scheduler, connect_timeout
     client = connect(scheduler, connect_timeout) if own else scheduler
     where = scheduler if own else "of the client"
     # a lost scheduler is reported once, below, not as the client's own tracebacks of every retry
-    quiet = [logging.getLogger(name) for name in ("distributed.client", "distributed.comm", "distributed.core")]
+    quiet = [logging.getLogger(name) for name in ("distributed.client", "distributed.comm", "distributed.core",
+                                                  "distributed.batched")]   # a task submitted as the scheduler goes
     levels = [log.level for log in quiet]
     if own:
         for log in quiet:
