@@ -308,3 +308,26 @@ def test_scales_whose_reward_would_overflow_are_refused(paper, options):
         ag.AuvtrackEnv(cut(paper, 20.0), **options)
     assert exc.value.field == ("residual_scale" if "residual_scale" in options else "tau_scale")
     assert "\n" not in str(exc.value)
+
+
+def test_an_episode_that_redraws_only_series_is_the_simulators_prepared_run():
+    """A reset that redraws only the realism's noise and current keeps the scenario's controller and models and
+    draws the series itself (1.2 ms of prepare_run a vehicle saved): the same series, bit for bit, as
+    prepare_run draws for that seed, and the same records."""
+    from auvtrack.sim.engine import prepare_run
+
+    env = ag.AuvtrackEnv("bluerov2_station_keeping")
+    ep = env._ep
+    realism = ep.kwargs["realism"]
+    assert realism is not None and realism.uncertainty is None and ep._draws_only_series(realism)
+    # the shipped scenario's current has no random part: give it one, so that the series differ by seed
+    realism = dataclasses.replace(realism, current=dataclasses.replace(realism.current, std=np.array([0.05, 0.05, 0.01])))
+    for seed in (1, 7, 123):
+        drawn = dataclasses.replace(realism, seed=seed)
+        light = ep._with_series(drawn)
+        full = prepare_run(ep.reference, ep.vehicle, **{**ep.kwargs, "realism": drawn})
+        for name in ("noise_eta", "noise_nu", "current", "eta0", "nu0", "ref_eta", "d"):
+            np.testing.assert_array_equal(getattr(light, name), getattr(full, name), err_msg=name)
+        assert repr(light.ctrl) == repr(full.ctrl) and repr(light.actp) == repr(full.actp)
+    assert np.any(ep._with_series(dataclasses.replace(realism, seed=1)).current
+                  != ep._with_series(dataclasses.replace(realism, seed=2)).current)   # the draw is the seed's

@@ -68,6 +68,7 @@ from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.integrators import plant_work
 from auvtrack.model.thrusters import ThrusterFault, thrust_limits
 from auvtrack.sim.engine import STATUS_TEXT, TRACKING_ANGLE_LIMIT, VELOCITY_LIMIT, prepare_run
+from auvtrack.sim.realism import realize
 
 __all__ = ["AuvtrackEnv", "AuvtrackVectorEnv", "observation_names", "STATUS"]
 
@@ -259,7 +260,29 @@ class _Episodes:
                                   float(rng.uniform(0.0, 0.5)), known=False)
             settings = kwargs.get("thrusters") or ThrusterSettings()
             kwargs["thrusters"] = dataclasses.replace(settings, faults=(*settings.faults, fault))
+        if fault is None and self._draws_only_series(realism):
+            return self._with_series(realism), realism, None
         return prepare_run(self.reference, self.vehicle, **kwargs), realism, fault
+
+    def _draws_only_series(self, realism) -> bool:
+        """Whether this episode's realism draws only noise and current series: the controller, the models and
+        the actuators are then the scenario's own (no model uncertainty to draw, no fault, nothing given
+        explicitly that the draw would give way to)."""
+        explicit = ("controller_vehicle", "noise_eta", "noise_nu", "current_ned")   # given: the draw gives way
+        return (self.config.randomize == "realism"       # the scenario's own realism with a new seed: its
+                and realism is not None and realism.uncertainty is None   # saturation is the scenario's
+                and not any(self.kwargs.get(k) is not None for k in explicit))
+
+    def _with_series(self, realism):
+        """The scenario's prepared run with this episode's noise and current series, as prepare_run draws them
+        (:func:`~auvtrack.sim.realism.realize`; 1.2 ms of prepare_run a vehicle saved at every reset)."""
+        base = self.base
+        drawn = realize(realism, self.vehicle, base.N, base.T)
+        zeros = {"noise_eta": 6, "noise_nu": 6, "current_ned": 3}
+        series = {k: np.asarray(drawn[k], dtype=float) if drawn.get(k) is not None else np.zeros((base.N, cols))
+                  for k, cols in zeros.items()}
+        return base._replace(noise_eta=series["noise_eta"], noise_nu=series["noise_nu"],
+                             current=series["current_ned"])
 
     def start(self, which, rngs) -> None:
         """New episodes for the vehicles ``which`` (indices), each drawn from its generator; their holds flown."""
