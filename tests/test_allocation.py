@@ -158,10 +158,10 @@ def test_inside_the_limits_the_bounded_problem_costs_within_epsilon_of_the_minim
 
 def test_an_epsilon_lost_in_rounding_is_refused(heavy):
     """eps = 1e-10 sigma_min^2 sits at the rounding of the weighted problem (q u kappa^2 = 3e-11, kappa = 143 here);
-    the floor is 1e6 times that rounding, and the default is above it."""
+    the floor is 1e4 times that rounding, and the default is above it."""
     B, lo, hi = heavy
     sigma = np.linalg.svd(default_weights(B, lo, hi)[:, None] * B, compute_uv=False)
-    floor = 1e6 * 14 * 2.0 ** -53 * (sigma[0] / sigma[-1]) ** 2
+    floor = 1e4 * 14 * 2.0 ** -53 * (sigma[0] / sigma[-1]) ** 2
     assert floor == pytest.approx(epsilon_floor(sigma, np.ones(8)), rel=1e-12)
     assert 1e-10 < floor < DEFAULT_EPSILON
     with pytest.raises(ConfigurationError, match=r"epsilon = 1e-10: the regulariser is lost in the rounding .* "
@@ -185,6 +185,12 @@ def test_a_failed_linear_programme_is_an_error_not_a_reach_of_zero(heavy, monkey
                                                  "linear programme failed \\(Numerical difficulties") as exc:
         attainable(B, lo, hi)
     assert exc.value.field == "surge"
+
+
+def test_one_limit_for_all_thrusters_may_be_a_number_or_a_one_element_array(heavy):
+    B, _, _ = heavy
+    tau = np.array([300.0, 0, 0, 0, 0, 0])
+    np.testing.assert_array_equal(allocate(B, tau, np.array([-40.0]), [50.0]), allocate(B, tau, -40.0, 50.0))
 
 
 @pytest.mark.parametrize("kwargs, field, message", [

@@ -331,3 +331,22 @@ def test_an_episode_that_redraws_only_series_is_the_simulators_prepared_run():
         assert repr(light.ctrl) == repr(full.ctrl) and repr(light.actp) == repr(full.actp)
     assert np.any(ep._with_series(dataclasses.replace(realism, seed=1)).current
                   != ep._with_series(dataclasses.replace(realism, seed=2)).current)   # the draw is the seed's
+
+
+def test_the_unused_action_of_a_vehicle_that_resets_may_be_anything(paper):
+    """In the vector env a vehicle whose episode ended is reset by the next step, which ignores its action: a NaN
+    there is no error (an agent's output for a finished episode), a NaN for a running vehicle still is."""
+    venv = ag.AuvtrackVectorEnv(2, cut(paper, 2.0), action="residual", preview=1, preview_stride=5)
+    venv.reset(seed=0)
+    zero = np.zeros((2, 6), dtype=np.float32)
+    done = np.zeros(2, dtype=bool)
+    while not done.any():
+        _, _, terminated, truncated, _ = venv.step(zero)
+        done = terminated | truncated
+    actions = zero.copy()
+    actions[done] = np.nan
+    venv.step(actions)                                    # the ended vehicles reset; their NaN is unused
+    actions = zero.copy()
+    actions[0, 0] = np.nan
+    with pytest.raises(ConfigurationError, match="an action of vehicle 0 is not finite"):
+        venv.step(actions)

@@ -94,3 +94,14 @@ def test_ten_thousand_disturbances_check_and_sample_in_bounded_memory(tmp_path):
     started = [np.arange(10_000)[np.arange(10_000) <= x] for x in t]
     np.testing.assert_allclose(d[:, 0], [1e-3 * len(s) for s in started], rtol=1e-12)
     np.testing.assert_allclose(d[:, 5], [float(np.sum(s % 3)) for s in started], rtol=1e-12)
+
+
+def test_a_sum_of_disturbances_takes_plain_functions_of_time_as_before():
+    from auvtrack.sim.disturbances import Step, sample
+
+    push = lambda t: np.outer(np.asarray(t), [0, 0, 0, 0, 0, 1.0])   # noqa: E731 - a user's d(t), not a Disturbance
+    t = np.array([0.0, 1.0, 2.0])
+    for total in (Step([1.0, 0, 0, 0, 0, 0]) + push, push + Step([1.0, 0, 0, 0, 0, 0]) + Step([0, 2.0, 0, 0, 0, 0])):
+        d = sample(total, t)
+        np.testing.assert_array_equal(d[:, 0], [1.0, 1.0, 1.0])
+        np.testing.assert_array_equal(d[:, 5], t)

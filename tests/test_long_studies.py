@@ -388,3 +388,18 @@ def test_a_study_beyond_a_million_runs_is_refused_before_anything_runs(tmp_path)
     with pytest.raises(ConfigurationError, match=rf"x {draws:,} draws make .* runs; allowed: at most 1,000,000"):
         run_benchmark(suite, draws=draws, out=tmp_path / "bench", figures=False, progress=False)
     assert not (tmp_path / "bench").exists()
+
+
+@pytest.mark.timeout(120)
+def test_a_worker_that_dies_while_the_caller_handles_a_result_has_its_task_run_again(tmp_path):
+    """Tasks go out as results come in: a worker that dies while the caller is busy (a journal write, a slow
+    progress bar) breaks the pool before the next submit, which must restart it, not end the study."""
+    tasks = [(i, str(tmp_path / "died"), 6) for i in range(40)]
+    got = {}
+    stream = run_tasks(task_functions.square, tasks, workers=2)
+    with contextlib.closing(stream):
+        for i, r in stream:
+            got[i] = r
+            time.sleep(0.05)                                  # the caller busy while task 6's worker dies
+    assert (tmp_path / "died").exists()                       # the worker did die
+    assert got == {i: i * i for i in range(40)}

@@ -19,6 +19,7 @@ import os
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -291,6 +292,24 @@ def test_a_scenario_whose_text_no_result_file_can_hold_is_refused_by_check(tmp_p
         assert main(["check", str(path)]) == 2
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and f"field {field} holds the control character '\\x00'" in err, err
+
+
+def test_a_killed_runs_staging_folder_goes_and_a_running_ones_stays(tmp_path):
+    """A run writes into .auvtrack-staging-<id>: one left by a killed run a day ago is removed by the next run; a
+    younger one may be another run's still writing, and is left alone."""
+    path = tmp_path / "line.toml"
+    path.write_text(STRONG_LINE)
+    out = tmp_path / "out"
+    out.mkdir()
+    old, young = out / f"{run_cli.STAGING_PREFIX}killed", out / f"{run_cli.STAGING_PREFIX}running"
+    for folder in (old, young):
+        folder.mkdir()
+        (folder / "result.nc").write_text("half written")
+    two_days = time.time() - 2 * 24 * 3600
+    os.utime(old, (two_days, two_days))
+    assert main(["run", str(path), "--out", str(out), "--no-figures"]) == 0
+    assert not old.exists() and (young / "result.nc").read_text() == "half written"
+    assert [p.name for p in out.glob(f"{run_cli.STAGING_PREFIX}*")] == [young.name]   # its own staging is gone
 
 
 def test_a_manifest_never_removes_what_is_not_a_file_of_the_folder(tmp_path):

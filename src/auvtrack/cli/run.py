@@ -33,6 +33,7 @@ how many more there are (exit status 2).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from pathlib import Path
@@ -115,13 +116,19 @@ def remove_earlier_run(folder: Path) -> list[str]:
 STAGING_PREFIX = ".auvtrack-staging-"
 
 
+#: a staging folder older than this [s] was left by a run that was killed, and the next run removes it
+STALE_STAGING_SECONDS = 24 * 3600
+
+
 def _staging(out: Path, run_id: str) -> Path:
-    """A new hidden folder in ``out`` for this run's files (a killed run's older ones are removed first)."""
+    """A new hidden folder in ``out`` for this run's files (those a killed run left a day ago or more are removed;
+    a younger one may be another run's, still writing)."""
     import shutil
 
     for old in Path(out).glob(f"{STAGING_PREFIX}*"):
-        if old.is_dir() and not old.is_symlink():
-            shutil.rmtree(old, ignore_errors=True)
+        with contextlib.suppress(OSError):
+            if old.is_dir() and not old.is_symlink() and time.time() - old.stat().st_mtime > STALE_STAGING_SECONDS:
+                shutil.rmtree(old, ignore_errors=True)
     stage = Path(out) / f"{STAGING_PREFIX}{run_id}"
     stage.mkdir()
     return stage
@@ -134,11 +141,15 @@ def _replace_earlier_run(out: Path, stage: Path, written: list[str]) -> list[str
     marks the set complete.
     """
     import os
+    import shutil
 
     removed = remove_earlier_run(out)
     for name in dict.fromkeys(written):
         os.replace(stage / name, Path(out) / name)
-    stage.rmdir()
+    for extra in stage.iterdir():          # a writer's file beyond those it named (a sidecar): moved in too
+        if extra.is_file() and not extra.name.startswith("."):
+            os.replace(extra, Path(out) / extra.name)
+    shutil.rmtree(stage, ignore_errors=True)
     return removed
 
 

@@ -41,11 +41,14 @@ force), so it must stand clear of the rounding of the weighted problem, about
 q u kappa^2 of its scale (u the unit roundoff, q = 6 + n, kappa = sigma_max / sigma_min
 of S B, times the spread of the thruster weights): a regulariser below it leaves the
 null-space share to rounding, and the "minimiser" a thruster pushed needlessly to its
-limit.  The forces' share of the null space is as precise as q u kappa^2 / epsilon of their
-size: :func:`build_allocation` refuses an epsilon below 1e6 q u kappa^2
-(:func:`epsilon_floor`, 3e-5 for the BlueROV2 Heavy, kappa 143, where the forces then
-agree with scipy's bounded least squares to 1e-8 N), and the default is the larger of
-1e-4 and that floor.  1e-10, the default of earlier versions, was at the rounding itself.
+limit.  The forces' share of the null space is as precise as about q u kappa^2 / epsilon of
+their size: :func:`build_allocation` refuses an epsilon below 1e4 q u kappa^2
+(:func:`epsilon_floor`: 3e-7 for the BlueROV2 Heavy, kappa 143), and the default is the
+larger of 1e-4 (the forces then agree with scipy's bounded least squares to 1e-8 N) and that
+floor.  1e-10, the default of earlier versions, was at the rounding itself.  The floor grows
+with the spread of the DOF weights (priorities of 1e4 against 1 give kappa = 14,000 and a
+floor of 3e-3: the bounded solution then gives up to 0.3 % of the weakest direction to the
+regulariser).
 
 DOFs that a vehicle declares uncontrolled (a vehicle with thrusters that cannot
 produce them) get priority 0 and are left out of the minimum-norm solution.
@@ -75,7 +78,7 @@ DEFAULT_PRIORITIES = np.array([1.0, 1.0, 10.0, 100.0, 100.0, 1.0])
 #: default regulariser of the bounded problem, relative to sigma_min(S B)^2
 DEFAULT_EPSILON = 1.0e-4
 #: how far above the rounding of the weighted problem the regulariser must be (:func:`epsilon_floor`)
-RESOLUTION = 1.0e6
+RESOLUTION = 1.0e4
 #: iterations of the active-set method before it returns its (feasible) iterate
 MAX_ITERATIONS = 100
 #: the rounding of a multiplier, in units of sum_k |A_ki| (|b_k| + sum_j |A_kj f_j|): 32 unit roundoffs
@@ -123,7 +126,7 @@ def _per_thruster(value, n: int, name: str) -> np.ndarray:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         a = None
-    if a is None or a.ndim > 1 or (a.ndim == 1 and a.shape != (n,)):
+    if a is None or a.ndim > 1 or (a.ndim == 1 and a.shape not in ((n,), (1,))):
         raise ConfigurationError(f"{name} = {value!r}; allowed: one number or {n} numbers, one per thruster [N]",
                                  field=name)
     return np.broadcast_to(a, (n,)).copy()

@@ -77,9 +77,9 @@ class RealtimeController:
         computes a τ for (default 100 m).  Farther, the computed-torque law's τ grows with
         the error without bound (6e51 N at 1e4 m with the sampling-consistent law): the
         call raises instead, and changes nothing.
-    max_gap : float
+    max_gap : float, optional
         Longest time [s] between two calls that :meth:`step` takes up as missed steps
-        (default 10 s).  A longer gap (a clock that jumped to another time base, a pause)
+        (default: 10 s, or 10 T if longer).  A longer gap (a clock that jumped to another time base, a pause)
         is refused in one line, changing nothing: after a pause call :meth:`reset`.
     max_velocity : float
         Largest |ν_i| of a measurement [m/s, rad/s] that :meth:`step` computes a τ for
@@ -123,7 +123,7 @@ class RealtimeController:
                  max_pitch: float = DEFAULT_MAX_PITCH,
                  parameterisation: str = DEFAULT_PARAMETERISATION, max_cruise_turn_rate: float | None = None,
                  timing_tolerance: float = 0.2, max_tracking_error: float = 100.0, max_velocity: float = 50.0,
-                 max_gap: float = 10.0,
+                 max_gap: float | None = None,
                  thrusters: ThrusterSettings | None = None, law_settings: dict | None = None):
         settings = {k: v for k, v in locals().items() if k not in ("self", "vehicle", "start")}   # for the helper
         if isinstance(timing_tolerance, bool) or not (isinstance(timing_tolerance, numbers.Real)
@@ -143,7 +143,10 @@ class RealtimeController:
             raise ConfigurationError(f"max_velocity = {max_velocity!r}; allowed: a finite number > 0 [m/s, rad/s]",
                                      field="max_velocity", value=max_velocity, allowed="a finite number > 0")
         self.max_velocity = float(max_velocity)
-        if isinstance(max_gap, bool) or not (isinstance(max_gap, numbers.Real) and T < max_gap < math.inf):
+        period = float(T) if isinstance(T, numbers.Real) and not isinstance(T, bool) else 0.0   # T: checked below
+        if max_gap is None:
+            max_gap = max(10.0, 10.0 * period)
+        if isinstance(max_gap, bool) or not (isinstance(max_gap, numbers.Real) and period < max_gap < math.inf):
             raise ConfigurationError(f"max_gap = {max_gap!r}; allowed: a finite time [s] longer than T = {T}",
                                      field="max_gap", value=max_gap, allowed=f"a finite number > T = {T}")
         self.max_gap = float(max_gap)

@@ -472,7 +472,7 @@ class AuvtrackVectorEnv(gymnasium.vector.VectorEnv):
         if a.shape != ep.action.shape:
             raise ConfigurationError(f"auvtrack.gym: actions of shape {a.shape}; allowed: {ep.action.shape} "
                                      "(vehicles, action) numbers in [-1, 1]", field="action")
-        _finite_actions(a, single=False)
+        _finite_actions(np.where(self._pending[:, None], 0.0, a), single=False)   # a resetting vehicle's is unused
         again = np.flatnonzero(self._pending)
         if len(again):
             ep.start(again, [self._rngs[i] for i in again])

@@ -47,18 +47,22 @@ def read_toml(path: str | Path, what: str, error: Callable[[str, str], Exception
         info = os.stat(path)
     except OSError as exc:
         raise error(f"{origin}: cannot read it: {exc.strerror or exc}", "") from None
-    if not stat.S_ISREG(info.st_mode):
-        kind = ("a folder" if stat.S_ISDIR(info.st_mode) else "a FIFO" if stat.S_ISFIFO(info.st_mode)
-                else "a device" if stat.S_ISCHR(info.st_mode) or stat.S_ISBLK(info.st_mode) else "a socket"
-                if stat.S_ISSOCK(info.st_mode) else "not a regular file")
-        raise error(f"{origin}: {kind}; allowed: a regular TOML file", "")
-    if info.st_size > max_bytes:
-        raise error(f"{origin}: {info.st_size:,} bytes; allowed: at most {max_bytes:,} bytes", "")
+    _regular(info, origin, error)
     try:
-        with open(path, "rb") as f:
-            data = f.read(max_bytes + 1)        # a file that grew since: still bounded
+        # opened without blocking (a FIFO put in its place since the check would block a plain open), then
+        # checked again on what was opened
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
     except OSError as exc:
         raise error(f"{origin}: cannot read it: {exc.strerror or exc}", "") from None
+    with os.fdopen(fd, "rb") as f:
+        info = os.fstat(f.fileno())
+        _regular(info, origin, error)
+        if info.st_size > max_bytes:
+            raise error(f"{origin}: {info.st_size:,} bytes; allowed: at most {max_bytes:,} bytes", "")
+        try:
+            data = f.read(max_bytes + 1)        # a file that grew since: still bounded
+        except OSError as exc:
+            raise error(f"{origin}: cannot read it: {exc.strerror or exc}", "") from None
     if len(data) > max_bytes:
         raise error(f"{origin}: more than {max_bytes:,} bytes; allowed: at most {max_bytes:,} bytes", "")
     try:
@@ -67,6 +71,14 @@ def read_toml(path: str | Path, what: str, error: Callable[[str, str], Exception
         raise error(f"{origin}: not UTF-8 text ({exc.reason} at byte {exc.start}); allowed: a UTF-8 TOML file "
                     "(save it as UTF-8)", "") from None
     return parse_toml(text, origin, error)
+
+
+def _regular(info: os.stat_result, origin: str, error) -> None:
+    if not stat.S_ISREG(info.st_mode):
+        kind = ("a folder" if stat.S_ISDIR(info.st_mode) else "a FIFO" if stat.S_ISFIFO(info.st_mode)
+                else "a device" if stat.S_ISCHR(info.st_mode) or stat.S_ISBLK(info.st_mode) else "a socket"
+                if stat.S_ISSOCK(info.st_mode) else "not a regular file")
+        raise error(f"{origin}: {kind}; allowed: a regular TOML file", "")
 
 
 def parse_toml(text: str, origin: str, error: Callable[[str, str], Exception]) -> dict:

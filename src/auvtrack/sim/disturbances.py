@@ -32,6 +32,9 @@ class Disturbance:
     def __add__(self, other: Disturbance) -> Disturbance:
         return Sum([self, other])
 
+    def __radd__(self, other) -> Disturbance:
+        return Sum([other, self])                   # a plain function of time + a disturbance
+
 
 def _dof_vector(values, name: str) -> np.ndarray:
     arr = np.asarray(values, dtype=float)
@@ -114,6 +117,11 @@ class Sum(Disturbance):
     def __init__(self, terms: Sequence[Disturbance]):
         flat: list[Disturbance] = []
         for term in terms:
+            if not isinstance(term, Disturbance):
+                if not callable(term):
+                    raise ConfigurationError(f"a disturbance term {term!r}; allowed: a Disturbance or a function of "
+                                             "time d(t) -> (len(t), 6)", field="disturbance")
+                term = FromFunction(term)           # a plain function of time, as d + f always took
             flat += term.terms if isinstance(term, Sum) else [term]
         self.terms = flat
 
@@ -126,6 +134,9 @@ class Sum(Disturbance):
 
     def __add__(self, other: Disturbance) -> Disturbance:
         return Sum([*self.terms, other])
+
+    def __radd__(self, other) -> Disturbance:
+        return Sum([other, *self.terms])
 
     def __repr__(self):
         return " + ".join(map(repr, self.terms))

@@ -24,6 +24,7 @@ import ctypes
 import hashlib
 import json
 import logging
+import math
 import multiprocessing
 import os
 import signal
@@ -272,13 +273,20 @@ def _kill(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _fill(pool, futures: dict, function, tasks, next_index, limit: int) -> None:
-    """Submit tasks to ``pool`` until ``limit`` are in flight or none is left (futures: future -> task index)."""
+def _fill(pool, futures: dict, function, tasks, next_index, limit: int) -> int | None:
+    """Submit tasks to ``pool`` until ``limit`` are in flight or none is left (futures: future -> task index).
+
+    Returns None, or the index of a task the pool refused because it broke meanwhile (a worker died while the
+    caller handled a result): the caller runs it again in a new pool."""
     while len(futures) < limit:
         i = next_index()
         if i is None:
-            return
-        futures[pool.submit(function, *tasks[i])] = i
+            return None
+        try:
+            futures[pool.submit(function, *tasks[i])] = i
+        except (BrokenProcessPool, RuntimeError):
+            return i
+    return None
 
 
 def _on_local(function, tasks, pending: Iterator[int], n_workers: int):
@@ -301,10 +309,13 @@ def _on_local(function, tasks, pending: Iterator[int], n_workers: int):
         try:
             pool = ProcessPoolExecutor(n_workers, mp_context=context, initializer=_worker_start,
                                        initargs=(os.getpid(),))
-            _fill(pool, futures, function, tasks, next_index, IN_FLIGHT * n_workers)
-            if not futures:
+            refused = _fill(pool, futures, function, tasks, next_index, IN_FLIGHT * n_workers)
+            if refused is not None:
+                again.insert(0, refused)
+                broken = True
+            if not futures and not broken:
                 return
-            while futures:
+            while futures and not broken:
                 finished, _ = wait(set(futures), return_when=FIRST_COMPLETED)
                 for fut in finished:
                     try:
@@ -313,10 +324,13 @@ def _on_local(function, tasks, pending: Iterator[int], n_workers: int):
                         broken = True
                         continue
                     yield futures.pop(fut), result
-                if broken:
-                    again[:0] = sorted(futures.values())
-                    break
-                _fill(pool, futures, function, tasks, next_index, IN_FLIGHT * n_workers)
+                if not broken:
+                    refused = _fill(pool, futures, function, tasks, next_index, IN_FLIGHT * n_workers)
+                    if refused is not None:
+                        again.insert(0, refused)
+                        broken = True
+            if broken:
+                again[:0] = sorted(futures.values())
         finally:
             if pool is not None:
                 _kill(pool)
@@ -377,10 +391,17 @@ def _on_dask(function, tasks, pending: Iterator[int], scheduler, connect_timeout
         pending = iter(pending)
         index: dict = {}
         waiting: set = set()
+        threads = [1, -math.inf]         # the cluster's threads, and when they were last asked for
+
         def fill():
-            # IN_FLIGHT per worker thread the cluster has now (a cluster that grows gets more)
-            threads = sum(w.get("nthreads", 1) for w in client.scheduler_info().get("workers", {}).values())
-            while len(waiting) < IN_FLIGHT * max(1, threads):
+            # IN_FLIGHT per worker thread the cluster has now (a cluster that grows gets more); asked of the
+            # scheduler at most once a second (client.nthreads: every worker, which scheduler_info may not list)
+            now = time.monotonic()
+            if now - threads[1] > 1.0:
+                with contextlib.suppress(Exception):
+                    threads[0] = max(1, sum(client.nthreads().values()))
+                threads[1] = now
+            while len(waiting) < IN_FLIGHT * threads[0]:
                 i = next(pending, None)
                 if i is None:
                     return
