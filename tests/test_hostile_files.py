@@ -105,3 +105,23 @@ def test_a_sum_of_disturbances_takes_plain_functions_of_time_as_before():
         d = sample(total, t)
         np.testing.assert_array_equal(d[:, 0], [1.0, 1.0, 1.0])
         np.testing.assert_array_equal(d[:, 5], t)
+
+
+@pytest.mark.timeout(10)
+def test_a_vehicle_file_with_thousands_of_thrusters_is_refused_at_once(tmp_path):
+    """2,000 [[thrusters]] fit in the vehicle file's 1 MB, and their allocation would take 64 MB of scratch and an
+    n^3 active-set step: refused in one line, with the bound."""
+    from auvtrack.model.shipped import shipped_file
+    from auvtrack.model.thrusters import MAX_THRUSTERS
+
+    text = shipped_file("vehicles", "bluerov2-heavy").read_text(encoding="utf-8")
+    head = text[:text.index("[[thrusters]]")]
+    block = ('[[thrusters]]\nname = "T{i}"\nposition = {{ value = [0.1, 0.1, 0.0], unit = "m", source = "s" }}\n'
+             'direction = {{ value = [1.0, 0.0, 0.0], unit = "1", source = "s" }}\ncurve = "t200"\n'
+             'time_constant = {{ value = 0.03, unit = "s", source = "s" }}\n\n')
+    path = tmp_path / "many.toml"
+    path.write_text(head + "".join(block.format(i=i) for i in range(2_000)))
+    assert path.stat().st_size < MAX_VEHICLE_FILE_BYTES
+    with pytest.raises(AuvtrackError, match=rf"2,000 \[\[thrusters\]\]; allowed: at most {MAX_THRUSTERS}") as exc:
+        load_vehicle(path)
+    assert "\n" not in str(exc.value)

@@ -46,6 +46,8 @@ KGF = 9.80665
 DOF_NAMES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 #: largest curve file read [bytes]
 MAX_CURVE_FILE_BYTES = 1_000_000
+#: the most thrusters a vehicle may have (an ROV has up to a dozen; the allocation's work grows as n^3)
+MAX_THRUSTERS = 64
 _THRUST_UNITS = {"N": 1.0, "kgf": KGF}
 
 
@@ -270,6 +272,9 @@ def thrusters_from_list(entries, origin: str = "<vehicle>", base_dir: Path | Non
     """
     if not isinstance(entries, list) or not entries or not all(isinstance(e, dict) for e in entries):
         raise VehicleFileError(f"{origin}: field thrusters must be a list of tables ([[thrusters]])", field="thrusters")
+    if len(entries) > MAX_THRUSTERS:    # the allocation's work grows as n^3, its scratch as n^2 (400 MB at 5,000)
+        raise VehicleFileError(f"{origin}: {len(entries):,} [[thrusters]]; allowed: at most {MAX_THRUSTERS}",
+                               field="thrusters")
     out = []
     for i, e in enumerate(entries):
         where = f"thrusters[{i}]"
