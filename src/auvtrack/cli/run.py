@@ -120,9 +120,10 @@ STAGING_PREFIX = ".auvtrack-staging-"
 STALE_STAGING_SECONDS = 24 * 3600
 
 
-def _staging(out: Path, run_id: str) -> Path:
-    """A new hidden folder in ``out`` for this run's files (those a killed run left a day ago or more are removed;
-    a younger one may be another run's, still writing)."""
+@contextlib.contextmanager
+def _staged(out: Path, run_id: str):
+    """A new hidden folder in ``out`` for this run's files, removed with them if the block fails (those a killed
+    run left a day ago or more are removed first; a younger one may be another run's, still writing)."""
     import shutil
 
     for old in Path(out).glob(f"{STAGING_PREFIX}*"):
@@ -131,14 +132,16 @@ def _staging(out: Path, run_id: str) -> Path:
                 shutil.rmtree(old, ignore_errors=True)
     stage = Path(out) / f"{STAGING_PREFIX}{run_id}"
     stage.mkdir()
-    return stage
+    try:
+        yield stage
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
 
 
-def _replace_earlier_run(out: Path, stage: Path, written: list[str]) -> list[str]:
-    """The new set complete in ``stage``: remove the earlier run's files, move the new ones in; the names removed.
-
-    Each move is an atomic rename in the same folder; the manifest, written after this,
-    marks the set complete.
+def _replace_earlier_run(out: Path, stage: Path, run_id: str, written: list[str], scenario: Path) -> list[str]:
+    """The new set complete in ``stage``: remove the earlier run's files, move the new ones in, then write the
+    manifest that marks the set complete; the names removed.  Each move is an atomic rename in the same folder.
     """
     import os
     import shutil
@@ -150,6 +153,7 @@ def _replace_earlier_run(out: Path, stage: Path, written: list[str]) -> list[str
         if extra.is_file() and not extra.name.startswith("."):
             os.replace(extra, Path(out) / extra.name)
     shutil.rmtree(stage, ignore_errors=True)
+    _write_manifest(out, run_id, written, scenario)
     return removed
 
 
@@ -269,8 +273,7 @@ def run_run(args: argparse.Namespace) -> int:
     result = run_scenario(scenario)
     # the new set is written apart and replaces the earlier one only once complete: a run that fails while
     # writing (a format that cannot hold a value, a full disk) leaves the earlier set whole
-    stage = _staging(out, run_id)
-    try:
+    with _staged(out, run_id) as stage:
         written = [p.name for p in write_outputs(result, stage, scenario.to_dict(), args.formats, run_id=run_id,
                                                  lost_position_m=lost_position)]
         metrics = result.metrics(lost_position_m=lost_position)
@@ -279,13 +282,7 @@ def run_run(args: argparse.Namespace) -> int:
         if not args.no_figures:
             waypoints = np.array(scenario.mission.waypoints)[:, :3]
             written += [p.name for p in write_run_figures(stage, result, waypoints, label)]
-    except BaseException:
-        import shutil
-
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
-    removed = _replace_earlier_run(out, stage, written)
-    _write_manifest(out, run_id, written, path)
+    removed = _replace_earlier_run(out, stage, run_id, written, path)
     elapsed = time.perf_counter() - start
     print(f"{result.message}; {result.steps} steps of T = {result.T:g} s, plant {result.plant}, "
           f"law {result.settings['law']}")
@@ -309,8 +306,7 @@ def _run_path_following(scenario, out: Path, label: str, args, start: float, run
     from auvtrack.io.path_results import save_path_csv, save_path_result
 
     result = scenario.build().run()
-    stage = _staging(out, run_id)       # as run_run: the earlier set is replaced only by a complete one
-    try:
+    with _staged(out, run_id) as stage:     # as run_run: the earlier set is replaced only by a complete one
         written = [save_path_result(result, stage / "result.nc", scenario.to_dict(), run_id=run_id).name,
                    save_path_csv(result, stage / "result.csv").name,
                    write_json(stage / "metrics.json", {"run_id": run_id, **result.metrics()}).name]
@@ -318,13 +314,7 @@ def _run_path_following(scenario, out: Path, label: str, args, start: float, run
             from auvtrack.plots.path_following import write_path_figures
             waypoints = np.array(scenario.mission.waypoints)[:, :3]
             written += [p.name for p in write_path_figures(stage, [result], waypoints, label)]
-    except BaseException:
-        import shutil
-
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
-    removed = _replace_earlier_run(out, stage, written)
-    _write_manifest(out, run_id, written, args.scenario)
+    removed = _replace_earlier_run(out, stage, run_id, written, args.scenario)
     m = result.metrics()
     print(f"{result.message}; {result.steps} steps of T = {result.T:g} s, law {result.law}")
     if m["failed"]:

@@ -644,13 +644,15 @@ class NavigationSection(_Section):
     position_std: float = Field(1.0, description="the initial position error's std [m], > 0")
     velocity_std: float = Field(0.05, description="the initial velocity error's std [m/s], > 0")
     attitude_std: float = Field(0.02, description="the initial attitude error's std [rad], > 0")
-    min_attitude_noise: float = Field(1e-5, description="the least std [rad] the filter gives an AHRS angle, "
-                                                        "whatever the sensor's own (0 is an ideal sensor), > 0")
-    min_depth_noise: float = Field(1e-4, description="the least std [m] the filter gives a depth measurement, > 0")
-    min_dvl_noise: float = Field(1e-4, description="the least std [m/s] the filter gives a DVL velocity, > 0")
-    min_fix_noise: float = Field(1e-3, description="the least std [m] the filter gives an acoustic fix, > 0")
-    prediction_noise: float = Field(1e-5, description="the least std [m] of one prediction step's position (the "
-                                                      "strapdown integration's own error), > 0")
+    # the filter's floors: None is the filter's own default (auvtrack.navigation.loop.FilterSettings, one place)
+    min_attitude_noise: float | None = Field(None, description="the least std [rad] the filter gives an AHRS angle, "
+                                                               "whatever the sensor's own (0 is an ideal sensor), > 0")
+    min_depth_noise: float | None = Field(None, description="the least std [m] the filter gives a depth "
+                                                            "measurement, > 0")
+    min_dvl_noise: float | None = Field(None, description="the least std [m/s] the filter gives a DVL velocity, > 0")
+    min_fix_noise: float | None = Field(None, description="the least std [m] the filter gives an acoustic fix, > 0")
+    prediction_noise: float | None = Field(None, description="the least std [m] of one prediction step's position "
+                                                             "(the strapdown integration's own error), > 0")
     ahrs: dict[str, Any] | None = Field(None, description="settings of the AHRS/IMU (gyro_noise, ...)")
     depth: dict[str, Any] | None = Field(None, description="settings of the depth sensor, or enabled = false")
     dvl: dict[str, Any] | None = Field(None, description="settings of the DVL, or enabled = false")
@@ -832,8 +834,9 @@ def _check_navigation(n: NavigationSection, T: float | None, found: list[_Found]
         except AuvtrackError as exc:
             name = (exc.field or key).split(".")[-1]
             found.append(_from_library(f"navigation.{exc.field or key}", table.get(name, table), exc))
-    settings = _each(FilterSettings, {name: getattr(n, name) for name in (
-        "gate", "history", "position_std", "velocity_std", "attitude_std", *FLOORS)}, "navigation", found)
+    given = {name: getattr(n, name) for name in ("gate", "history", "position_std", "velocity_std", "attitude_std",
+                                                 *FLOORS)}
+    settings = _each(FilterSettings, {k: v for k, v in given.items() if v is not None}, "navigation", found)
     if len(found) > bad or settings is None or not isinstance(suite, SensorSuite):
         return None
     if T is not None:
@@ -1682,7 +1685,7 @@ def parse_scenario(text: str, source: str = "scenario", base_dir: str | Path | N
     """
     from auvtrack.model.datafile import parse_toml
 
-    data = parse_toml(text, source, lambda message, key: ScenarioError(message, source))
+    data = parse_toml(text, source, lambda message, key: ScenarioError(message, source), check=False)  # from_dict's
     return Scenario.from_dict(data, source=source, base_dir=base_dir)
 
 
@@ -1713,7 +1716,8 @@ def load_scenario(path: str | Path) -> Scenario:
     from auvtrack.model.datafile import read_toml
 
     path = Path(path)
-    data = read_toml(path, "", lambda message, key: ScenarioError(message, str(path)), MAX_FILE_BYTES)
+    data = read_toml(path, "", lambda message, key: ScenarioError(message, str(path)), MAX_FILE_BYTES,
+                     check=False)                                  # Scenario.from_dict checks the tree
     return Scenario.from_dict(data, source=str(path), base_dir=path.parent)
 
 

@@ -34,12 +34,13 @@ MAX_DEPTH = 32
 _CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f]")
 
 
-def read_toml(path: str | Path, what: str, error: Callable[[str, str], Exception], max_bytes: int) -> dict:
+def read_toml(path: str | Path, what: str, error: Callable[[str, str], Exception], max_bytes: int,
+              check: bool = True) -> dict:
     """The TOML document of the file ``path``: checked as the module notes say.
 
     ``what`` names the kind of file in messages ("scenario file", "vehicle file", ...);
     ``error(message, key)`` builds the loader's exception (key: the key path, or "" for the file
-    as a whole); ``max_bytes`` is the kind's size limit.
+    as a whole); ``max_bytes`` is the kind's size limit; ``check`` as :func:`parse_toml`.
     """
     path = Path(path)
     origin = f"{what} {path}" if what else str(path)
@@ -70,7 +71,7 @@ def read_toml(path: str | Path, what: str, error: Callable[[str, str], Exception
     except UnicodeDecodeError as exc:
         raise error(f"{origin}: not UTF-8 text ({exc.reason} at byte {exc.start}); allowed: a UTF-8 TOML file "
                     "(save it as UTF-8)", "") from None
-    return parse_toml(text, origin, error)
+    return parse_toml(text, origin, error, check)
 
 
 def _regular(info: os.stat_result, origin: str, error) -> None:
@@ -81,8 +82,9 @@ def _regular(info: os.stat_result, origin: str, error) -> None:
         raise error(f"{origin}: {kind}; allowed: a regular TOML file", "")
 
 
-def parse_toml(text: str, origin: str, error: Callable[[str, str], Exception]) -> dict:
-    """The TOML document ``text`` (read from ``origin``), with its nesting and text values checked."""
+def parse_toml(text: str, origin: str, error: Callable[[str, str], Exception], check: bool = True) -> dict:
+    """The TOML document ``text`` (read from ``origin``), with its nesting and text values checked (unless
+    ``check`` is False: a caller that checks the tree itself, as :meth:`Scenario.from_dict` does every scenario)."""
     try:
         data = tomllib.loads(text)
     except RecursionError:
@@ -95,7 +97,8 @@ def parse_toml(text: str, origin: str, error: Callable[[str, str], Exception]) -
         if found and 1 <= int(found.group(1)) <= len(lines):
             message += f"; the line reads {lines[int(found.group(1)) - 1].strip()[:200]!r}"
         raise error(message, "") from None
-    check_tree(data, origin, error)
+    if check:
+        check_tree(data, origin, error)
     return data
 
 

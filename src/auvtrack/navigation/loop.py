@@ -52,14 +52,8 @@ _F_ATT, _F_DEPTH, _F_DVL, _F_FIX = 23, 24, 25, 26
 _SP = 27
 
 
-#: the filter's floors (FilterSettings): the least noise it assumes, whatever the sensors' own [unit, what for]
-FLOORS = {
-    "min_attitude_noise": ("rad", "the AHRS's roll, pitch and heading"),
-    "min_depth_noise": ("m", "the depth sensor"),
-    "min_dvl_noise": ("m/s", "the DVL's velocity"),
-    "min_fix_noise": ("m", "the acoustic position fix"),
-    "prediction_noise": ("m", "the position of one prediction step: the strapdown integration's own error"),
-}
+#: the filter's floors, settings of FilterSettings: the least noise it assumes, whatever the sensors' own
+FLOORS = ("min_attitude_noise", "min_depth_noise", "min_dvl_noise", "min_fix_noise", "prediction_noise")
 
 
 @dataclass(frozen=True)

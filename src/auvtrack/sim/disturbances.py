@@ -132,12 +132,6 @@ class Sum(Disturbance):
             total += np.asarray(term(t), dtype=float)
         return total
 
-    def __add__(self, other: Disturbance) -> Disturbance:
-        return Sum([*self.terms, other])
-
-    def __radd__(self, other) -> Disturbance:
-        return Sum([other, *self.terms])
-
     def __repr__(self):
         return " + ".join(map(repr, self.terms))
 

@@ -273,20 +273,21 @@ def _kill(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _fill(pool, futures: dict, function, tasks, next_index, limit: int) -> int | None:
+def _fill(pool, futures: dict, function, tasks, next_index, limit: int, again: list[int]) -> bool:
     """Submit tasks to ``pool`` until ``limit`` are in flight or none is left (futures: future -> task index).
 
-    Returns None, or the index of a task the pool refused because it broke meanwhile (a worker died while the
-    caller handled a result): the caller runs it again in a new pool."""
+    Returns whether the pool broke meanwhile (a worker died while the caller handled a result): the task it
+    refused is put first in ``again``, to run in a new pool."""
     while len(futures) < limit:
         i = next_index()
         if i is None:
-            return None
+            return False
         try:
             futures[pool.submit(function, *tasks[i])] = i
         except (BrokenProcessPool, RuntimeError):
-            return i
-    return None
+            again.insert(0, i)
+            return True
+    return False
 
 
 def _on_local(function, tasks, pending: Iterator[int], n_workers: int):
@@ -309,10 +310,7 @@ def _on_local(function, tasks, pending: Iterator[int], n_workers: int):
         try:
             pool = ProcessPoolExecutor(n_workers, mp_context=context, initializer=_worker_start,
                                        initargs=(os.getpid(),))
-            refused = _fill(pool, futures, function, tasks, next_index, IN_FLIGHT * n_workers)
-            if refused is not None:
-                again.insert(0, refused)
-                broken = True
+            broken = _fill(pool, futures, function, tasks, next_index, IN_FLIGHT * n_workers, again)
             if not futures and not broken:
                 return
             while futures and not broken:
@@ -325,10 +323,7 @@ def _on_local(function, tasks, pending: Iterator[int], n_workers: int):
                         continue
                     yield futures.pop(fut), result
                 if not broken:
-                    refused = _fill(pool, futures, function, tasks, next_index, IN_FLIGHT * n_workers)
-                    if refused is not None:
-                        again.insert(0, refused)
-                        broken = True
+                    broken = _fill(pool, futures, function, tasks, next_index, IN_FLIGHT * n_workers, again)
             if broken:
                 again[:0] = sorted(futures.values())
         finally:
