@@ -12,7 +12,7 @@ The rows:
 - ``auvtrack paper --no-figures``;
 - ``auvtrack run bluerov2_survey --no-figures``;
 - a RealtimeController (paper-auv, its default law and GESO) built and its first step;
-- ``gymnasium.make("auvtrack/Tracking-v0")``, reset and one step;
+- ``gymnasium.make("auvtrack/Tracking-v1")``, reset and one step;
 - ``auvtrack benchmark paper-auv --draws 2 --no-figures``;
 - ``auvtrack serve bluerov2_survey`` until a ground station (pymavlink) hears its first heartbeat.
 
@@ -40,7 +40,7 @@ ctl.step(0.0, np.array([0, 0, 20.0, 0, 0, 0]), np.zeros(6))
 GYM = """
 import gymnasium
 import auvtrack.gym
-env = gymnasium.make("auvtrack/Tracking-v0")
+env = gymnasium.make("auvtrack/Tracking-v1")
 env.reset(seed=0)
 env.step(env.action_space.sample())
 """
@@ -94,7 +94,7 @@ def _rows(out):
         "run": ("auvtrack run bluerov2_survey --no-figures",
                 lambda c: _timed([py, "-m", "auvtrack", "run", "bluerov2_survey", "--no-figures", "--out", out], c)),
         "realtime": ("RealtimeController built, first step", lambda c: _timed([py, "-c", REALTIME], c)),
-        "gym": ("gymnasium.make Tracking-v0, reset, one step", lambda c: _timed([py, "-c", GYM], c)),
+        "gym": ("gymnasium.make Tracking-v1, reset, one step", lambda c: _timed([py, "-c", GYM], c)),
         "benchmark": ("auvtrack benchmark paper-auv --draws 2",
                       lambda c: _timed([py, "-m", "auvtrack", "benchmark", "paper-auv", "--draws", "2", "--no-figures",
                                         "--out", out], c)),

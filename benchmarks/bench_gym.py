@@ -74,6 +74,48 @@ def station_keeping(n: int) -> None:
           f"for {n}, an episode of {venv._ep.N} steps)")
 
 
+def missions(n: int) -> None:
+    """The -v1 ids (a mission drawn per episode from a bank of planned shapes): the reset of one env with its bank
+    planned and before, the first and a later reset of a vector env of n vehicles, the memory a vehicle."""
+    import tracemalloc
+
+    import gymnasium
+
+    for env_id in ("auvtrack/Tracking-v1", "auvtrack/StationKeeping-v1"):
+        env = gymnasium.make(env_id)
+        start = time.perf_counter()
+        for seed in range(50):
+            env.reset(seed=seed)
+        cold = (time.perf_counter() - start) / 50
+        bank = env.unwrapped._ep.missions
+        for j in range(bank.dist.bank):
+            bank[j]
+        start = time.perf_counter()
+        for seed in range(50, 100):
+            env.reset(seed=seed)
+        warm = (time.perf_counter() - start) / 50
+        venv = ag.make_vector(env_id, n)
+        start = time.perf_counter()
+        venv.reset(seed=0)
+        first = time.perf_counter() - start
+        start = time.perf_counter()
+        venv.reset(seed=1)
+        again = time.perf_counter() - start
+        rate = vector_rate(venv, 200, turns=1)
+        del venv
+        tracemalloc.start()                      # (it slows Python: the memory of another env, untimed)
+        measured = ag.make_vector(env_id, n)
+        measured.reset(seed=0)
+        held = tracemalloc.get_traced_memory()[0]
+        tracemalloc.stop()
+        steps = measured._ep.N
+        del measured
+        print(f"{env_id}: reset of one env {warm * 1e3:.2f} ms ({cold * 1e3:.1f} ms while its bank of {bank.dist.bank} "
+              f"missions is planned); of {n} vehicles {first:.2f} s the first time, {again:.2f} s later; memory "
+              f"{held / n / 1e3:.0f} kB a vehicle ({held / 1e9:.2f} GB, episodes of {steps} steps); "
+              f"{rate:,.0f} env steps/s")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1024, help="vehicles of the vector env")
@@ -101,6 +143,7 @@ def main() -> None:
     print(f"  reset of {args.n} vehicles with their realism redrawn: {wall:.2f} s, {wall / args.n * 1e3:.2f} ms a vehicle "
           f"(an episode of {steps} steps at the rate above: {steps / 5e5 * 1e3:.1f} ms)")
     station_keeping(4096)
+    missions(4096)
     print("single env (AuvtrackEnv.step from Python):")
     for label, scenario in (("paper mission, Euler plant, residual", paper),
                             ("paper mission, RK4 plant, residual", continuous)):
@@ -108,9 +151,9 @@ def main() -> None:
         print(f"  {label:52s} {us:8.2f} us/step  (target <= 20: {'met' if us <= 20 else 'NOT met'})")
     import gymnasium
 
-    wrapped = gymnasium.make("auvtrack/Tracking-v0")
-    us = single_step_us(wrapped, 5000)
-    print(f"  {'gymnasium.make(auvtrack/Tracking-v0), with its wrappers':52s} {us:8.2f} us/step")
+    wrapped = gymnasium.make("auvtrack/Tracking-v1")
+    us = single_step_us(wrapped, 3000)
+    print(f"  {'gymnasium.make(auvtrack/Tracking-v1), with its wrappers':52s} {us:8.2f} us/step")
 
 
 if __name__ == "__main__":

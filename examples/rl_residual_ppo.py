@@ -28,7 +28,7 @@ from auvtrack.io.scenario import Scenario, find_scenario
 
 def task(seconds: float) -> Scenario:
     """The station-keeping scenario's first ``seconds`` of mission."""
-    data = find_scenario(ag.IDS["auvtrack/StationKeeping-v0"]).to_dict()
+    data = find_scenario(ag.IDS["auvtrack/StationKeeping-v0"]["scenario"]).to_dict()
     data["mission"].pop("tail", None)
     data["mission"].update(until_rest=False, duration=seconds)
     return Scenario.from_dict(data, source="station keeping, first 60 s")

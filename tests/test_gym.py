@@ -55,10 +55,11 @@ def rov():
         "mission.start_hold": 2.0, "realism.uncertainty": {"mass": 1.2, "damping": 0.8, "restoring": 1.0}})
 
 
-@pytest.mark.parametrize("env_id, action", [("auvtrack/Tracking-v0", "tau"), ("auvtrack/Tracking-v0", "residual"),
-                                            ("auvtrack/StationKeeping-v0", "tau"),
-                                            ("auvtrack/StationKeeping-v0", "thrusters"),
-                                            ("auvtrack/StationKeeping-v0", "residual")])
+@pytest.mark.parametrize("env_id, action", [("auvtrack/Tracking-v1", "tau"), ("auvtrack/Tracking-v1", "residual"),
+                                            ("auvtrack/PaperMission-v0", "residual"),
+                                            ("auvtrack/StationKeeping-v1", "tau"),
+                                            ("auvtrack/StationKeeping-v1", "thrusters"),
+                                            ("auvtrack/StationKeeping-v1", "residual")])
 @pytest.mark.slow
 def test_gymnasium_check_env_passes(env_id, action):
     from gymnasium.utils.env_checker import check_env
@@ -71,7 +72,7 @@ def test_gymnasium_check_env_passes(env_id, action):
 
 
 def test_the_vector_env_passes_gymnasiums_vector_api():
-    env = gymnasium.make_vec("auvtrack/Tracking-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    env = gymnasium.make_vec("auvtrack/Tracking-v1", num_envs=3, vectorization_mode="vector_entry_point")
     assert isinstance(env, ag.AuvtrackVectorEnv) and env.num_envs == 3
     obs, _ = env.reset(seed=1)
     assert env.observation_space.contains(obs)

@@ -67,8 +67,7 @@ def record_episode(env: AuvtrackEnv, policy=None, seed=None) -> tuple[float, Sim
     steps = len(tau)
     n0 = ep.n_hold
     rows = slice(n0, n0 + steps + 1)
-    ref_eta, ref_dot = ep.shared[2], ep.shared[3]
-    ref_ddot = np.vstack([ep.base.ref_ddot, np.zeros((len(ref_eta) - len(ep.base.ref_ddot), 6))])
+    ref_eta, ref_dot, ref_ddot = ep.reference_rows(0)
     diverged = bool(terminated) and info["status"] in list(STATUS_TEXT.values())[1:]
     result = SimulationResult(
         t=np.arange(steps + 1) * ep.T + float(ep.reference.t[0]), eta=np.array(eta), nu=np.array(nu),

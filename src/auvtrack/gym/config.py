@@ -1,6 +1,6 @@
 """The settings of an environment, checked once: every problem is one line naming its key.
 
-``AuvtrackEnv(scenario, **options)`` and ``gymnasium.make("auvtrack/Tracking-v0", **options)``
+``AuvtrackEnv(scenario, **options)`` and ``gymnasium.make("auvtrack/Tracking-v1", **options)``
 take the keys of :class:`EnvConfig`; ``reward`` takes those of :class:`RewardWeights`.
 """
 
@@ -8,9 +8,19 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictInt,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from auvtrack.errors import ConfigurationError, validation_error
+from auvtrack.gym.missions import MissionDistribution
 from auvtrack.sim.engine import LOST_POSITION_M
 
 __all__ = ["EnvConfig", "RewardWeights", "ACTION_MODES", "RANDOMIZE", "check_config"]
@@ -18,7 +28,7 @@ __all__ = ["EnvConfig", "RewardWeights", "ACTION_MODES", "RANDOMIZE", "check_con
 #: the action modes (:mod:`auvtrack.gym.kernel`)
 ACTION_MODES = ("tau", "thrusters", "residual")
 #: what varies from episode to episode
-RANDOMIZE = ("none", "realism", "distributions")
+RANDOMIZE = ("none", "realism", "distributions", "missions")
 
 Weight = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
@@ -59,9 +69,15 @@ class EnvConfig(_Strict):
     observe_disturbance : bool
         Append the observer's disturbance estimate (residual mode only).
     reward : RewardWeights
-    randomize : "none", "realism" or "distributions"
+    randomize : "none", "realism", "distributions" or "missions"
         Per episode: nothing; the scenario's ``[realism]`` drawn again from a seed of the
-        episode's generator; or realism options drawn from ``[montecarlo.distributions]``.
+        episode's generator; realism options drawn from ``[montecarlo.distributions]``; or
+        a mission, its start and its conditions drawn from ``missions`` (the scenario keeps
+        its vehicle, controller, plant, thrusters and disturbance: :mod:`auvtrack.gym.missions`).
+    mission_preset : "tracking" or "station_keeping"
+        The distribution of ``randomize = "missions"`` (``auvtrack.gym.missions.PRESETS``).
+    missions : MissionDistribution or dict, optional
+        Another distribution; a dict's fields are taken over the preset's.
     residual_scale : float
         The residual's full scale, a fraction of tau_scale.
     tau_scale : 6 numbers > 0, optional
@@ -81,11 +97,36 @@ class EnvConfig(_Strict):
     preview_stride: StrictInt = Field(10, ge=1)
     observe_disturbance: StrictBool = False
     reward: RewardWeights = RewardWeights()
-    randomize: Literal["none", "realism", "distributions"] = "realism"
+    randomize: Literal["none", "realism", "distributions", "missions"] = "realism"
+    mission_preset: Literal["tracking", "station_keeping"] = "tracking"
+    missions: MissionDistribution | None = None
     residual_scale: Positive = 0.2
     tau_scale: tuple[Positive, Positive, Positive, Positive, Positive, Positive] | None = None
     lost_position_m: Positive = LOST_POSITION_M
     fault_probability: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.0
+
+    @field_validator("missions", mode="before")
+    @classmethod
+    def _over_the_preset(cls, value, info):
+        """A dict of fields is taken over the preset's (an id's other fields stay the id's)."""
+        from auvtrack.gym.missions import PRESETS
+
+        if isinstance(value, dict) and "mission_preset" in info.data:
+            return {**PRESETS[info.data["mission_preset"]].model_dump(), **value}
+        return value
+
+    def distribution(self) -> MissionDistribution:
+        """The missions of ``randomize = "missions"``: ``missions``, else the preset's."""
+        from auvtrack.gym.missions import PRESETS
+
+        return self.missions if self.missions is not None else PRESETS[self.mission_preset]
+
+    @model_validator(mode="after")
+    def _missions_need_their_mode(self):
+        if self.missions is not None and self.randomize != "missions":
+            raise ValueError(f"missions given with randomize = {self.randomize!r}; allowed: missions only with "
+                             "randomize = 'missions'")
+        return self
 
     @field_validator("law")
     @classmethod

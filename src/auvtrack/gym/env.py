@@ -4,7 +4,9 @@ An episode is one run of a scenario file (any: vehicle, mission, disturbances, r
 options, thrusters), stepped at the controller's period T by the same compiled parts as
 :func:`auvtrack.sim.engine.simulate`, from the same inputs
 (:func:`~auvtrack.sim.engine.prepare_run`).  With a zero residual, an episode is the
-simulator's run of the scenario.
+simulator's run of the scenario.  With ``randomize = "missions"`` the scenario's mission gives
+way to one drawn per episode (:mod:`auvtrack.gym.missions`): a bank entry's reference, turned
+about the vertical by the episode's heading inside the compiled step.
 
 Observation (float32, in this order; every entry clipped to its bound)
 -----------------------------------------------------------------------
@@ -64,6 +66,7 @@ from auvtrack.control.step import control_work
 from auvtrack.errors import ConfigurationError
 from auvtrack.gym import kernel
 from auvtrack.gym.config import check_config
+from auvtrack.gym.missions import MissionBank
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.integrators import plant_work
 from auvtrack.model.thrusters import ThrusterFault, thrust_limits
@@ -127,6 +130,12 @@ class _Episodes:
         inputs = s.build()
         self.reference, self.vehicle = inputs.reference, inputs.vehicle
         self.kwargs = dict(inputs.kwargs)
+        self.missions = None
+        if cfg.randomize == "missions":        # the scenario's mission gives way to the bank's
+            dist = cfg.distribution()
+            self.missions = MissionBank(dist, _planner(s), round(dist.duration / s.controller.T))
+            self.reference = self.missions[0][0]
+            self.kwargs["tail"] = 0.0
         if cfg.law is not None:
             if cfg.law != s.control_law:
                 self.kwargs["law_settings"] = None       # the scenario's settings are its own law's
@@ -152,14 +161,17 @@ class _Episodes:
             raise ConfigurationError(f"auvtrack.gym: preview = {cfg.preview} points {cfg.preview_stride} steps apart "
                                      f"reach {reach} steps ahead, beyond the episode's {mission}; allowed: "
                                      "preview * preview_stride <= the episode's steps", field="preview")
-        self.randomized = cfg.randomize == "distributions" or cfg.fault_probability > 0 or (
+        self.randomized = cfg.randomize in ("distributions", "missions") or cfg.fault_probability > 0 or (
             cfg.randomize == "realism" and self.kwargs.get("realism") is not None)
-        # the reference, padded with its rest for the preview
-        last_eta = np.repeat(base.ref_eta[-1:], reach, axis=0)
-        ref_eta = np.ascontiguousarray(np.vstack([base.ref_eta, last_eta]))
-        ref_rate = np.ascontiguousarray(np.vstack([base.ref_dot, np.zeros((reach, 6))]))
+        self.reach = reach
+        # the references, padded with their rest for the preview: the scenario's, or a row per bank entry
+        n_bank = 1 if self.missions is None else self.missions.dist.bank
+        rows = len(base.ref_eta) + reach
+        self.bank_eta, self.bank_rate = np.zeros((n_bank, rows, 6)), np.zeros((n_bank, rows, 6))
+        self.banked = np.zeros(n_bank, dtype=bool)
+        self._bank_row(0, base)
         n_thr = len(thrusters)
-        self.shared = (base.plant_record, base.model_p, ref_eta, ref_rate, np.ascontiguousarray(base.d),
+        self.shared = (base.plant_record, base.model_p, np.ascontiguousarray(base.d),
                        plant_work(), np.zeros((kernel.SCRATCH_ROWS, 6)), np.zeros(n_thr), control_work(base.ctrl.actuators))
         self.tau_scale = self._tau_scale()
         scale = self.tau_scale * (cfg.residual_scale if cfg.action == "residual" else 1.0)
@@ -180,7 +192,7 @@ class _Episodes:
         self.params = np.array([self.T, _MODES[cfg.action], self.n_hold, self.N, cfg.preview, cfg.preview_stride,
                                 cfg.lost_position_m, TRACKING_ANGLE_LIMIT, w.position, w.attitude, w.effort,
                                 w.smoothness, float(cfg.observe_disturbance), rest])
-        self.bound = self._bounds(ref_eta[:, :3], reach)
+        self.bound = self._bounds(self.bank_eta[0, :, :3], reach)
         self.n_action = n_thr if cfg.action == "thrusters" else 6
         self.n = n
         self.X = np.zeros((n, 5, 6))
@@ -189,7 +201,10 @@ class _Episodes:
         noisy = self.randomized or bool(np.any(base.noise_eta) or np.any(base.noise_nu))
         moving = self.randomized or bool(np.any(base.current != base.current[:1]))
         rows = self.N + 1 if noisy else 1
-        self.inputs = (np.zeros((n, rows, 6)), np.zeros((n, rows, 6)), np.zeros((n, self.N if moving else 1, 3)))
+        self.mission = np.zeros((n if self.missions is not None else 1, 4))
+        self.mission[:, 1] = 1.0                  # bank entry 0, turned by 0
+        self.inputs = (np.zeros((n, rows, 6)), np.zeros((n, rows, 6)), np.zeros((n, self.N if moving else 1, 3)),
+                       self.bank_eta, self.bank_rate, self.mission)
         self.action = np.zeros((n, self.n_action))
         self.obs = np.zeros((n, len(self.bound)), dtype=np.float32)
         self.reward = np.zeros(n)
@@ -200,6 +215,7 @@ class _Episodes:
         self.episode_seed = np.full(n, -1, dtype=np.int64)
         self.faults = [None] * n
         self.realism = [None] * n
+        self.drawn = [None] * n                   # the mission of each vehicle's episode: (bank entry, heading alpha)
         self._bundle = typed.List([(self.params, self.scales, self.shared, self.recs, self.states, self.X, self.F, self.K,
                                     self.inputs, self.action, self.bound, self.obs, self.reward, self.flags)])
         self._step = FixedTypes(kernel.bundle_step)
@@ -224,8 +240,12 @@ class _Episodes:
         lost = cfg.lost_position_m
         parts = [np.full(3, lost), np.full(3, math.pi), np.full(6, VELOCITY_LIMIT), np.full(6, 2 * VELOCITY_LIMIT)]
         stride = cfg.preview_stride
+        top = None if self.missions is None else self.missions.dist.top_speed(self.scenario.mission.w_max)
         for j in range(1, cfg.preview + 1):
-            move = np.linalg.norm(positions[j * stride:] - positions[:-j * stride], axis=1).max()
+            if top is not None:                   # any mission of the distribution
+                move = top * j * stride * self.T
+            else:
+                move = np.linalg.norm(positions[j * stride:] - positions[:-j * stride], axis=1).max()
             parts += [np.full(3, lost + move), [math.pi]]
         if cfg.observe_disturbance:
             parts.append(np.full(6, DHAT_BOUND))
@@ -245,13 +265,20 @@ class _Episodes:
         """The inputs of a new episode (the scenario's own when nothing is randomized), its realism, its fault."""
         realism = self.kwargs.get("realism")
         if not self.randomized:
-            return self.base, realism, None
+            return self.base, realism, None, None
         seed = int(rng.integers(0, 2 ** 31 - 1))
         kwargs = dict(self.kwargs)
+        reference, drawn = self.reference, None
         if self.config.randomize == "realism" and realism is not None:
             realism = dataclasses.replace(realism, seed=seed)
         elif self.config.randomize == "distributions":
             realism = self.scenario.distributions.draw(np.random.default_rng(seed), seed)
+        elif self.config.randomize == "missions":
+            reference, drawn, kwargs["eta0"] = self._draw_mission(rng)
+            own = realism
+            realism = self.missions.dist.conditions().draw(np.random.default_rng(seed), seed)
+            if own is not None and own.saturation is not None:     # the scenario's actuator limit stays
+                realism = dataclasses.replace(realism, saturation=own.saturation)
         kwargs["realism"] = realism
         fault = None
         if self.config.fault_probability > 0 and rng.random() < self.config.fault_probability:
@@ -261,8 +288,39 @@ class _Episodes:
             settings = kwargs.get("thrusters") or ThrusterSettings()
             kwargs["thrusters"] = dataclasses.replace(settings, faults=(*settings.faults, fault))
         if fault is None and self._draws_only_series(realism):
-            return self._with_series(realism), realism, None
-        return prepare_run(self.reference, self.vehicle, **kwargs), realism, fault
+            return self._with_series(realism), realism, None, None
+        return prepare_run(reference, self.vehicle, **kwargs), realism, fault, drawn
+
+    def _draw_mission(self, rng):
+        """A bank entry, the heading alpha it is turned by, the vehicle's start pose off the mission's start."""
+        dist = self.missions.dist
+        j = int(rng.integers(dist.bank))
+        alpha = float(rng.uniform(-math.pi, math.pi))
+        dx, dy = rng.normal(0.0, dist.start_position, 2) if dist.start_position > 0 else (0.0, 0.0)
+        dpsi = math.radians(float(rng.uniform(-dist.start_heading, dist.start_heading)))
+        reference = self.missions[j][0]
+        eta0 = _turned(reference.eta[:1], alpha)[0] + np.array([dx, dy, 0.0, 0.0, 0.0, dpsi])
+        return reference, (j, alpha), eta0
+
+    def _bank_row(self, j: int, run) -> None:
+        """Bank entry j's padded reference (its rest repeated for the preview), from a run of it."""
+        if not self.banked[j]:
+            reach = self.reach
+            self.bank_eta[j] = np.vstack([run.ref_eta, np.repeat(run.ref_eta[-1:], reach, axis=0)])
+            self.bank_rate[j] = np.vstack([run.ref_dot, np.zeros((reach, 6))])
+            self.banked[j] = True
+
+    def reference_rows(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vehicle i's reference as its episode flies it: eta_d, its rate and acceleration, padded (the rows of
+        the whole episode, the start hold's first)."""
+        j, alpha = (0, 0.0) if self.drawn[i] is None else self.drawn[i]
+        eta, rate = self.bank_eta[j], self.bank_rate[j]
+        if self.missions is None:
+            ddot = self.base.ref_ddot
+        else:
+            ddot = prepare_run(self.missions[j][0], self.vehicle, **self.kwargs).ref_ddot
+        ddot = np.vstack([ddot, np.zeros((len(eta) - len(ddot), 6))])
+        return _turned(eta, alpha), _turned(rate, alpha, rate=True), _turned(ddot, alpha, rate=True)
 
     def _draws_only_series(self, realism) -> bool:
         """Whether this episode's realism draws only noise and current series: the controller, the models and
@@ -287,15 +345,20 @@ class _Episodes:
     def start(self, which, rngs) -> None:
         """New episodes for the vehicles ``which`` (indices), each drawn from its generator; their holds flown."""
         for i, rng in zip(which, rngs):
-            run, realism, fault = self._draw(rng)
+            run, realism, fault, drawn = self._draw(rng)
             self.episode_seed[i] = -1 if realism is None else realism.seed
             self.realism[i] = realism
             self.faults[i] = fault
+            self.drawn[i] = drawn
+            if drawn is not None:
+                j, alpha = drawn
+                self._bank_row(j, run)
+                self.mission[i] = j, math.cos(alpha), math.sin(alpha), alpha
             self.X[i] = 0.0
             self.X[i, 0], self.X[i, 1] = run.eta0, run.nu0
             self.F[i] = 0.0
             self.K[i] = 0
-            noise_eta, noise_nu, current = self.inputs
+            noise_eta, noise_nu, current = self.inputs[:3]
             if noise_eta.shape[1] > 1:
                 noise_eta[i, :-1], noise_nu[i, :-1] = run.noise_eta, run.noise_nu
             if current.shape[1] > 1:
@@ -320,12 +383,43 @@ class _Episodes:
     def info(self, i: int) -> dict:
         k = int(self.K[i, 0])
         fault = self.faults[i]
-        return {"t": (k - self.n_hold) * self.T, "step": k - self.n_hold, "status": self.status(i),
+        info = {"t": (k - self.n_hold) * self.T, "step": k - self.n_hold, "status": self.status(i),
                 "realism_seed": int(self.episode_seed[i]), "realism": self.realism[i],
                 "fault": None if fault is None else {"thruster": fault.thruster,
                                                      "name": self.vehicle.thrusters[fault.thruster].name,
                                                      "start_s": fault.start - self.n_hold * self.T,
                                                      "factor": fault.factor}}
+        if self.drawn[i] is not None:
+            j, alpha = self.drawn[i]
+            points = self.missions[j][1].copy()
+            points[:, :3] = _turned(np.hstack([points[:, :3], np.zeros((len(points), 3))]), alpha)[:, :3]
+            info["mission"] = {"bank_entry": j, "heading_rad": alpha, "waypoints": points}
+        return info
+
+
+def _planner(scenario):
+    """The scenario's planner: way-points and speeds (n, 4) to a reference with its ``[mission]`` settings."""
+    from auvtrack.planning import mission_reference
+
+    m, T = scenario.mission, scenario.controller.T
+    return lambda W: mission_reference(W[:, :3], W[:, 3], T=T, w_max=m.w_max, omega_f=m.omega_f, decel=m.decel,
+                                       turn_rate=m.turn_rate, max_turn_angle=m.max_turn_angle, max_pitch=m.max_pitch,
+                                       parameterisation=m.parameterisation,
+                                       max_cruise_turn_rate=m.max_cruise_turn_rate)
+
+
+def _turned(rows: np.ndarray, alpha: float, rate: bool = False) -> np.ndarray:
+    """Reference rows (eta_d, or a rate with ``rate``) turned about the vertical axis by alpha, as the kernel turns
+    them (:func:`auvtrack.gym.kernel._turned`)."""
+    out = np.array(rows, dtype=float)
+    if alpha == 0.0:
+        return out
+    c, s = math.cos(alpha), math.sin(alpha)
+    out[:, 0] = c * rows[:, 0] - s * rows[:, 1]
+    out[:, 1] = s * rows[:, 0] + c * rows[:, 1]
+    if not rate:
+        out[:, 5] = rows[:, 5] + alpha
+    return out
 
 
 def _spaces(ep: _Episodes):

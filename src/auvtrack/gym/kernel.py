@@ -49,7 +49,7 @@ PARAMS = ("T", "mode", "n_hold", "N", "preview", "stride", "lost_position_m", "l
 (_T, _MODE, _HOLD, _N, _PREVIEW, _STRIDE, _LOST, _ANGLE, _WPOS, _WATT, _WEFF, _WSMOOTH, _DHAT,
  _REST) = range(len(PARAMS))
 #: rows of 6 of the shared scratch
-SCRATCH_ROWS = 12
+SCRATCH_ROWS = 19
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -70,6 +70,28 @@ def _measure(noise_eta, noise_nu, k, eta, nu, eta_m, nu_m):
 
 
 @njit(cache=True, error_model="numpy", forceinline=True)
+def _turned(ref, r, m, out, offset):
+    """Row r of a reference (eta_d or its rate) turned about the vertical axis by the vehicle's mission
+    heading alpha: m = (bank entry, cos alpha, sin alpha, alpha); x, y turned, psi + offset (alpha for
+    eta_d, 0 for a rate), the rest as it is.  Beyond the padded end: its last row."""
+    row = ref[min(r, ref.shape[0] - 1)]
+    out[0] = m[1] * row[0] - m[2] * row[1]
+    out[1] = m[2] * row[0] + m[1] * row[1]
+    out[2] = row[2]
+    out[3] = row[3]
+    out[4] = row[4]
+    out[5] = row[5] + offset
+
+
+@njit(cache=True, error_model="numpy", forceinline=True)
+def _window(ref_eta, ref_rate, k, m, win_eta, win_rate):
+    """The vehicle's reference at steps k, k + 1, k + 2 (the control step's rows), turned by its heading."""
+    for j in range(3):
+        _turned(ref_eta, k + j, m, win_eta[j], m[3])
+        _turned(ref_rate, k + j, m, win_rate[j], 0.0)
+
+
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _put(obs, j, value, bound):
     """obs[j] = value within [-bound, bound] (0 for a value that is not finite)."""
     if not math.isfinite(value):
@@ -84,33 +106,33 @@ def _actuate(act, tau_max, t, tau, state, work):
 
 
 @njit(cache=True, error_model="numpy")
-def _observe(params, ref_eta, ref_rate, k, eta_m, nu_m, dhat, bound, obs, buf):
-    """The observation at step k from the measurement (see :mod:`auvtrack.gym.env`)."""
-    vec, out, c = buf[6], buf[7], buf[11]
-    last = ref_eta.shape[0] - 1
-    trig_into(ref_eta[k], c)
-    J_inv_times_trig_into(c, ref_rate[k], out)          # nu_d = J^-1(eta_d) eta_d_dot
+def _observe(params, ref_eta, m, win_eta, win_rate, k, eta_m, nu_m, dhat, bound, obs, buf):
+    """The observation at step k from the measurement (see :mod:`auvtrack.gym.env`); the reference's
+    rows k.. in ``win_eta``, ``win_rate``, the later points from ``ref_eta`` turned by ``m``."""
+    vec, out, c, ahead = buf[6], buf[7], buf[11], buf[12]
+    trig_into(win_eta[0], c)
+    J_inv_times_trig_into(c, win_rate[0], out)          # nu_d = J^-1(eta_d) eta_d_dot
     for j in range(6):
         _put(obs, 6 + j, nu_m[j], bound)
         _put(obs, 12 + j, nu_m[j] - out[j], bound)
     trig_into(eta_m, c)                                 # the measured angles' sines and cosines, once
     for j in range(3):
-        vec[j] = eta_m[j] - ref_eta[k, j]
+        vec[j] = eta_m[j] - win_eta[0, j]
         vec[j + 3] = 0.0
     J_inv_times_trig_into(c, vec, out)                  # R^T (p - p_d): the position error in the body frame
     for j in range(3):
         _put(obs, j, out[j], bound)
-        _put(obs, 3 + j, wrap_angle(eta_m[3 + j] - ref_eta[k, 3 + j]), bound)
+        _put(obs, 3 + j, wrap_angle(eta_m[3 + j] - win_eta[0, 3 + j]), bound)
     n_preview, stride = int(params[_PREVIEW]), int(params[_STRIDE])
     o = 18
     for p in range(1, n_preview + 1):
-        r = min(k + p * stride, last)
+        _turned(ref_eta, k + p * stride, m, ahead, m[3])
         for j in range(3):
-            vec[j] = ref_eta[r, j] - eta_m[j]
+            vec[j] = ahead[j] - eta_m[j]
         J_inv_times_trig_into(c, vec, out)
         for j in range(3):
             _put(obs, o + j, out[j], bound)
-        _put(obs, o + 3, wrap_angle(ref_eta[r, 5] - eta_m[5]), bound)
+        _put(obs, o + 3, wrap_angle(ahead[5] - eta_m[5]), bound)
         o += 4
     if params[_DHAT] != 0.0:
         for j in range(6):
@@ -125,10 +147,13 @@ def _vehicle_step(params, scales, shared, ctl, model_c, z, act_state, actp, i, X
     Compiled without numba's reference counting, as the simulator's loop: it allocates
     nothing, and the counts numba would keep on every view cost about half the step.
     """
-    plant, model_p, ref_eta, ref_rate, d, p_work, buf, thrust, w = shared
+    plant, model_p, d, p_work, buf, thrust, w = shared
     cw = (w[0], w[1], w[2], w[3], w[4], w[5], act_state, w[7])
     X, F, K, action, obs, flags = X_all[i], F_all[i], K_all[i], action_all[i], obs_all[i], flags_all[i]
     noise_eta, noise_nu, current = inputs[0][i], inputs[1][i], inputs[2][i]
+    m = _row(inputs[5], i)                              # the vehicle's mission: bank entry, its heading
+    ref_eta, ref_rate = inputs[3][int(m[0])], inputs[4][int(m[0])]
+    win_eta, win_rate = buf[13:16], buf[16:19]
     T = params[_T]
     mode = int(params[_MODE])
     n_hold, N = int(params[_HOLD]), int(params[_N])
@@ -154,8 +179,9 @@ def _vehicle_step(params, scales, shared, ctl, model_c, z, act_state, actp, i, X
         if hold or mode == MODE_RESIDUAL:
             for j in range(6):
                 extra[j] = 0.0 if hold else min(max(action[j], -1.0), 1.0) * scale[j]
-            control_step(law, observer, tau_max, act, model_c, z, t, eta_m, nu_m, ref_eta[k:k + 3],
-                         ref_rate[k:k + 3], d[k], extra, tau, dhat, cw)
+            _window(ref_eta, ref_rate, k, m, win_eta, win_rate)
+            control_step(law, observer, tau_max, act, model_c, z, t, eta_m, nu_m, win_eta, win_rate, d[k], extra,
+                         tau, dhat, cw)
         elif mode == MODE_TAU:
             for j in range(6):
                 tau[j] = min(max(action[j], -1.0), 1.0) * scale[j]
@@ -177,11 +203,12 @@ def _vehicle_step(params, scales, shared, ctl, model_c, z, act_state, actp, i, X
             nu[j] = nu_next[j]
         k += 1
         status = state_status(eta, nu)
-        pos = math.sqrt((eta[0] - ref_eta[k, 0]) ** 2 + (eta[1] - ref_eta[k, 1]) ** 2
-                        + (eta[2] - ref_eta[k, 2]) ** 2)
+        _window(ref_eta, ref_rate, k, m, win_eta, win_rate)
+        pos = math.sqrt((eta[0] - win_eta[0, 0]) ** 2 + (eta[1] - win_eta[0, 1]) ** 2
+                        + (eta[2] - win_eta[0, 2]) ** 2)
         att2, worst = 0.0, 0.0
         for j in range(3, 6):
-            a = abs(wrap_angle(eta[j] - ref_eta[k, j]))
+            a = abs(wrap_angle(eta[j] - win_eta[0, j]))
             att2 += a * a
             worst = max(worst, a)
         if status == 0 and not pos <= lost:
@@ -212,7 +239,8 @@ def _vehicle_step(params, scales, shared, ctl, model_c, z, act_state, actp, i, X
         K[1] = TRUNCATED
         flags[1] = True
     _measure(noise_eta, noise_nu, k, eta, nu, eta_m, nu_m)
-    _observe(params, ref_eta, ref_rate, k, eta_m, nu_m, dhat, bound, obs, buf)
+    _window(ref_eta, ref_rate, k, m, win_eta, win_rate)  # (a hold flown to its end may have taken no step)
+    _observe(params, ref_eta, m, win_eta, win_rate, k, eta_m, nu_m, dhat, bound, obs, buf)
 
 
 @njit(cache=True, error_model="numpy")
@@ -226,9 +254,8 @@ def batch_step(params, scales, shared, recs, states, X, F, K, inputs, action, bo
     scales : (scale (6,), pwm_mid (n,), pwm_half (n,))
         The action's scale [N, N m] (``MODE_TAU``: the full-scale tau; ``MODE_RESIDUAL``: the
         residual's), and the pulse widths [us] of a thruster command of 0 and its half range.
-    shared : (plant, model_p, ref_eta, ref_rate, d, plant work, scratch (SCRATCH_ROWS, 6), thrust scratch (n,),
-              control work)
-        The plant record and model, the padded reference, the disturbance d(k) [N, N m].
+    shared : (plant, model_p, d, plant work, scratch (SCRATCH_ROWS, 6), thrust scratch (n,), control work)
+        The plant record and model, the disturbance d(k) [N, N m].
     recs : typed List of (controller, model_c, plant actuators)
         The controller (:class:`~auvtrack.control.settings.Controller`), its model and the
         plant's actuators: one item for every vehicle (their episodes differ in nothing but
@@ -246,8 +273,11 @@ def batch_step(params, scales, shared, recs, states, X, F, K, inputs, action, bo
     K : ndarray (n_env, 3) of int64
         Per vehicle: the step k, the status (0: running; 1-3 diverged, 4-5 lost, 6 truncated;
         -1: left alone by this call), whether its controller has started.
-    inputs : (noise_eta, noise_nu, current)
-        Per vehicle and step (n_env, N + 1 or 1, 6), (n_env, N + 1 or 1, 6), (n_env, N or 1, 3).
+    inputs : (noise_eta, noise_nu, current, ref_eta, ref_rate, mission)
+        Per vehicle and step (n_env, N + 1 or 1, 6), (n_env, N + 1 or 1, 6), (n_env, N or 1, 3); the
+        padded references of a bank of missions (n_bank, rows, 6) twice, and each vehicle's mission
+        (n_env or 1, 4): its bank entry, cos alpha, sin alpha and alpha, the heading it is turned by
+        about the vertical axis (one bank entry, turned by 0, for a fixed mission).
     action : ndarray (n_env, 6 or n)
     bound : ndarray (n_obs,)
         The observation's bounds.
