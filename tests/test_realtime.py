@@ -212,3 +212,76 @@ def test_a_clock_that_jumps_is_refused_at_once_and_reset_starts_afresh(paper_auv
         np.testing.assert_array_equal(_step(a, 1.7e9 + 0.1 * k), _step(b, 1e3 + 0.1 * k))
     with pytest.raises(ConfigurationError, match="max_gap = 0.05; allowed: a finite time"):
         RealtimeController(paper_auv, start=START, T=0.1, max_gap=0.05)
+
+
+def _fly_on(twin, k0, steps):
+    """Steps k0 .. k0 + steps - 1 of a twin; its positions."""
+    out = []
+    for k in range(k0, k0 + steps):
+        _step(twin, 0.1 * k)
+        out.append(twin[2][:3].copy())
+    return np.array(out)
+
+
+def test_a_reference_that_breaks_inside_is_refused_in_one_line_and_reset_rebuilds_it_where_it_stood(paper_auv):
+    """Whatever breaks inside the reference (here an injected fault in its evaluation), the step says so in one
+    line, every later call is refused the same way (no AttributeError from a half-updated state), and reset()
+    rebuilds the reference from its last good point, with the way-points still ahead of it but the one added
+    just before the failure: the vehicle then flies on to the last kept way-point and stops there."""
+    (twin, _) = _twins(paper_auv)
+    ctl = twin[0]
+    ctl.add_waypoint((60.0, 10.0, START[2]))
+    flown = _fly_on(twin, 0, 150)
+    good = ctl.last_reference[0].copy()
+    ctl.add_waypoint((60.0, 40.0, START[2]))                      # arrives, then the reference breaks
+
+    def broken(*args):
+        raise RuntimeError("injected fault")
+
+    ctl.reference._row = broken
+    with pytest.raises(SimulationError, match=r"the reference failed at t = 15\.0 s \(RuntimeError: injected fault\)"
+                                              r"; reset\(\) rebuilds it without the 1 way-point") as exc:
+        ctl.step(15.0, twin[2], twin[3])
+    assert exc.value.field == "reference" and "\n" not in str(exc.value)
+    for call in (lambda: ctl.step(15.1, twin[2], twin[3]), lambda: ctl.add_waypoint((90.0, 10.0, START[2]))):
+        with pytest.raises(SimulationError, match=r"allowed: reset\(\) first"):
+            call()
+    ctl.reset()
+    assert ctl.dropped_waypoints == [{"index": 3, "point": [60.0, 40.0, START[2]],
+                                      "reason": "added since the reference's last good step, before it failed"}]
+    etas, _ = ctl.reference.window()
+    np.testing.assert_array_equal(etas[0, :3], good[:3])          # it starts where the broken one stood
+    flown = np.vstack([flown, _fly_on(twin, 150, 1500)])
+    assert np.linalg.norm(flown - (30.0, 10.0, START[2]), axis=1).min() < 0.1    # by way-point 1
+    np.testing.assert_allclose(flown[-1], (60.0, 10.0, START[2]), atol=1e-3)     # to rest at way-point 2
+    ctl.add_waypoint((60.0, 40.0, START[2]))                      # and it takes way-points again
+    flown = _fly_on(twin, 1650, 1500)
+    np.testing.assert_allclose(flown[-1], (60.0, 40.0, START[2]), atol=1e-3)
+
+
+def test_a_rebuilt_reference_that_breaks_again_holds_its_point_after_the_next_reset(paper_auv, monkeypatch):
+    """A fault that the rebuilt reference meets again (here every evaluation of a reference with legs fails): the
+    second reset leaves every way-point out, and the controller holds the point where the reference stood."""
+    from auvtrack.planning.online_reference import OnlineReference
+
+    (twin, _) = _twins(paper_auv)
+    ctl = twin[0]
+    _fly_on(twin, 0, 100)
+    good = ctl.last_reference[0][:3].copy()
+    row = OnlineReference._row
+
+    def with_legs_broken(self, *args):
+        if self._legs:
+            raise RuntimeError("injected fault")
+        return row(self, *args)
+
+    monkeypatch.setattr(OnlineReference, "_row", with_legs_broken)
+    for _ in ("the first rebuild fails as well", "the second leaves the way-points out"):
+        with pytest.raises(SimulationError, match="the reference failed"):
+            ctl.step(10.0, twin[2], twin[3])
+        ctl.reset()
+    assert [d["index"] for d in ctl.dropped_waypoints] == [1]
+    assert "every way-point left out" in ctl.dropped_waypoints[0]["reason"]
+    flown = _fly_on(twin, 100, 600)                              # a working controller: it holds its point
+    np.testing.assert_allclose(flown[-1], good, atol=1e-2)
+    assert np.linalg.norm(twin[3]) < 1e-3

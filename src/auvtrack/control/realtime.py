@@ -151,11 +151,19 @@ class RealtimeController:
                                      field="max_gap", value=max_gap, allowed=f"a finite number > T = {T}")
         self.max_gap = float(max_gap)
         self.missed_steps = 0
-        self.reference = OnlineReference(T, start, start_heading=start_heading, start_pitch=start_pitch, speed=speed,
-                                         omega_f=omega_f, decel=decel, filter_order=filter_order, dt=dt,
-                                         w_max=w_max, turn_rate=turn_rate,
-                                         max_turn_angle=max_turn_angle, max_pitch=max_pitch,
-                                         parameterisation=parameterisation, max_cruise_turn_rate=max_cruise_turn_rate)
+        self._reference_settings = dict(start_heading=start_heading, start_pitch=start_pitch, speed=speed,
+                                        omega_f=omega_f, decel=decel, filter_order=filter_order, dt=dt, w_max=w_max,
+                                        turn_rate=turn_rate, max_turn_angle=max_turn_angle, max_pitch=max_pitch,
+                                        parameterisation=parameterisation,
+                                        max_cruise_turn_rate=max_cruise_turn_rate)
+        self.reference = OnlineReference(T, start, **self._reference_settings)
+        self._start = np.array(start, dtype=float)
+        self._added: list = []          # the way-points the reference took, (point, speed) in order
+        self._since_window = 0          # how many of them came after its last window
+        self._failure: str | None = None    # what broke the reference, until reset() rebuilds it
+        self._rebuilt_unflown = False   # a rebuilt reference that has not given a window yet
+        #: the way-points a :meth:`reset` after a failure of the reference left out: dicts of index, point, reason
+        self.dropped_waypoints: list[dict] = []
         self.law = default_law(None) if law is None else law
         drive = controller_drive(vehicle, thrusters, T, tau_max)
         self.thruster_names = [th.name for th in vehicle.thrusters]
@@ -188,7 +196,12 @@ class RealtimeController:
         Safe to call from any thread: it waits for a step in progress to finish.
         """
         with self._lock:
+            if self._failure is not None:
+                raise SimulationError(f"add_waypoint({point!r}): {self._failure}; allowed: reset() first, which "
+                                      "rebuilds it", field="reference")
             self.reference.add_waypoint(point, speed)
+            self._added.append((np.array(point, dtype=float), speed))
+            self._since_window += 1
 
     def step(self, t: float, eta, nu) -> np.ndarray:
         """One control step: tau(k) [N, N m] for the measurement eta(k), nu(k) at time t [s].
@@ -216,6 +229,9 @@ class RealtimeController:
                                      field="eta" if eta.shape != (6,) or not np.all(np.isfinite(eta)) else "nu")
         check_pitch(eta[4])  # J(eta) has no inverse at |theta| = 90 deg: no meaningful tau there
         with self._lock:
+            if self._failure is not None:
+                raise SimulationError(f"step at t = {t!r} s: {self._failure}; allowed: reset() first, which rebuilds "
+                                      "it from where it stood", field="reference")
             missed = 0
             if self._t_last is not None:
                 elapsed = t - self._t_last
@@ -235,8 +251,19 @@ class RealtimeController:
 
     def reset(self) -> None:
         """Start afresh: the next :meth:`step` is taken as a first one (any t; the observer starts from its
-        measurement, with its clutch).  The way-points and the reference's progress are kept."""
+        measurement, with its clutch).  The way-points and the reference's progress are kept.
+
+        After a failure inside the reference (a step raised a :class:`~auvtrack.errors.SimulationError`
+        with ``field = "reference"``, and every later call is refused until now), the reference is
+        rebuilt where it stood: from its last point at rest, with the way-points still ahead of it,
+        less those added since its last good step (the likely cause) and any the planner now refuses;
+        :attr:`dropped_waypoints` lists those.  Should the rebuilt reference fail before a good step,
+        the next reset leaves every way-point out: the controller then holds its point.  So a reset
+        always gives a controller that steps.
+        """
         with self._lock:
+            if self._failure is not None:
+                self._rebuild()
             self._started = False
             self._t_start = None
             self._t_last = None
@@ -244,10 +271,15 @@ class RealtimeController:
     def _step(self, t: float, eta: np.ndarray, nu: np.ndarray, missed: int) -> np.ndarray:
         if self._t_start is None:
             self._t_start = t
-        if missed:
+        try:
             for _ in range(missed):   # the reference advances by the elapsed time
                 self.reference.advance()
-        etas, rates = self.reference.window()
+            etas, rates = self.reference.window()
+        except Exception as exc:      # whatever broke inside, the reference is not trusted until reset()
+            self._refused(t, missed)
+            raise self._reference_failed(t, exc) from exc
+        self._since_window = 0
+        self._rebuilt_unflown = False
         error = math.dist(eta[:3].tolist(), etas[0, :3].tolist())  # no overflow for huge positions
         if error > self.max_tracking_error:
             self._refused(t, missed)
@@ -286,8 +318,59 @@ class RealtimeController:
                                   field="eta")
         self._t_last = t
         self.missed_steps += missed
-        self.reference.advance()
+        try:
+            self.reference.advance()
+        except Exception as exc:      # this step's tau stands; the next call is refused until reset()
+            self._reference_failed(t, exc)
         return self._tau.copy()
+
+    def _reference_failed(self, t: float, exc: Exception) -> SimulationError:
+        """Mark the reference broken by ``exc`` at t: every later call is refused in one line until reset()."""
+        fresh = self._since_window
+        self._failure = (f"the reference failed at t = {t!r} s ({type(exc).__name__}: {exc}); reset() rebuilds it "
+                         f"without the {fresh} way-point{'' if fresh == 1 else 's'} added since its last good step")
+        return SimulationError(f"step at t = {t!r} s: {self._failure}", field="reference")
+
+    def _rebuild(self) -> None:
+        """A new reference where the broken one stood (see :meth:`reset`)."""
+        from auvtrack.errors import PlanningError
+
+        old, settings = self.reference, dict(self._reference_settings)
+        start = self._start
+        if self.last_reference is not None:     # the reference of the last good step: the rebuilt one's start
+            eta_d = self.last_reference[0]
+            start = eta_d[:3].copy()
+            settings.update(start_heading=float(eta_d[5]), start_pitch=float(eta_d[4]))
+        try:
+            passed = math.floor(old.progress + 1e-9)      # the way-points behind it (or reached)
+        except Exception:             # a reference broken past telling: every way-point is still ahead
+            passed = 0
+        fresh = len(self._added) - self._since_window
+        reference = OnlineReference(self.T, start, **settings)
+        kept, dropped = [], []
+        for i, (point, speed) in enumerate(self._added):
+            index = i + 1
+            if index <= passed:
+                continue
+            reason = None
+            if self._rebuilt_unflown:
+                reason = "the rebuilt reference failed before a good step: every way-point left out"
+            elif i >= fresh:
+                reason = "added since the reference's last good step, before it failed"
+            else:
+                try:
+                    reference.add_waypoint(point, speed)
+                except PlanningError as exc:
+                    reason = f"refused by the rebuilt reference: {exc}"
+            if reason is None:
+                kept.append((point, speed))
+            else:
+                dropped.append({"index": index, "point": point.tolist(), "reason": reason})
+        self.reference = reference
+        self._added, self._since_window = kept, 0
+        self.dropped_waypoints.extend(dropped)
+        self._failure = None
+        self._rebuilt_unflown = True
 
     def _step_arguments(self, t: float, eta, nu, etas, rates) -> tuple:
         """The arguments of the compiled control step (their types are the simulator's loop's)."""
