@@ -11,12 +11,15 @@ The rows:
 
 - ``auvtrack paper --no-figures``;
 - ``auvtrack run bluerov2_survey --no-figures``;
-- a RealtimeController (paper-auv, its default law and GESO) built and its first step;
+- a RealtimeController (paper-auv, its default law and GESO) built and its first step: holding its start while
+  its kernels compile (the default), and with ``while_compiling="wait"`` (its first compiled step); each row
+  steps on at 10 Hz until the compiled controller flies, and says when;
 - ``gymnasium.make("auvtrack/Tracking-v1")``, reset and one step;
 - ``auvtrack benchmark paper-auv --draws 2 --no-figures``;
 - ``auvtrack serve bluerov2_survey`` until a ground station (pymavlink) hears its first heartbeat.
 
-Run: python benchmarks/bench_compile.py [ROW ...]   (rows by name: paper run realtime gym benchmark serve compile)
+Run: python benchmarks/bench_compile.py [ROW ...]
+(rows by name: paper run realtime realtime-wait gym benchmark serve compile)
 """
 
 import os
@@ -27,14 +30,23 @@ import tempfile
 import time
 
 REALTIME = """
-import time
+import sys, time
 t0 = time.perf_counter()
 import numpy as np
 from auvtrack.control.realtime import RealtimeController
 from auvtrack.model.vehicle import load_vehicle
-ctl = RealtimeController(load_vehicle("paper-auv"), start=(0.0, 0.0, 20.0))
+ctl = RealtimeController(load_vehicle("paper-auv"), start=(0.0, 0.0, 20.0), while_compiling=sys.argv[1])
 ctl.add_waypoint((30.0, 10.0, 20.0))
-ctl.step(0.0, np.array([0, 0, 20.0, 0, 0, 0]), np.zeros(6))
+eta = np.array([0, 0, 20.0, 0, 0, 0])
+ctl.step(0.0, eta, np.zeros(6))
+first = time.perf_counter() - t0
+k = 0
+while not ctl.kernels_ready:                 # the hold until the helper is done: then the compiled step
+    k += 1
+    time.sleep(max(0.0, t0 + first + 0.1 * k - time.perf_counter()))
+    ctl.step(0.1 * k, eta, np.zeros(6))
+ctl.step(0.1 * (k + 1), eta, np.zeros(6))
+print(first, time.perf_counter() - t0)
 """
 
 GYM = """
@@ -56,6 +68,18 @@ def _timed(args, cache) -> tuple[float, str]:
     if proc.returncode not in (0, 1):
         raise RuntimeError(f"{' '.join(args)} failed: {proc.stderr[-2000:]}")
     return time.perf_counter() - t0, proc.stderr
+
+
+def _realtime(mode):
+    """Seconds from the start of a process to a RealtimeController's first tau (with ``while_compiling=mode``); the
+    seconds to its first compiled step go with the notices."""
+    def run(cache):
+        proc = subprocess.run([sys.executable, "-c", REALTIME, mode], env=_env(cache), capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"the real-time controller failed: {proc.stderr[-2000:]}")
+        first, compiled = map(float, proc.stdout.split())
+        return first, f"{proc.stderr}\n(first compiled step {compiled:.1f} s)"
+    return run
 
 
 def _free_port() -> int:
@@ -93,7 +117,8 @@ def _rows(out):
                   lambda c: _timed([py, "-m", "auvtrack", "paper", "--no-figures", "--out", out], c)),
         "run": ("auvtrack run bluerov2_survey --no-figures",
                 lambda c: _timed([py, "-m", "auvtrack", "run", "bluerov2_survey", "--no-figures", "--out", out], c)),
-        "realtime": ("RealtimeController built, first step", lambda c: _timed([py, "-c", REALTIME], c)),
+        "realtime": ("RealtimeController built, first step (hold)", _realtime("hold")),
+        "realtime-wait": ("RealtimeController, while_compiling='wait', 1st step", _realtime("wait")),
         "gym": ("gymnasium.make Tracking-v1, reset, one step", lambda c: _timed([py, "-c", GYM], c)),
         "benchmark": ("auvtrack benchmark paper-auv --draws 2",
                       lambda c: _timed([py, "-m", "auvtrack", "benchmark", "paper-auv", "--draws", "2", "--no-figures",
@@ -120,9 +145,11 @@ def main(selected):
                 warm, warm_err = run(cache)
             goal = max(3 * warm, warm + 15.0)
             notices = [line for line in err.splitlines() if "compiling" in line]
+            then = [line for line in err.splitlines() if "first compiled step" in line]
             print(f"{label:48s} {cold:7.1f}s {warm:6.1f}s {cold / warm:5.1f}x {cold - warm:7.1f}s  {goal:5.1f} s "
                   f"{'met' if cold <= goal else 'NOT met'}; notice: {notices[0][:70] + '...' if notices else '(none)'}"
-                  f"{'; warm run printed a notice' if any('compiling' in x for x in warm_err.splitlines()) else ''}",
+                  f"{'; warm run printed a notice' if any('compiling' in x for x in warm_err.splitlines()) else ''}"
+                  f"{' ' + then[0] if then else ''}",
                   flush=True)
         if "compile" in names:
             with tempfile.TemporaryDirectory() as cache:

@@ -20,7 +20,7 @@ def main():
     rng = np.random.default_rng(0)
     # each law on the plant it is designed for: the paper's on its discrete model, the sampled one on RK4
     for law, plant_name in (("paper", "euler"), ("sampled", "rk4")):
-        ctl = RealtimeController(vehicle, start=(0.0, 0.0, 20.0), T=0.1, law=law)
+        ctl = RealtimeController(vehicle, start=(0.0, 0.0, 20.0), T=0.1, law=law, while_compiling="wait")
         plant = make_plant(plant_name, vehicle, 0.1)
         eta, nu = np.array([0.0, 0.0, 20.0, 0, 0, 0]), np.zeros(6)
         point = np.array([0.0, 0.0, 20.0])

@@ -101,7 +101,8 @@ def run(argv=None) -> int:
 
     vehicle = load_vehicle("paper-auv")
     T = 0.1
-    ctl = RealtimeController(vehicle, start=START, T=T, law="sampled")   # for a continuous vehicle
+    ctl = RealtimeController(vehicle, start=START, T=T, law="sampled",   # for a continuous vehicle
+                             while_compiling="wait")    # a simulation: compiled from the first step, no hold
     plant = make_plant("rk4", vehicle, T, substeps=10)
     eta, nu = np.array([*START, 0.0, 0.0, 0.0]), np.zeros(6)
     log, rest_since = [], None

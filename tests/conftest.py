@@ -12,6 +12,13 @@ from auvtrack.model.vehicle import load_vehicle
 os.environ.setdefault("HDF5_USE_FILE_LOCKING", "FALSE")
 
 
+# The tests fly the real-time controller's compiled step from its first call, whatever numba's cache holds
+# (a vehicle's default holds its start while the kernels compile: tests/test_realtime_hold.py tests that)
+import auvtrack.control.realtime  # noqa: E402
+
+auvtrack.control.realtime.WHILE_COMPILING = "wait"
+
+
 @pytest.fixture(scope="session")
 def paper_auv():
     return load_vehicle("paper-auv")

@@ -283,7 +283,7 @@ _FIRST_STEP_SCRIPT = """
 import numpy as np
 from auvtrack.control.realtime import RealtimeController
 from auvtrack.model.vehicle import load_vehicle
-ctl = RealtimeController(load_vehicle("paper-auv"), start=(0.0, 0.0, 20.0), law="paper")
+ctl = RealtimeController(load_vehicle("paper-auv"), start=(0.0, 0.0, 20.0), law="paper", while_compiling="wait")
 print(ctl._helper is not None)
 ctl.add_waypoint((30.0, 10.0, 20.0))
 tau = ctl.step(0.0, np.array([0.01, 0, 20.0, 0, 0, 0.01]), np.zeros(6))

@@ -178,15 +178,21 @@ def test_the_vehicle_flies_its_mission_and_an_extension_joins_without_a_jump(liv
     assert jump < 1e-3 and dv < 0.06
 
 
-def test_a_mission_that_changes_a_flown_way_point_or_holds_a_bad_item_changes_nothing(live_vehicle):
-    from auvtrack.live.vehicle import MissionRefused
-
+def _flying(live_vehicle, steps: int = 50):
+    """A vehicle flying LEGS, ``steps`` periods after its start."""
     v = live_vehicle()
     v.replace_mission(_items(LEGS))
     v.arm()
     v.start()
-    for _ in range(50):
+    for _ in range(steps):
         v.step()
+    return v
+
+
+def test_a_mission_that_changes_a_flown_way_point_or_holds_a_bad_item_changes_nothing(live_vehicle):
+    from auvtrack.live.vehicle import MissionRefused
+
+    v = _flying(live_vehicle)
     before = (list(v.items), list(v.planned))
     moved = _items(LEGS)
     moved[3] = _item(seq=3, x=30.0, y=12.0, z=5.0)
@@ -783,3 +789,21 @@ def test_the_ground_station_script_of_the_docs_flies_its_mission(tmp_path):
     lines = done.stdout.splitlines()
     assert lines[0] == "upload: MAV_MISSION_ACCEPTED"
     assert lines[1:] == [f"reached way-point {i}" for i in range(5)]
+
+
+def test_a_mission_upload_to_a_controller_whose_reference_broke_is_refused_and_changes_nothing(live_vehicle):
+    from auvtrack.live.vehicle import MissionRefused
+
+    v = _flying(live_vehicle)
+
+    def fault(*args):
+        raise FloatingPointError("injected fault")
+
+    v.controller.reference.advance = fault        # breaks after this step's tau: the step itself succeeds
+    v.step()
+    assert v.failed is None
+    with pytest.raises(MissionRefused, match=r"item 5: .*the reference failed .*FloatingPointError"):
+        v.replace_mission(_items(LEGS + MORE))
+    assert len(v.items) == len(LEGS)              # the mission as it was
+    v.step()                                      # the next step says so, and the vehicle stops
+    assert "the reference failed" in v.failed and v.controller is None

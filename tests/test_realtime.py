@@ -285,3 +285,64 @@ def test_a_rebuilt_reference_that_breaks_again_holds_its_point_after_the_next_re
     flown = _fly_on(twin, 100, 600)                              # a working controller: it holds its point
     np.testing.assert_allclose(flown[-1], good, atol=1e-2)
     assert np.linalg.norm(twin[3]) < 1e-3
+
+
+def test_a_rebuild_mid_leg_keeps_the_legs_speed_so_a_stop_ahead_is_still_flown(paper_auv):
+    """Rebuilt mid-leg at rest, the next way-point a stop (speed 0): the rebuilt reference starts with the leg's
+    target speed, so the stop is flown, not refused as a leg that could never move."""
+    ctl = RealtimeController(paper_auv, start=START, T=0.1, law="paper")
+    twin = [ctl, EulerPlant(paper_auv, 0.1), np.array([*START, 0, 0, 0.0]), np.zeros(6)]
+    ctl.add_waypoint((30.0, 10.0, START[2]), 1.0)
+    ctl.add_waypoint((60.0, 10.0, START[2]), 0.0)
+    _fly_on(twin, 0, 700)
+    assert 1.0 < ctl.reference.progress < 2.0                     # on the leg to the stop
+
+    def broken(*args):
+        raise RuntimeError("injected fault")
+
+    ctl.reference._row = broken
+    with pytest.raises(SimulationError, match="the reference failed"):
+        ctl.step(70.0, twin[2], twin[3])
+    ctl.reset()
+    assert ctl.dropped_waypoints == []
+    flown = _fly_on(twin, 700, 1200)
+    np.testing.assert_allclose(flown[-1], (60.0, 10.0, START[2]), atol=1e-3)
+
+
+@pytest.mark.parametrize("where, resets, reason", [
+    ("advance", 2, "the rebuilt reference failed before a good step: every way-point left out"),
+    ("add_waypoint", 1, "refused by the rebuilt reference: FloatingPointError: injected fault")])
+def test_a_fault_the_rebuilt_reference_meets_again_ends_in_a_hold_whatever_it_breaks(paper_auv, monkeypatch, where,
+                                                                                    resets, reason):
+    """A fault in the reference's advance (after the step's tau: the rebuilt reference gives one tau, then fails
+    again), or one in the evaluation that also breaks the rebuild's own add_waypoint: reset() never raises, and
+    the controller ends holding its point (no way-point left) within two resets."""
+    from auvtrack.planning.online_reference import OnlineReference
+
+    def fault(*args, **kwargs):
+        raise FloatingPointError("injected fault")
+
+    def when_flying(method):
+        """``method``, failing while the reference has legs (a reference holding its point has none)."""
+        return lambda self, *a, **kw: fault() if self._legs else method(self, *a, **kw)
+
+    (twin, _) = _twins(paper_auv)
+    ctl = twin[0]
+    _fly_on(twin, 0, 100)
+    if where == "advance":
+        monkeypatch.setattr(OnlineReference, "advance", when_flying(OnlineReference.advance))
+    else:
+        monkeypatch.setattr(OnlineReference, "_row", when_flying(OnlineReference._row))
+        monkeypatch.setattr(OnlineReference, "add_waypoint", fault)
+    k, done = 100, 0
+    while done < resets + 1 and k < 400:
+        try:
+            _step(twin, 0.1 * k)
+        except SimulationError as exc:
+            assert exc.field == "reference" and "the reference failed" in str(exc)
+            ctl.reset()                                          # never raises
+            done += 1
+        k += 1
+    assert done == resets and ctl.reference.n_waypoints == 1     # holding its point: no way-point left
+    assert ctl.dropped_waypoints[-1]["reason"] == reason and ctl.dropped_waypoints[-1]["index"] == 1
+    assert np.all(np.isfinite(twin[2])) and np.linalg.norm(twin[3][:3]) < 0.5     # stepping, slowing to its hold

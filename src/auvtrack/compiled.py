@@ -17,6 +17,7 @@ user, or a compile ahead in other processes, is decided on.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 import sys
@@ -153,7 +154,19 @@ def start_helper(entry: str, payload):
     except OSError:          # the helper died at once
         proc.wait()
         return None
+    _RUNNING.append(proc)
     return proc
+
+
+#: the helper processes started by this one: stopped when it exits (no helper outlives its caller)
+_RUNNING: list = []
+
+
+@atexit.register
+def _stop_helpers() -> None:
+    for proc in _RUNNING:
+        if proc.poll() is None:
+            proc.terminate()
 
 
 def helper_input():

@@ -23,11 +23,14 @@ from __future__ import annotations
 import math
 import numbers
 import threading
+import warnings
 
 import numpy as np
 
-from auvtrack.compiled import FixedTypes, compile_notice, helper_input, is_compiled, start_helper
+from auvtrack.compiled import FixedTypes, cache_is_cold, compile_notice, helper_input, is_compiled, start_helper
 from auvtrack.control.actuators import ThrusterSettings, controller_drive
+from auvtrack.control.computed_torque import pd_gains
+from auvtrack.control.hold import Hold
 from auvtrack.control.observers import observer_state
 from auvtrack.control.settings import ObserverSettings, build_controller, default_law
 from auvtrack.control.step import control_predict, control_start, control_step, control_work
@@ -35,12 +38,16 @@ from auvtrack.errors import ConfigurationError, SimulationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.kinematics import check_pitch
 from auvtrack.model.vehicle import VehicleParameters
-from auvtrack.planning.online import DEFAULT_PARAMETERISATION
+from auvtrack.planning.online import DEFAULT_PARAMETERISATION, planner_step
 from auvtrack.planning.online_reference import OnlineReference
 from auvtrack.planning.reference import DEFAULT_MAX_PITCH, DEFAULT_MAX_TURN_ANGLE, DEFAULT_TURN_RATE
 from auvtrack.planning.timing import DEFAULT_DECEL, DEFAULT_FILTER_ORDER, DEFAULT_OMEGA_F
 
-__all__ = ["RealtimeController"]
+__all__ = ["RealtimeController", "WHILE_COMPILING"]
+
+#: what a controller does while its kernels compile, unless told (``while_compiling``): "hold" its start pose
+#: with the NumPy hold of :mod:`auvtrack.control.hold` (a vehicle's loop), or "wait" in its first calls
+WHILE_COMPILING = "hold"
 
 
 class RealtimeController:
@@ -68,6 +75,9 @@ class RealtimeController:
         As :class:`~auvtrack.planning.online_reference.OnlineReference` (the settings of
         :func:`~auvtrack.planning.reference.mission_reference`: with all way-points known
         at the start, the reference is the batch mission reference).
+    while_compiling : "hold" or "wait", optional
+        What the controller does while its kernels compile (see *First use* below; default
+        :data:`WHILE_COMPILING`, "hold").
 
     timing_tolerance : float
         How far a call may be from the rate, as a fraction of T (default 0.2: 20 ms at
@@ -101,17 +111,26 @@ class RealtimeController:
     observer afresh (after a pause, say).  ``add_waypoint`` and ``step`` may be called
     from different threads.
 
-    **First use.** On an empty numba cache the controller's kernels compile on first use:
-    the online planner on the first :meth:`add_waypoint`, the control step on the first
-    :meth:`step`, each announced once on stderr.  A call returns when its code is ready: no τ
-    is ever returned before it can be computed, and a vehicle commands no thrust (neutral)
-    until its first step has returned.  So that the two compile side by side, a controller
-    whose control step is not in the cache compiles it at construction in a helper process
-    (with two or more cores; the first step waits for the helper, then loads its code, and
-    compiles it itself should the helper have failed).  Measured on 2 cores
-    (benchmarks/bench_compile.py): about 1 s from construction to the first τ with the kernels
-    in the cache, 15-25 s on an empty one.  ``auvtrack compile SCENARIO`` at install leaves
-    nothing to compile.
+    **First use** (``while_compiling``).  On an empty numba cache the control step and the
+    planner take 20-60 s to compile on two cores.  By default (``"hold"``, the module's
+    :data:`WHILE_COMPILING`) a controller that finds them uncompiled starts a helper process
+    that compiles both, says so once on stderr, and until the helper is done every
+    :meth:`step` returns the hold of :mod:`auvtrack.control.hold`: station keeping at the
+    start pose (its ``start``, ``start_pitch``, ``start_heading``) by a computed-torque PD
+    law in plain NumPy, with the controller's own gains, with thrusters through their
+    least-squares allocation and curves, and the same checks of the measurement.
+    :attr:`kernels_ready` says which is flying.  Way-points added meanwhile are checked as
+    :meth:`add_waypoint` checks them without a planner and queued (:attr:`queued_waypoints`);
+    the first call after the helper is done gives them to the planner (one it refuses goes to
+    :attr:`dropped_waypoints`, with a warning) and starts the controller afresh from that
+    measurement, as :meth:`reset` does.  Measured on 2 cores (benchmarks/bench_compile.py):
+    the first τ 0.8-1.2 s after the process starts on an empty cache, the compiled controller
+    flying 30-40 s later.  A program that exits meanwhile stops the helper.  With
+    ``"wait"`` the first calls compile what they need (the planner on the first
+    :meth:`add_waypoint`, the control step, helped by the helper process, on the first
+    :meth:`step`), so that no τ is returned before the compiled step computes it: simulations
+    that must not depend on compile times take it.  ``auvtrack compile SCENARIO`` at install
+    leaves nothing to compile.
     """
 
     def __init__(self, vehicle: VehicleParameters, start, *, T: float = 0.1, law: str | None = None,
@@ -124,8 +143,15 @@ class RealtimeController:
                  parameterisation: str = DEFAULT_PARAMETERISATION, max_cruise_turn_rate: float | None = None,
                  timing_tolerance: float = 0.2, max_tracking_error: float = 100.0, max_velocity: float = 50.0,
                  max_gap: float | None = None,
-                 thrusters: ThrusterSettings | None = None, law_settings: dict | None = None):
+                 thrusters: ThrusterSettings | None = None, law_settings: dict | None = None,
+                 while_compiling: str | None = None):
         settings = {k: v for k, v in locals().items() if k not in ("self", "vehicle", "start")}   # for the helper
+        mode = WHILE_COMPILING if while_compiling is None else while_compiling
+        if mode not in ("hold", "wait"):
+            raise ConfigurationError(f"while_compiling = {while_compiling!r}; allowed: 'hold' (hold the start pose "
+                                     "until the kernels are compiled) or 'wait' (the first calls compile them)",
+                                     field="while_compiling")
+        self.while_compiling = mode
         if isinstance(timing_tolerance, bool) or not (isinstance(timing_tolerance, numbers.Real)
                                                       and 0.0 < timing_tolerance < 0.5):
             raise ConfigurationError(f"timing_tolerance = {timing_tolerance!r}; allowed: a number in (0, 0.5) "
@@ -158,11 +184,13 @@ class RealtimeController:
                                         max_cruise_turn_rate=max_cruise_turn_rate)
         self.reference = OnlineReference(T, start, **self._reference_settings)
         self._start = np.array(start, dtype=float)
-        self._added: list = []          # the way-points the reference took, (point, speed) in order
+        self._added: list = []          # the way-points the reference took, (point, speed, index) in order
+        self._next_index = 1            # the index of the next way-point the caller adds (way-point 0: the start)
         self._since_window = 0          # how many of them came after its last window
         self._failure: str | None = None    # what broke the reference, until reset() rebuilds it
         self._rebuilt_unflown = False   # a rebuilt reference that has not given a window yet
-        #: the way-points a :meth:`reset` after a failure of the reference left out: dicts of index, point, reason
+        #: the way-points left out (by a :meth:`reset` after a failure of the reference, or refused once queued):
+        #: dicts of index (the caller's numbering, 1 for the first way-point added), point and reason
         self.dropped_waypoints: list[dict] = []
         self.law = default_law(None) if law is None else law
         drive = controller_drive(vehicle, thrusters, T, tau_max)
@@ -184,7 +212,22 @@ class RealtimeController:
         self._control_step = FixedTypes(control_step)  # the same argument types at every step
         self._lock = threading.Lock()  # add_waypoint from another thread never meets a step half done
         self.last_reference = None
-        self._helper = _compile_in_helper(self, vehicle, start, settings)
+        self._queued: list = []         # way-points that came while the controller held its start
+        self._hold = None
+        planner = mode == "hold" and not _planner_compiled()
+        self._helper = _compile_in_helper(self, vehicle, start, settings, planner=planner, always=mode == "hold")
+        if mode == "hold" and self._helper is not None:      # until the helper is done: hold the start pose
+            K_P, K_D = pd_gains(pd_eigenvalues, self.T)
+            settings_t = thrusters if thrusters is not None else ThrusterSettings()
+            self._hold = Hold(self.model, K_P, K_D, [*self._start, 0.0, start_pitch, start_heading],
+                              vehicle.thrusters, settings_t.voltage)
+            rest = np.zeros((3, 6))
+            rest.setflags(write=False)
+            args = self._step_arguments(0.0, np.zeros(6), np.zeros(6), rest, rest)
+            what = ("the control step and the planner in a helper process (the controller holds its start pose "
+                    "until they are ready)")
+            if not compile_notice(control_step, args, what, "20-60 s"):
+                compile_notice(planner_step, None, what, "10-30 s")
 
     def add_waypoint(self, point, speed: float | None = None) -> None:
         """Add a way-point [m] with its surge speed [m/s] between steps (see :meth:`OnlineReference.add_waypoint`).
@@ -199,9 +242,15 @@ class RealtimeController:
             if self._failure is not None:
                 raise SimulationError(f"add_waypoint({point!r}): {self._failure}; allowed: reset() first, which "
                                       "rebuilds it", field="reference")
+            if self._hold is not None:
+                if not self.kernels_ready:        # queued, after the checks that need no planner
+                    last = self._queued[-1][0] if self._queued else self.reference.last_waypoint
+                    xyz, _ = self.reference.screen(point, speed, last, self.reference.n_waypoints + len(self._queued))
+                    self._queued.append((np.array(xyz), speed))
+                    return
+                self._end_hold()
             self.reference.add_waypoint(point, speed)
-            self._added.append((np.array(point, dtype=float), speed))
-            self._since_window += 1
+            self._took(np.array(point, dtype=float), speed)
 
     def step(self, t: float, eta, nu) -> np.ndarray:
         """One control step: tau(k) [N, N m] for the measurement eta(k), nu(k) at time t [s].
@@ -247,7 +296,82 @@ class RealtimeController:
                         f"{self.T} s within +-{self.timing_tolerance:g} T (a missed step is taken up; a repeated or "
                         "earlier t is refused and changes nothing)", field="t")
                 missed = n - 1
+            if self._hold is not None:
+                if not self.kernels_ready:
+                    return self._hold_step(t, eta, nu)
+                self._end_hold()
+                missed = 0                # the compiled step starts afresh from this measurement
             return self._step(t, eta, nu, missed)
+
+    @property
+    def kernels_ready(self) -> bool:
+        """Whether the control step and the planner are compiled (False while a helper process compiles them and
+        the controller holds its start pose: ``while_compiling = "hold"``)."""
+        return self._helper is None or self._helper.poll() is not None
+
+    @property
+    def queued_waypoints(self) -> list:
+        """The way-points added while the controller holds its start, given to the planner once it is compiled."""
+        return [(point.tolist(), speed) for point, speed in self._queued]
+
+    def _hold_step(self, t: float, eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        """A step of the hold (:mod:`auvtrack.control.hold`): no kernel, nothing to compile."""
+        if self._t_start is None:
+            self._t_start = t
+        hold = self._hold
+        self._check_measurement(t, 0, eta, nu, hold.target)
+        tau = hold.force(eta, nu)
+        if not np.all(np.isfinite(tau)):
+            self._refused(t, 0)
+            raise SimulationError(f"step at t = {t!r} s: the hold's output is not finite (tau = {tau.tolist()}) for "
+                                  f"eta = {eta.tolist()}, nu = {nu.tolist()}", field="eta")
+        self._tau[:] = tau
+        if hold.n:
+            state = self._work[6]
+            state[4], state[2] = hold.thrusters(tau)
+        self.last_reference = (hold.target.copy(), np.zeros(6))
+        self._t_last = t
+        return tau.copy()
+
+    def _end_hold(self) -> None:
+        """The kernels are ready: the queued way-points to the planner, and the next step starts the controller."""
+        from auvtrack.errors import PlanningError, PlanningWarning
+
+        self._hold, self._helper = None, None
+        self._started, self._t_start = False, None
+        queued, self._queued = self._queued, []
+        for point, speed in queued:
+            try:
+                self.reference.add_waypoint(point, speed)
+            except PlanningError as exc:
+                self.dropped_waypoints.append({"index": self._next_index, "point": point.tolist(),
+                                               "reason": f"queued while the kernels compiled, then refused: {exc}"})
+                self._next_index += 1
+                warnings.warn(f"RealtimeController: the way-point {point.tolist()} queued while the kernels compiled "
+                              f"was refused by the planner: {exc}", PlanningWarning, stacklevel=3)
+                continue
+            self._took(point, speed)
+
+    def _took(self, point: np.ndarray, speed) -> None:
+        """The reference took a way-point: kept for a rebuild (:meth:`reset`), with the caller's index."""
+        self._added.append((point, speed, self._next_index))
+        self._next_index += 1
+        self._since_window += 1
+
+    def _check_measurement(self, t: float, missed: int, eta: np.ndarray, nu: np.ndarray, eta_d: np.ndarray) -> None:
+        """Refuse a measurement the controller computes no tau for: too far from its reference, or too fast."""
+        error = math.dist(eta[:3].tolist(), eta_d[:3].tolist())  # no overflow for huge positions
+        if error > self.max_tracking_error:
+            self._refused(t, missed)
+            raise SimulationError(f"step at t = {t!r} s: the measured position {eta[:3].tolist()} is {error:.6g} m from "
+                                  f"the reference {eta_d[:3].tolist()}; allowed: within max_tracking_error = "
+                                  f"{self.max_tracking_error:g} m (farther, tau grows without bound)", field="eta")
+        fastest = float(np.abs(nu).max())
+        if fastest > self.max_velocity:
+            self._refused(t, missed)
+            raise SimulationError(f"step at t = {t!r} s: the measured velocity nu = {nu.tolist()} has a component of "
+                                  f"{fastest:.6g}; allowed: within max_velocity = {self.max_velocity:g} m/s, rad/s "
+                                  "(a faster one is a failed sensor: tau grows with nu squared)", field="nu")
 
     def reset(self) -> None:
         """Start afresh: the next :meth:`step` is taken as a first one (any t; the observer starts from its
@@ -255,9 +379,10 @@ class RealtimeController:
 
         After a failure inside the reference (a step raised a :class:`~auvtrack.errors.SimulationError`
         with ``field = "reference"``, and every later call is refused until now), the reference is
-        rebuilt where it stood: from its last point at rest, with the way-points still ahead of it,
-        less those added since its last good step (the likely cause) and any the planner now refuses;
-        :attr:`dropped_waypoints` lists those.  Should the rebuilt reference fail before a good step,
+        rebuilt where it stood: from its last point at rest (with the target speed of the leg it was
+        on), with the way-points still ahead of it, less those added since its last good step (the
+        likely cause) and any the rebuilt reference refuses or fails on; :attr:`dropped_waypoints`
+        lists those.  Should the rebuilt reference fail before a good step,
         the next reset leaves every way-point out: the controller then holds its point.  So a reset
         always gives a controller that steps.
         """
@@ -279,19 +404,7 @@ class RealtimeController:
             self._refused(t, missed)
             raise self._reference_failed(t, exc) from exc
         self._since_window = 0
-        self._rebuilt_unflown = False
-        error = math.dist(eta[:3].tolist(), etas[0, :3].tolist())  # no overflow for huge positions
-        if error > self.max_tracking_error:
-            self._refused(t, missed)
-            raise SimulationError(f"step at t = {t!r} s: the measured position {eta[:3].tolist()} is {error:.6g} m from "
-                                  f"the reference {etas[0, :3].tolist()}; allowed: within max_tracking_error = "
-                                  f"{self.max_tracking_error:g} m (farther, tau grows without bound)", field="eta")
-        fastest = float(np.abs(nu).max())
-        if fastest > self.max_velocity:
-            self._refused(t, missed)
-            raise SimulationError(f"step at t = {t!r} s: the measured velocity nu = {nu.tolist()} has a component of "
-                                  f"{fastest:.6g}; allowed: within max_velocity = {self.max_velocity:g} m/s, rad/s "
-                                  "(a faster one is a failed sensor: tau grows with nu squared)", field="nu")
+        self._check_measurement(t, missed, eta, nu, etas[0])
         self.last_reference = (etas[0].copy(), rates[0].copy())
         for a in (etas, rates):
             a.setflags(write=False)       # the argument types of the simulator's loop: one compiled step for both
@@ -322,6 +435,8 @@ class RealtimeController:
             self.reference.advance()
         except Exception as exc:      # this step's tau stands; the next call is refused until reset()
             self._reference_failed(t, exc)
+        else:
+            self._rebuilt_unflown = False     # a whole good step: a rebuilt reference has flown
         return self._tau.copy()
 
     def _reference_failed(self, t: float, exc: Exception) -> SimulationError:
@@ -333,8 +448,6 @@ class RealtimeController:
 
     def _rebuild(self) -> None:
         """A new reference where the broken one stood (see :meth:`reset`)."""
-        from auvtrack.errors import PlanningError
-
         old, settings = self.reference, dict(self._reference_settings)
         start = self._start
         if self.last_reference is not None:     # the reference of the last good step: the rebuilt one's start
@@ -343,27 +456,27 @@ class RealtimeController:
             settings.update(start_heading=float(eta_d[5]), start_pitch=float(eta_d[4]))
         try:
             passed = math.floor(old.progress + 1e-9)      # the way-points behind it (or reached)
+            settings["start_speed"] = float(old.waypoint_speeds[min(passed, old.n_waypoints - 1)])  # the leg's
         except Exception:             # a reference broken past telling: every way-point is still ahead
             passed = 0
-        fresh = len(self._added) - self._since_window
-        reference = OnlineReference(self.T, start, **settings)
+        fresh = len(self._added) - self._since_window    # the ones after it came since the last good step
         kept, dropped = [], []
-        for i, (point, speed) in enumerate(self._added):
-            index = i + 1
-            if index <= passed:
+        reference = OnlineReference(self.T, start, **settings)
+        for position, (point, speed, index) in enumerate(self._added, start=1):
+            if position <= passed:
                 continue
             reason = None
             if self._rebuilt_unflown:
                 reason = "the rebuilt reference failed before a good step: every way-point left out"
-            elif i >= fresh:
+            elif position > fresh:
                 reason = "added since the reference's last good step, before it failed"
             else:
                 try:
                     reference.add_waypoint(point, speed)
-                except PlanningError as exc:
-                    reason = f"refused by the rebuilt reference: {exc}"
+                except Exception as exc:   # noqa: BLE001 - refused, or broken again: left out, the rest goes on
+                    reason = f"refused by the rebuilt reference: {type(exc).__name__}: {exc}"
             if reason is None:
-                kept.append((point, speed))
+                kept.append((point, speed, index))
             else:
                 dropped.append({"index": index, "point": point.tolist(), "reason": reason})
         self.reference = reference
@@ -414,26 +527,34 @@ class RealtimeController:
         return self._dhat.copy()
 
 
-def _compile_in_helper(ctl: RealtimeController, vehicle, start, settings: dict):
-    """A helper process compiling ``ctl``'s control step into numba's cache, or None (compiled, or one core).
+def _planner_compiled() -> bool:
+    """Whether the planner's kernels are compiled, here or in numba's cache (its step kernel stands for them)."""
+    return bool(planner_step.overloads) or not cache_is_cold(planner_step)
 
-    The helper builds the same controller and steps it once at rest at its start; the
-    argument types, not the numbers, decide the compiled code.
+
+def _compile_in_helper(ctl: RealtimeController, vehicle, start, settings: dict, planner: bool = False,
+                       always: bool = False):
+    """A helper process compiling ``ctl``'s control step (and with ``planner`` the planner's kernels) into numba's
+    cache, or None (compiled, or one core unless ``always``).
+
+    The helper builds the same controller and steps it once at rest at its start (the
+    argument types, not the numbers, decide the compiled code); with ``planner`` it then
+    flies a short mission of every kind of leg, so that the planner compiles too.
     """
     import os
 
-    if _IN_HELPER or (os.cpu_count() or 1) < 2:
+    if _IN_HELPER or ((os.cpu_count() or 1) < 2 and not always):
         return None
     rest = np.zeros((3, 6))
     rest.setflags(write=False)
     args = ctl._step_arguments(0.0, np.zeros(6), np.zeros(6), rest, rest)
-    key = tuple(str(control_step.typeof_pyval(a)) for a in args)
+    key = (planner, *(str(control_step.typeof_pyval(a)) for a in args))
     running = _HELPERS.get(key)
     if running is not None and running.poll() is None:     # a controller of the same types: the same helper
         return running
-    if is_compiled(control_step, args):
+    if is_compiled(control_step, args) and not planner:
         return None
-    proc = start_helper("auvtrack.control.realtime:_helper", (vehicle, start, settings))
+    proc = start_helper("auvtrack.control.realtime:_helper", (vehicle, start, settings, planner))
     if proc is None:            # no helper: the first step compiles
         return None
     _HELPERS[key] = proc
@@ -450,9 +571,29 @@ def _helper() -> None:
     """The helper process of :func:`_compile_in_helper`: one step at rest of the controller read from stdin."""
     global _IN_HELPER
     _IN_HELPER = True
-    vehicle, start, settings = helper_input()
-    ctl = RealtimeController(vehicle, start, **settings)
+    vehicle, start, settings, planner = helper_input()
+    ctl = RealtimeController(vehicle, start, **{**settings, "while_compiling": "wait"})
     eta = np.zeros(6)
     eta[:3] = np.asarray(start, dtype=float)[:3]
     eta[4], eta[5] = settings.get("start_pitch", 0.0), settings.get("start_heading", 0.0)
     ctl.step(0.0, eta, np.zeros(6))
+    if planner:
+        _fly_every_leg(ctl, eta)
+
+
+def _fly_every_leg(ctl: RealtimeController, eta: np.ndarray) -> None:
+    """Step ``ctl`` along a short mission (a leg at speed, a vertical one, a turn on the spot, a stop), the vehicle
+    kept on its reference: the planner's kernels of each kind of leg compile."""
+    x, y, z = eta[:3]
+    for point, speed in (((x + 3.0, y, z), 0.5), ((x + 3.0, y, z + 1.0), 0.0), ((x + 3.0, y + 3.0, z + 1.0), 0.5),
+                         ((x + 6.0, y + 3.5, z + 1.5), 0.0)):
+        ctl.add_waypoint(point, speed)
+    nu = np.zeros(6)
+    for k in range(1, 5000):
+        eta = ctl.last_reference[0].copy()
+        try:
+            ctl.step(k * ctl.T, eta, nu)
+        except Exception:          # noqa: BLE001 - what compiled so far is in the cache; the caller compiles the rest
+            return
+        if ctl.reference.at_rest and ctl.reference.n_waypoints == 5:
+            return

@@ -36,7 +36,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, model_validator
 
-from auvtrack.errors import ConfigurationError, PlanningError
+from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning
 from auvtrack.planning._checks import MIN_LEG_LENGTH
 from auvtrack.sim.realism import Distributions
 
@@ -195,9 +195,9 @@ class MissionBank:
             points = draw_waypoints(self.dist, rng)
             try:
                 with warnings.catch_warnings():
-                    warnings.simplefilter("error")          # a path the planner warns of is drawn again
+                    warnings.simplefilter("error", PlanningWarning)     # a path the planner warns of: drawn again
                     reference = self._plan(points)
-            except (PlanningError, ConfigurationError, Warning) as exc:
+            except (PlanningError, ConfigurationError, PlanningWarning) as exc:
                 last = exc
                 continue
             return fitted(reference, self.steps), points

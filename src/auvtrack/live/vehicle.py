@@ -105,7 +105,8 @@ class LiveVehicle:
             thrusters=kw.get("thrusters") if self.vehicle.thrusters else None, w_max=scenario.mission.w_max,
             omega_f=scenario.mission.omega_f, decel=scenario.mission.decel, turn_rate=scenario.mission.turn_rate,
             max_turn_angle=scenario.mission.max_turn_angle, max_pitch=scenario.mission.max_pitch,
-            parameterisation=scenario.mission.parameterisation)
+            parameterisation=scenario.mission.parameterisation,
+            while_compiling="wait")           # the server compiles ahead (warm_up), in its own time
         home = scenario.home
         self.home = None if home is None else (float(home.latitude), float(home.longitude))
         w = np.asarray(scenario.mission.waypoints, dtype=float)
@@ -268,8 +269,8 @@ class LiveVehicle:
                                  "that begins with them")
         trial = copy.deepcopy(self.controller.reference)
         self._give(items, None, reference=trial)              # raises, changing nothing
+        self._give(items, self.controller)                    # (refused only by a broken controller: unchanged)
         self.items = list(items)
-        self._give(self.items, self.controller)
 
     def append(self, position) -> Item | None:
         """A way-point [m] (NED) appended to the mission (a set-point of the ground station); flown at once when
@@ -321,7 +322,6 @@ class LiveVehicle:
 
     def _give(self, items: list[Item], controller, reference=None) -> None:
         """Items from ``self._given`` on to the planner of ``controller`` (or to ``reference`` only, a trial)."""
-        from auvtrack.errors import PlanningError
         from auvtrack.live.mission import item_meaning
 
         ref = controller.reference if controller is not None else reference
@@ -342,7 +342,7 @@ class LiveVehicle:
                         controller.add_waypoint(p, speed)
                     else:
                         ref.add_waypoint(p, speed)
-                except PlanningError as exc:
+                except AuvtrackError as exc:      # the planner's refusal, or a controller whose reference broke
                     raise MissionRefused(f"item {item.seq}: {exc}") from None
                 last = p
             planned.append(_Planned(item.seq, p, meaning.acceptance_radius or self.acceptance_radius))

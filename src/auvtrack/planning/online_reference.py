@@ -868,6 +868,10 @@ class OnlineReference:
         way-point is capped at max_cruise_turn_rate / κ, κ the path's largest curvature
         on the two segments that meet there (as :func:`~auvtrack.planning.reference.plan_mission`;
         recomputed as the path changes).  None (the default): no cap.
+    start_speed : float
+        The target surge speed [m/s] at the start (Table I's u of way-point 0, 0 in §VI).  The
+        reference starts at rest whatever it is: it is the target toward which the speed rises
+        on the first leg (a reference rebuilt mid-leg takes the leg's).
 
     Raises
     ------
@@ -880,7 +884,11 @@ class OnlineReference:
                  filter_order: int = DEFAULT_FILTER_ORDER, dt: float | None = None, w_max: float = 0.4,
                  turn_rate: float = DEFAULT_TURN_RATE, max_turn_angle: float = DEFAULT_MAX_TURN_ANGLE,
                  max_pitch: float = DEFAULT_MAX_PITCH,
-                 parameterisation: str = DEFAULT_PARAMETERISATION, max_cruise_turn_rate: float | None = None):
+                 parameterisation: str = DEFAULT_PARAMETERISATION, max_cruise_turn_rate: float | None = None,
+                 start_speed: float = 0.0):
+        if _speed_value(start_speed) is None:
+            raise ConfigurationError(f"start_speed = {format_value(start_speed)}; allowed: a finite number >= 0 [m/s]",
+                                     field="start_speed")
         for name, value in (("T", T), ("speed", speed), ("omega_f", omega_f), ("decel", decel),
                             ("w_max", w_max), ("turn_rate", turn_rate)) + ((("dt", dt),) if dt is not None else ()):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -925,7 +933,7 @@ class OnlineReference:
         self._kbrake = braking_factor(n) / (2.0 * self.decel)
         self._points = [p0.copy()]
         self._last = tuple(p0.tolist())   # the last way-point, as floats
-        self._speeds = [0.0]
+        self._speeds = [float(start_speed)]
         self._legs: list = []
         self._leg = 0                     # index of the leg of sample k
         self._heading0 = float(start_heading)
@@ -959,16 +967,8 @@ class OnlineReference:
         """
         announce_planner()
         index = len(self._points)
-        xyz = _three_finite(point)
-        if xyz is None:
-            raise PlanningError(f"way-point {index} = {point!r}; allowed: 3 finite numbers (x, y, z) [m]", field=f"waypoints[{index}]")
-        v = self.default_speed if speed is None else _speed_value(speed)
-        if v is None:
-            raise PlanningError(f"speed of way-point {index} = {speed!r}; allowed: a finite number >= 0 [m/s]",
-                                field="speed")
+        xyz, v = self.screen(point, speed, self._last, index)
         last = self._last
-        if short_leg(last, xyz):
-            raise short_leg_error(index, xyz, last)
         p = np.array(xyz)
         vertical = ((abs(xyz[0] - last[0]) < VERTICAL_TOLERANCE and abs(xyz[1] - last[1]) < VERTICAL_TOLERANCE)
                     or steep_leg(last, xyz, self.max_pitch))
@@ -1003,6 +1003,31 @@ class OnlineReference:
         self._last = xyz
         self._speeds.append(float(v))
         self._rows = self._rows[:2]  # rows handed out stay as they are
+
+    def screen(self, point, speed, last, index: int) -> tuple[tuple[float, float, float], float]:
+        """The checks of :meth:`add_waypoint` that need no planning, for way-point ``index`` after ``last``:
+        (x, y, z) and its speed (the default for None), or the :class:`PlanningError` add_waypoint raises."""
+        xyz = _three_finite(point)
+        if xyz is None:
+            raise PlanningError(f"way-point {index} = {point!r}; allowed: 3 finite numbers (x, y, z) [m]",
+                                field=f"waypoints[{index}]")
+        v = self.default_speed if speed is None else _speed_value(speed)
+        if v is None:
+            raise PlanningError(f"speed of way-point {index} = {speed!r}; allowed: a finite number >= 0 [m/s]",
+                                field="speed")
+        if short_leg(last, xyz):
+            raise short_leg_error(index, xyz, last)
+        return xyz, v
+
+    @property
+    def waypoint_speeds(self) -> list[float]:
+        """The target surge speed [m/s] at each way-point (the start's first)."""
+        return list(self._speeds)
+
+    @property
+    def last_waypoint(self) -> tuple[float, float, float]:
+        """The last way-point (x, y, z) [m] (the start before any other)."""
+        return self._last
 
     @property
     def n_waypoints(self) -> int:
