@@ -1,4 +1,4 @@
-"""``auvtrack serve``: the live vehicle as a MAVLink vehicle (MAV_TYPE_SUBMARINE) that a ground station tasks.
+"""``auvtrack serve``: the live vehicle as a MAVLink vehicle that a ground station tasks, seen as an ArduSub.
 
 One loop, one thread: every control period (T / speed of wall time) it reads what has
 arrived, steps the :class:`~auvtrack.live.vehicle.LiveVehicle` and sends the telemetry
@@ -6,16 +6,17 @@ that is due.  Telemetry rates are in simulated time (``--speed 10`` sends ten ti
 many messages a second), except the heartbeat and SYS_STATUS, at 1 Hz of wall time.
 
 Sent
-    HEARTBEAT (armed state, mode), SYS_STATUS, ATTITUDE, LOCAL_POSITION_NED,
+    HEARTBEAT (MAV_TYPE_SUBMARINE, MAV_AUTOPILOT_ARDUPILOTMEGA, ArduSub's mode number and
+    flags: :mod:`auvtrack.live.modes`; armed state), SYS_STATUS, ATTITUDE, LOCAL_POSITION_NED,
     GLOBAL_POSITION_INT (with a ``[home]`` in the scenario), VFR_HUD, SERVO_OUTPUT_RAW
     (vehicles with thrusters: the ESC pulse widths), POSITION_TARGET_LOCAL_NED (the
     reference the controller tracks), MISSION_CURRENT, MISSION_ITEM_REACHED, STATUSTEXT.
 Taken
     The mission protocol: upload (MISSION_COUNT, MISSION_REQUEST_INT, MISSION_ITEM_INT or
     MISSION_ITEM, MISSION_ACK), download (MISSION_REQUEST_LIST, MISSION_REQUEST_INT or
-    MISSION_REQUEST), MISSION_CLEAR_ALL; COMMAND_LONG: COMPONENT_ARM_DISARM,
-    MISSION_START, DO_CHANGE_SPEED (others: MAV_RESULT_UNSUPPORTED);
-    SET_POSITION_TARGET_LOCAL_NED (position only) appends a way-point.
+    MISSION_REQUEST), MISSION_CLEAR_ALL; COMMAND_LONG and COMMAND_INT: COMPONENT_ARM_DISARM,
+    MISSION_START, DO_SET_MODE, DO_CHANGE_SPEED (others: MAV_RESULT_UNSUPPORTED); SET_MODE;
+    SET_POSITION_TARGET_LOCAL_NED (position only): a GUIDED target, else a way-point appended.
 
 A malformed, out-of-order or out-of-range upload is answered with the MISSION_ACK of its
 MAV_MISSION_RESULT and changes nothing; bytes that are not MAVLink are ignored.  A ground
@@ -36,6 +37,7 @@ import numpy as np
 from auvtrack.errors import AuvtrackError, ConfigurationError
 from auvtrack.live.link import is_loopback, mavlink_module, mavutil_module
 from auvtrack.live.mission import Item, ItemRefused
+from auvtrack.live.modes import MODES, ModeRefused, requested_mode
 from auvtrack.live.vehicle import MISSION_ITEMS_MAX, LiveVehicle, MissionRefused
 
 __all__ = ["MavlinkServer", "MISSION_ITEMS_MAX", "check_options"]
@@ -209,14 +211,18 @@ class MavlinkServer:
 
     def _heartbeat(self) -> None:
         m, v = self.m, self.vehicle
-        mode = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_GUIDED_ENABLED
+        base = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED        # and the standard flags of the mode, as ArduSub sets them
+        if v.mode != "MANUAL":
+            base |= m.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if v.mode in ("AUTO", "GUIDED"):
+            base |= m.MAV_MODE_FLAG_GUIDED_ENABLED
+        if v.mode == "AUTO":
+            base |= m.MAV_MODE_FLAG_AUTO_ENABLED
         if v.armed:
-            mode |= m.MAV_MODE_FLAG_SAFETY_ARMED
-        if v.started:
-            mode |= m.MAV_MODE_FLAG_AUTO_ENABLED
+            base |= m.MAV_MODE_FLAG_SAFETY_ARMED
         state = (m.MAV_STATE_EMERGENCY if v.failed else m.MAV_STATE_CRITICAL if self._gcs_lost
                  else m.MAV_STATE_ACTIVE if v.armed else m.MAV_STATE_STANDBY)
-        self.mav.heartbeat_send(m.MAV_TYPE_SUBMARINE, m.MAV_AUTOPILOT_GENERIC, mode, 3 if v.started else 0, state)
+        self.mav.heartbeat_send(m.MAV_TYPE_SUBMARINE, m.MAV_AUTOPILOT_ARDUPILOTMEGA, base, MODES[v.mode], state)
 
     def _sys_status(self) -> None:
         self.mav.sys_status_send(0, 0, 0, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0)
@@ -486,28 +492,58 @@ class MavlinkServer:
 
     # commands
     def _on_command_long(self, msg) -> None:
+        self._command(msg, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7))
+
+    def _on_command_int(self, msg) -> None:
+        """COMMAND_INT: the commands COMMAND_LONG takes (x, y as their integers, z as param7)."""
+        self._command(msg, (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z))
+
+    def _command(self, msg, params) -> None:
         m, v = self.m, self.vehicle
         result = m.MAV_RESULT_ACCEPTED
         try:
             if msg.command == m.MAV_CMD_COMPONENT_ARM_DISARM:
-                if msg.param1 == 1.0:
+                if params[0] == 1.0:
                     v.arm()
-                elif msg.param1 == 0.0:
+                elif params[0] == 0.0:
                     v.disarm()
                 else:
                     result = m.MAV_RESULT_DENIED
             elif msg.command == m.MAV_CMD_MISSION_START:
                 v.start()
+            elif msg.command == m.MAV_CMD_DO_SET_MODE:
+                self._set_mode(params[0], params[1], params[2])
             elif msg.command == m.MAV_CMD_DO_CHANGE_SPEED:
-                v.set_speed(msg.param2)
-                self.statustext(m.MAV_SEVERITY_INFO, f"speed {msg.param2:g} m/s for the way-points that come from "
+                v.set_speed(params[1])
+                self.statustext(m.MAV_SEVERITY_INFO, f"speed {params[1]:g} m/s for the way-points that come from "
                                 "now on (the planned path keeps its speeds)")
             else:
                 result = m.MAV_RESULT_UNSUPPORTED
-        except (MissionRefused, AuvtrackError) as exc:
+        except (MissionRefused, AuvtrackError, ModeRefused) as exc:
             result = m.MAV_RESULT_DENIED
             self.statustext(m.MAV_SEVERITY_WARNING, str(exc))
         self.mav.command_ack_send(msg.command, result)
+
+    def _on_set_mode(self, msg) -> None:
+        """SET_MODE: answered as ArduSub answers it, with the COMMAND_ACK of MAV_CMD_DO_SET_MODE."""
+        m = self.m
+        if msg.target_system not in (0, self.system_id):
+            return
+        result = m.MAV_RESULT_ACCEPTED
+        try:
+            self._set_mode(msg.base_mode, msg.custom_mode)
+        except (MissionRefused, AuvtrackError, ModeRefused) as exc:
+            result = m.MAV_RESULT_DENIED
+            self.statustext(m.MAV_SEVERITY_WARNING, str(exc))
+        self.mav.command_ack_send(m.MAV_CMD_DO_SET_MODE, result)
+
+    def _set_mode(self, base, custom, sub=0.0) -> None:
+        name = requested_mode(base, custom, sub)
+        before = self.vehicle.mode
+        self.vehicle.set_mode(name)
+        if name != before:
+            self.statustext(self.m.MAV_SEVERITY_INFO, f"mode {name}")
+        self._heartbeat()                     # the new mode at once, as ArduSub does
 
     def _on_set_position_target_local_ned(self, msg) -> None:
         m = self.m
@@ -519,7 +555,10 @@ class MavlinkServer:
             self.statustext(m.MAV_SEVERITY_WARNING, "set-point: not a finite position")
             return
         try:
-            self.vehicle.append(p)
+            if self.vehicle.mode == "GUIDED":     # a target to fly to, not a mission item
+                self.vehicle.goto(p)
+            else:
+                self.vehicle.append(p)
         except (MissionRefused, ItemRefused) as exc:
             self.statustext(m.MAV_SEVERITY_WARNING, f"set-point refused: {exc}")
             return

@@ -122,6 +122,9 @@ class LiveVehicle:
         self.items: list[Item] = []           # the mission as the ground station sent it
         self._positions: tuple = (None, [])   # (the items, their way-points' positions), for waypoint_positions
         self.controller: RealtimeController | None = None
+        self.mode = "MANUAL"                  # ArduSub's flight mode (auvtrack.live.modes); ArduSub boots in MANUAL
+        self.paused = False                   # a started mission left for a hold, GUIDED or SURFACE
+        self._guided = False                  # flying to a GUIDED target
         self.started = False
         self.planned: list[_Planned] = []     # way-points given to the planner, in mission order
         self._given = 0                       # items of self.items read into the planner
@@ -197,13 +200,96 @@ class LiveVehicle:
             return
         if self.failed:
             raise MissionRefused(f"the vehicle stopped: {self.failed}")
-        self.controller = RealtimeController(self.vehicle, self.eta[:3].copy(), start_heading=float(self.eta[5]),
-                                             start_pitch=float(self.eta[4]), speed=self.cruise_speed,
-                                             **self._controller_kwargs)
-        self.started = False
+        self.controller = self._new_controller()
+        self.started, self.paused = False, False
         self.planned, self._given, self.current = [], 0, 0
         self._speed = self._base_speed
         self._last_point = tuple(self.eta[:3].tolist())
+        if self.mode == "AUTO" and self.items:    # armed in AUTO: the mission starts (as ArduSub's)
+            self.start()
+
+    def _new_controller(self) -> RealtimeController:
+        """A controller that starts at the vehicle's pose and holds it."""
+        return RealtimeController(self.vehicle, self.eta[:3].copy(), start_heading=float(self.eta[5]),
+                                  start_pitch=float(self.eta[4]), speed=self.cruise_speed, **self._controller_kwargs)
+
+    # -- flight modes (auvtrack.live.modes) -------------------------------------------------------
+    def set_mode(self, name: str) -> None:
+        """Switch to ArduSub's mode ``name`` (see :mod:`auvtrack.live.modes`): AUTO flies the mission (starts it,
+        or resumes it where it paused); MANUAL, STABILIZE, ALT_HOLD and POSHOLD hold the pose where they were
+        entered (a mission pauses); GUIDED holds and flies to each target (:meth:`goto`); SURFACE ascends to the
+        surface above the vehicle.  Disarmed, the mode is kept for the arming.
+
+        Raises
+        ------
+        MissionRefused
+            For a mode this vehicle does not fly, AUTO without a mission, or a way-point the planner refuses
+            (nothing changed).
+        """
+        from auvtrack.live.modes import FLOWN, HOLDS
+
+        if name not in FLOWN:
+            raise MissionRefused(f"mode {name}: not flown by this vehicle; allowed: {', '.join(FLOWN)}")
+        if name == "AUTO" and not self.items:
+            raise MissionRefused("mode AUTO: there is no mission; upload one first")
+        moving = self.mode in ("AUTO", "SURFACE") or (self.mode == "GUIDED" and self._guided)
+        if self.controller is not None and name != self.mode:
+            if name == "AUTO":
+                if not self.started:
+                    self.start()
+                elif self.paused:
+                    self._resume()
+            elif name == "SURFACE":
+                self._fly_from_here([(float(self.eta[0]), float(self.eta[1]), 0.0)] if self.eta[2] > SAME_POINT
+                                    else [])
+            elif (name in HOLDS or name == "GUIDED") and moving:
+                self._fly_from_here([])
+        if name != self.mode:
+            self._guided = False
+        self.mode = name
+
+    def goto(self, position) -> None:
+        """GUIDED: fly from here to ``position`` (NED [m]) and hold there; a started mission stays paused.
+
+        Raises
+        ------
+        MissionRefused
+            Outside GUIDED, disarmed, or for a target the planner refuses (nothing changed).
+        """
+        if self.mode != "GUIDED":
+            raise MissionRefused(f"a target needs mode GUIDED (the mode is {self.mode})")
+        if self.controller is None:
+            raise MissionRefused("the vehicle is not armed")
+        p = tuple(float(v) for v in position)
+        self._fly_from_here([p] if math.dist(p, self.eta[:3].tolist()) >= SAME_POINT else [])
+        self._guided = True
+
+    def _fly_from_here(self, points) -> None:
+        """A new controller at the vehicle's pose flying ``points`` (none: it holds); a started mission pauses."""
+        from auvtrack.errors import PlanningError
+
+        ctl = self._new_controller()
+        for p in points:
+            try:
+                ctl.add_waypoint(p, self._speed)
+            except PlanningError as exc:
+                raise MissionRefused(f"the target {list(p)}: {exc}") from None
+        self.controller = ctl
+        self.paused = self.started and not self.finished
+
+    def _resume(self) -> None:
+        """AUTO after a pause: a controller from here through the way-points the vehicle has not reached."""
+        ctl = self._new_controller()
+        saved = (self._given, self._last_point, self.planned)
+        nxt = self.planned[self.current].seq if self.current < len(self.planned) else None
+        self._given = next((i for i, item in enumerate(self.items) if item.seq == nxt), self._given)
+        self._last_point, self.planned = tuple(self.eta[:3].tolist()), self.planned[:self.current]
+        try:
+            self._give(self.items, ctl)
+        except MissionRefused:
+            self._given, self._last_point, self.planned = saved
+            raise
+        self.controller, self.paused = ctl, False
 
     def disarm(self) -> None:
         """Disarm: no force from the next step; the mission stays."""
@@ -230,6 +316,9 @@ class LiveVehicle:
             self._give(self.items, None, reference=trial)          # raises, changing nothing
             self._give(self.items, self.controller)
             self.started = True
+        elif self.paused:
+            self._resume()
+        self.mode = "AUTO"
 
     def set_speed(self, speed: float) -> None:
         """The surge speed [m/s] of the way-points given to the planner from now on (the path already planned keeps

@@ -1,0 +1,162 @@
+"""Flight modes as ArduSub's: the numbers against pymavlink's dialect, the requests of ArduPilot and PX4 clients,
+and what each mode flies (the vehicle alone, then over the wire with pymavlink's own mode switching)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pymavlink")
+
+import test_live  # noqa: E402
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as apm  # noqa: E402
+from test_live import LEGS, SCENARIO, _items, _reached, _wire  # noqa: E402
+
+from auvtrack.io.scenario import parse_scenario  # noqa: E402
+from auvtrack.live.modes import FLOWN, MODES, ModeRefused, requested_mode  # noqa: E402
+from auvtrack.live.vehicle import LiveVehicle, MissionRefused  # noqa: E402
+
+mavlink = mavutil.mavlink
+station = test_live.station                  # the fixture of a served vehicle and its pymavlink ground station
+CUSTOM = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+
+
+def test_the_mode_numbers_are_ardusubs_as_pymavlink_ships_them():
+    assert {name: number for name, number in MODES.items()} == \
+        {name: number for number, name in mavutil.mode_mapping_sub.items()}
+    for name, number in MODES.items():
+        assert getattr(apm, f"SUB_MODE_{name}") == number          # the ardupilotmega dialect's SUB_MODE enum
+
+
+@pytest.mark.parametrize("name", FLOWN)
+def test_an_ardupilot_request_names_its_mode_in_set_mode_and_do_set_mode(name):
+    assert requested_mode(CUSTOM, MODES[name]) == name
+    assert requested_mode(CUSTOM | mavlink.MAV_MODE_FLAG_SAFETY_ARMED, float(MODES[name]), 0.0) == name
+
+
+@pytest.mark.parametrize("px4, name", [("MISSION", "AUTO"), ("LOITER", "POSHOLD"), ("POSCTL", "POSHOLD"),
+                                       ("OFFBOARD", "GUIDED"), ("RTL", "SURFACE"), ("LAND", "SURFACE"),
+                                       ("ALTCTL", "ALT_HOLD"), ("MANUAL", "MANUAL"), ("STABILIZED", "STABILIZE")])
+def test_a_px4_request_is_taken_for_the_ardusub_mode_it_means(px4, name):
+    base, main, sub = mavutil.px4_map[px4]                         # PX4's (base, main, sub), as pymavlink has them
+    assert requested_mode(base, (main << 16) | (sub << 24)) == name  # SET_MODE: PX4's custom_mode encoding
+    if sub or main == 6:                                            # DO_SET_MODE: param2 main, param3 sub
+        assert requested_mode(base, main, sub) == name
+    elif mavutil.mode_mapping_sub[main] in FLOWN:                   # without a sub mode, param2 is ArduSub's number
+        assert requested_mode(base, main, sub) == mavutil.mode_mapping_sub[main]
+    else:
+        with pytest.raises(ModeRefused, match=f"mode {mavutil.mode_mapping_sub[main]}: not flown"):
+            requested_mode(base, main, sub)
+
+
+@pytest.mark.parametrize("args, text", [((CUSTOM, 1), "mode ACRO: not flown"), ((CUSTOM, 7), "mode CIRCLE: not flown"),
+                                        ((CUSTOM, 5), "custom mode 5 is not one of ArduSub's"),
+                                        ((0, 3), "without MAV_MODE_FLAG_CUSTOM_MODE_ENABLED"),
+                                        ((CUSTOM, float("nan")), "whole numbers"), ((CUSTOM, 4, 9), "PX4 mode 4/9")])
+def test_a_mode_the_vehicle_does_not_fly_is_refused_saying_why(args, text):
+    with pytest.raises(ModeRefused, match=text) as exc:
+        requested_mode(*args)
+    assert "\n" not in str(exc.value)
+
+
+@pytest.fixture
+def vehicle():
+    return LiveVehicle(parse_scenario(SCENARIO, source="live.toml"))
+
+
+def _fly(v, steps):
+    track = []
+    for _ in range(steps):
+        v.step()
+        track.append(v.eta[:3].copy())
+    return np.array(track)
+
+
+def test_auto_flies_the_mission_a_hold_pauses_it_where_it_was_and_auto_resumes_it(vehicle):
+    v = vehicle
+    with pytest.raises(MissionRefused, match="no mission"):
+        v.set_mode("AUTO")
+    v.replace_mission(_items(LEGS))
+    v.set_mode("AUTO")                         # disarmed: the mode waits for the arming, which starts the mission
+    assert v.mode == "AUTO" and not v.started
+    v.arm()
+    assert v.started
+    for _ in range(1000):
+        v.step()
+        if v.current_seq == 2:                 # past (10, 0, 5), on the way to (20, 10, 5)
+            break
+    _fly(v, 30)
+    assert v.current_seq == 2
+    v.set_mode("POSHOLD")
+    entered = v.eta[:3].copy()
+    track = _fly(v, 600)
+    assert v.paused and v.current_seq == 2
+    assert np.linalg.norm(track - entered, axis=1).max() < 3.0      # it brakes (from about 1 m/s) and comes back
+    np.testing.assert_allclose(track[-1], entered, atol=0.02)       # and holds where the mode was entered
+    v.set_mode("ALT_HOLD")                     # another hold: nothing moves
+    np.testing.assert_allclose(_fly(v, 50)[-1], entered, atol=0.02)
+    v.set_mode("AUTO")
+    assert not v.paused
+    _fly(v, 1200)
+    assert v.finished
+    np.testing.assert_allclose(v.eta[:3], LEGS[-1], atol=0.05)
+
+
+def test_guided_flies_to_its_target_and_surface_ascends(vehicle):
+    v = vehicle
+    v.replace_mission(_items(LEGS))
+    v.arm()
+    with pytest.raises(MissionRefused, match="needs mode GUIDED"):
+        v.goto((5.0, 5.0, 5.0))
+    v.set_mode("GUIDED")
+    v.goto((6.0, -4.0, 8.0))
+    _fly(v, 1000)
+    np.testing.assert_allclose(v.eta[:3], (6.0, -4.0, 8.0), atol=0.02)
+    v.set_mode("SURFACE")
+    _fly(v, 600)
+    np.testing.assert_allclose(v.eta[:3], (6.0, -4.0, 0.0), atol=0.02)
+    with pytest.raises(MissionRefused, match="ACRO: not flown"):
+        v.set_mode("ACRO")
+    assert v.mode == "SURFACE"
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_pymavlink_sees_an_ardusub_and_switches_its_modes_as_it_switches_ardusubs(station):  # noqa: F811
+    gs = station()
+    beat = gs.wait("HEARTBEAT", timeout=10.0)
+    assert (beat.type, beat.autopilot) == (mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    assert beat.custom_mode == MODES["MANUAL"] and beat.base_mode & CUSTOM
+    gs.link.target_system, gs.link.target_component = 1, 1
+    assert gs.link.mode_mapping() == {name: number for number, name in mavutil.mode_mapping_sub.items()}
+    assert gs.upload(_wire(LEGS)) == mavlink.MAV_MISSION_ACCEPTED
+    assert gs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+
+    def switch(name):
+        gs.link.set_mode(name)                 # pymavlink's own: DO_SET_MODE with ArduSub's number
+        ack = gs.wait("COMMAND_ACK", timeout=5.0, where=lambda m: m.command == mavlink.MAV_CMD_DO_SET_MODE)
+        return None if ack is None else ack.result
+
+    assert switch("AUTO") == mavlink.MAV_RESULT_ACCEPTED
+    assert gs.wait("HEARTBEAT", timeout=5.0, where=lambda m: m.custom_mode == MODES["AUTO"]) is not None
+    assert _reached(gs, 1) is not None
+    assert switch("POSHOLD") == mavlink.MAV_RESULT_ACCEPTED
+    beat = gs.wait("HEARTBEAT", timeout=5.0, where=lambda m: m.custom_mode == MODES["POSHOLD"])
+    assert beat is not None and not beat.base_mode & mavlink.MAV_MODE_FLAG_AUTO_ENABLED
+    gs.pump(3.0)                               # 60 s simulated: holding
+    held = np.array([(m.x, m.y, m.z) for m in gs.seen["LOCAL_POSITION_NED"][-20:]])
+    assert np.ptp(held, axis=0).max() < 0.05
+    assert switch("ACRO") == mavlink.MAV_RESULT_DENIED
+    assert any("ACRO: not flown" in text for text in gs.texts)     # the reason, sent before the ACK
+    # the same switch as a COMMAND_INT, and SET_MODE as MAVProxy's older form sends it
+    gs.link.mav.command_int_send(1, 1, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_DO_SET_MODE, 0, 0, CUSTOM,
+                                 MODES["AUTO"], 0, 0, 0, 0, 0)
+    ack = gs.wait("COMMAND_ACK", timeout=5.0, where=lambda m: m.command == mavlink.MAV_CMD_DO_SET_MODE)
+    assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
+    assert _reached(gs, len(LEGS) - 1) is not None                 # resumed, to the end
+    gs.link.mav.set_mode_send(1, CUSTOM, MODES["STABILIZE"])
+    assert gs.wait("HEARTBEAT", timeout=5.0, where=lambda m: m.custom_mode == MODES["STABILIZE"]) is not None
+    assert math.isfinite(gs.seen["LOCAL_POSITION_NED"][-1].x)
