@@ -105,8 +105,8 @@ def test_a_local_and_a_global_way_point_mean_ned_positions():
     (_item(x=6000.0), mavlink.MAV_MISSION_INVALID_PARAM5_X),                   # beyond max_range
     (_item(y=-6000.0), mavlink.MAV_MISSION_INVALID_PARAM6_Y),
     (_item(frame=mavlink.MAV_FRAME_GLOBAL_INT, x=91.0, y=5.0, scale=1e7), mavlink.MAV_MISSION_INVALID_PARAM5_X),
-    (_item(p1=3.0), mavlink.MAV_MISSION_INVALID_PARAM1),                       # a hold time
-    (_item(command=mavlink.MAV_CMD_DO_CHANGE_SPEED, p2=float("nan")), mavlink.MAV_MISSION_INVALID_PARAM2),
+    (_item(p1=-3.0), mavlink.MAV_MISSION_INVALID_PARAM1),                      # a negative hold time
+    (_item(p1=float("inf")), mavlink.MAV_MISSION_INVALID_PARAM1),
     (_item(command=mavlink.MAV_CMD_DO_CHANGE_SPEED, p2=-3.0), mavlink.MAV_MISSION_INVALID_PARAM2),
 ])
 def test_an_item_the_vehicle_cannot_fly_is_refused_with_its_mission_result(item, code):

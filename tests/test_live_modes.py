@@ -3,6 +3,7 @@ and what each mode flies (the vehicle alone, then over the wire with pymavlink's
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -160,3 +161,73 @@ def test_pymavlink_sees_an_ardusub_and_switches_its_modes_as_it_switches_ardusub
     gs.link.mav.set_mode_send(1, CUSTOM, MODES["STABILIZE"])
     assert gs.wait("HEARTBEAT", timeout=5.0, where=lambda m: m.custom_mode == MODES["STABILIZE"]) is not None
     assert math.isfinite(gs.seen["LOCAL_POSITION_NED"][-1].x)
+
+
+def test_nan_is_not_set_in_every_unused_parameter_and_a_hold_time_is_taken():
+    from test_live import LIMITS, _item
+
+    from auvtrack.live.mission import SpeedChange, WayPoint, item_meaning
+
+    nan = float("nan")
+    item = dataclasses.replace(_item(x=4.0, y=2.0, z=6.0, p1=nan, p2=nan), param3=nan, param4=nan)
+    assert item_meaning(item, **LIMITS) == WayPoint((4.0, 2.0, 6.0), None, 0.0)     # MAVSDK's unset fields
+    assert item_meaning(_item(x=4.0, z=6.0, p1=2.5), **LIMITS).hold == 2.5
+    assert item_meaning(_item(command=mavlink.MAV_CMD_DO_CHANGE_SPEED, p2=nan), **LIMITS) == SpeedChange(None)
+
+
+def test_the_vehicle_stops_at_a_hold_way_point_for_its_hold_time_then_flies_on(vehicle):
+    from test_live import _item
+
+    v = vehicle
+    items = _items(LEGS)
+    hold = 8.0
+    items[2] = _item(seq=2, x=LEGS[2][0], y=LEGS[2][1], z=LEGS[2][2], p1=hold)
+    v.replace_mission(items)
+    v.arm()
+    v.set_mode("AUTO")
+    assert v.planned[-1].seq == 2 and not v.finished           # the planner has the way-points up to the hold
+    rest = []                                                  # the reference at rest at the hold way-point
+    for _ in range(2500):
+        v.step()
+        eta_d, rate_d = v.reference
+        rest.append(bool(np.abs(rate_d).max() == 0.0 and np.linalg.norm(eta_d[:3] - LEGS[2]) < 1e-9))
+        if v.finished and v.controller.reference.at_rest:
+            break
+    held = max(len(run) for run in "".join("x" if r else " " for r in rest).split())
+    # it stopped there for the hold time, then flew on: the clock starts the step after the reference comes to rest,
+    # and the way-points after it enter the reference's window (3 rows) the step after the clock ends
+    assert hold <= held * v.T <= hold + 5 * v.T
+    assert v.finished
+    np.testing.assert_allclose(v.eta[:3], LEGS[-1], atol=0.05)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_what_a_ground_station_reads_at_connect_sensors_home_and_capabilities(station):
+    from test_live import HOME
+
+    gs = station()
+    status = gs.wait("SYS_STATUS", timeout=10.0)
+    sensors = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+               | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+               | mavlink.MAV_SYS_STATUS_SENSOR_GPS)               # the scenario has a [home]: a global position
+    for field in ("onboard_control_sensors_present", "onboard_control_sensors_enabled",
+                  "onboard_control_sensors_health"):
+        assert getattr(status, field) & sensors == sensors, field
+    loops = mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    assert status.onboard_control_sensors_enabled & loops == 0                 # disarmed: no loop runs
+    assert status.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK     # armable
+    assert gs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    armed = gs.wait("SYS_STATUS", timeout=5.0, where=lambda m: m.onboard_control_sensors_enabled & loops == loops)
+    assert armed is not None
+    assert gs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION) == \
+        mavlink.MAV_RESULT_ACCEPTED
+    home = gs.wait("HOME_POSITION", timeout=5.0)
+    assert (home.latitude, home.longitude, home.altitude) == (round(HOME[0] * 1e7), round(HOME[1] * 1e7), 0)
+    assert gs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == \
+        mavlink.MAV_RESULT_ACCEPTED
+    version = gs.wait("AUTOPILOT_VERSION", timeout=5.0)
+    for cap in (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT, mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
+                mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2):
+        assert version.capabilities & cap
+    assert gs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_RAW_IMU) == mavlink.MAV_RESULT_DENIED

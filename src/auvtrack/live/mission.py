@@ -13,9 +13,11 @@ NED position [m]) or a speed change, or the ``MAV_MISSION_RESULT`` that refuses 
                                    (param2 = −1: no change)
 =================================  ==========================================================
 
-A hold time (param1 > 0) is refused (the planner passes a way-point; a stop is a way-point
-of speed 0 and needs no hold); param2 of a way-point is its acceptance radius [m] (0: the
-server's); params 3 and 4 (pass radius, yaw) are ignored.  A coordinate that is not a
+param1 of a way-point is its hold time [s]: the vehicle stops there and holds that long
+before it flies on (0: it passes); param2 its acceptance radius [m] (0: the server's);
+params 3 and 4 (pass radius, yaw) are ignored.  NaN in a parameter is MAVLink's "not set":
+the parameter's default (0, the server's radius; a DO_CHANGE_SPEED of NaN, as one of −1, is no
+change).  A coordinate that is not a
 finite number, a depth above the surface or below ``max_depth``, or a position farther from
 home than ``max_range``, is refused with the result that names the parameter.
 """
@@ -27,7 +29,10 @@ import math
 
 from auvtrack.live.geodesy import geodetic_to_ned
 
-__all__ = ["Item", "WayPoint", "SpeedChange", "ItemRefused", "item_meaning", "result_name"]
+__all__ = ["Item", "WayPoint", "SpeedChange", "ItemRefused", "item_meaning", "result_name", "MAX_HOLD"]
+
+#: the longest hold at a way-point [s] (a day)
+MAX_HOLD = 86400.0
 
 
 def _mav():
@@ -91,6 +96,7 @@ class Item:
 class WayPoint:
     position: tuple[float, float, float]      # NED [m]
     acceptance_radius: float | None           # [m]; None: the server's
+    hold: float = 0.0                         # [s] at the way-point before the vehicle flies on; 0: it passes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,7 +131,7 @@ def item_meaning(item: Item, *, home: tuple[float, float] | None, max_range: flo
     where = f"item {item.seq}"
     if item.command == m.MAV_CMD_DO_CHANGE_SPEED:
         v = item.param2
-        if v == -1.0:
+        if v == -1.0 or v != v:                                   # -1 or NaN (not set): no change
             return SpeedChange(None)
         if not (math.isfinite(v) and 0.0 < v <= max_speed):
             raise ItemRefused(m.MAV_MISSION_INVALID_PARAM2, f"{where}: speed {v!r} m/s; allowed: (0, {max_speed:g}]")
@@ -133,9 +139,10 @@ def item_meaning(item: Item, *, home: tuple[float, float] | None, max_range: flo
     if item.command != m.MAV_CMD_NAV_WAYPOINT:
         raise ItemRefused(m.MAV_MISSION_UNSUPPORTED, f"{where}: command {item.command} is not supported; allowed: "
                           "NAV_WAYPOINT (16), DO_CHANGE_SPEED (178)")
-    if item.param1 == item.param1 and item.param1 > 0.0:       # NaN: unused
-        raise ItemRefused(m.MAV_MISSION_INVALID_PARAM1, f"{where}: hold time {item.param1:g} s is not supported; "
-                          "allowed: 0 (a stop is a way-point of speed 0)")
+    hold = item.param1 if item.param1 == item.param1 else 0.0    # NaN: not set
+    if not (math.isfinite(hold) and 0.0 <= hold <= MAX_HOLD):
+        raise ItemRefused(m.MAV_MISSION_INVALID_PARAM1, f"{where}: hold time {item.param1!r} s; allowed: "
+                          f"[0, {MAX_HOLD:g}] s (or NaN, not set)")
     radius = item.param2 if (item.param2 == item.param2 and item.param2 > 0.0) else None
     if not math.isfinite(item.z):
         raise ItemRefused(m.MAV_MISSION_INVALID_PARAM7, f"{where}: z = {item.z!r} is not a finite number")
@@ -164,4 +171,4 @@ def item_meaning(item: Item, *, home: tuple[float, float] | None, max_range: flo
     if not 0.0 <= depth <= max_depth:
         raise ItemRefused(m.MAV_MISSION_INVALID_PARAM7, f"{where}: depth {depth:g} m; allowed: [0, {max_depth:g}] m "
                           "(0 is the surface)")
-    return WayPoint((float(north), float(east), float(depth)), radius)
+    return WayPoint((float(north), float(east), float(depth)), radius, float(hold))

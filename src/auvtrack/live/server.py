@@ -225,7 +225,50 @@ class MavlinkServer:
         self.mav.heartbeat_send(m.MAV_TYPE_SUBMARINE, m.MAV_AUTOPILOT_ARDUPILOTMEGA, base, MODES[v.mode], state)
 
     def _sys_status(self) -> None:
-        self.mav.sys_status_send(0, 0, 0, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0)
+        """SYS_STATUS: the simulated sensors and the controllers, present, enabled and healthy as they are."""
+        present, enabled, health = self._sensor_bits()
+        self.mav.sys_status_send(present, enabled, health, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0)
+        if self.vehicle.home is not None:
+            self._home_position()
+
+    def _sensor_bits(self) -> tuple[int, int, int]:
+        """(present, enabled, healthy) MAV_SYS_STATUS_SENSOR bits.
+
+        The served vehicle measures its true state: attitude and rates (gyro, accelerometer,
+        compass), depth (absolute pressure) and, with a ``[home]``, a global position (the GPS
+        bit, which ground stations read as "global position ok"); all present, enabled and
+        healthy.  The tracking controller's loops (rates, attitude, yaw, depth, position) and
+        the motor outputs are enabled while armed, unhealthy after a run that failed; the
+        pre-arm check passes unless the run failed.
+        """
+        m, v = self.m, self.vehicle
+        sensors = (m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL | m.MAV_SYS_STATUS_SENSOR_3D_MAG
+                   | m.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE)
+        if v.home is not None:
+            sensors |= m.MAV_SYS_STATUS_SENSOR_GPS
+        loops = (m.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | m.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+                 | m.MAV_SYS_STATUS_SENSOR_YAW_POSITION | m.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+                 | m.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+        present = sensors | loops | m.MAV_SYS_STATUS_PREARM_CHECK
+        enabled = sensors | (loops if v.armed else 0) | m.MAV_SYS_STATUS_PREARM_CHECK
+        health = sensors | (0 if v.failed else loops | m.MAV_SYS_STATUS_PREARM_CHECK)
+        return present, enabled, health
+
+    def _home_position(self) -> None:
+        """HOME_POSITION: the scenario's ``[home]``, the NED origin at the sea surface."""
+        lat, lon = self.vehicle.home
+        self.mav.home_position_send(int(round(lat * 1e7)), int(round(lon * 1e7)), 0, 0.0, 0.0, 0.0,
+                                    [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(round(self.vehicle.t * 1e6)))
+
+    def _autopilot_version(self) -> None:
+        """AUTOPILOT_VERSION: what the vehicle takes (MISSION_INT, COMMAND_INT, MAVLink 2, local set-points), and
+        auvtrack's version as the flight software's (major << 24 | minor << 16 | patch << 8 | 255, released)."""
+        m = self.m
+        caps = (m.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | m.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | m.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | m.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | m.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
+        self.mav.autopilot_version_send(caps, _version_number(), 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
+                                        self.system_id)
 
     def _send_attitude(self) -> None:
         e, n = self.vehicle.eta, self.vehicle.nu
@@ -513,6 +556,17 @@ class MavlinkServer:
                 v.start()
             elif msg.command == m.MAV_CMD_DO_SET_MODE:
                 self._set_mode(params[0], params[1], params[2])
+            elif msg.command in (m.MAV_CMD_REQUEST_MESSAGE, m.MAV_CMD_GET_HOME_POSITION,
+                                 m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
+                wanted = {m.MAV_CMD_GET_HOME_POSITION: m.MAVLINK_MSG_ID_HOME_POSITION,
+                          m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: m.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
+                send = self._requested(wanted.get(msg.command, params[0]))
+                if send is None:
+                    result = m.MAV_RESULT_DENIED
+                else:                              # acknowledged first, then the message (as the spec orders)
+                    self.mav.command_ack_send(msg.command, result)
+                    send()
+                    return
             elif msg.command == m.MAV_CMD_DO_CHANGE_SPEED:
                 v.set_speed(params[1])
                 self.statustext(m.MAV_SEVERITY_INFO, f"speed {params[1]:g} m/s for the way-points that come from "
@@ -523,6 +577,22 @@ class MavlinkServer:
             result = m.MAV_RESULT_DENIED
             self.statustext(m.MAV_SEVERITY_WARNING, str(exc))
         self.mav.command_ack_send(msg.command, result)
+
+    def _requested(self, message_id):
+        """The sender of the message a MAV_CMD_REQUEST_MESSAGE asks for, or None (one the vehicle does not send)."""
+        m = self.m
+        senders = {m.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat, m.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
+                   m.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._autopilot_version,
+                   m.MAVLINK_MSG_ID_ATTITUDE: self._send_attitude,
+                   m.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._send_position,
+                   m.MAVLINK_MSG_ID_MISSION_CURRENT: self._send_mission_current}
+        if self.vehicle.home is not None:
+            senders[m.MAVLINK_MSG_ID_HOME_POSITION] = self._home_position
+            senders[m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT] = self._send_global
+        if message_id == m.MAVLINK_MSG_ID_HOME_POSITION and self.vehicle.home is None:
+            self.statustext(m.MAV_SEVERITY_WARNING, "no home position: the scenario has no [home] (latitude, "
+                            "longitude)")
+        return senders.get(int(message_id)) if message_id == message_id else None
 
     def _on_set_mode(self, msg) -> None:
         """SET_MODE: answered as ArduSub answers it, with the COMMAND_ACK of MAV_CMD_DO_SET_MODE."""
@@ -572,6 +642,18 @@ class MavlinkServer:
     def describe(self) -> str:
         return (f"MAV_TYPE_SUBMARINE, system {self.system_id}, T = {self.vehicle.T} s, speed x{self.speed:g}"
                 f"{', signed' if self.signed else ''}")
+
+
+def _version_number() -> int:
+    """auvtrack's version as MAVLink's flight_sw_version: major << 24 | minor << 16 | patch << 8 | 255 (released)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        parts = [int("".join(c for c in p if c.isdigit()) or 0) for p in version("auvtrack").split(".")[:3]]
+    except PackageNotFoundError:
+        parts = []
+    major, minor, patch = (parts + [0, 0, 0])[:3]
+    return (major & 0xFF) << 24 | (minor & 0xFF) << 16 | (patch & 0xFF) << 8 | 0xFF
 
 
 def _keep_timestamps_of_good_signatures(mav) -> None:

@@ -125,6 +125,8 @@ class LiveVehicle:
         self.mode = "MANUAL"                  # ArduSub's flight mode (auvtrack.live.modes); ArduSub boots in MANUAL
         self.paused = False                   # a started mission left for a hold, GUIDED or SURFACE
         self._guided = False                  # flying to a GUIDED target
+        self._hold: tuple | None = None       # (seq, seconds) of the hold way-point the planner stops at
+        self._hold_until: float | None = None # [s] when the hold there ends
         self.started = False
         self.planned: list[_Planned] = []     # way-points given to the planner, in mission order
         self._given = 0                       # items of self.items read into the planner
@@ -203,6 +205,7 @@ class LiveVehicle:
         self.controller = self._new_controller()
         self.started, self.paused = False, False
         self.planned, self._given, self.current = [], 0, 0
+        self._hold, self._hold_until = None, None
         self._speed = self._base_speed
         self._last_point = tuple(self.eta[:3].tolist())
         if self.mode == "AUTO" and self.items:    # armed in AUTO: the mission starts (as ArduSub's)
@@ -284,10 +287,12 @@ class LiveVehicle:
         nxt = self.planned[self.current].seq if self.current < len(self.planned) else None
         self._given = next((i for i, item in enumerate(self.items) if item.seq == nxt), self._given)
         self._last_point, self.planned = tuple(self.eta[:3].tolist()), self.planned[:self.current]
+        hold, self._hold, self._hold_until = self._hold, None, None    # a hold ahead is met again; one under way ends
         try:
             self._give(self.items, ctl)
         except MissionRefused:
             self._given, self._last_point, self.planned = saved
+            self._hold = hold
             raise
         self.controller, self.paused = ctl, False
 
@@ -391,6 +396,7 @@ class LiveVehicle:
             raise MissionRefused("the mission is flying: its path cannot be cut; disarm, or clear it once the "
                                  "vehicle holds at its last way-point")
         self.items, self._given, self.planned, self.current, self.started = [], 0, [], 0, False
+        self._hold, self._hold_until = None, None
 
     @property
     def finished(self) -> bool:
@@ -414,10 +420,13 @@ class LiveVehicle:
         from auvtrack.live.mission import item_meaning
 
         ref = controller.reference if controller is not None else reference
+        if controller is not None and self._hold is not None:
+            return                            # after the hold: the items wait for it to end
         speed = self._speed
         planned = []
         last = self._last_point
-        for item in items[self._given:]:
+        given = len(items)
+        for index, item in enumerate(items[self._given:], start=self._given):
             meaning = item_meaning(item, home=self.home, max_range=self.max_range, max_depth=self.max_depth,
                                    max_speed=self.max_speed)
             if isinstance(meaning, SpeedChange):
@@ -435,9 +444,13 @@ class LiveVehicle:
                     raise MissionRefused(f"item {item.seq}: {exc}") from None
                 last = p
             planned.append(_Planned(item.seq, p, meaning.acceptance_radius or self.acceptance_radius))
+            if meaning.hold > 0.0 and controller is not None:    # the planner stops here: the rest after the hold
+                self._hold, self._hold_until = (item.seq, meaning.hold), None
+                given = index + 1
+                break
         if controller is not None:
             self.planned.extend(planned)
-            self._given = len(items)
+            self._given = given
             self._speed, self._last_point = speed, last
 
     # -- one period ---------------------------------------------------------------------------
@@ -472,6 +485,20 @@ class LiveVehicle:
                 break
             self.reached.append(p.seq)
             self.current += 1
+        self._hold_step()
+
+    def _hold_step(self) -> None:
+        """A hold way-point reached, the reference at rest there: the hold's clock; at its end, the rest."""
+        if self._hold is None or not self.started or self.paused or self.controller is None or self.mode != "AUTO":
+            return
+        seq, seconds = self._hold
+        if seq not in {p.seq for p in self.planned[:self.current]} or not self.controller.reference.at_rest:
+            return
+        if self._hold_until is None:
+            self._hold_until = self.t + seconds
+        elif self.t >= self._hold_until - 1e-9:
+            self._hold, self._hold_until = None, None
+            self._give(self.items, self.controller)
 
 
 def warm_up_served(name: str) -> None:
