@@ -231,3 +231,66 @@ def test_what_a_ground_station_reads_at_connect_sensors_home_and_capabilities(st
                 mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2):
         assert version.capabilities & cap
     assert gs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_RAW_IMU) == mavlink.MAV_RESULT_DENIED
+    # the current item, set before the start, as MISSION_SET_CURRENT and as DO_SET_MISSION_CURRENT
+    assert gs.upload(_wire(LEGS)) == mavlink.MAV_MISSION_ACCEPTED
+    gs.link.mav.mission_set_current_send(1, 1, 3)
+    assert gs.wait("MISSION_CURRENT", timeout=5.0, where=lambda m: m.seq == 3) is not None
+    assert gs.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 2) == mavlink.MAV_RESULT_ACCEPTED
+    assert gs.wait("MISSION_CURRENT", timeout=5.0, where=lambda m: m.seq == 2) is not None
+    assert gs.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 9) == mavlink.MAV_RESULT_DENIED
+
+
+def test_the_planners_warnings_reach_the_pilot_once_each_and_speed_minus_one_changes_nothing():
+    from test_live import _free_udp_port, _Recorder
+
+    from auvtrack.live.server import MavlinkServer
+
+    server = MavlinkServer(LiveVehicle(parse_scenario(SCENARIO, source="live.toml")),
+                           f"udpout:127.0.0.1:{_free_udp_port()}")
+    try:
+        server.mav = rec = _Recorder()
+        told = []
+        server.statustext = lambda severity, text: told.append(text)
+        v = server.vehicle
+        # a 2 mm leg between two long ones: planned, with the planner's warnings that the path strays around it
+        v.replace_mission(_items([(0, 0, 5), (30, 10, 5), (30.002, 10, 5), (60, 10, 5)]))
+        v.arm()
+        server._command(_Cmd(mavlink.MAV_CMD_MISSION_START), (0.0,) * 7)
+        for _ in range(3):
+            server.after_step()
+        strays = [t for t in told if t.startswith("planner: item ") and "strays" in t]
+        # once for each way-point that made the path stray (2 and 3), though the upload was planned three times
+        assert [t.split(":")[1] for t in strays] == [" item 2", " item 3"]
+        speed = v._speed
+        rec.sent.clear()
+        server._command(_Cmd(mavlink.MAV_CMD_DO_CHANGE_SPEED), (0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        assert ("command_ack", (mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_RESULT_ACCEPTED)) in rec.sent
+        assert v._speed == speed and "speed unchanged" in told[-1]
+    finally:
+        server.close()
+
+
+class _Cmd:
+    """A command message as the server reads it (its command number)."""
+
+    def __init__(self, command):
+        self.command = command
+
+
+def test_the_current_mission_item_can_be_set_before_the_start_and_while_flying(vehicle):
+    v = vehicle
+    v.replace_mission(_items(LEGS))
+    with pytest.raises(MissionRefused, match="allowed: 0 .. 4"):
+        v.set_current(5)
+    v.set_current(3)                           # the mission begins at item 3: (30, 10, 5)
+    assert v.current_seq == 3
+    v.arm()
+    v.set_mode("AUTO")
+    track = _fly(v, 700)
+    assert v.reached[0] == 3 and 1 not in v.reached and 2 not in v.reached
+    assert np.linalg.norm(track - LEGS[1], axis=1).min() > 1.0      # it did not pass item 1 on its way
+    v.reached.clear()
+    v.set_current(1)                           # back to item 1 (it stops and turns there), then on through 2, 3, 4
+    _fly(v, 3000)
+    assert v.reached[:1] == [1] and v.finished
+    np.testing.assert_allclose(v.eta[:3], LEGS[-1], atol=0.05)

@@ -190,6 +190,9 @@ class MavlinkServer:
             self.mav.mission_item_reached_send(seq)
             self._mission_current()
         v.reached.clear()
+        for text in v.notices:                # the planner's warnings, once each, to the pilot
+            self.statustext(self.m.MAV_SEVERITY_WARNING, f"planner: {text}")
+        v.notices.clear()
         if v.failed and not getattr(self, "_failed_told", False):
             self.statustext(self.m.MAV_SEVERITY_CRITICAL, f"stopped: {v.failed}")
             self._failed_told = True
@@ -514,6 +517,14 @@ class MavlinkServer:
             return
         items[msg.seq].send(self.mav, *peer, as_int=as_int)
 
+    def _on_mission_set_current(self, msg) -> None:
+        """MISSION_SET_CURRENT: answered with MISSION_CURRENT (a refusal with a STATUSTEXT that says why)."""
+        try:
+            self.vehicle.set_current(msg.seq)
+        except MissionRefused as exc:
+            self.statustext(self.m.MAV_SEVERITY_WARNING, str(exc))
+        self._mission_current()
+
     def _on_mission_ack(self, msg) -> None:
         pass                                   # the end of a download
 
@@ -556,6 +567,9 @@ class MavlinkServer:
                 v.start()
             elif msg.command == m.MAV_CMD_DO_SET_MODE:
                 self._set_mode(params[0], params[1], params[2])
+            elif msg.command == m.MAV_CMD_DO_SET_MISSION_CURRENT:
+                v.set_current(params[0])
+                self._mission_current()
             elif msg.command in (m.MAV_CMD_REQUEST_MESSAGE, m.MAV_CMD_GET_HOME_POSITION,
                                  m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
                 wanted = {m.MAV_CMD_GET_HOME_POSITION: m.MAVLINK_MSG_ID_HOME_POSITION,
@@ -567,6 +581,8 @@ class MavlinkServer:
                     self.mav.command_ack_send(msg.command, result)
                     send()
                     return
+            elif msg.command == m.MAV_CMD_DO_CHANGE_SPEED and (params[1] == -1.0 or params[1] != params[1]):
+                self.statustext(m.MAV_SEVERITY_INFO, "speed unchanged (-1 or NaN: no change, as in a mission item)")
             elif msg.command == m.MAV_CMD_DO_CHANGE_SPEED:
                 v.set_speed(params[1])
                 self.statustext(m.MAV_SEVERITY_INFO, f"speed {params[1]:g} m/s for the way-points that come from "

@@ -24,6 +24,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 
@@ -125,6 +126,8 @@ class LiveVehicle:
         self.mode = "MANUAL"                  # ArduSub's flight mode (auvtrack.live.modes); ArduSub boots in MANUAL
         self.paused = False                   # a started mission left for a hold, GUIDED or SURFACE
         self._guided = False                  # flying to a GUIDED target
+        self.notices: list[str] = []          # the planner's warnings of the way-points given, for the pilot
+        self._start_at = 0                    # the item a mission starts from (MISSION_SET_CURRENT before the start)
         self._hold: tuple | None = None       # (seq, seconds) of the hold way-point the planner stops at
         self._hold_until: float | None = None # [s] when the hold there ends
         self.started = False
@@ -159,7 +162,7 @@ class LiveVehicle:
         """The sequence number of the mission item the vehicle heads for: 0 before the start, the count when all
         are reached."""
         if not self.started:
-            return 0
+            return self._start_at
         if self.current < len(self.planned):
             return self.planned[self.current].seq
         return len(self.items)
@@ -317,6 +320,7 @@ class LiveVehicle:
         if not self.items:
             raise MissionRefused("there is no mission")
         if not self.started:
+            self._given = self._start_at
             trial = copy.deepcopy(self.controller.reference)
             self._give(self.items, None, reference=trial)          # raises, changing nothing
             self._give(self.items, self.controller)
@@ -324,6 +328,40 @@ class LiveVehicle:
         elif self.paused:
             self._resume()
         self.mode = "AUTO"
+
+    def set_current(self, seq: int) -> None:
+        """The mission goes on from item ``seq`` (MISSION_SET_CURRENT, DO_SET_MISSION_CURRENT): before the start,
+        the start begins there; once started, a controller from the vehicle's pose flies the items from ``seq``
+        on (the way-points reached stay reached; a pause stays a pause until AUTO).
+
+        Raises
+        ------
+        MissionRefused
+            For a sequence number outside the mission, or a way-point the planner refuses (nothing changed).
+        """
+        if isinstance(seq, bool) or not (isinstance(seq, (int, float)) and float(seq).is_integer()
+                                         and 0 <= seq < len(self.items)):
+            raise MissionRefused(f"mission item {seq!r}: the mission has {len(self.items)} items; allowed: 0 .. "
+                                 f"{len(self.items) - 1}" if self.items else f"mission item {seq!r}: there is no "
+                                 "mission")
+        seq = int(seq)
+        if not self.started or self.controller is None:
+            self._start_at = seq
+            return
+        if self.paused:                       # resumed from there by AUTO
+            self.planned = self.planned[:self.current]
+            self._given, self._hold, self._hold_until = seq, None, None
+            return
+        ctl = self._new_controller()
+        saved = (self._given, self._last_point, self.planned, self._hold, self._hold_until)
+        self._given, self._last_point = seq, tuple(self.eta[:3].tolist())
+        self.planned, self._hold, self._hold_until = self.planned[:self.current], None, None
+        try:
+            self._give(self.items, ctl)
+        except MissionRefused:
+            self._given, self._last_point, self.planned, self._hold, self._hold_until = saved
+            raise
+        self.controller = ctl
 
     def set_speed(self, speed: float) -> None:
         """The surge speed [m/s] of the way-points given to the planner from now on (the path already planned keeps
@@ -396,7 +434,7 @@ class LiveVehicle:
             raise MissionRefused("the mission is flying: its path cannot be cut; disarm, or clear it once the "
                                  "vehicle holds at its last way-point")
         self.items, self._given, self.planned, self.current, self.started = [], 0, [], 0, False
-        self._hold, self._hold_until = None, None
+        self._hold, self._hold_until, self._start_at = None, None, 0
 
     @property
     def finished(self) -> bool:
@@ -436,12 +474,16 @@ class LiveVehicle:
             p = meaning.position
             if math.dist(p, last) >= SAME_POINT:
                 try:
-                    if controller is not None:
-                        controller.add_waypoint(p, speed)
-                    else:
-                        ref.add_waypoint(p, speed)
+                    with warnings.catch_warnings(record=True) as said:    # a trial's warnings are the flight's
+                        warnings.simplefilter("always" if controller is not None else "ignore")
+                        if controller is not None:
+                            controller.add_waypoint(p, speed)
+                        else:
+                            ref.add_waypoint(p, speed)
                 except AuvtrackError as exc:      # the planner's refusal, or a controller whose reference broke
                     raise MissionRefused(f"item {item.seq}: {exc}") from None
+                for w in said:
+                    self.notices.append(f"item {item.seq}: {w.message}")
                 last = p
             planned.append(_Planned(item.seq, p, meaning.acceptance_radius or self.acceptance_radius))
             if meaning.hold > 0.0 and controller is not None:    # the planner stops here: the rest after the hold
