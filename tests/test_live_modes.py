@@ -147,9 +147,10 @@ def test_pymavlink_sees_an_ardusub_and_switches_its_modes_as_it_switches_ardusub
     assert switch("POSHOLD") == mavlink.MAV_RESULT_ACCEPTED
     beat = gs.wait("HEARTBEAT", timeout=5.0, where=lambda m: m.custom_mode == MODES["POSHOLD"])
     assert beat is not None and not beat.base_mode & mavlink.MAV_MODE_FLAG_AUTO_ENABLED
-    gs.pump(3.0)                               # 60 s simulated: holding
-    held = np.array([(m.x, m.y, m.z) for m in gs.seen["LOCAL_POSITION_NED"][-20:]])
-    assert np.ptp(held, axis=0).max() < 0.05
+    t0 = gs.seen["LOCAL_POSITION_NED"][-1].time_boot_ms        # 60 s of simulated time on (however busy the
+    assert gs.wait("LOCAL_POSITION_NED", timeout=180.0, where=lambda m: m.time_boot_ms >= t0 + 60_000)   # machine)
+    held = np.array([(m.x, m.y, m.z) for m in gs.seen["LOCAL_POSITION_NED"] if m.time_boot_ms >= t0 + 50_000])
+    assert len(held) > 10 and np.ptp(held, axis=0).max() < 0.05              # holding, the last 10 s
     assert switch("ACRO") == mavlink.MAV_RESULT_DENIED
     assert any("ACRO: not flown" in text for text in gs.texts)     # the reason, sent before the ACK
     # the same switch as a COMMAND_INT, and SET_MODE as MAVProxy's older form sends it
@@ -294,3 +295,105 @@ def test_the_current_mission_item_can_be_set_before_the_start_and_while_flying(v
     _fly(v, 3000)
     assert v.reached[:1] == [1] and v.finished
     np.testing.assert_allclose(v.eta[:3], LEGS[-1], atol=0.05)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_a_tcp_link_outlives_a_ground_station_that_leaves_and_comes_back(tmp_path):
+    """``--mavlink tcp:``: the ground station (a listener here) closes its connection and its listening socket for
+    3 s, then listens again: the vehicle flies on (no traceback), says so once, and its heartbeats come back."""
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    from test_live import _free_tcp_port
+
+    def listen(port):
+        s = socket.socket()
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        s.bind(("127.0.0.1", port))
+        s.listen(1)
+        s.settimeout(120)
+        return s
+
+    def heartbeats(conn, seconds):
+        parser, beats, end = mavlink.MAVLink(None), 0, time.monotonic() + seconds
+        conn.settimeout(0.2)
+        while time.monotonic() < end:
+            try:
+                data = conn.recv(4096)
+            except TimeoutError:
+                continue
+            for msg in parser.parse_buffer(data) or []:
+                beats += msg.get_type() == "HEARTBEAT"
+        return beats
+
+    scenario = tmp_path / "live.toml"
+    scenario.write_text(SCENARIO, encoding="utf-8")
+    port = _free_tcp_port()
+    server = listen(port)
+    proc = subprocess.Popen([sys.executable, "-m", "auvtrack", "serve", str(scenario), "--mavlink",
+                             f"tcp:127.0.0.1:{port}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        conn, _ = server.accept()
+        assert heartbeats(conn, 3.0) >= 2
+        conn.close()
+        server.close()                          # the ground station is gone altogether
+        time.sleep(3.0)
+        assert proc.poll() is None              # flying on
+        server = listen(port)
+        conn, _ = server.accept()               # the vehicle calls again
+        assert heartbeats(conn, 3.0) >= 2
+        conn.close()
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=30)
+        server.close()
+    assert "Traceback" not in err
+    # said once when it went and once when it came back (and once more for the test's own close at its end)
+    assert err.index("end of the link is gone") < err.index("the link is back")
+    assert err.count("the link is back") == 1
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_a_tcpin_link_takes_a_ground_station_that_comes_back(tmp_path):
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    from test_live import _free_tcp_port
+
+    def session(port, seconds=2.0):
+        for _ in range(240):                    # the vehicle listens once it has compiled
+            try:
+                conn = socket.create_connection(("127.0.0.1", port), timeout=1.0)
+                break
+            except OSError:
+                time.sleep(0.5)
+        parser, beats, end = mavlink.MAVLink(None), 0, time.monotonic() + seconds
+        conn.settimeout(0.2)
+        while time.monotonic() < end:
+            try:
+                beats += sum(m.get_type() == "HEARTBEAT" for m in parser.parse_buffer(conn.recv(4096)) or [])
+            except TimeoutError:
+                pass
+        conn.close()
+        return beats
+
+    scenario = tmp_path / "live.toml"
+    scenario.write_text(SCENARIO, encoding="utf-8")
+    port = _free_tcp_port()
+    proc = subprocess.Popen([sys.executable, "-m", "auvtrack", "serve", str(scenario), "--mavlink",
+                             f"tcpin:127.0.0.1:{port}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert session(port) >= 1
+        time.sleep(2.0)
+        assert proc.poll() is None
+        assert session(port) >= 1               # the ground station, connected again
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=30)
+    assert "Traceback" not in err

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import time
 
 import numpy as np
@@ -99,6 +100,8 @@ class MavlinkServer:
         self.conn = mavutil.mavlink_connection(address, source_system=system_id, source_component=component_id,
                                                dialect="common", autoreconnect=True)
         self.mav = self.conn.mav
+        if hasattr(self.conn, "retries"):    # TCP: one connection attempt per try, not six a second apart that
+            self.conn.retries = 0            # would stop the vehicle's loop for six seconds
         self._udp = address.startswith("udp")
         if address.startswith("udpout:") and is_loopback(address.split(":")[1]):
             # an unbound UDP socket is bound to every interface by its first send: anyone who reaches its port
@@ -125,6 +128,8 @@ class MavlinkServer:
         self.steps = 0
         self.late_steps = 0
         self.web = web                      # a WebView to feed after each step, or None
+        self._link_retry = 0.0              # [s, monotonic] when to send again after the link's other end went
+        self._link_down = False
 
     # -- the loop -----------------------------------------------------------------------------
     def run(self, duration: float | None = None) -> None:
@@ -135,7 +140,7 @@ class MavlinkServer:
             self.poll()
             self.vehicle.step()
             self.steps += 1
-            self.after_step()
+            self._send_step()
             tick += period
             wait = tick - time.monotonic()
             if wait > 0:
@@ -147,9 +152,12 @@ class MavlinkServer:
     def poll(self) -> None:
         """Handle every message that has arrived."""
         try:
-            for msg in self._received():
-                self.handle(msg)
-        except (OSError, ValueError):          # a reset connection, garbage a lower layer refused
+            if time.monotonic() >= self._link_retry:     # (a link whose other end went: tried once a second)
+                for msg in self._received():
+                    self.handle(msg)
+        except (OSError, AttributeError):     # a reset connection, a TCP peer gone (pymavlink's socket closed)
+            self._link_lost()
+        except ValueError:                    # garbage a lower layer refused
             pass
         self._upload_timeout()
         self._gcs_watch()
@@ -180,6 +188,32 @@ class MavlinkServer:
             for msg in messages:
                 self.conn.post_message(msg)
                 yield msg
+
+    def _send_step(self) -> None:
+        """:meth:`after_step`, on a link that may have lost its other end: a ground station that closed a TCP
+        connection makes every send fail (pymavlink's reconnect is refused); the vehicle flies on, its failsafe
+        clock running, and tries the link again once a second until the ground station is back."""
+        now = time.monotonic()
+        if now < self._link_retry:
+            if self.web is not None:
+                self.web.record()
+            self.vehicle.reached.clear()      # (told again by MISSION_CURRENT once the link is back)
+            return
+        try:
+            self.after_step()
+        except (OSError, AttributeError):     # AttributeError: pymavlink's socket gone in a failed reconnect
+            self._link_lost()
+        else:
+            if self._link_down:
+                print("auvtrack serve: the link is back", file=sys.stderr, flush=True)
+            self._link_down, self._link_retry = False, 0.0
+
+    def _link_lost(self) -> None:
+        """The link's other end is gone: said once on stderr; tried again in a second."""
+        if not self._link_down:
+            print("auvtrack serve: the ground station's end of the link is gone; trying again each second (the "
+                  "vehicle flies on; its failsafe counts)", file=sys.stderr, flush=True)
+        self._link_down, self._link_retry = True, time.monotonic() + 1.0
 
     def after_step(self) -> None:
         """Telemetry that is due, and the events of the step."""
@@ -651,7 +685,10 @@ class MavlinkServer:
         self._mission_current()
 
     def close(self) -> None:
-        self.conn.close()
+        try:
+            self.conn.close()
+        except (OSError, AttributeError):     # a TCP link whose reconnect failed has no socket left to close
+            pass
         if self.web is not None:
             self.web.close()
 
