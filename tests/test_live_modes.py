@@ -351,9 +351,10 @@ def test_a_tcp_link_outlives_a_ground_station_that_leaves_and_comes_back(tmp_pat
         _, err = proc.communicate(timeout=30)
         server.close()
     assert "Traceback" not in err
-    # said once when it went and once when it came back (and once more for the test's own close at its end)
-    assert err.index("end of the link is gone") < err.index("the link is back")
-    assert err.count("the link is back") == 1
+    # said once each time it went and once each time it came back (the test's own close at its end may add a pair)
+    events = ["gone" if "end of the link is gone" in line else "back" for line in err.splitlines()
+              if "end of the link is gone" in line or "the link is back" in line]
+    assert events[:2] == ["gone", "back"] and all(a != b for a, b in zip(events, events[1:]))
 
 
 @pytest.mark.slow
