@@ -3,6 +3,7 @@ and what each mode flies (the vehicle alone, then over the wire with pymavlink's
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 
@@ -241,7 +242,9 @@ def test_what_a_ground_station_reads_at_connect_sensors_home_and_capabilities(st
     assert gs.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 9) == mavlink.MAV_RESULT_DENIED
 
 
-def test_the_planners_warnings_reach_the_pilot_once_each_and_speed_minus_one_changes_nothing():
+@contextlib.contextmanager
+def _recorded_server():
+    """A server of the test scenario whose sends are recorded: (server, sent messages, STATUSTEXT texts)."""
     from test_live import _free_udp_port, _Recorder
 
     from auvtrack.live.server import MavlinkServer
@@ -252,6 +255,13 @@ def test_the_planners_warnings_reach_the_pilot_once_each_and_speed_minus_one_cha
         server.mav = rec = _Recorder()
         told = []
         server.statustext = lambda severity, text: told.append(text)
+        yield server, rec, told
+    finally:
+        server.close()
+
+
+def test_the_planners_warnings_reach_the_pilot_once_each_and_speed_minus_one_changes_nothing():
+    with _recorded_server() as (server, rec, told):
         v = server.vehicle
         # a 2 mm leg between two long ones: planned, with the planner's warnings that the path strays around it
         v.replace_mission(_items([(0, 0, 5), (30, 10, 5), (30.002, 10, 5), (60, 10, 5)]))
@@ -267,8 +277,6 @@ def test_the_planners_warnings_reach_the_pilot_once_each_and_speed_minus_one_cha
         server._command(_Cmd(mavlink.MAV_CMD_DO_CHANGE_SPEED), (0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
         assert ("command_ack", (mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_RESULT_ACCEPTED)) in rec.sent
         assert v._speed == speed and "speed unchanged" in told[-1]
-    finally:
-        server.close()
 
 
 class _Cmd:
@@ -398,3 +406,32 @@ def test_a_tcpin_link_takes_a_ground_station_that_comes_back(tmp_path):
         proc.terminate()
         _, err = proc.communicate(timeout=30)
     assert "Traceback" not in err
+
+
+def test_do_reposition_flies_to_a_global_target_in_guided():
+    from test_live import HOME
+
+    from auvtrack.live.geodesy import ned_to_geodetic
+
+    with _recorded_server() as (server, rec, told):
+        v = server.vehicle
+        v.arm()
+        lat, lon = ned_to_geodetic(8.0, -6.0, HOME)
+
+        def reposition(flags, lat, lon, alt):
+            msg = mavlink.MAVLink_command_int_message(1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                                      mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1.0, flags, 0.0,
+                                                      float("nan"), int(round(lat * 1e7)), int(round(lon * 1e7)), alt)
+            rec.sent.clear()
+            server._on_command_int(msg)
+            return [args[1] for name, args in rec.sent if name == "command_ack"][-1]
+
+        assert reposition(0, lat, lon, -7.0) == mavlink.MAV_RESULT_DENIED          # MANUAL, no mode change asked
+        assert "needs mode GUIDED" in told[-1]
+        far = ned_to_geodetic(9000.0, 0.0, HOME)
+        assert reposition(mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, *far, -7.0) == mavlink.MAV_RESULT_DENIED
+        assert "north of home" in told[-1] and v.mode == "MANUAL"
+        assert reposition(mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, lat, lon, -7.0) == mavlink.MAV_RESULT_ACCEPTED
+        assert v.mode == "GUIDED"
+        _fly(v, 1200)
+        np.testing.assert_allclose(v.eta[:3], (8.0, -6.0, 7.0), atol=0.02)        # 1e-7 deg is about 1 cm

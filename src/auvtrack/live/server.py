@@ -37,7 +37,7 @@ import numpy as np
 
 from auvtrack.errors import AuvtrackError, ConfigurationError
 from auvtrack.live.link import is_loopback, mavlink_module, mavutil_module
-from auvtrack.live.mission import Item, ItemRefused
+from auvtrack.live.mission import Item, ItemRefused, item_meaning
 from auvtrack.live.modes import MODES, ModeRefused, requested_mode
 from auvtrack.live.vehicle import MISSION_ITEMS_MAX, LiveVehicle, MissionRefused
 
@@ -604,6 +604,8 @@ class MavlinkServer:
             elif msg.command == m.MAV_CMD_DO_SET_MISSION_CURRENT:
                 v.set_current(params[0])
                 self._mission_current()
+            elif msg.command == m.MAV_CMD_DO_REPOSITION:
+                self._reposition(msg, params)
             elif msg.command in (m.MAV_CMD_REQUEST_MESSAGE, m.MAV_CMD_GET_HOME_POSITION,
                                  m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
                 wanted = {m.MAV_CMD_GET_HOME_POSITION: m.MAVLINK_MSG_ID_HOME_POSITION,
@@ -627,6 +629,36 @@ class MavlinkServer:
             result = m.MAV_RESULT_DENIED
             self.statustext(m.MAV_SEVERITY_WARNING, str(exc))
         self.mav.command_ack_send(msg.command, result)
+
+    def _reposition(self, msg, params) -> None:
+        """DO_REPOSITION: fly to a latitude, longitude and altitude (NaN: where the vehicle is) in GUIDED (param2
+        bit MAV_DO_REPOSITION_FLAGS_CHANGE_MODE switches to GUIDED first); checked as a mission item is."""
+        m, v = self.m, self.vehicle
+        if v.mode != "GUIDED" and not int(params[1] if params[1] == params[1] else 0) & \
+                m.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
+            raise MissionRefused(f"DO_REPOSITION needs mode GUIDED (the mode is {v.mode}), or param2 "
+                                 "MAV_DO_REPOSITION_FLAGS_CHANGE_MODE")
+        as_int = msg.get_type() == "COMMAND_INT"
+        frame = msg.frame if as_int else m.MAV_FRAME_GLOBAL
+        here = v.geodetic
+        lat, lon, alt = params[4], params[5], params[6]
+        if here is not None:                  # NaN (or, in COMMAND_INT, INT32_MAX): the vehicle's own
+            lat = here[0] * (1e7 if as_int else 1) if lat != lat or (as_int and lat == 2 ** 31 - 1) else lat
+            lon = here[1] * (1e7 if as_int else 1) if lon != lon or (as_int and lon == 2 ** 31 - 1) else lon
+        alt = -float(v.eta[2]) if alt != alt else alt
+        scale = 1.0 if as_int else 1e7
+        if not all(math.isfinite(c) for c in (lat, lon)):
+            raise MissionRefused("DO_REPOSITION: a latitude and longitude are needed (the scenario has no [home])")
+        item = Item(0, frame, m.MAV_CMD_NAV_WAYPOINT, 0.0, 0.0, 0.0, 0.0, int(round(lat * scale)),
+                    int(round(lon * scale)), float(alt))
+        try:
+            meaning = item_meaning(item, home=v.home, max_range=v.max_range, max_depth=v.max_depth,
+                                   max_speed=v.max_speed)
+        except ItemRefused as exc:
+            raise MissionRefused(f"DO_REPOSITION: {exc.text.removeprefix('item 0: ')}") from None
+        if v.mode != "GUIDED":
+            v.set_mode("GUIDED")
+        v.goto(meaning.position)
 
     def _requested(self, message_id):
         """The sender of the message a MAV_CMD_REQUEST_MESSAGE asks for, or None (one the vehicle does not send)."""
