@@ -34,7 +34,7 @@ from auvtrack.control.hold import Hold
 from auvtrack.control.observers import observer_state
 from auvtrack.control.settings import ObserverSettings, build_controller, default_law
 from auvtrack.control.step import control_predict, control_start, control_step, control_work
-from auvtrack.errors import ConfigurationError, SimulationError
+from auvtrack.errors import ConfigurationError, PlanningError, PlanningWarning, SimulationError
 from auvtrack.model.dynamics import model_arrays
 from auvtrack.model.kinematics import check_pitch
 from auvtrack.model.vehicle import VehicleParameters
@@ -188,7 +188,7 @@ class RealtimeController:
         self._next_index = 1            # the index of the next way-point the caller adds (way-point 0: the start)
         self._since_window = 0          # how many of them came after its last window
         self._failure: str | None = None    # what broke the reference, until reset() rebuilds it
-        self._rebuilt_unflown = False   # a rebuilt reference that has not given a window yet
+        self._rebuilt_unflown = False   # a rebuilt reference that has not flown a whole good step yet
         #: the way-points left out (by a :meth:`reset` after a failure of the reference, or refused once queued):
         #: dicts of index (the caller's numbering, 1 for the first way-point added), point and reason
         self.dropped_waypoints: list[dict] = []
@@ -335,8 +335,6 @@ class RealtimeController:
 
     def _end_hold(self) -> None:
         """The kernels are ready: the queued way-points to the planner, and the next step starts the controller."""
-        from auvtrack.errors import PlanningError, PlanningWarning
-
         self._hold, self._helper = None, None
         self._started, self._t_start = False, None
         queued, self._queued = self._queued, []

@@ -169,6 +169,7 @@ def _vehicle_step(params, scales, shared, ctl, model_c, z, act_state, actp, i, X
         control_start(law, observer, z, eta_m, nu_m, cw)
         K[2] = 1
     status = 0
+    stepped = False                                     # whether the window holds step k's rows
     while True:
         if hold_only and k >= n_hold:
             break
@@ -204,6 +205,7 @@ def _vehicle_step(params, scales, shared, ctl, model_c, z, act_state, actp, i, X
         k += 1
         status = state_status(eta, nu)
         _window(ref_eta, ref_rate, k, m, win_eta, win_rate)
+        stepped = True
         pos = math.sqrt((eta[0] - win_eta[0, 0]) ** 2 + (eta[1] - win_eta[0, 1]) ** 2
                         + (eta[2] - win_eta[0, 2]) ** 2)
         att2, worst = 0.0, 0.0
@@ -239,7 +241,8 @@ def _vehicle_step(params, scales, shared, ctl, model_c, z, act_state, actp, i, X
         K[1] = TRUNCATED
         flags[1] = True
     _measure(noise_eta, noise_nu, k, eta, nu, eta_m, nu_m)
-    _window(ref_eta, ref_rate, k, m, win_eta, win_rate)  # (a hold flown to its end may have taken no step)
+    if not stepped:                                     # a hold flown to its end before this call: no step taken
+        _window(ref_eta, ref_rate, k, m, win_eta, win_rate)
     _observe(params, ref_eta, m, win_eta, win_rate, k, eta_m, nu_m, dhat, bound, obs, buf)
 
 

@@ -640,13 +640,17 @@ class MavlinkServer:
                                  "MAV_DO_REPOSITION_FLAGS_CHANGE_MODE")
         as_int = msg.get_type() == "COMMAND_INT"
         frame = msg.frame if as_int else m.MAV_FRAME_GLOBAL
+        scale = 1.0 if as_int else 1e7        # COMMAND_INT carries degrees x 1e7, COMMAND_LONG degrees
+
+        def unset(c):                         # NaN, or in COMMAND_INT INT32_MAX: the vehicle's own
+            return c != c or (as_int and c == 2 ** 31 - 1)
+
         here = v.geodetic
         lat, lon, alt = params[4], params[5], params[6]
-        if here is not None:                  # NaN (or, in COMMAND_INT, INT32_MAX): the vehicle's own
-            lat = here[0] * (1e7 if as_int else 1) if lat != lat or (as_int and lat == 2 ** 31 - 1) else lat
-            lon = here[1] * (1e7 if as_int else 1) if lon != lon or (as_int and lon == 2 ** 31 - 1) else lon
+        if here is not None:
+            lat = here[0] * 1e7 / scale if unset(lat) else lat
+            lon = here[1] * 1e7 / scale if unset(lon) else lon
         alt = -float(v.eta[2]) if alt != alt else alt
-        scale = 1.0 if as_int else 1e7
         if not all(math.isfinite(c) for c in (lat, lon)):
             raise MissionRefused("DO_REPOSITION: a latitude and longitude are needed (the scenario has no [home])")
         item = Item(0, frame, m.MAV_CMD_NAV_WAYPOINT, 0.0, 0.0, 0.0, 0.0, int(round(lat * scale)),
